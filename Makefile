@@ -1,0 +1,40 @@
+# Two commands do all the set-up on a fresh machine:
+#   make sim   - create .venv if missing, install, start the ROS 2 node with the default preset
+#   make test  - create .venv if missing, install, run the whole test suite
+# DDS stays on this host: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (not ROS_LOCALHOST_ONLY).
+
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.catapult_twin-installed
+ARGS ?=
+
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
+
+.PHONY: sim test lint bench venv clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt constraints.txt setup.py setup.cfg package.xml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade "pip>=24"
+	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+sim: $(STAMP)
+	$(PY) -m catapult_twin sim $(ARGS)
+
+test: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest $(ARGS)
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+
+bench: $(STAMP)
+	$(PY) bench/bench_physics.py
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

@@ -1,0 +1,71 @@
+"""``catapult-twin`` (also ``python -m catapult_twin``): the command line.
+
+Each subcommand lives in ``catapult_twin/commands/<name>.py`` with ``add_arguments(parser)``
+and ``run(args) -> int``; it is imported only when used, so ``simulate`` never loads ROS.
+Bad arguments or configuration: one line on stderr, exit status 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+
+#: subcommand -> (module, one-line help)
+COMMANDS = {
+    "simulate": ("catapult_twin.commands.simulate", "run one launch offline and print its LaunchResult"),
+    "design": ("catapult_twin.commands.design", "find the charge pressure for a target launch speed"),
+    "sim": ("catapult_twin.node_main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
+}
+
+#: Subcommands that take their own argv (ROS arguments pass through untouched).
+PASSTHROUGH = {"sim"}
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2, no usage dump
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="catapult-twin", description="Digital twin of a pneumatic UAV catapult.")
+    parser.add_argument("--version", action="version", version=f"catapult_twin {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name not in PASSTHROUGH:
+            importlib.import_module(module).add_arguments(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in PASSTHROUGH:
+        return importlib.import_module(COMMANDS[argv[0]][0]).main(argv[1:]) or 0
+    from .model.config import ConfigError
+    from .model.design import DesignError
+
+    try:
+        args = _parser().parse_args(argv)
+        if args.command is None:
+            _parser().print_help()
+            return EXIT_USAGE
+        return importlib.import_module(COMMANDS[args.command][0]).run(args)
+    except (UsageError, ConfigError, DesignError) as exc:
+        print(f"catapult-twin: error: {exc}" if not str(exc).startswith("catapult-twin") else f"{exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,26 @@
+"""``catapult-twin simulate``: one launch, the LaunchResult as a table or JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from . import add_config_arguments, load_params
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_config_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print the LaunchResult as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..model import simulate
+    from ..prints import result_table
+
+    params = load_params(args)
+    run_ = simulate(params, series=False)
+    if args.json:
+        print(json.dumps(run_.result.to_dict(), indent=2))
+    else:
+        print(result_table(run_.result, run_))
+    return 0

@@ -1,0 +1,43 @@
+"""The pneumatic catapult model (Khrulev 2023; spec ``shared/spec/model.md``).
+
+Pure Python + numpy (+ scipy for root finding): nothing here imports ROS, MAVLink or MCAP.
+"""
+
+from .params import (
+    CatapultParams,
+    CylinderParams,
+    EnvironmentParams,
+    LauncherParams,
+    PulleyParams,
+    ReceiverParams,
+    SolverParams,
+    TrolleyParams,
+    UavParams,
+)
+from .results import RESULT_FIELDS, UNITS, LaunchResult, Separation
+from .simulate import Run, reference, simulate
+from .stepper import ATTACHED, FREE, SETTLED, LaunchStepper, Sample
+
+__all__ = [
+    "ATTACHED",
+    "FREE",
+    "RESULT_FIELDS",
+    "SETTLED",
+    "UNITS",
+    "CatapultParams",
+    "CylinderParams",
+    "EnvironmentParams",
+    "LaunchResult",
+    "LaunchStepper",
+    "LauncherParams",
+    "PulleyParams",
+    "ReceiverParams",
+    "Run",
+    "Sample",
+    "Separation",
+    "SolverParams",
+    "TrolleyParams",
+    "UavParams",
+    "reference",
+    "simulate",
+]

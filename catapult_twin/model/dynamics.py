@@ -1,0 +1,133 @@
+"""Forces and equations of motion (spec §6-7, paper eqs. 7-13, 21), one derivative per phase.
+
+The state is the tuple ``(s, v, p, T, leaked, w_gas, w_thrust, w_friction, w_drag, w_gravity)``:
+trolley travel s (m) and speed v (m/s), gas pressure p (Pa, absolute) and temperature T (K),
+then quadratures for the report: leaked air mass (kg) and the work of the gas, thrust,
+friction, drag and gravity (J). Every function is pure and works on floats or arrays.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from .backend import SCALAR
+from .coefficients import Coefficients
+from .constants import FRICTION_SIGN_VELOCITY, GAS_CONSTANT
+from .gas import gas_rates, leak_rate
+from .geometry import cable
+
+#: Names of the state's entries, in order.
+STATE_FIELDS = ("s", "v", "p", "T", "leaked", "w_gas", "w_thrust", "w_friction", "w_drag", "w_gravity")
+N_STATE = len(STATE_FIELDS)
+
+
+class Derived(NamedTuple):
+    """Everything the model knows at one state, SI."""
+
+    s: float  #: trolley travel, m
+    v: float  #: trolley speed, m/s
+    a: float  #: trolley acceleration, m/s^2
+    x: float  #: paper coordinate L0 - s, m
+    beta: float  #: cable angle from vertical, rad
+    x_p: float  #: piston travel, m
+    v_p: float  #: piston speed, m/s
+    a_p: float  #: piston acceleration, m/s^2
+    p: float  #: gas pressure, Pa absolute
+    T: float  #: gas temperature, K
+    air_mass: float  #: air in the system, kg
+    mdot: float  #: leak rate out, kg/s
+    f_p: float  #: gas force on the piston (p - p0) f_p, N
+    tension: float  #: cable tension F_p - m_pist a_p, N
+    lift: float  #: UAV lift, N
+    drag: float  #: UAV drag, N
+    thrust: float  #: propeller thrust, N
+    friction: float  #: roller + bearing friction (signed with v), N
+    normal_load: float  #: guide normal load F_y, N
+    uav_accel: float  #: acceleration the UAV alone would have, m/s^2
+    separation_margin: float  #: event function: contact force / M (contact) or a (paper), m/s^2
+
+
+def evaluate(y, c: Coefficients, attached, xp=SCALAR, full: bool = False):
+    """State derivative (and with ``full`` the ``Derived`` values) in a phase.
+
+    ``attached`` is 1.0 while the UAV rides the trolley, 0.0 for the trolley alone
+    (floats or arrays, so a batch can mix phases).
+    """
+    s, v, p, temp = y[0], y[1], y[2], y[3]
+    x = c.start_distance - s
+    cab = cable(x, c.r, c.h, c.geometry, xp)
+    sin_b, cos_b = cab.sin_beta, cab.cos_beta
+    dbeta_ds = -cab.dbeta_dx
+    x_p = c.length0 - cab.length
+    v_p = v * sin_b
+
+    f_p = (p - c.p0) * c.piston_area
+    uav = attached * c.uav_mass
+    m_sum = c.trolley_mass + uav
+    vv = v * v
+    lift = attached * c.lift_factor * vv
+    load = xp.maximum(uav * c.g_cos - lift, 0.0)  # C of eq. 10 (erratum: cos phi), 0 once lifting
+    normal = f_p * cos_b + c.trolley_mass * c.g_cos + load
+    friction = (c.roller_friction * xp.abs(normal) + c.bearing_friction * xp.abs(f_p)) * xp.tanh(v / FRICTION_SIGN_VELOCITY)
+    drag = attached * c.drag_factor * v * xp.abs(v)
+    thrust = attached * c.static_thrust * xp.maximum(1.0 - v * c.inv_zero_thrust_speed, 0.0)
+    gravity = m_sum * c.g_sin
+    # Piston mass (spec §6 extension): (M_sum + m_pist sin^2 b) a + m_pist sin b cos b b' v^2 = F.
+    centripetal = c.piston_mass * sin_b * cos_b * dbeta_ds * vv
+    accel = (f_p * sin_b + thrust - drag - friction - gravity - centripetal) / (m_sum + c.piston_mass * sin_b * sin_b)
+
+    volume = c.receiver_volume + (c.dead_length + x_p) * c.piston_area
+    if c.has_leak:
+        mdot = leak_rate(p, temp, c.p0, GAS_CONSTANT, c.gap_area, c.hydraulic_diameter, c.friction_length, c.xi_minor, xp)
+    else:
+        mdot = 0.0 * p
+    dp, dtemp = gas_rates(p, temp, volume, c.piston_area * v_p, mdot, GAS_CONSTANT)
+    rates = (v, accel, dp, dtemp, mdot, f_p * v_p, thrust * v, friction * v, drag * v, gravity * v)
+    if not full:
+        return rates
+
+    a_p = accel * sin_b + vv * cos_b * dbeta_ds
+    uav_accel = (thrust - drag) / c.uav_mass - c.g_sin
+    margin = accel - uav_accel if c.separation == "contact" else accel
+    derived = Derived(
+        s=s,
+        v=v,
+        a=accel,
+        x=x,
+        beta=cab.beta,
+        x_p=x_p,
+        v_p=v_p,
+        a_p=a_p,
+        p=p,
+        T=temp,
+        air_mass=p * volume / (GAS_CONSTANT * temp),
+        mdot=mdot,
+        f_p=f_p,
+        tension=f_p - c.piston_mass * a_p,
+        lift=lift,
+        drag=drag,
+        thrust=thrust,
+        friction=friction,
+        normal_load=normal,
+        uav_accel=uav_accel,
+        separation_margin=margin,
+    )
+    return rates, derived
+
+
+def attached_rates(y, c: Coefficients, xp=SCALAR):
+    """d(state)/dt while the UAV rides the trolley (M_sum = M + m)."""
+    return evaluate(y, c, 1.0, xp)
+
+
+def free_rates(y, c: Coefficients, xp=SCALAR):
+    """d(state)/dt of the trolley alone after separation (M_sum = m, no lift, drag or thrust)."""
+    return evaluate(y, c, 0.0, xp)
+
+
+def separation_margin(y, c: Coefficients, xp=SCALAR):
+    """Event function of separation (spec §7), m/s^2: the UAV leaves when it is <= 0.
+
+    contact: a - a_uav (the contact force over M); paper: a.
+    """
+    return evaluate(y, c, 1.0, xp, full=True)[1].separation_margin

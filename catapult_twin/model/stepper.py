@@ -1,0 +1,243 @@
+"""Fixed-step stepper of one launch: the real-time loop's physics and the offline run's.
+
+``LaunchStepper.step()`` advances by exactly ``dt`` (with RK4 substeps where the friction
+mode is stiff) and returns a ``Sample`` with every derived quantity. Separation is located
+inside the step (Illinois root finding on the event function, then the rest of the step
+in the new phase), so neither the launch speed nor the energy balance depends on where
+the step boundaries fall.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from .coefficients import Coefficients, coefficients
+from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
+from .dynamics import Derived, evaluate
+from .integrators import METHODS
+from .params import CatapultParams
+from .results import EndStop, LaunchResult, Separation
+
+#: Phases of the physics (the node's state machine wraps them).
+ATTACHED, FREE, SETTLED = "attached", "free", "settled"
+
+#: Separation instant tolerance, s.
+EVENT_TIME_TOL = 1e-10
+EVENT_MAX_ITER = 60
+
+
+class Sample(NamedTuple):
+    """The model at one instant."""
+
+    t: float  #: time after release, s
+    phase: str  #: attached | free | settled
+    d: Derived  #: every derived quantity, SI
+    leaked: float  #: leaked air mass so far, kg
+    gas_work: float  #: gas work so far, J
+
+    @property
+    def attached(self) -> bool:
+        """True while the UAV rides the trolley."""
+        return self.phase == ATTACHED
+
+
+def initial_state(p: CatapultParams) -> tuple:
+    """State at lock release (spec §8): s = v = 0, p = charge (absolute), T = T0, integrals 0."""
+    return (0.0, 0.0, p.charge_pressure, p.environment.temperature, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def locate_event(advance, g, y, h, g0, g1, y1):
+    """Illinois (modified regula falsi) root of g(advance(y, tau)) on (0, h].
+
+    ``g0 > 0`` is g at tau = 0, ``g1 <= 0`` at tau = h with state ``y1``. Returns (tau, y(tau)).
+    """
+    lo, hi, g_lo, g_hi, y_hi = 0.0, h, g0, g1, y1
+    side = 0
+    for _ in range(EVENT_MAX_ITER):
+        if hi - lo <= EVENT_TIME_TOL:
+            break
+        tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+        if not lo < tau < hi:
+            tau = 0.5 * (lo + hi)
+        y_tau = advance(y, tau)
+        g_tau = g(y_tau)
+        if g_tau <= 0.0:
+            hi, g_hi, y_hi = tau, g_tau, y_tau
+            if side == -1:
+                g_lo *= 0.5
+            side = -1
+        else:
+            lo, g_lo = tau, g_tau
+            if side == 1:
+                g_hi *= 0.5
+            side = 1
+    return hi, y_hi
+
+
+class LaunchStepper:
+    """One launch from lock release, advanced in fixed steps of ``dt`` seconds."""
+
+    def __init__(self, params: CatapultParams, dt: float | None = None):
+        self.params = params
+        self.dt = params.solver.dt if dt is None else float(dt)
+        self.c: Coefficients = coefficients(params, self.dt)
+        self._method = METHODS[params.solver.method]
+        self.t = 0.0
+        self.y = initial_state(params)
+        self.phase = ATTACHED
+        self.separation: Separation | None = None
+        self.end_stop: EndStop | None = None
+        self.settle_start: float | None = None
+        self._window: float | None = None
+        self._final: tuple | None = None  # state when settled
+        self._rates, d = evaluate(self.y, self.c, 1.0, full=True)
+        self._peaks = _Peaks()
+        if d.separation_margin <= 0.0:
+            # The gas cannot push the trolley ahead of the UAV: it leaves at once (no launch).
+            self._separate(0.0, self.y)
+            self._rates, d = evaluate(self.y, self.c, 0.0, full=True)
+        self.sample = Sample(0.0, self.phase, d, 0.0, 0.0)
+        self._peaks.add(self.sample)
+
+    # --- stepping ---------------------------------------------------------------------
+    def _f(self, attached: float):
+        c = self.c
+        return lambda y: evaluate(y, c, attached)
+
+    def _separate(self, t: float, y: tuple) -> None:
+        self.separation = Separation(t=t, s=y[0], v=y[1], p=y[2])
+        self.phase = FREE
+        self._peaks.separation_s = y[0]
+
+    def step(self) -> Sample:
+        """Advance by dt, s; return the sample at the new time."""
+        c, method = self.c, self._method
+        n = int(c.substeps)
+        h = self.dt / n
+        y, k1 = self.y, self._rates
+        for i in range(n):
+            attached = self.phase == ATTACHED
+            f = self._f(1.0 if attached else 0.0)
+            y_new = method(f, y, h, k1)
+            k1 = None
+            if attached:
+                rates, d = evaluate(y_new, c, 1.0, full=True)
+                if d.separation_margin <= 0.0:
+                    g0 = evaluate(y, c, 1.0, full=True)[1].separation_margin
+                    advance = lambda y0, tau: method(f, y0, tau)  # noqa: E731
+                    margin = lambda yy: evaluate(yy, c, 1.0, full=True)[1].separation_margin  # noqa: E731
+                    tau, y_sep = locate_event(advance, margin, y, h, g0, d.separation_margin, y_new)
+                    self._separate(self.t + i * h + tau, y_sep)
+                    y_new = method(self._f(0.0), y_sep, h - tau) if h - tau > 0.0 else y_sep
+                elif i == n - 1:
+                    k1 = rates
+            y = y_new
+        self.y = y
+        self.t += self.dt
+        if k1 is None:
+            k1, d = evaluate(y, c, 0.0 if self.phase != ATTACHED else 1.0, full=True)
+        self._rates = k1
+        self._after_step(d)
+        return self.sample
+
+    def _after_step(self, d: Derived) -> None:
+        t, y = self.t, self.y
+        was_settled = self.phase == SETTLED
+        if self.end_stop is None and not (0.0 <= d.x_p <= self.c.stroke):
+            self.end_stop = EndStop(t=t, x_p=d.x_p, v_p=d.v_p)
+        if self.phase == FREE:
+            if abs(d.v) < SETTLE_SPEED and abs(d.a) < SETTLE_ACCEL:
+                if self._window is None:
+                    self._window = t
+                if t - self._window >= SETTLE_WINDOW - 1e-12:
+                    self.settle_start = self._window
+                    self.phase = SETTLED
+                    self._final = y
+            else:
+                self._window = None
+        self.sample = Sample(t, self.phase, d, y[4], y[5])
+        if not was_settled:  # the report covers release to settling
+            self._peaks.add(self.sample)
+
+    # --- results ----------------------------------------------------------------------
+    @property
+    def settled(self) -> bool:
+        """True once the trolley has settled (spec §8)."""
+        return self.phase == SETTLED
+
+    def result(self) -> LaunchResult:
+        """The LaunchResult so far (final once settled; NaN where not yet known)."""
+        return launch_result(self.params, self.separation, self.settle_start, self._peaks, self._final or self.y)
+
+    def run(self, t_max: float | None = None, record=None) -> LaunchResult:
+        """Step until settled or ``t_max`` (default ``solver.t_max``); ``record(sample)`` per step."""
+        t_max = self.params.solver.t_max if t_max is None else t_max
+        steps = int(round(t_max / self.dt))
+        for _ in range(steps):
+            if self.settled:
+                break
+            sample = self.step()
+            if record is not None:
+                record(sample)
+        return self.result()
+
+
+class _Peaks:
+    """Running extrema of the LaunchResult (spec §12), updated from samples."""
+
+    def __init__(self):
+        self.launch_accel = -math.inf
+        self.trolley_decel = -math.inf
+        self.piston_accel = 0.0
+        self.tension = -math.inf
+        self.min_temperature = math.inf
+        self.separation_s: float | None = None
+        self.max_s_after = -math.inf
+
+    def add(self, sample: Sample) -> None:
+        d = sample.d
+        if sample.phase == ATTACHED:
+            self.launch_accel = max(self.launch_accel, d.a)
+        else:
+            self.trolley_decel = max(self.trolley_decel, -d.a)
+            self.max_s_after = max(self.max_s_after, d.s)
+        self.piston_accel = max(self.piston_accel, abs(d.a_p))
+        self.tension = max(self.tension, d.tension)
+        self.min_temperature = min(self.min_temperature, d.T)
+
+
+def launch_result(p: CatapultParams, sep: Separation | None, settle_start, peaks: _Peaks, y: tuple) -> LaunchResult:
+    """Assemble the LaunchResult from the separation event, the extrema and the final state."""
+    nan = math.nan
+    m, mp, uav = p.trolley.mass, p.cylinder.piston_mass, p.uav.mass
+    leaked, w_gas, w_thrust, w_fric, w_drag, w_grav = y[4:10]
+    v_end = y[1]
+    if sep is not None:
+        ke = 0.5 * uav * sep.v**2 + 0.5 * m * v_end**2
+    else:
+        ke = 0.5 * (uav + m) * v_end**2
+    if mp > 0.0:
+        from .geometry import cable
+
+        x = p.trolley.start_distance - y[0]
+        ke += 0.5 * mp * (v_end * cable(x, p.pulley_radius, p.trolley.attach_height, p.solver.geometry).sin_beta) ** 2
+    residual = w_gas + w_thrust - ke - w_fric - w_drag - w_grav
+    return LaunchResult(
+        launch_speed=sep.v if sep else nan,
+        separation_time=sep.t if sep else nan,
+        separation_travel=sep.s if sep else nan,
+        braking_distance=max(peaks.max_s_after, sep.s) - sep.s if sep else nan,
+        settle_time=settle_start - sep.t if sep is not None and settle_start is not None else nan,
+        peak_launch_accel_g=peaks.launch_accel / GRAVITY,
+        peak_trolley_decel=peaks.trolley_decel if sep else nan,
+        peak_piston_accel=peaks.piston_accel,
+        peak_cable_tension=peaks.tension,
+        pressure_at_separation=sep.p if sep else nan,
+        min_temperature=peaks.min_temperature,
+        leaked_air_mass=leaked,
+        gas_work=w_gas,
+        energy_balance_rel=residual / w_gas if w_gas != 0.0 else nan,
+        propeller_diameter=p.propeller_diameter,
+        engine_power=p.engine_power,
+    )

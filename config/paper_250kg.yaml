@@ -1,0 +1,43 @@
+# The paper's case (Khrulev 2023 §3.2, spec §9) with a 250 kg UAV (wing scaled 3.8 m^2 * M / 50 kg, spec §9).
+# Charge pressure: `catapult-twin design --target-speed 17.5` gives about 2.9 MPa.
+uav:
+  mass: 250.0                # kg
+  wing_area: 19.0            # m^2 (3.8 * 250 / 50)
+  lift_coefficient: 0.865    # -
+  lift_to_drag: 3.0          # -
+  static_thrust_ratio: 0.2   # - (k_T; 0 turns thrust off)
+  propeller_rpm: 6000.0      # rpm
+  propeller_diameter: 0.0    # m (0 = paper eq. 18)
+trolley:
+  mass: 10.0                 # kg
+  start_distance: 4.5        # m (L0)
+  attach_height: 0.3         # m (H)
+  roller_friction: 0.03      # - (k_f, paper 0.02-0.05)
+pulley:
+  diameter: 0.15             # m
+  bearing_friction: 0.002    # - (k_fp)
+cylinder:
+  bore: 0.075                # m
+  dead_length: 0.05          # m (l0, assumed)
+  stroke: 4.4                # m (assumed)
+  piston_gap: 0.0            # m (delta; 0 = no leak)
+  piston_mass: 0.0           # kg
+  piston_length: 0.05        # m (l_f, assumed)
+  labyrinth_grooves: 0
+  groove_width: 0.002        # m
+receiver:
+  volume: 0.040              # m^3
+  charge_pressure_gauge: 2.92e6   # Pa
+  max_pressure_gauge: 3.0e6       # Pa
+launcher:
+  elevation_deg: 0.0         # deg
+environment:
+  ambient_pressure: 101325.0 # Pa
+  air_density: 1.225         # kg/m^3
+  temperature: 293.15        # K
+solver:
+  dt: 0.001                  # s
+  t_max: 30.0                # s (the 50 kg trolley needs ~7 s to settle, see README)
+  method: rk4
+  separation: contact
+  geometry: exact
