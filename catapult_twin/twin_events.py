@@ -1,0 +1,89 @@
+"""What the twin tells its I/O modules, and how they ask it to act. ROS-free.
+
+The node owns timing, the state machine and the ROS interfaces; the MAVLink link and
+the MCAP launch log are *observers*: the node calls these methods (in its executor
+thread, never concurrently) and they must return quickly. Times are the node clock in
+integer nanoseconds (``stamp_ns``), the same clock the ROS messages are stamped with.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from .model import CatapultParams, LaunchResult, Sample, Separation
+
+#: Commands the state machine takes, from ROS services or from a ground station.
+COMMANDS = ("arm", "release", "abort", "reset", "clear_fault")
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    """Answer to a command."""
+
+    accepted: bool
+    message: str  #: the reason when refused; a short confirmation when accepted
+    retry_later: bool = False  #: refused only for now (e.g. busy charging): MAVLink TEMPORARILY_REJECTED
+
+
+#: ``request(command, source) -> CommandResult``: how an observer asks the twin to act
+#: (source is e.g. "mavlink"); runs the same state machine as the ROS services.
+CommandRequest = Callable[[str, str], CommandResult]
+
+
+@dataclass(frozen=True)
+class DiagnosticEntry:
+    """One status for ``/diagnostics`` (level as diagnostic_msgs: 0 OK, 1 WARN, 2 ERROR, 3 STALE)."""
+
+    name: str
+    level: int
+    message: str
+    values: dict[str, str]
+
+
+class TwinObserver:
+    """Base class with no-op hooks; override what you need."""
+
+    def on_advertise(self, topic: str, type_name: str, qos: Any) -> None:
+        """A publisher exists: ``type_name`` like ``sensor_msgs/msg/JointState``, ``qos`` an rclpy QoSProfile."""
+
+    def on_publish(self, topic: str, msg: Any, stamp_ns: int) -> None:
+        """The node published ``msg`` on ``topic`` (fully resolved name) at ``stamp_ns``."""
+
+    def on_state(self, state: str, previous: str, reason: str, stamp_ns: int) -> None:
+        """The state machine changed state."""
+
+    def on_arm(self, params: CatapultParams, prediction: LaunchResult, launch_number: int, stamp_ns: int) -> None:
+        """A launch begins: armed with these parameters and this offline prediction."""
+
+    def on_release(self, stamp_ns: int) -> None:
+        """The locks were released: t = 0 of the physics."""
+
+    def on_sample(self, sample: Sample, stamp_ns: int) -> None:
+        """One physics step after release (every step, e.g. 1 kHz)."""
+
+    def on_separation(self, separation: Separation, peak_accel_g: float, stamp_ns: int) -> None:
+        """The UAV left the trolley; ``stamp_ns`` is the exact separation instant on the node clock."""
+
+    def on_settled(self, result: LaunchResult, stamp_ns: int) -> None:
+        """The trolley settled: the launch's final result."""
+
+    def on_launch_end(self, reason: str, result: LaunchResult | None, stamp_ns: int) -> None:
+        """The launch is over (settled, aborted or faulted): close what belongs to it."""
+
+    def on_command(self, command: str, source: str, result: CommandResult, stamp_ns: int) -> None:
+        """A command was taken or refused (from any source)."""
+
+    def on_fault(self, name: str, message: str, stamp_ns: int) -> None:
+        """A fault became active."""
+
+    def poll(self, stamp_ns: int) -> None:
+        """Called from a node timer (about 100 Hz): read sockets, send periodic messages."""
+
+    def diagnostics(self) -> list[DiagnosticEntry]:
+        """Statuses for ``/diagnostics`` (1 Hz)."""
+        return []
+
+    def close(self) -> None:
+        """The node is shutting down: flush and release resources."""
