@@ -40,7 +40,7 @@ _Loader.add_implicit_resolver(
 
 def yaml_load(text: str):
     """YAML with numbers read as a person means them."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    return yaml.load(text, Loader=_Loader)
 
 
 class ConfigError(ValueError):
@@ -243,7 +243,7 @@ def config_dir() -> Path:
         from ament_index_python.packages import get_package_share_directory
 
         return Path(get_package_share_directory("catapult_twin")) / "config"
-    except Exception:  # noqa: BLE001 - any failure means "not installed that way"
+    except Exception:
         import sys
 
         return Path(sys.prefix) / "share" / "catapult_twin" / "config"

@@ -34,7 +34,7 @@ def with_pressure(params: CatapultParams, gauge: float) -> CatapultParams:
 def launch_speed(params: CatapultParams) -> float:
     """Launch speed, m/s: steps only until separation (0 if the UAV never leaves by t_max)."""
     stepper = LaunchStepper(params)
-    steps = int(round(params.solver.t_max / stepper.dt))
+    steps = round(params.solver.t_max / stepper.dt)
     for _ in range(steps):
         if stepper.phase != ATTACHED:
             break

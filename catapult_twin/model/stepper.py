@@ -125,9 +125,11 @@ class LaunchStepper:
                 rates, d = evaluate(y_new, c, 1.0, full=True)
                 if d.separation_margin <= 0.0:
                     g0 = evaluate(y, c, 1.0, full=True)[1].separation_margin
-                    advance = lambda y0, tau: method(f, y0, tau)  # noqa: E731
-                    margin = lambda yy: evaluate(yy, c, 1.0, full=True)[1].separation_margin  # noqa: E731
-                    tau, y_sep = locate_event(advance, margin, y, h, g0, d.separation_margin, y_new)
+                    tau, y_sep = locate_event(
+                        lambda y0, tau, f=f: method(f, y0, tau),
+                        lambda yy: evaluate(yy, c, 1.0, full=True)[1].separation_margin,
+                        y, h, g0, d.separation_margin, y_new,
+                    )
                     self._separate(self.t + i * h + tau, y_sep)
                     y_new = method(self._f(0.0), y_sep, h - tau) if h - tau > 0.0 else y_sep
                 elif i == n - 1:
@@ -173,7 +175,7 @@ class LaunchStepper:
     def run(self, t_max: float | None = None, record=None) -> LaunchResult:
         """Step until settled or ``t_max`` (default ``solver.t_max``); ``record(sample)`` per step."""
         t_max = self.params.solver.t_max if t_max is None else t_max
-        steps = int(round(t_max / self.dt))
+        steps = round(t_max / self.dt)
         for _ in range(steps):
             if self.settled:
                 break

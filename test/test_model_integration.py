@@ -1,0 +1,242 @@
+"""Integration tier: whole launches against independent computations (spec §3-§8, §11)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.integrate import solve_ivp
+
+from catapult_twin.model import CatapultParams, LaunchStepper, simulate
+from catapult_twin.model.config import build, load
+
+G, K, GAS_R = 9.80665, 1.4, 287.3
+
+
+def preset(name="paper_50kg", **overrides):
+    return load(f"config/{name}.yaml", overrides)
+
+
+# --- an independent implementation of spec §3-§7, written from the page, for solve_ivp ---------
+def independent_launch(p: CatapultParams):
+    """Launch speed, separation time and first braking peak of s from a separate derivation.
+
+    Geometry by the closed form beta = atan2(x - r, H) + asin(r / R) (the tangent construction),
+    cable length by l1 = sqrt(R^2 - r^2); no leak, no piston mass; DOP853 at rtol 1e-11.
+    """
+    r, h, l0_dist = p.pulley.diameter / 2, p.trolley.attach_height, p.trolley.start_distance
+    f_p = math.pi * p.cylinder.bore**2 / 4
+    m, big_m = p.trolley.mass, p.uav.mass
+    phi = math.radians(p.launcher.elevation_deg)
+    p0, rho = p.environment.ambient_pressure, p.environment.air_density
+    s_wing = p.uav.wing_area or 3.8 * big_m / 50
+    cy, cx = p.uav.lift_coefficient, p.uav.lift_coefficient / p.uav.lift_to_drag
+    t0 = p.uav.static_thrust_ratio * big_m * G
+    n_rev = p.uav.propeller_rpm / 60
+    dia = (t0 / (0.1 * rho * n_rev**2)) ** 0.25 if t0 > 0 else 0.0
+    v_zero = 0.8 * n_rev * dia
+
+    def geometry(x):
+        rr = math.hypot(x - r, h)
+        beta = math.atan2(x - r, h) + math.asin(r / rr)
+        return beta, math.sqrt(rr * rr - r * r) + r * (math.pi / 2 + beta)
+
+    cable0 = geometry(l0_dist)[1]
+
+    def forces(t, y, attached):
+        s, v, pr, _temp = y
+        beta, length = geometry(l0_dist - s)
+        x_p = cable0 - length
+        f_gas = (pr - p0) * f_p
+        mass = m + (big_m if attached else 0.0)
+        lift = 0.5 * cy * rho * v * v * s_wing if attached else 0.0
+        c_load = max(0.0, big_m * G * math.cos(phi) - lift) if attached else 0.0
+        f_y = f_gas * math.cos(beta) + m * G * math.cos(phi) + c_load
+        fric = (p.trolley.roller_friction * abs(f_y) + p.pulley.bearing_friction * f_gas) * math.tanh(v / 0.01)
+        drag = 0.5 * cx * rho * v * abs(v) * s_wing if attached else 0.0
+        thrust = t0 * max(0.0, 1 - v / v_zero) if attached and t0 > 0 else 0.0
+        acc = (f_gas * math.sin(beta) + thrust - drag - fric - mass * G * math.sin(phi)) / mass
+        vol = p.receiver.volume + (p.cylinder.dead_length + x_p) * f_p
+        dvol = f_p * v * math.sin(beta)
+        return acc, thrust, drag, vol, dvol
+
+    def rhs(attached):
+        def f(t, y):
+            acc, _, _, vol, dvol = forces(t, y, attached)
+            return [y[1], acc, -K * y[2] * dvol / vol, -(K - 1) * y[3] * dvol / vol]
+
+        return f
+
+    def contact(t, y):
+        acc, thrust, drag, _, _ = forces(t, y, True)
+        uav_alone = (thrust - drag) / big_m - G * math.sin(phi)
+        return acc - uav_alone if p.solver.separation == "contact" else acc
+
+    contact.terminal, contact.direction = True, -1
+    y0 = [0.0, 0.0, p.charge_pressure, p.environment.temperature]
+    first = solve_ivp(rhs(True), (0, 3), y0, method="DOP853", rtol=1e-11, atol=1e-12, events=contact)
+    t_sep, y_sep = first.t_events[0][0], first.y_events[0][0]
+
+    def stopped(t, y):
+        return y[1]
+
+    stopped.terminal, stopped.direction = True, -1
+    second = solve_ivp(rhs(False), (t_sep, t_sep + 3), y_sep, method="DOP853", rtol=1e-11, atol=1e-12, events=stopped)
+    assert first.success and second.success
+    return y_sep[1], t_sep, second.y_events[0][0][0] - y_sep[0]
+
+
+CASES = {
+    "50 kg": dict(),
+    "250 kg": dict(name="paper_250kg"),
+    "elevated, no thrust": {"launcher.elevation_deg": 15.0, "uav.static_thrust_ratio": 0.0},
+    "paper separation": {"solver.separation": "paper", "receiver.charge_pressure_gauge": 1.2e6},
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_launch_matches_independent_solve_ivp(case):
+    overrides = dict(CASES[case])
+    p = preset(overrides.pop("name", "paper_50kg"), **overrides)
+    v_ref, t_ref, brake_ref = independent_launch(p)
+    res = simulate(p, series=False).result
+    assert_allclose(res.launch_speed, v_ref, rtol=1e-6)
+    assert_allclose(res.separation_time, t_ref, atol=1e-6)
+    # Braking path is the sampled maximum at 1 ms: within 0.05 %.
+    assert_allclose(res.braking_distance, brake_ref, rtol=5e-4)
+
+
+ENERGY_CASES = {
+    "50 kg": {},
+    "250 kg": {"uav.mass": 250.0, "uav.wing_area": 19.0, "receiver.charge_pressure_gauge": 2.92e6},
+    "leak 0.5 mm": {"cylinder.piston_gap": 0.0005},
+    "piston 3 kg, 10 deg": {"cylinder.piston_mass": 3.0, "launcher.elevation_deg": 10.0},
+}
+
+
+@pytest.mark.parametrize("case", ENERGY_CASES)
+def test_energy_balance_closes(case):
+    p = build(ENERGY_CASES[case], preset())
+    ref = simulate(p, dt=p.solver.dt / 8, series=False).result
+    assert abs(ref.energy_balance_rel) < 0.005  # spec §11: 0.5 % at the reference step
+    assert abs(simulate(p, series=False).result.energy_balance_rel) < 0.005
+
+
+@pytest.mark.parametrize("case", ENERGY_CASES)
+def test_step_halving_changes_speed_and_braking_path_below_0_1_percent(case):
+    p = build(ENERGY_CASES[case], preset())
+    full = simulate(p, series=False).result
+    half = simulate(p, dt=p.solver.dt / 2, series=False).result
+    assert abs(full.launch_speed / half.launch_speed - 1) < 1e-3
+    assert abs(full.braking_distance / half.braking_distance - 1) < 1e-3
+
+
+def test_adiabatic_p_v_kappa_is_constant_without_leak():
+    p = preset()
+    s = simulate(p).series
+    volume = p.receiver.volume + (p.cylinder.dead_length + s["x_p"]) * p.piston_area
+    invariant = s["p"] * volume**K
+    assert_allclose(invariant, invariant[0], rtol=1e-7)
+    assert_allclose(s["T"] * volume ** (K - 1), s["T"][0] * volume[0] ** (K - 1), rtol=1e-7)
+
+
+def test_gas_work_matches_closed_form_adiabatic_work():
+    # W = (p1 V1 - p2 V2) / (k - 1) - p0 (V2 - V1) along any adiabatic path without leak.
+    p = preset()
+    run = simulate(p)
+    s = run.series
+    vol = p.receiver.volume + (p.cylinder.dead_length + s["x_p"]) * p.piston_area
+    closed = (s["p"][0] * vol[0] - s["p"][-1] * vol[-1]) / (K - 1) - p.environment.ambient_pressure * (vol[-1] - vol[0])
+    assert_allclose(run.result.gas_work, closed, rtol=1e-6)
+
+
+def test_leak_costs_speed_and_its_mass_matches_the_pressure_drop():
+    base = preset()
+    leaky = build({"cylinder.piston_gap": 0.001}, base)
+    tight, loose = simulate(base).result, simulate(leaky)
+    assert loose.result.launch_speed < tight.launch_speed
+    # Air mass lost from the volume equals the integrated leak (mass conservation, eq. 22).
+    s = loose.series
+    assert_allclose(s["air_mass"][0] - s["air_mass"][-1], loose.result.leaked_air_mass, rtol=1e-5)
+    assert loose.result.leaked_air_mass > 0.01
+
+
+def test_contact_separation_is_later_than_the_papers_a_le_0():
+    contact = simulate(preset(), series=False).result
+    paper = simulate(build({"solver.separation": "paper"}, preset()), series=False).result
+    # Drag exceeds thrust at take-off speed, so a_uav < 0: the contact force vanishes after a = 0.
+    assert paper.separation_time < contact.separation_time
+    assert paper.launch_speed > contact.launch_speed
+    assert paper.launch_speed - contact.launch_speed < 0.05
+
+
+def test_separation_is_where_the_contact_force_vanishes():
+    p = preset()
+    stepper = LaunchStepper(p)
+    stepper.run()
+    sep = stepper.separation
+    # Contact force by hand at the separation state: N = M a - (T - R_x - M g sin phi) with the
+    # common acceleration a of eq. 7, all recomputed here from (s, v, p).
+    x = p.trolley.start_distance - sep.s
+    r, h = p.pulley_radius, p.trolley.attach_height
+    rr = math.hypot(x - r, h)
+    beta = math.atan2(x - r, h) + math.asin(r / rr)
+    f_gas = (sep.p - p.environment.ambient_pressure) * p.piston_area
+    lift = 0.5 * 0.865 * 1.225 * sep.v**2 * 3.8
+    f_y = f_gas * math.cos(beta) + 10 * G + max(0.0, 50 * G - lift)
+    fric = (0.03 * f_y + 0.002 * f_gas) * math.tanh(sep.v / 0.01)
+    drag = 0.5 * 0.865 / 3 * 1.225 * sep.v**2 * 3.8
+    thrust = p.static_thrust * (1 - sep.v / p.zero_thrust_speed)
+    a = (f_gas * math.sin(beta) + thrust - drag - fric) / 60.0
+    assert 50.0 * a - (thrust - drag) == pytest.approx(0.0, abs=1e-4)  # N
+
+
+def test_trolley_settles_near_the_pulley():
+    run = simulate(preset("paper_250kg"))
+    assert run.settled
+    s = run.series
+    assert abs(s["v"][-1]) < 0.05 and abs(s["a"][-1]) < 0.5
+    # Equilibrium of F_p sin(beta) with friction: the trolley rests close to x = 0.
+    assert abs(s["x"][-1]) < 0.05
+    res = run.result
+    assert res.settle_time > 0 and res.braking_distance > 0
+
+
+def test_piston_end_stop_is_reported_not_a_crash():
+    # The stepper runs unvalidated parameters: a 3.0 m stroke is too short for this start distance.
+    p = preset()
+    short = replace(p, cylinder=replace(p.cylinder, stroke=3.0))
+    run = simulate(short, series=False)
+    assert run.end_stop is not None
+    assert run.end_stop.x_p > 3.0 and run.end_stop.v_p > 0
+    assert math.isfinite(run.result.launch_speed)
+
+
+def test_heun_at_the_papers_step_is_far_less_accurate():
+    p = preset()
+    heun = simulate(build({"solver.method": "heun", "solver.dt": 0.01}, p), series=False).result
+    ref = simulate(p, dt=p.solver.dt / 8, series=False).result
+    rk4 = simulate(p, series=False).result
+    assert abs(rk4.launch_speed - ref.launch_speed) < abs(heun.launch_speed - ref.launch_speed)
+    assert abs(heun.launch_speed / ref.launch_speed - 1) < 0.05  # still a launch, just coarse
+
+
+def test_no_launch_when_the_gas_cannot_push():
+    p = build({"receiver.charge_pressure_gauge": 2000.0}, preset())
+    res = simulate(p, series=False).result
+    assert res.launch_speed == pytest.approx(0.0, abs=1e-9)
+    assert res.separation_time == 0.0
+
+
+def test_series_are_consistent():
+    run = simulate(preset())
+    s = run.series
+    dt = np.diff(s["t"])
+    assert_allclose(dt, 0.001, rtol=1e-9)
+    # v_p = v sin(beta) sample by sample; tension = F_p without piston mass.
+    assert_allclose(s["v_p"], s["v"] * np.sin(s["beta"]), atol=1e-9)
+    assert_allclose(s["tension"], s["f_p"])
+    assert s["attached"][0] == 1.0 and s["attached"][-1] == 0.0
