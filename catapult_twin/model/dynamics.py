@@ -19,6 +19,8 @@ from .geometry import cable
 #: Names of the state's entries, in order.
 STATE_FIELDS = ("s", "v", "p", "T", "leaked", "w_gas", "w_thrust", "w_friction", "w_drag", "w_gravity")
 N_STATE = len(STATE_FIELDS)
+#: The derivative reads only (s, v, p, T); the rest are quadratures.
+N_DYNAMIC = 4
 
 
 class Derived(NamedTuple):

@@ -136,7 +136,8 @@ class SolverParams:
     """Numerics (spec §7, §11)."""
 
     dt: float = spec(0.001, "s", "fixed integration step", 1.0e-6, 0.02)
-    t_max: float = spec(5.0, "s", "longest simulated time after release", 0.0, 600.0, lo_open=True)
+    # spec §8 says 5 s; the 50 kg default needs ~6.7 s after separation to settle, so 30 s (see README).
+    t_max: float = spec(30.0, "s", "longest simulated time after release", 0.0, 600.0, lo_open=True)
     method: str = spec("rk4", "-", "integrator: rk4 | heun (the paper's improved Euler)", choices=("rk4", "heun"))
     separation: str = spec(
         "contact", "-", "separation: contact (UAV contact force <= 0) | paper (a <= 0)", choices=("contact", "paper")

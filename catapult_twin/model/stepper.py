@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 from .coefficients import Coefficients, coefficients
 from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
-from .dynamics import Derived, evaluate
+from .dynamics import N_DYNAMIC, Derived, evaluate
 from .integrators import METHODS
 from .params import CatapultParams
 from .results import EndStop, LaunchResult, Separation
@@ -119,19 +119,19 @@ class LaunchStepper:
         for i in range(n):
             attached = self.phase == ATTACHED
             f = self._f(1.0 if attached else 0.0)
-            y_new = method(f, y, h, k1)
+            y_new = method(f, y, h, k1, N_DYNAMIC)
             k1 = None
             if attached:
                 rates, d = evaluate(y_new, c, 1.0, full=True)
                 if d.separation_margin <= 0.0:
                     g0 = evaluate(y, c, 1.0, full=True)[1].separation_margin
                     tau, y_sep = locate_event(
-                        lambda y0, tau, f=f: method(f, y0, tau),
+                        lambda y0, tau, f=f: method(f, y0, tau, None, N_DYNAMIC),
                         lambda yy: evaluate(yy, c, 1.0, full=True)[1].separation_margin,
                         y, h, g0, d.separation_margin, y_new,
                     )
                     self._separate(self.t + i * h + tau, y_sep)
-                    y_new = method(self._f(0.0), y_sep, h - tau) if h - tau > 0.0 else y_sep
+                    y_new = method(self._f(0.0), y_sep, h - tau, None, N_DYNAMIC) if h - tau > 0.0 else y_sep
                 elif i == n - 1:
                     k1 = rates
             y = y_new
