@@ -14,7 +14,7 @@ from .params import (
     TrolleyParams,
     UavParams,
 )
-from .results import RESULT_FIELDS, UNITS, LaunchResult, Separation
+from .results import RESULT_FIELDS, UNITS, CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
 from .simulate import Run, reference, simulate
 from .stepper import ATTACHED, FREE, SETTLED, LaunchStepper, Sample
 
@@ -24,12 +24,15 @@ __all__ = [
     "RESULT_FIELDS",
     "SETTLED",
     "UNITS",
+    "CableBreak",
     "CatapultParams",
     "CylinderParams",
+    "EndStop",
     "EnvironmentParams",
     "LaunchResult",
     "LaunchStepper",
     "LauncherParams",
+    "PhysicsFaults",
     "PulleyParams",
     "ReceiverParams",
     "Run",

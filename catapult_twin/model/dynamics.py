@@ -49,11 +49,13 @@ class Derived(NamedTuple):
     separation_margin: float  #: event function: contact force / M (contact) or a (paper), m/s^2
 
 
-def evaluate(y, c: Coefficients, attached, xp=SCALAR, full: bool = False):
+def evaluate(y, c: Coefficients, attached, xp=SCALAR, full: bool = False, cable_intact=1.0):
     """State derivative (and with ``full`` the ``Derived`` values) in a phase.
 
     ``attached`` is 1.0 while the UAV rides the trolley, 0.0 for the trolley alone
-    (floats or arrays, so a batch can mix phases).
+    (floats or arrays, so a batch can mix phases). ``cable_intact`` 0.0 models a parted
+    cable (fault injection): no gas force reaches the trolley and the piston is taken to
+    rest against its end-stop, so the gas volume no longer changes.
     """
     s, v, p, temp = y[0], y[1], y[2], y[3]
     x = c.start_distance - s
@@ -61,9 +63,9 @@ def evaluate(y, c: Coefficients, attached, xp=SCALAR, full: bool = False):
     sin_b, cos_b = cab.sin_beta, cab.cos_beta
     dbeta_ds = -cab.dbeta_dx
     x_p = c.length0 - cab.length
-    v_p = v * sin_b
+    v_p = v * sin_b * cable_intact
 
-    f_p = (p - c.p0) * c.piston_area
+    f_p = (p - c.p0) * c.piston_area * cable_intact
     uav = attached * c.uav_mass
     m_sum = c.trolley_mass + uav
     vv = v * v

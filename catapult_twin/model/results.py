@@ -72,3 +72,20 @@ class EndStop:
     t: float  #: s
     x_p: float  #: piston travel, m
     v_p: float  #: piston speed at impact, m/s
+
+
+@dataclass(frozen=True)
+class CableBreak:
+    """The cable parted (fault injection): the trolley and UAV coast from here."""
+
+    t: float  #: s
+    s: float  #: trolley travel at the break, m
+    v: float  #: trolley speed at the break, m/s
+
+
+@dataclass(frozen=True)
+class PhysicsFaults:
+    """Physical failures a test can switch on (issue 7); none by default."""
+
+    cable_break_at: float = math.inf  #: trolley travel s at which the cable parts, m
+    uav_hang_up: bool = False  #: the UAV does not leave the trolley and brakes with it

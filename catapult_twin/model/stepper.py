@@ -17,7 +17,7 @@ from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 from .dynamics import N_DYNAMIC, Derived, evaluate
 from .integrators import METHODS
 from .params import CatapultParams
-from .results import EndStop, LaunchResult, Separation
+from .results import CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
 
 #: Phases of the physics (the node's state machine wraps them).
 ATTACHED, FREE, SETTLED = "attached", "free", "settled"
@@ -78,8 +78,11 @@ def locate_event(advance, g, y, h, g0, g1, y1):
 class LaunchStepper:
     """One launch from lock release, advanced in fixed steps of ``dt`` seconds."""
 
-    def __init__(self, params: CatapultParams, dt: float | None = None):
+    def __init__(self, params: CatapultParams, dt: float | None = None, faults: PhysicsFaults | None = None):
         self.params = params
+        self.faults = faults or PhysicsFaults()
+        self.cable_intact = 1.0
+        self.cable_break: CableBreak | None = None
         self.dt = params.solver.dt if dt is None else float(dt)
         self.c: Coefficients = coefficients(params, self.dt)
         self._method = METHODS[params.solver.method]
@@ -93,7 +96,7 @@ class LaunchStepper:
         self._final: tuple | None = None  # state when settled
         self._rates, d = evaluate(self.y, self.c, 1.0, full=True)
         self._peaks = _Peaks()
-        if d.separation_margin <= 0.0:
+        if d.separation_margin <= 0.0 and not self.faults.uav_hang_up:
             # The gas cannot push the trolley ahead of the UAV: it leaves at once (no launch).
             self._separate(0.0, self.y)
             self._rates, d = evaluate(self.y, self.c, 0.0, full=True)
@@ -102,8 +105,29 @@ class LaunchStepper:
 
     # --- stepping ---------------------------------------------------------------------
     def _f(self, attached: float):
-        c = self.c
-        return lambda y: evaluate(y, c, attached)
+        c, cable = self.c, self.cable_intact
+        return lambda y: evaluate(y, c, attached, cable_intact=cable)
+
+    @property
+    def _watch_separation(self) -> bool:
+        return self.phase == ATTACHED and self.cable_intact == 1.0 and not self.faults.uav_hang_up
+
+    @property
+    def _watch_settling(self) -> bool:
+        # After separation; with a fault that keeps the UAV on the trolley, from the fault on.
+        return self.phase == FREE or (self.phase == ATTACHED and (self.faults.uav_hang_up or self.cable_intact == 0.0))
+
+    def _break_cable(self, method, y, h, y_new, t0: float) -> tuple:
+        """Locate s = cable_break_at inside the substep, part the cable, finish the substep."""
+        s_break = self.faults.cable_break_at
+        f = self._f(1.0 if self.phase == ATTACHED else 0.0)
+        tau, y_b = locate_event(
+            lambda y0, tau: method(f, y0, tau, None, N_DYNAMIC), lambda yy: s_break - yy[0], y, h, s_break - y[0], s_break - y_new[0], y_new
+        )
+        self.cable_break = CableBreak(t=t0 + tau, s=y_b[0], v=y_b[1])
+        self.cable_intact = 0.0
+        f = self._f(1.0 if self.phase == ATTACHED else 0.0)
+        return method(f, y_b, h - tau, None, N_DYNAMIC) if h - tau > 0.0 else y_b
 
     def _separate(self, t: float, y: tuple) -> None:
         self.separation = Separation(t=t, s=y[0], v=y[1], p=y[2])
@@ -121,7 +145,9 @@ class LaunchStepper:
             f = self._f(1.0 if attached else 0.0)
             y_new = method(f, y, h, k1, N_DYNAMIC)
             k1 = None
-            if attached:
+            if self.cable_intact == 1.0 and y_new[0] >= self.faults.cable_break_at:
+                y_new = self._break_cable(method, y, h, y_new, self.t + i * h)
+            elif self._watch_separation:
                 rates, d = evaluate(y_new, c, 1.0, full=True)
                 if d.separation_margin <= 0.0:
                     g0 = evaluate(y, c, 1.0, full=True)[1].separation_margin
@@ -138,7 +164,7 @@ class LaunchStepper:
         self.y = y
         self.t += self.dt
         if k1 is None:
-            k1, d = evaluate(y, c, 0.0 if self.phase != ATTACHED else 1.0, full=True)
+            k1, d = evaluate(y, c, 0.0 if self.phase != ATTACHED else 1.0, full=True, cable_intact=self.cable_intact)
         self._rates = k1
         self._after_step(d)
         return self.sample
@@ -148,7 +174,7 @@ class LaunchStepper:
         was_settled = self.phase == SETTLED
         if self.end_stop is None and not (0.0 <= d.x_p <= self.c.stroke):
             self.end_stop = EndStop(t=t, x_p=d.x_p, v_p=d.v_p)
-        if self.phase == FREE:
+        if self._watch_settling:
             if abs(d.v) < SETTLE_SPEED and abs(d.a) < SETTLE_ACCEL:
                 if self._window is None:
                     self._window = t
