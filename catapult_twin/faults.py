@@ -1,0 +1,162 @@
+"""Fault injection (issue 7): what a test can switch on, and what each one does. ROS-free.
+
+The node declares one ROS parameter per ``FAULT_KEYS`` entry (``fault.*``, settable in any
+state) and asks this module what follows: the physics faults go to the stepper as
+``PhysicsFaults``, the sensor fault filters what is published, the others change the
+state machine's timing (charging that never completes, locks that do not open).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, fields
+from typing import Any
+
+from .model.results import PhysicsFaults
+
+#: Pressure sensor modes: only what is published changes, never the physics.
+SENSOR_MODES = ("ok", "dropout", "stuck", "noisy")
+
+#: A charge that has not completed after this many times its nominal duration (at full
+#: compressor flow) plus CHARGE_TIMEOUT_MARGIN seconds is a fault.
+CHARGE_TIMEOUT_FACTOR = 1.5
+CHARGE_TIMEOUT_MARGIN = 2.0  # s
+
+#: The trolley must have moved this far (m) within LOCK_RELEASE_TIMEOUT (s) of a release.
+LOCK_RELEASE_TIMEOUT = 1.0
+LOCK_RELEASE_MIN_TRAVEL = 0.001
+
+
+@dataclass(frozen=True)
+class FaultKey:
+    """One ``fault.*`` parameter."""
+
+    name: str
+    default: Any
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] | None = None
+
+
+FAULT_KEYS: tuple[FaultKey, ...] = (
+    FaultKey("fault.piston_gap", 0.0, "worn seal: radial piston gap from the next launch on, m (0 = off; max of this and cylinder.piston_gap)", 0.0, 0.005),
+    FaultKey("fault.valve_stuck_closed", False, "receiver valve never opens: CHARGING times out into FAULT"),
+    FaultKey("fault.lock_release_fails", False, "release accepted but the locks hold: FAULT after the lock timeout"),
+    FaultKey("fault.compressor_flow_factor", 1.0, "scales the compressor flow, - (0 = dead compressor: the charge times out)", 0.0, 1.0),
+    FaultKey("fault.pressure_sensor", "ok", "pressure sensor: ok | dropout (no messages) | stuck (last value) | noisy", choices=SENSOR_MODES),
+    FaultKey("fault.pressure_noise_std", 0.0, "standard deviation of the noisy sensor, Pa", 0.0, 1.0e7),
+    FaultKey("fault.seed", 0, "seed of the sensor noise", 0, 2**31 - 1),
+    FaultKey("fault.cable_break_at", 0.0, "the cable parts at this trolley travel, m (0 = never)", 0.0, 100.0),
+    FaultKey("fault.uav_hang_up", False, "the UAV does not leave the trolley and brakes with it"),
+)
+
+
+class FaultError(ValueError):
+    """A fault parameter is of the wrong type or out of range."""
+
+
+def check_fault(name: str, value: Any) -> Any:
+    """``value`` converted for fault key ``name``, or FaultError naming key, value and range."""
+    key = next((k for k in FAULT_KEYS if k.name == name), None)
+    if key is None:
+        raise FaultError(f"{name}: unknown fault key (fault keys: {', '.join(k.name for k in FAULT_KEYS)})")
+    kind = type(key.default)
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise FaultError(f"{name} = {value!r}: must be true or false")
+        return value
+    if kind is str:
+        if value not in key.choices:
+            raise FaultError(f"{name} = {value!r}: must be one of {' | '.join(key.choices)}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (kind is int and isinstance(value, float) and not value.is_integer()):
+        raise FaultError(f"{name} = {value!r}: must be a {'whole number' if kind is int else 'number'} in [{key.lo:g}, {key.hi:g}]")
+    value = kind(value)
+    if not math.isfinite(value) or not key.lo <= value <= key.hi:
+        raise FaultError(f"{name} = {value!r}: out of range, allowed [{key.lo:g}, {key.hi:g}]")
+    return value
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """The faults switched on (field names are the keys without ``fault.``)."""
+
+    piston_gap: float = 0.0
+    valve_stuck_closed: bool = False
+    lock_release_fails: bool = False
+    compressor_flow_factor: float = 1.0
+    pressure_sensor: str = "ok"
+    pressure_noise_std: float = 0.0
+    seed: int = 0
+    cable_break_at: float = 0.0
+    uav_hang_up: bool = False
+
+    @classmethod
+    def from_values(cls, values: dict[str, Any]) -> FaultConfig:
+        """From ``fault.*`` values (missing keys keep their defaults); FaultError on bad ones."""
+        kwargs = {}
+        for name, value in values.items():
+            if name.startswith("fault."):
+                kwargs[name[len("fault."):]] = check_fault(name, value)
+        return cls(**kwargs)
+
+    def physics(self) -> PhysicsFaults:
+        """What the stepper must model."""
+        return PhysicsFaults(cable_break_at=self.cable_break_at if self.cable_break_at > 0.0 else math.inf, uav_hang_up=self.uav_hang_up)
+
+    def active(self) -> list[tuple[str, str]]:
+        """(name, what a real launcher would show) of every fault switched on."""
+        out = []
+        default = FaultConfig()
+        messages = {
+            "piston_gap": f"worn piston seal: {self.piston_gap * 1e3:.2f} mm radial gap, expect lower launch speed",
+            "valve_stuck_closed": "receiver valve stuck closed: the cylinder will not pressurise",
+            "lock_release_fails": "trolley locks fail to release",
+            "compressor_flow_factor": f"compressor at {self.compressor_flow_factor * 100:.0f} % flow",
+            "pressure_sensor": f"pressure sensor {self.pressure_sensor}",
+            "cable_break_at": f"cable will part at {self.cable_break_at:.2f} m of travel",
+            "uav_hang_up": "UAV will hang up on the trolley",
+        }
+        for f in fields(self):
+            if f.name in messages and getattr(self, f.name) != getattr(default, f.name):
+                out.append((f"fault.{f.name}", messages[f.name]))
+        return out
+
+
+def charge_timeout(nominal_charge_s: float) -> float:
+    """Seconds after which a charge that has not completed is a fault."""
+    return CHARGE_TIMEOUT_FACTOR * nominal_charge_s + CHARGE_TIMEOUT_MARGIN
+
+
+class PressureSensor:
+    """The published pressure: the true one, or what a failing sensor shows.
+
+    One sensor lives as long as the node; ``configure`` changes its mode and keeps the
+    last good value, so ``stuck`` repeats what was shown before it stuck.
+    """
+
+    def __init__(self, mode: str = "ok", noise_std: float = 0.0, seed: int = 0):
+        self._last: float | None = None
+        self.configure(mode, noise_std, seed)
+
+    def configure(self, mode: str, noise_std: float = 0.0, seed: int = 0) -> None:
+        """Switch the mode (``SENSOR_MODES``); the noise restarts from ``seed``."""
+        if mode not in SENSOR_MODES:
+            raise FaultError(f"fault.pressure_sensor = {mode!r}: must be one of {' | '.join(SENSOR_MODES)}")
+        self.mode, self.noise_std = mode, noise_std
+        self._rng = random.Random(seed)
+
+    def read(self, true_pressure: float) -> float | None:
+        """What the sensor reports for ``true_pressure`` (Pa); None = no message (dropout)."""
+        if self.mode == "dropout":
+            return None
+        if self.mode == "stuck":
+            if self._last is None:
+                self._last = true_pressure
+            return self._last
+        self._last = true_pressure
+        if self.mode == "noisy":
+            return true_pressure + self._rng.gauss(0.0, self.noise_std)
+        return true_pressure
