@@ -704,12 +704,18 @@ class MavlinkLink(TwinObserver):
         self._send(self._mav.command_ack_encode(command, result, 0, 0, target[0], target[1]))
 
     def _command_text(self, command: str, result: CommandResult) -> None:
+        """STATUSTEXT of a command: ``Arm: SAFE -> CHARGING``, ``Release refused in SAFE: ...``."""
+        msg = result.message.strip()
+        if msg.lower().startswith(command.replace("_", " ")) or msg.lower().startswith(command):
+            text = msg[:1].upper() + msg[1:]  # the node's messages already name the command
+        elif result.accepted:
+            text = f"{command.capitalize()}: {msg}" if msg else command.capitalize()
+        else:
+            text = f"{command.capitalize()} refused: {msg}"
         if result.accepted:
             severity = COMMAND_SEVERITY.get(command, mav2.MAV_SEVERITY_INFO)
-            text = f"{command.capitalize()}: {result.message}" if result.message else command.capitalize()
         else:
             severity = mav2.MAV_SEVERITY_WARNING
-            text = f"{command.capitalize()} refused: {result.message}"
         self.statustext(severity, text)
 
     # --- misc -------------------------------------------------------------------------------

@@ -97,14 +97,15 @@ class FakeTwin:
             if self.busy:
                 result = CommandResult(False, "compressor busy, try again", retry_later=True)
             elif self.state != "SAFE":
-                result = CommandResult(False, f"arm only from SAFE (now {self.state})")
+                result = CommandResult(False, f"arm refused in {self.state}: arm is accepted only in SAFE")
             else:
                 result = CommandResult(True, "charging")
         elif command == "release":
-            result = CommandResult(self.state == "ARMED", "released" if self.state == "ARMED" else f"release only from ARMED (now {self.state})")
+            ok = self.state == "ARMED"
+            result = CommandResult(ok, "released" if ok else f"release refused in {self.state}: release is accepted only in ARMED")
         elif command == "abort":
             ok = self.state in ("CHARGING", "ARMED")
-            result = CommandResult(ok, "vented" if ok else f"abort only from CHARGING or ARMED (now {self.state})")
+            result = CommandResult(ok, "vented" if ok else f"abort refused in {self.state}: abort is accepted only in CHARGING or ARMED")
         else:
             result = CommandResult(False, f"unknown command {command}")
         self.link.on_command(command, source, result, self.clock.now())
