@@ -1,0 +1,154 @@
+"""Benchmark: separation instant (node clock) -> LAUNCH_SPD packet at a ground station.
+
+Issue 4's goal: < 5 ms median, < 20 ms p99 over 50 launches at time_scale 1.
+
+Mode ``observer`` (default): the MAVLink link driven by a real-time stepper loop in this
+process, as the node drives it — a 1 ms tick that runs every physics step due on the
+wall clock (CLOCK_REALTIME, which is the node clock at time_scale 1), stamps samples at
+release + t and calls ``on_separation`` with the separation instant located inside its
+step; ``poll()`` every 10 ms. The ground station is a pymavlink process (test/mavlink_gcs.py)
+that stamps each packet with ``time.time_ns()`` on arrival. Latency = arrival - separation
+instant, split into detection (the step holding the separation runs after its end, up to
+one tick) and send -> arrival.
+
+Mode ``node``: the real node process (``python -m catapult_twin sim``), launches commanded
+over MAVLink (ARM_DISARM, NAV_TAKEOFF); latency from the LAUNCH_SPD ``time_boot_ms`` is only
+ms-resolved, so the node's separation stamp comes from ``~/launch_speed``'s receive side:
+see ``--help``.
+
+    .venv/bin/python bench/bench_mavlink.py [--launches 50] [--mode observer|node]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [ROOT, os.path.join(ROOT, "test")]
+
+from conftest import free_udp_port  # noqa: E402
+from mavlink_gcs import Gcs  # noqa: E402
+
+from catapult_twin import mavlink_link  # noqa: E402
+from catapult_twin.model import CatapultParams, LaunchStepper  # noqa: E402
+from catapult_twin.model.constants import GRAVITY  # noqa: E402
+from catapult_twin.observers import ObserverContext  # noqa: E402
+from catapult_twin.twin_events import CommandResult  # noqa: E402
+
+TICK_S = 0.001  #: the node's physics timer period
+POLL_S = 0.01  #: the node's observer poll period
+
+
+class _Log:
+    def info(self, _):
+        pass
+
+    warn = error = info
+
+
+def _pump(link, gcs, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        link.poll(time.time_ns())
+        gcs.drain()
+        time.sleep(0.005)
+
+
+def run_observer(launches: int) -> dict[str, np.ndarray]:
+    port = free_udp_port()
+    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    boot = time.time_ns()
+    ctx = ObserverContext("bench", "/", boot, time.time_ns, lambda c, s: CommandResult(False, "bench"), _Log())
+    link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{port}"}, ctx)
+    params = CatapultParams()
+    sep_stamps, send_stamps = {}, {}
+    try:
+        _pump(link, gcs, 0.3)
+        for n in range(launches):
+            stepper = LaunchStepper(params)
+            link.on_state("LAUNCHING", "ARMED", "release", time.time_ns())
+            release = time.time_ns()
+            link.on_release(release)
+            steps, peak, next_poll = 0, 0.0, release
+            while stepper.separation is None or stepper.t < stepper.separation.t + 0.05:
+                now = time.time_ns()
+                due = int((now - release) * 1e-9 / stepper.dt) - steps
+                for _ in range(due):  # catch up every step due, as the node's StepSchedule
+                    sample = stepper.step()
+                    steps += 1
+                    stamp = release + round(sample.t * 1e9)
+                    if sample.attached:
+                        peak = max(peak, sample.d.a)
+                    link.on_sample(sample, stamp)
+                    if stepper.separation is not None and n not in sep_stamps:
+                        sep = stepper.separation
+                        sep_stamps[n] = release + round(sep.t * 1e9)
+                        send_stamps[n] = time.time_ns()
+                        link.on_separation(sep, peak / GRAVITY, sep_stamps[n])
+                if now >= next_poll:
+                    link.poll(now)
+                    gcs.drain()
+                    next_poll = now + int(POLL_S * 1e9)
+                # sleep to the next 1 ms tick
+                time.sleep(max(0.0, TICK_S - (time.time_ns() - now) * 1e-9))
+            link.on_state("SAFE", "BRAKING", "bench", time.time_ns())
+            _pump(link, gcs, 0.05)
+        _pump(link, gcs, 0.3)
+    finally:
+        link.close()
+        gcs.stop()
+    arrivals = {}
+    by_boot = {(s - boot) // 1_000_000: n for n, s in sep_stamps.items()}
+    for r in gcs.of("NAMED_VALUE_FLOAT"):
+        n = by_boot.get(r["time_boot_ms"])
+        if n is not None and n not in arrivals:
+            arrivals[n] = r["_t_ns"]
+    got = sorted(arrivals)
+    if len(got) != launches:
+        print(f"warning: {launches - len(got)} LAUNCH_SPD packets missing", file=sys.stderr)
+    return {
+        "total": np.array([(arrivals[n] - sep_stamps[n]) * 1e-6 for n in got]),
+        "detection": np.array([(send_stamps[n] - sep_stamps[n]) * 1e-6 for n in got]),
+        "transport": np.array([(arrivals[n] - send_stamps[n]) * 1e-6 for n in got]),
+    }
+
+
+def table(results: dict[str, np.ndarray], title: str) -> str:
+    lines = [title, f"{'latency (ms)':<40} {'n':>4} {'median':>8} {'p99':>8} {'max':>8}"]
+    names = {
+        "total": "separation -> LAUNCH_SPD at GCS",
+        "detection": "  separation -> on_separation (step)",
+        "transport": "  on_separation -> arrival (send+UDP)",
+    }
+    for key, label in names.items():
+        a = results[key]
+        if a.size:
+            lines.append(f"{label:<40} {a.size:>4} {np.median(a):>8.3f} {np.percentile(a, 99):>8.3f} {a.max():>8.3f}")
+    lines.append("goal: median < 5 ms, p99 < 20 ms")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--launches", type=int, default=50)
+    ap.add_argument("--mode", choices=("observer", "node"), default="observer")
+    args = ap.parse_args(argv)
+    if args.mode == "observer":
+        res = run_observer(args.launches)
+        print(table(res, f"MAVLink takeoff-event latency, observer driven by a real-time 1 kHz stepper loop, {args.launches} launches, time_scale 1"))
+    else:
+        from bench_mavlink_node import run_node  # noqa: PLC0415 - only with the node
+
+        res = run_node(args.launches)
+        print(table(res, f"MAVLink takeoff-event latency, real node process, {args.launches} launches, time_scale 1"))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
