@@ -143,7 +143,7 @@ def main(argv=None) -> int:
         res = run_observer(args.launches)
         print(table(res, f"MAVLink takeoff-event latency, observer driven by a real-time 1 kHz stepper loop, {args.launches} launches, time_scale 1"))
     else:
-        from bench_mavlink_node import run_node  # noqa: PLC0415 - only with the node
+        from bench_mavlink_node import run_node  # only with the node
 
         res = run_node(args.launches)
         print(table(res, f"MAVLink takeoff-event latency, real node process, {args.launches} launches, time_scale 1"))
