@@ -11,12 +11,15 @@ that stamps each packet with ``time.time_ns()`` on arrival. Latency = arrival - 
 instant, split into detection (the step holding the separation runs after its end, up to
 one tick) and send -> arrival.
 
-Mode ``node``: the real node process (``python -m catapult_twin sim``), launches commanded
-over MAVLink (ARM_DISARM, NAV_TAKEOFF); latency from the LAUNCH_SPD ``time_boot_ms`` is only
-ms-resolved, so the node's separation stamp comes from ``~/launch_speed``'s receive side:
-see ``--help``.
+Mode ``node``: the real node process (``python -m catapult_twin sim`` at time_scale 1)
+with its MAVLink link to the ground-station process; each launch is commanded over
+MAVLink (ARM_DISARM 1, NAV_TAKEOFF) and reset over the ROS service. The separation
+instant (ns) is the header stamp of ``~/launch_report`` (= separation time on the node
+clock, which at time_scale 1 is CLOCK_REALTIME like the GCS's arrival stamps). To keep
+50 launches short, ``solver.t_max`` is 1 s (the launch ends 1 s after release instead of
+at settling) and the compressor is fast; neither changes the path to separation.
 
-    .venv/bin/python bench/bench_mavlink.py [--launches 50] [--mode observer|node]
+    .venv/bin/python bench/bench_mavlink.py [--launches 50] [--mode observer|node|both] [--root DIR]
 """
 
 from __future__ import annotations
@@ -119,6 +122,78 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
     }
 
 
+def run_node(launches: int, root: str) -> dict[str, np.ndarray]:
+    import signal
+    import subprocess
+
+    from conftest import ros_environment
+
+    domain = int(os.environ.get("CATAPULT_TEST_DOMAIN", "42")) + 9
+    env = ros_environment(domain)
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "AMENT_PREFIX_PATH")})
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from pymavlink.dialects.v20 import common as mav2
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_srvs.srv import Trigger
+
+    port = free_udp_port()
+    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "catapult_twin", "sim", "--ros-args", "-p", f"mavlink.url:=udpout:127.0.0.1:{port}",
+         "-p", "compressor.free_air_flow:=10.0", "-p", "solver.t_max:=1.0", "-p", "time_scale:=1.0"],
+        cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    rclpy.init()
+    node = rclpy.create_node("bench_mavlink")
+    reports: list[int] = []
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(
+        DiagnosticArray, "/catapult/launch_report",
+        lambda m: reports.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec), qos,
+    )
+    reset = node.create_client(Trigger, "/catapult/reset")
+
+    def wait(until, what, timeout=30.0):
+        deadline = time.monotonic() + timeout
+        while not until():
+            if time.monotonic() > deadline or proc.poll() is not None:
+                raise RuntimeError(f"node bench: no {what} (node exit status {proc.poll()})")
+            gcs.drain(wait=0.002)
+            rclpy.spin_once(node, timeout_sec=0.0)
+
+    sep_ns, arrive_ns = [], []
+    try:
+        wait(lambda: gcs.of("HEARTBEAT"), "heartbeat", 60.0)
+        wait(lambda: reset.service_is_ready(), "reset service", 60.0)
+        for _ in range(launches):
+            n_nvf, n_rep, n_ack = len(gcs.of("NAMED_VALUE_FLOAT")), len(reports), len(gcs.of("COMMAND_ACK"))
+            gcs.command_long(1, 1, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            wait(lambda n=n_ack: len(gcs.of("COMMAND_ACK")) > n, "ARM ack")
+            hb = len(gcs.of("HEARTBEAT"))
+            wait(lambda h=hb: any(r["custom_mode"] == 2 for r in gcs.of("HEARTBEAT")[h - 1:]), "ARMED")
+            gcs.command_long(1, 1, mav2.MAV_CMD_NAV_TAKEOFF)
+            wait(lambda n=n_nvf: len(gcs.of("NAMED_VALUE_FLOAT")) > n, "LAUNCH_SPD")
+            wait(lambda n=n_rep: len(reports) > n, "launch report")
+            arrive_ns.append(gcs.of("NAMED_VALUE_FLOAT")[-1]["_t_ns"])
+            sep_ns.append(reports[-1])
+            future = reset.call_async(Trigger.Request())
+            wait(lambda f=future: f.done(), "reset")
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        gcs.stop()
+    total = (np.array(arrive_ns) - np.array(sep_ns)) * 1e-6
+    return {"total": total, "detection": np.array([]), "transport": np.array([])}
+
+
 def table(results: dict[str, np.ndarray], title: str) -> str:
     lines = [title, f"{'latency (ms)':<40} {'n':>4} {'median':>8} {'p99':>8} {'max':>8}"]
     names = {
@@ -137,16 +212,20 @@ def table(results: dict[str, np.ndarray], title: str) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--launches", type=int, default=50)
-    ap.add_argument("--mode", choices=("observer", "node"), default="observer")
+    ap.add_argument("--mode", choices=("observer", "node", "both"), default="both")
+    ap.add_argument("--root", default=ROOT, help="package tree the node process runs from (default: this worktree)")
     args = ap.parse_args(argv)
-    if args.mode == "observer":
+    if args.mode in ("observer", "both"):
         res = run_observer(args.launches)
-        print(table(res, f"MAVLink takeoff-event latency, observer driven by a real-time 1 kHz stepper loop, {args.launches} launches, time_scale 1"))
-    else:
-        from bench_mavlink_node import run_node  # only with the node
-
-        res = run_node(args.launches)
-        print(table(res, f"MAVLink takeoff-event latency, real node process, {args.launches} launches, time_scale 1"))
+        print(table(res, f"MAVLink takeoff-event latency, link driven by a real-time 1 kHz stepper loop (no node), {args.launches} launches, time_scale 1"))
+    if args.mode in ("node", "both"):
+        try:
+            import catapult_twin.node  # noqa: F401
+        except ImportError:
+            print("node mode skipped: catapult_twin.node is not on this branch")
+            return 0
+        res = run_node(args.launches, args.root)
+        print(table(res, f"MAVLink takeoff-event latency, real node process over UDP loopback, {args.launches} launches, time_scale 1"))
     return 0
 
 
