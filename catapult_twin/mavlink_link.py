@@ -30,6 +30,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav2
 
+from . import __version__
 from .mavlink_transport import Endpoint, Transport, monotonic, open_transport, parse_url
 from .model import CatapultParams, LaunchResult, Sample, Separation
 from .observers import ObserverContext, ParamSpec
@@ -87,6 +88,10 @@ RECONNECT_MIN_S = 0.25
 RECONNECT_MAX_S = 4.0
 #: A retransmitted COMMAND_LONG (confirmation > 0) within this window is answered from the cache, s.
 COMMAND_CACHE_S = 3.0
+#: Entries of that cache before old ones are pruned.
+ACK_CACHE_MAX = 256
+#: Most state-machine commands (ARM_DISARM, NAV_TAKEOFF) run per poll(); more are TEMPORARILY_REJECTED.
+COMMANDS_PER_POLL = 4
 #: STATUSTEXT text field, bytes (MAVLink 2 chunks longer texts with id/chunk_seq).
 STATUSTEXT_LEN = 50
 #: Longest text sent, in chunks (longer reasons are cut).
@@ -98,6 +103,15 @@ SIGNING_EPOCH_S = 1420070400
 SIGNING_TICKS_PER_S = 100_000
 #: pymavlink's reason text for a message dropped by signing.
 _SIGNATURE_REASON = "Invalid signature"
+
+#: AUTOPILOT_VERSION.capabilities: MAVLink 2, COMMAND_INT, parameters as floats.
+CAPABILITIES = (
+    mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mav2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+)
+#: flight_sw_version's release type byte (FIRMWARE_VERSION_TYPE_DEV: a twin, not flight software).
+FIRMWARE_VERSION_TYPE_DEV = mav2.FIRMWARE_VERSION_TYPE_DEV
+#: The one (read-only) parameter offered to ground stations: our system id.
+PARAM_SYSID = "SYSID_THISMAV"
 
 #: Commands from COMMAND_LONG/COMMAND_INT this link maps onto the state machine.
 CMD_ARM_DISARM = mav2.MAV_CMD_COMPONENT_ARM_DISARM
@@ -309,9 +323,13 @@ class MavlinkLink(TwinObserver):
                 "commands_unsupported",
                 "commands_other_target",
                 "read_budget_exhausted",
+                "commands_rate_limited",
+                "param_set_refused",
                 "hook_errors",
             )
         }
+        self._errors_logged: set[str] = set()
+        self._commands_this_poll = 0
         self._gcs_heartbeat_at: float | None = None  # monotonic s
         self._gcs_id: tuple[int, int] | None = None
         self._try_open()
@@ -590,6 +608,7 @@ class MavlinkLink(TwinObserver):
         if t is None:
             return
         deadline = time.perf_counter() + READ_BUDGET_S
+        self._commands_this_poll = 0
         for _ in range(READ_MAX_CHUNKS):
             data = t.read()
             if data is None:
@@ -639,6 +658,32 @@ class MavlinkLink(TwinObserver):
                 self._gcs_id = (msg.get_srcSystem(), msg.get_srcComponent())
         elif mtype in ("COMMAND_LONG", "COMMAND_INT"):
             self._command(msg, mtype, stamp_ns)
+        elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET", "MISSION_REQUEST_LIST"):
+            if self._for_us(msg.target_system, msg.target_component):
+                self._ground_station_setup(msg, mtype)
+
+    def _ground_station_setup(self, msg, mtype: str) -> None:
+        """What QGroundControl asks at connect, answered so it completes its set-up.
+
+        One read-only parameter (a vehicle with none leaves QGroundControl's parameter
+        download unfinished) and an empty mission, fence and rally list.
+        """
+        if mtype == "MISSION_REQUEST_LIST":
+            src = (msg.get_srcSystem(), msg.get_srcComponent())
+            self._send(self._mav.mission_count_encode(src[0], src[1], 0, getattr(msg, "mission_type", 0)))
+            return
+        if mtype == "PARAM_REQUEST_READ":
+            name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "replace")
+            if msg.param_index not in (-1, 0) or (msg.param_index == -1 and name != PARAM_SYSID):
+                return  # unknown parameter: no answer (MAVLink parameter protocol)
+        elif mtype == "PARAM_SET":
+            self.counts["param_set_refused"] += 1  # read-only: the answer carries the unchanged value
+        self._send(self._mav.param_value_encode(PARAM_SYSID.encode(), float(self.settings.system_id), mav2.MAV_PARAM_TYPE_REAL32, 1, 0))
+
+    def _autopilot_version(self) -> None:
+        major, minor, patch = (int(x) for x in [*__version__.split("."), "0", "0"][:3])
+        sw = (major << 24) | (minor << 16) | (patch << 8) | FIRMWARE_VERSION_TYPE_DEV
+        self._send(self._mav.autopilot_version_encode(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0))
 
     def _for_us(self, target_system: int, target_component: int) -> bool:
         """MAVLink routing: ours or broadcast (0)."""
@@ -659,6 +704,20 @@ class MavlinkLink(TwinObserver):
             # A retransmission (our ACK was lost): answer again, do not act twice.
             self._ack(cmd, cached[1], src)
             return
+        if (cmd == mav2.MAV_CMD_REQUEST_MESSAGE and msg.param1 == float(mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)) or (
+            cmd == mav2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+        ):
+            self._ack(cmd, mav2.MAV_RESULT_ACCEPTED, src)
+            self._autopilot_version()
+            return
+        if cmd in (CMD_ARM_DISARM, CMD_TAKEOFF):
+            self._commands_this_poll += 1
+            if self._commands_this_poll > COMMANDS_PER_POLL:
+                # A command flood (e.g. arm repeated, each one an arm-time prediction) must not
+                # stall the executor: answer "not now" without running the state machine.
+                self.counts["commands_rate_limited"] += 1
+                self._ack(cmd, mav2.MAV_RESULT_TEMPORARILY_REJECTED, src)
+                return
         if cmd == CMD_ARM_DISARM:
             p1 = msg.param1
             if p1 == 1.0:
@@ -693,6 +752,8 @@ class MavlinkLink(TwinObserver):
         else:
             code = mav2.MAV_RESULT_DENIED
         self.counts["commands_accepted" if code == mav2.MAV_RESULT_ACCEPTED else "commands_refused"] += 1
+        if len(self._ack_cache) >= ACK_CACHE_MAX:
+            self._ack_cache = {k: v for k, v in self._ack_cache.items() if now - v[0] <= COMMAND_CACHE_S}
         self._ack_cache[key] = (now, code)
         self._ack(cmd, code, src)
         if result is None:
@@ -721,7 +782,10 @@ class MavlinkLink(TwinObserver):
     # --- misc -------------------------------------------------------------------------------
     def _hook_error(self, where: str, exc: Exception) -> None:
         self.counts["hook_errors"] += 1
-        self._log("error", f"MAVLink link: error in {where}: {type(exc).__name__}: {exc}")
+        first = where not in self._errors_logged
+        self._errors_logged.add(where)
+        if first:  # once per place: a repeating error must not flood the log
+            self._log("error", f"MAVLink link: error in {where}: {type(exc).__name__}: {exc} (further ones counted)")
 
     def _log(self, level: str, text: str) -> None:
         logger = self.context.logger

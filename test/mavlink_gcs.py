@@ -47,6 +47,8 @@ def _child(url: str, key: bytes | None, heartbeat: bool, out_q, cmd_q) -> None: 
                     conn.write(cmd[1])
                 elif kind == "command_long":
                     conn.mav.command_long_send(*cmd[1])
+                elif kind == "send":  # any message: ("send", "param_request_list", args)
+                    getattr(conn.mav, cmd[1] + "_send")(*cmd[2])
                 elif kind == "heartbeat":
                     heartbeat = bool(cmd[1])
         except queue.Empty:
@@ -119,6 +121,10 @@ class Gcs:
 
     def command_long(self, target_system: int, target_component: int, command: int, param1: float = 0.0, confirmation: int = 0) -> None:
         self._cmd.put(("command_long", (target_system, target_component, command, confirmation, param1, 0, 0, 0, 0, 0, 0)))
+
+    def send(self, name: str, *args) -> None:
+        """Send any message by its pymavlink name, e.g. ``send("param_request_list", 1, 1)``."""
+        self._cmd.put(("send", name, args))
 
     def raw(self, data: bytes) -> None:
         self._cmd.put(("raw", bytes(data)))

@@ -417,6 +417,66 @@ def test_fault_and_long_reason_statustext(rig):
     assert "".join(c["text"] for c in chunks) == want
 
 
+def test_ground_station_setup_as_qgroundcontrol_asks(rig):
+    """AUTOPILOT_VERSION on request, one read-only parameter, empty mission lists: QGC's connect sequence completes."""
+    clock, twin, started = rig
+    port = free_udp_port()
+    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
+    gcs.command_long(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+    gcs.send("param_request_list", SYS, COMP)
+    gcs.send("param_set", SYS, COMP, b"SYSID_THISMAV", 7.0, mav2.MAV_PARAM_TYPE_REAL32)
+    gcs.send("param_request_read", SYS, COMP, b"NO_SUCH_PARAM", -1)
+    gcs.send("mission_request_list", SYS, COMP, mav2.MAV_MISSION_TYPE_FENCE)
+    pump(link, clock, gcs, lambda: gcs.of("AUTOPILOT_VERSION") and len(gcs.of("PARAM_VALUE")) >= 2 and gcs.of("MISSION_COUNT"), "set-up answers")
+    assert acks(gcs, mav2.MAV_CMD_REQUEST_MESSAGE) == [mav2.MAV_RESULT_ACCEPTED]
+    assert gcs.of("AUTOPILOT_VERSION")[0]["capabilities"] & mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    pv = gcs.of("PARAM_VALUE")
+    assert all(r["param_id"] == "SYSID_THISMAV" and r["param_value"] == float(SYS) and r["param_count"] == 1 for r in pv)
+    mc = gcs.of("MISSION_COUNT")[0]
+    assert mc["count"] == 0 and mc["mission_type"] == mav2.MAV_MISSION_TYPE_FENCE and mc["target_system"] == GCS_SYSTEM
+    assert twin.calls == []  # none of this touches the state machine
+    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 2, "one more heartbeat")
+    assert len(gcs.of("PARAM_VALUE")) == 2  # the unknown parameter got no answer
+
+
+def test_command_flood_is_rate_limited(rig):
+    """A datagram of 20 ARM commands: at most COMMANDS_PER_POLL reach the state machine, the rest are told 'not now'."""
+    clock, twin, _ = rig
+    port = free_udp_port()
+    link = make_link(twin, f"udpin:127.0.0.1:{port}")
+    frames = b"".join(
+        _frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0))
+        for _ in range(20)
+    )
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.bind(("127.0.0.1", 0))
+    tx.settimeout(0.05)
+    results = []
+    try:
+        tx.sendto(frames, ("127.0.0.1", port))
+        parser = mav2.MAVLink(None)
+        deadline = time.monotonic() + DEADLINE_S
+        while len(results) < 20 and time.monotonic() < deadline:
+            link.poll(clock.now())
+            try:
+                data = tx.recv(65536)
+            except TimeoutError:
+                continue
+            for m in parser.parse_buffer(data) or []:
+                if m.get_type() == "COMMAND_ACK":
+                    results.append(m.result)
+    finally:
+        tx.close()
+    assert len(twin.calls) == 4  # COMMANDS_PER_POLL: the first arms, the next three are refused by the twin
+    assert results[0] == mav2.MAV_RESULT_ACCEPTED
+    assert results[1:4] == [mav2.MAV_RESULT_DENIED] * 3
+    assert results[4:] == [mav2.MAV_RESULT_TEMPORARILY_REJECTED] * 16
+    assert link.diagnostics()[0].values["commands_rate_limited"] == "16"
+
+
 # --- signing -----------------------------------------------------------------------------------
 def _frame(msg, key: bytes | None = None, timestamp: int | None = None, src=(GCS_SYSTEM, GCS_COMPONENT)) -> bytes:
     """Pack a message here (not through the link) as a GCS would, signed with ``key`` if given."""
