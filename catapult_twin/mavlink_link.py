@@ -285,7 +285,6 @@ class MavlinkLink(TwinObserver):
         self._transport: Transport | None = None
         self._next_open = 0.0  # monotonic s
         self._backoff = RECONNECT_MIN_S
-        self._open_attempts = 0
         self._open_failures = 0
         self._opens = 0
         self._link_error = ""
@@ -301,7 +300,6 @@ class MavlinkLink(TwinObserver):
         self._separation_ns = 0
         self._takeoff_sent = False
         self._last_sample: Sample | None = None
-        self._last_stamp_ns = context.boot_ns
         # command handling
         self._own_command: str | None = None  # set while our own request() runs
         self._own_reported = False
@@ -339,7 +337,6 @@ class MavlinkLink(TwinObserver):
         now = monotonic()
         if now < self._next_open:
             return
-        self._open_attempts += 1
         try:
             self._transport = open_transport(self.endpoint, self.settings.system_id, self.settings.component_id)
         except Exception as exc:  # OSError (refused, in use), ImportError (no pyserial), SerialException
@@ -550,7 +547,6 @@ class MavlinkLink(TwinObserver):
 
     def poll(self, stamp_ns: int) -> None:
         try:
-            self._last_stamp_ns = stamp_ns
             self._service_transport()
             self._read(stamp_ns)
             due, self._next_periodic_ns = _schedule(self._next_periodic_ns, stamp_ns, HEARTBEAT_PERIOD_NS)
