@@ -691,3 +691,13 @@ def _sep():
     from catapult_twin.model import Separation
 
     return Separation(t=0.4, s=3.0, v=17.5, p=5e5)
+
+
+def test_missing_serial_device_is_retried_not_fatal(rig):
+    clock, twin, _ = rig
+    link = make_link(twin, "/dev/catapult_twin_no_such_tty,57600")
+    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 2, "two failed opens")
+    diag = link.diagnostics()[0]
+    assert diag.level == 2 and diag.values["link_up"] == "false" and diag.values["hook_errors"] == "0"
+    link.on_fault("test", "while the radio is missing", clock.now())  # sending while down: dropped, counted
+    assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
