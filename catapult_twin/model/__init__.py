@@ -3,6 +3,7 @@
 Pure Python + numpy (+ scipy for root finding): nothing here imports ROS, MAVLink or MCAP.
 """
 
+from .batch import BatchResult, DesignBatch, design_batch, simulate_batch
 from .params import (
     CatapultParams,
     CylinderParams,
@@ -24,8 +25,10 @@ __all__ = [
     "RESULT_FIELDS",
     "SETTLED",
     "UNITS",
+    "BatchResult",
     "CatapultParams",
     "CylinderParams",
+    "DesignBatch",
     "EnvironmentParams",
     "LaunchResult",
     "LaunchStepper",
@@ -38,6 +41,8 @@ __all__ = [
     "SolverParams",
     "TrolleyParams",
     "UavParams",
+    "design_batch",
     "reference",
     "simulate",
+    "simulate_batch",
 ]
