@@ -17,6 +17,8 @@ from . import __version__
 COMMANDS = {
     "simulate": ("catapult_twin.commands.simulate", "run one launch offline and print its LaunchResult"),
     "design": ("catapult_twin.commands.design", "find the charge pressure for a target launch speed"),
+    "reproduce": ("catapult_twin.commands.reproduce", "reproduce the paper's Figures 6-12 (PNG) and its claims table"),
+    "sweep": ("catapult_twin.commands.sweep", "grid over one or two parameters: CSV of every LaunchResult field and a PNG"),
     "sim": ("catapult_twin.node_main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
 }
 

@@ -442,13 +442,18 @@ def _speeds(params_list: Sequence[CatapultParams], gauges: np.ndarray) -> np.nda
 
 
 def design_batch(
-    params_list: Sequence[CatapultParams], target_speed, xtol: float = 1.0, max_iter: int = 100
+    params_list: Sequence[CatapultParams],
+    target_speed,
+    xtol: float = 1.0,
+    max_iter: int = 100,
+    progress: Callable[[int], None] | None = None,
 ) -> DesignBatch:
     """Charge pressure (Pa gauge, to ``xtol`` Pa) giving ``target_speed`` (m/s, scalar or per config).
 
     Vectorised Illinois (regula falsi) on [design.LOWEST_PRESSURE, receiver.max_pressure_gauge],
     each iteration one batch run to separation of the configurations not yet converged.
     The scalar counterpart is ``design.design_pressure`` (which raises where this gives NaN).
+    ``progress(k)`` is called with the number of configurations settled (solved or out of reach) per iteration.
     """
     params_list = list(params_list)
     n = len(params_list)
@@ -464,6 +469,8 @@ def design_batch(
     exact = reachable & (f_lo >= 0.0)  # already fast enough at the lowest pressure
     root[exact] = lo[exact]
     todo = np.nonzero(reachable & ~exact & (f_hi != 0.0))[0]
+    if progress is not None:
+        progress(n - todo.size)
     side = np.zeros(n, dtype=np.int8)
     for _ in range(max_iter):
         if todo.size == 0:
@@ -487,6 +494,8 @@ def design_batch(
         est = np.where(np.isfinite(est) & (lo[todo] <= est) & (est <= hi[todo]), est, 0.5 * (lo[todo] + hi[todo]))
         root[todo] = np.where(hit, x, np.where(conv, est, x))
         todo = todo[~conv]
+        if progress is not None:
+            progress(int(conv.sum()))
     designed = tuple(with_pressure(p, g) if ok else p for p, g, ok in zip(params_list, root, reachable, strict=True))
     speeds = np.full(n, np.nan)
     ok = np.nonzero(reachable)[0]

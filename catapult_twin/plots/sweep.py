@@ -1,0 +1,54 @@
+"""Sweep plots: lines over one key, heat maps of launch speed and peak g over two."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..sweep import Sweep
+from . import pyplot
+
+#: The two quantities a sweep plot shows: (LaunchResult field, label with unit).
+SHOWN = (("launch_speed", "launch speed, m/s"), ("peak_launch_accel_g", "peak UAV acceleration, g"))
+
+
+def _title(sweep: Sweep) -> str:
+    if sweep.target_speed is None:
+        return "sweep"
+    return f"sweep, charge pressure solved for {sweep.target_speed:g} m/s"
+
+
+def plot_sweep(sweep: Sweep, path: str | Path, dpi: int = 100) -> Path:
+    """PNG of the sweep: one key -> line plots; two keys -> heat maps (NaN cells blank)."""
+    plt = pyplot()
+    path = Path(path)
+    res = sweep.result
+    extra = sweep.charge_pressure_gauge is not None
+    panels = len(SHOWN) + (1 if extra else 0)
+    fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels, 4.2))
+    quantities = [(getattr(res, f), label) for f, label in SHOWN]
+    if extra:
+        quantities.append((sweep.charge_pressure_gauge / 1e6, "charge pressure, MPa (gauge)"))
+    if len(sweep.axes) == 1:
+        x = sweep.axes[0]
+        for ax, (values, label) in zip(axes, quantities, strict=True):
+            ax.plot(x.values, values, "o-" if len(x.values) <= 40 else "-", label=label.split(",")[0])
+            ax.set_xlabel(x.label)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+    else:
+        ax0, ax1 = sweep.axes
+        for ax, (values, label) in zip(axes, quantities, strict=True):
+            z = np.ma.masked_invalid(values.reshape(sweep.shape).T)  # rows: second key, columns: first key
+            mesh = ax.pcolormesh(ax0.values, ax1.values, z, shading="nearest", cmap="viridis")
+            fig.colorbar(mesh, ax=ax, label=label)
+            ax.set_xlabel(ax0.label)
+            ax.set_ylabel(ax1.label)
+            ax.set_title(label.split(",")[0])
+    fig.suptitle(_title(sweep), fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
