@@ -325,8 +325,11 @@ class _Outputs:
         self.settled[gid] = run.settled_now[idx]
 
 
-def _assemble(params: Sequence[CatapultParams], o: _Outputs) -> BatchResult:
-    """The BatchResult from the raw values: ``stepper.launch_result`` elementwise."""
+def _assemble(params: Sequence[CatapultParams], o: _Outputs, to_separation: bool = False) -> BatchResult:
+    """The BatchResult from the raw values: ``stepper.launch_result`` elementwise.
+
+    ``to_separation``: the runs stopped at separation, so the braking fields are NaN.
+    """
     v = o.values
     uav = np.array([p.uav.mass for p in params])
     m = np.array([p.trolley.mass for p in params])
@@ -352,10 +355,10 @@ def _assemble(params: Sequence[CatapultParams], o: _Outputs) -> BatchResult:
         launch_speed=np.where(sep, v["sep_v"], nan),
         separation_time=np.where(sep, v["sep_t"], nan),
         separation_travel=np.where(sep, v["sep_s"], nan),
-        braking_distance=np.where(sep, np.maximum(v["max_s_after"], v["sep_s"]) - v["sep_s"], nan),
+        braking_distance=np.where(sep & (not to_separation), np.maximum(v["max_s_after"], v["sep_s"]) - v["sep_s"], nan),
         settle_time=np.where(sep & o.settled, v["settle_start"] - v["sep_t"], nan),
         peak_launch_accel_g=v["launch_accel"] / GRAVITY,
-        peak_trolley_decel=np.where(sep, v["trolley_decel"], nan),
+        peak_trolley_decel=np.where(sep & (not to_separation), v["trolley_decel"], nan),
         peak_piston_accel=v["piston_accel"],
         peak_cable_tension=v["tension"],
         pressure_at_separation=np.where(sep, v["sep_p"], nan),
@@ -381,7 +384,8 @@ def simulate_batch(
 
     ``dt`` overrides every ``solver.dt`` (s). ``until="separation"`` stops each launch at the
     end of the step in which the UAV leaves (as ``design.launch_speed`` does): the launch
-    fields are final, the braking and settling fields are NaN or partial.
+    fields are final, the braking fields (braking_distance, peak_trolley_decel, settle_time)
+    are NaN, and the run-wide extrema and integrals cover release to separation.
     ``progress(k)`` is called with the number of configurations that finished in a step.
     Configurations with different ``solver.method``/``geometry``/``separation`` run in groups.
     """
@@ -401,7 +405,7 @@ def simulate_batch(
             ids = np.asarray(idx)
             run = _Run([params_list[i] for i in idx], ids, dts[ids], until)
             _drive(run, out, progress)
-    return _assemble(params_list, out)
+    return _assemble(params_list, out, to_separation=until == "separation")
 
 
 def _drive(run: _Run, out: _Outputs, progress) -> None:
