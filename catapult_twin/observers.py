@@ -21,7 +21,7 @@ from typing import Any
 from .twin_events import CommandRequest, TwinObserver
 
 #: Modules of the plug-ins the node loads, in order.
-PLUGINS: list[str] = []
+PLUGINS: list[str] = ["catapult_twin.launch_log"]
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,59 @@
+"""Names of launch log files: ``<node>_<counter>_<UTC time>.mcap``.
+
+Example: ``catapult_00012_20261212T142233Z.mcap`` — node ``catapult``, the 12th launch
+file in its directory, armed at 14:22:33 UTC. While a launch is being written the file is
+``<name>.mcap.part``; it is renamed when complete, so a ``.mcap`` name is always a complete
+file. The counter continues after the highest counter of any launch file (finished or
+``.part``) already in the directory, so names never repeat and sort by counter.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+from pathlib import Path
+
+SUFFIX = ".mcap"
+PART_SUFFIX = ".mcap.part"
+COUNTER_DIGITS = 5
+
+_NAME = re.compile(r"^(?P<node>[A-Za-z0-9_]+?)_(?P<counter>\d+)_(?P<utc>\d{8}T\d{6}Z)\.mcap(?P<part>\.part)?$")
+
+
+def file_name(node: str, counter: int, when: _dt.datetime) -> str:
+    """Finished name of launch ``counter`` of ``node`` armed at ``when`` (converted to UTC)."""
+    utc = when.astimezone(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    safe = re.sub(r"[^A-Za-z0-9_]", "_", node) or "catapult"
+    return f"{safe}_{counter:0{COUNTER_DIGITS}d}_{utc}{SUFFIX}"
+
+
+def parse_name(name: str) -> tuple[str, int, str, bool] | None:
+    """(node, counter, utc, is_part) of a launch file name, None for any other name."""
+    m = _NAME.match(name)
+    if not m:
+        return None
+    return m["node"], int(m["counter"]), m["utc"], m["part"] is not None
+
+
+def highest_counter(directory: Path) -> int:
+    """Largest counter of launch files (finished or .part) in ``directory``, 0 if none."""
+    best = 0
+    try:
+        names = [p.name for p in directory.iterdir()]
+    except OSError:
+        return 0
+    for name in names:
+        parsed = parse_name(name)
+        if parsed:
+            best = max(best, parsed[1])
+    return best
+
+
+def finished_files(directory: Path) -> list[Path]:
+    """Complete launch files in ``directory``, oldest (lowest counter) first."""
+    found = []
+    for path in directory.iterdir():
+        parsed = parse_name(path.name)
+        if parsed and not parsed[3] and path.is_file():
+            found.append((parsed[1], path.name, path))
+    return [p for _, _, p in sorted(found)]
