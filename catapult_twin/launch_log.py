@@ -353,6 +353,7 @@ class LaunchLog(TwinObserver):
             physics_channel.schema_text(),
             {"offered_qos_profiles": "", physics_channel.LOG_ONLY_KEY: "true"},
         )
+        lf.topics[self.physics_topic] = _Topic(self.physics_topic, physics_channel.TYPE_NAME, "", False)
         for t in self._topics.values():
             self._add_channel(lf, t)
         # Latched topics: their last messages, as a recorder subscribing now would receive them.

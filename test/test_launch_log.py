@@ -1,0 +1,407 @@
+"""The MCAP launch log plug-in, driven like the node drives it, read back with independent readers.
+
+rosbags (its own Jazzy typestore and CDR decoder) decodes every message; the schema
+texts are rebuilt here from the installed .msg files; truncation is checked against the
+file's own chunk index read with the mcap library.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+from launch_driver import TOPICS, context, drive, plain, same_float
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+import catapult_twin
+from catapult_twin import launch_log, log_files, physics_channel
+from catapult_twin.model.config import SCHEMA, load, to_flat
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+SHARE = Path(sys.prefix) / "share"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def make_log(directory: Path, **values):
+    return launch_log.create({"log.directory": str(directory), **values}, context())
+
+
+def finished(directory: Path) -> list[Path]:
+    return sorted(p for p in directory.iterdir() if p.name.endswith(".mcap"))
+
+
+@pytest.fixture(scope="module")
+def full_launch(tmp_path_factory):
+    """One complete, settled launch written by the plug-in."""
+    directory = tmp_path_factory.mktemp("launches")
+    log = make_log(directory)
+    pub = drive(log)
+    assert log.flush(), "the launch file was not finished in time"
+    files = finished(directory)
+    assert len(files) == 1, files
+    return files[0], pub, log
+
+
+def read_all(path: Path):
+    """(connections by topic, [(topic, msgtype, log_time, raw, decoded)]) with rosbags."""
+    with AnyReader([path], default_typestore=TYPESTORE) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        msgs = [(c.topic, c.msgtype, t, bytes(raw), reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
+    return conns, msgs
+
+
+def test_every_message_decodes_with_rosbags_to_the_published_values(full_launch):
+    path, pub, _ = full_launch
+    _conns, msgs = read_all(path)
+    # Latched state: the "idle" published a minute before arm is re-logged at arm (log_time = arm).
+    by_topic: dict[str, list] = {}
+    for topic, msgtype, t, raw, decoded in msgs:
+        by_topic.setdefault(topic, []).append((msgtype, t, raw, decoded))
+    expected: dict[str, list] = {}
+    for topic, type_name, msg, ns in pub.messages:
+        expected.setdefault(topic, []).append((type_name, ns, msg))
+    assert set(by_topic) == {t[0] for t in TOPICS} | {"/catapult/physics"}
+    for topic, items in expected.items():
+        got = by_topic[topic]
+        if topic == "/catapult/state":
+            assert plain(got[0][3]) == {"data": "idle"}, "latched message missing at the start of the file"
+            got = got[1:]
+            items = items[1:]
+        assert len(got) == len(items), topic
+        for (msgtype, t, raw, decoded), (type_name, ns, msg) in zip(got, items, strict=True):
+            assert msgtype == type_name
+            assert t == ns, f"{topic}: log_time {t} is not the publish stamp {ns}"
+            assert plain(decoded) == plain(msg), topic
+            # exact CDR: rosbags re-serializes the decoded value to exactly as many bytes
+            assert len(raw) == len(TYPESTORE.serialize_cdr(decoded, msgtype)), f"{topic}: CDR has trailing bytes"
+
+
+def test_bool_cdr_is_exactly_five_bytes(full_launch):
+    _, msgs = read_all(full_launch[0])
+    raws = [raw for topic, _, _, raw, _ in msgs if topic == "/catapult/attached"]
+    assert raws and all(raw == b"\x00\x01\x00\x00\x00" for raw in raws)  # header + one false byte
+
+
+def test_physics_channel_has_every_step_exactly(full_launch):
+    path, pub, _ = full_launch
+    _, msgs = read_all(path)
+    physics = [(t, d) for topic, _, t, _, d in msgs if topic == "/catapult/physics"]
+    assert len(physics) == len(pub.samples) > 1000
+    for (t, d), (sample, ns) in zip(physics, pub.samples, strict=True):
+        assert t == ns
+        assert d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec == ns
+        assert d.header.frame_id == "catapult"
+        assert d.t == sample.t and d.s == sample.d.s and d.v == sample.d.v and d.a == sample.d.a
+        assert d.p == sample.d.p and d.temperature == sample.d.T and d.beta == sample.d.beta
+        assert d.a_p == sample.d.a_p and d.uav_accel == sample.d.uav_accel and d.gas_work == sample.gas_work
+        assert d.phase == {"attached": 0, "free": 1, "settled": 2}[sample.phase]
+
+
+def msg_file(type_name: str) -> str:
+    pkg, _, name = type_name.split("/")
+    return (SHARE / pkg / "msg" / f"{name}.msg").read_text()
+
+
+def test_schemas_are_the_rosbag2_concatenated_definitions(full_launch):
+    path, _, _ = full_launch
+    bar = "=" * 80
+    header = msg_file("std_msgs/msg/Header")
+    time_ = msg_file("builtin_interfaces/msg/Time")
+    expected = {
+        "std_msgs/msg/String": msg_file("std_msgs/msg/String"),
+        "std_msgs/msg/Bool": msg_file("std_msgs/msg/Bool"),
+        "sensor_msgs/msg/JointState": (
+            msg_file("sensor_msgs/msg/JointState") + f"\n{bar}\nMSG: std_msgs/Header\n" + header + f"\n{bar}\nMSG: builtin_interfaces/Time\n" + time_
+        ),
+        "diagnostic_msgs/msg/DiagnosticArray": (
+            msg_file("diagnostic_msgs/msg/DiagnosticArray")
+            + f"\n{bar}\nMSG: diagnostic_msgs/DiagnosticStatus\n"
+            + msg_file("diagnostic_msgs/msg/DiagnosticStatus")
+            + f"\n{bar}\nMSG: diagnostic_msgs/KeyValue\n"
+            + msg_file("diagnostic_msgs/msg/KeyValue")
+            + f"\n{bar}\nMSG: std_msgs/Header\n"
+            + header
+            + f"\n{bar}\nMSG: builtin_interfaces/Time\n"
+            + time_
+        ),
+    }
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        schemas = {s.name: s for s in summary.schemas.values()}
+        for channel in summary.channels.values():
+            assert channel.message_encoding == "cdr"
+    for name, text in expected.items():
+        assert schemas[name].encoding == "ros2msg"
+        assert schemas[name].data.decode() == text, name
+    physics = schemas[physics_channel.TYPE_NAME].data.decode()
+    assert physics.startswith(physics_channel.MSG_TEXT) and f"{bar}\nMSG: std_msgs/Header\n{header}" in physics
+
+
+def test_offered_qos_profiles_are_rosbag2_yaml(full_launch):
+    path, _, _ = full_launch
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    by_topic = {c.topic: c for c in summary.channels.values()}
+    infinite = {"sec": 9223372036, "nsec": 854775807}
+    keys = ["history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"]
+    state = yaml.safe_load(by_topic["/catapult/state"].metadata["offered_qos_profiles"])
+    assert state == [
+        {
+            "history": "keep_last",
+            "depth": 1,
+            "reliability": "reliable",
+            "durability": "transient_local",
+            "deadline": infinite,
+            "lifespan": infinite,
+            "liveliness": "automatic",
+            "liveliness_lease_duration": infinite,
+            "avoid_ros_namespace_conventions": False,
+        }
+    ]
+    assert list(state[0]) == keys  # rosbag2's key order
+    pressure = yaml.safe_load(by_topic["/catapult/pressure"].metadata["offered_qos_profiles"])
+    assert pressure[0]["reliability"] == "best_effort" and pressure[0]["durability"] == "volatile" and pressure[0]["depth"] == 5
+    hash_text = (SHARE / "std_msgs" / "msg" / "String.json").read_text()
+    assert by_topic["/catapult/state"].metadata["topic_type_hash"] in hash_text
+    assert by_topic["/catapult/state"].metadata["topic_type_hash"].startswith("RIHS01_")
+    assert by_topic["/catapult/physics"].metadata[physics_channel.LOG_ONLY_KEY] == "true"
+    # rosbags reads the latched durability back
+    conns, _ = read_all(path)
+    assert conns["/catapult/state"].ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
+
+
+def metadata_records(path: Path) -> dict[str, list[dict[str, str]]]:
+    out: dict[str, list[dict[str, str]]] = {}
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            out.setdefault(record.name, []).append(dict(record.metadata))
+    return out
+
+
+def test_metadata_record_has_parameters_version_and_result(full_launch):
+    path, pub, _ = full_launch
+    records = metadata_records(path)
+    meta = records["catapult_twin"][-1]
+    assert meta["package_version"] == catapult_twin.__version__
+    params = to_flat(load(None))
+    assert set(SCHEMA) <= {k[len("param.") :] for k in meta if k.startswith("param.")}
+    for key, value in params.items():
+        text = meta[f"param.{key}"]
+        assert (float(text) == value) if isinstance(value, float) else (text == str(value)), key
+    assert meta["end_reason"] == "settled"
+    for key, value in pub.result.to_dict().items():
+        got = float(meta[f"result.{key}"])
+        assert same_float(got, math.nan if value is None else value), key
+    # rosbag2's own record: bag metadata version 9 with every topic
+    bag = yaml.safe_load(records["rosbag2"][-1]["serialized_metadata"])
+    assert bag["version"] == 9 and bag["storage_identifier"] == "mcap" and bag["ros_distro"] == "jazzy"
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in bag["topics_with_message_count"]}
+    assert counts["/catapult/physics"] == len(pub.samples)
+    assert bag["message_count"] == sum(counts.values())
+
+
+def chunk_layout(path: Path):
+    """[(end offset, message log_times)] of every chunk, from the file's own index."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        layout = []
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            layout.append(ci.chunk_start_offset + ci.chunk_length)
+    return layout
+
+
+def stream_messages(data: bytes, topic: str | None = None) -> int:
+    """Messages (of ``topic``, or all) a streaming reader gets out of ``data`` before it ends or breaks."""
+    import io
+
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message
+
+    n = 0
+    topics: dict[int, str] = {}
+    try:
+        for record in StreamReader(io.BytesIO(data), skip_magic=False).records:
+            if isinstance(record, Channel):
+                topics[record.id] = record.topic
+            elif isinstance(record, Message) and (topic is None or topics.get(record.channel_id) == topic):
+                n += 1
+    except (McapError, EOFError, ValueError, struct.error):  # a truncated record ends the data
+        pass
+    return n
+
+
+def test_truncated_file_is_readable_up_to_the_last_whole_chunk(full_launch):
+    path, _pub, _ = full_launch
+    data = path.read_bytes()
+    ends = chunk_layout(path)
+    assert len(ends) >= 10, "chunks should be small"
+    # count messages per chunk independently: read chunk by chunk through the stream reader
+    whole = [stream_messages(data[:end]) for end in ends]
+    assert whole == sorted(whole) and whole[-1] == sum(1 for _ in open_messages(path))
+    for k in (3, len(ends) // 2, len(ends) - 1):
+        cut = (ends[k - 1] + ends[k]) // 2  # inside chunk k: chunks 0..k-1 survive
+        assert stream_messages(data[:cut]) == whole[k - 1], f"cut inside chunk {k}"
+
+
+def open_messages(path: Path):
+    with open(path, "rb") as f:
+        yield from make_reader(f).iter_messages()
+
+
+KILL_SCRIPT = textwrap.dedent(
+    """
+    import os, signal, sys
+    sys.path[:0] = [{root!r}, {test!r}]
+    from launch_driver import context, drive
+    from catapult_twin import launch_log
+    log = launch_log.create({{"log.directory": sys.argv[1]}}, context())
+    drive(log, max_steps=int(sys.argv[2]), end=False)
+    print("written", flush=True)
+    os.kill(os.getpid(), signal.SIGKILL)
+    """
+)
+
+
+def test_sigkill_mid_launch_leaves_readable_chunks(tmp_path):
+    steps = 3000
+    script = KILL_SCRIPT.format(root=str(ROOT), test=str(ROOT / "test"))
+    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path), str(steps)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == -9, proc.stderr
+    assert "written" in proc.stdout
+    parts = [p for p in tmp_path.iterdir() if p.name.endswith(".mcap.part")]
+    assert len(parts) == 1 and not finished(tmp_path), list(tmp_path.iterdir())
+    got = stream_messages(parts[0].read_bytes(), "/catapult/physics")
+    # at most the last chunk (CHUNK_SECONDS of node time, ~250 physics steps) is lost
+    lost_limit = int(launch_log.CHUNK_SECONDS * 1000) + 50
+    assert steps - lost_limit <= got <= steps, got
+
+
+def test_unwritable_directory_reports_error_and_never_raises(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    log = make_log(blocker / "launches")
+    pub = drive(log, max_steps=300)
+    assert len(pub.samples) == 300
+    diags = log.diagnostics()
+    assert diags[0].level == 2, diags
+    assert "launches" in diags[0].message
+    assert not (blocker.parent / "launches").exists()
+    log.close()
+
+
+DISK_FULL_SCRIPT = textwrap.dedent(
+    """
+    import resource, signal, sys
+    sys.path[:0] = [{root!r}, {test!r}]
+    from launch_driver import context, drive
+    from catapult_twin import launch_log
+    log = launch_log.create({{"log.directory": sys.argv[1]}}, context())
+    drive(log, max_steps=100)          # small launch: fits
+    assert log.flush()
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)   # writes past the limit fail with EFBIG instead
+    limit = int(sys.argv[2])
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    pub = drive(log)                   # full launch: runs into the file size limit
+    log.flush()
+    d = log.diagnostics()[0]
+    print("steps", len(pub.samples), "level", d.level, "msg", d.message, flush=True)
+    log.close()
+    """
+)
+
+
+def test_disk_full_keeps_what_was_written_and_the_launch_goes_on(tmp_path):
+    limit = 300_000
+    script = DISK_FULL_SCRIPT.format(root=str(ROOT), test=str(ROOT / "test"))
+    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path), str(limit)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    words = proc.stdout.split()
+    assert int(words[words.index("steps") + 1]) > 5000, proc.stdout  # the launch ran to the end
+    assert words[words.index("level") + 1] == "2", proc.stdout  # ERROR in diagnostics
+    files = finished(tmp_path)
+    assert len(files) == 1  # the first launch, complete
+    _conns, msgs = read_all(files[0])
+    assert sum(1 for m in msgs if m[0] == "/catapult/physics") == 100
+    parts = [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
+    assert len(parts) == 1 and parts[0].stat().st_size <= limit
+    assert stream_messages(parts[0].read_bytes(), "/catapult/physics") > 500  # the chunks before the disk filled
+
+
+def test_max_files_rotation_removes_the_oldest(tmp_path):
+    (tmp_path / "notes.txt").write_text("keep me")
+    log = make_log(tmp_path, **{"log.max_files": 3})
+    for _ in range(5):
+        drive(log, max_steps=20)
+        assert log.flush()
+    counters = sorted(log_files.parse_name(p.name)[1] for p in finished(tmp_path))
+    assert counters == [3, 4, 5]
+    assert (tmp_path / "notes.txt").read_text() == "keep me"
+    log.close()
+
+
+def test_counter_continues_after_the_highest_file(tmp_path):
+    (tmp_path / "catapult_00041_20260101T000000Z.mcap").write_bytes(b"")
+    (tmp_path / "pad2_00045_20260101T000001Z.mcap.part").write_bytes(b"")
+    (tmp_path / "catapult_99999_garbage.mcap").write_bytes(b"")  # not a launch file name
+    log = make_log(tmp_path)
+    drive(log, max_steps=20)
+    drive(log, max_steps=20)
+    log.close()
+    new = sorted(p.name for p in finished(tmp_path) if p.stat().st_size > 0)
+    assert [log_files.parse_name(n)[1] for n in new] == [46, 47], new
+    assert all(n.startswith("catapult_") for n in new)
+
+
+def test_close_mid_launch_finishes_the_file(tmp_path):
+    log = make_log(tmp_path)
+    pub = drive(log, max_steps=500, end=False)
+    log.close()
+    files = finished(tmp_path)
+    assert len(files) == 1 and not [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
+    _, msgs = read_all(files[0])
+    assert sum(1 for m in msgs if m[0] == "/catapult/physics") == len(pub.samples) == 500
+    assert metadata_records(files[0])["catapult_twin"][-1]["end_reason"] == "shutdown"
+
+
+def test_disabled_writes_nothing(tmp_path):
+    log = make_log(tmp_path, **{"log.enabled": False})
+    drive(log, max_steps=50)
+    log.close()
+    assert list(tmp_path.iterdir()) == []
+    assert log.diagnostics()[0].level == 0
+
+
+def test_bad_input_never_raises_out_of_a_hook(tmp_path):
+    log = make_log(tmp_path)
+    drive(log, max_steps=10, end=False)
+    log.on_publish("/weird", object(), 5)  # not a ROS message
+    log.on_sample(None, 6)
+    log.on_advertise("/x", "no_such_pkg/msg/Nothing", None)
+    assert log.diagnostics()[0].level == 1  # WARN, the file goes on
+    log.on_launch_end("aborted", None, 7)
+    log.close()
+    assert len(finished(tmp_path)) == 1
+
+
+def test_parameters_contract():
+    names = {p.name: p for p in launch_log.PARAMETERS}
+    assert names["log.directory"].default == "~/.ros/catapult_twin/launches"
+    assert names["log.enabled"].default is True
+    assert names["log.max_files"].default == 0 and names["log.max_files"].lo == 0
+    assert "catapult_twin.launch_log" in __import__("catapult_twin.observers", fromlist=["PLUGINS"]).PLUGINS
+    with pytest.raises(ValueError, match=r"log\.max_files = -1"):
+        launch_log.settings_from({"log.max_files": -1})
+    assert launch_log.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
