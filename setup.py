@@ -28,6 +28,7 @@ setup(
         "console_scripts": [
             "catapult-twin = catapult_twin.cli:main",
             "sim = catapult_twin.node_main:main",
+            "replay = catapult_twin.replay:main",
         ],
     },
 )

@@ -18,10 +18,12 @@ COMMANDS = {
     "simulate": ("catapult_twin.commands.simulate", "run one launch offline and print its LaunchResult"),
     "design": ("catapult_twin.commands.design", "find the charge pressure for a target launch speed"),
     "sim": ("catapult_twin.node_main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
+    "replay": ("catapult_twin.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
+    "report": ("catapult_twin.commands.report", "figure and summary of a launch log, or a table of a directory of them"),
 }
 
 #: Subcommands that take their own argv (ROS arguments pass through untouched).
-PASSTHROUGH = {"sim"}
+PASSTHROUGH = {"sim", "replay"}
 
 EXIT_USAGE = 2
 

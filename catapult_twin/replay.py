@@ -1,0 +1,234 @@
+"""``replay FILE.mcap``: republish a logged launch into ROS 2 as the live twin published it.
+
+    ros2 run catapult_twin replay FILE.mcap [--rate R] [--loop] [--start-offset S]
+        [--topics T ...] [--clock [HZ]] [--delay S] [--wait-for-subscribers S] [--keep-alive]
+        [--ros-args -r /catapult/state:=/pad2/state ...]
+
+Every recorded topic (the log-only physics channel excepted) gets a publisher on its
+original name (ROS remapping applies) with the recorded QoS (``offered_qos_profiles``:
+reliability, durability, depth — so latched topics are transient_local again); the
+recorded CDR is published as is (raw bytes, no re-serialization) at the recorded
+log-time intervals divided by ``--rate``. ``--clock`` publishes ``rosgraph_msgs/Clock``
+with the log time on ``/clock`` (at HZ of log time, default 100, and before each message),
+so subscribers on ``use_sim_time`` see the recorded clock; a recorded ``/clock`` channel is
+then not replayed.
+
+Bad files (not MCAP, not profile ros2, truncated, unknown schema, no such topic): one
+line on stderr, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+
+from .launch_reader import BadLogFileError, ChannelInfo, LaunchLogFile, read
+
+EXIT_USAGE = 2
+#: The last part of a wait is a busy spin (time.sleep wakes up to ~0.1 ms late); short, so a
+#: mostly sleeping process keeps its scheduling priority on a busy machine, s.
+SPIN_WINDOW = 0.0003
+DEFAULT_CLOCK_HZ = 100.0
+
+
+class ReplayError(Exception):
+    """A bad file or argument: one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ReplayError(f"{self.prog}: {message}")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="replay", description="Republish a catapult_twin launch log (MCAP) into ROS 2.")
+    p.add_argument("file", help="launch log, FILE.mcap")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (> 0), default 1")
+    p.add_argument("--loop", action="store_true", help="start over at the end, until interrupted")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds of the log (>= 0)")
+    p.add_argument("--topics", nargs="+", metavar="T", help="replay only these topics (recorded names)")
+    p.add_argument(
+        "--clock", nargs="?", const=DEFAULT_CLOCK_HZ, type=float, metavar="HZ", help=f"publish /clock from the log time (default {DEFAULT_CLOCK_HZ:g} Hz)"
+    )
+    p.add_argument("--delay", type=float, default=0.0, metavar="S", help="wait S seconds after creating the publishers (discovery)")
+    p.add_argument(
+        "--wait-for-subscribers", type=float, default=0.0, metavar="S", help="wait up to S seconds until every replayed topic has a subscriber"
+    )
+    p.add_argument("--keep-alive", action="store_true", help="after the end, keep the publishers (latched topics) until interrupted")
+    return p
+
+
+def message_class(type_name: str):
+    """The rclpy message class of ``pkg/msg/Name`` (importlib; ReplayError if not installed)."""
+    parts = type_name.split("/")
+    if len(parts) != 3:
+        raise ReplayError(f"unknown schema {type_name!r}: expected pkg/msg/Name")
+    pkg, sub, name = parts
+    try:
+        return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
+    except (ImportError, AttributeError):
+        raise ReplayError(f"unknown schema {type_name!r}: no Python message type {pkg}.{sub}.{name} installed") from None
+
+
+def select(log: LaunchLogFile, topics: list[str] | None, clock: bool) -> list[ChannelInfo]:
+    """The channels to replay, checked: cdr, ros2msg, an installed message type."""
+    by_topic = log.by_topic()
+    if topics:
+        missing = [t for t in topics if t not in by_topic]
+        if missing:
+            raise ReplayError(f"{log.path}: no topic {', '.join(missing)} (recorded: {', '.join(sorted(by_topic))})")
+        chosen = [by_topic[t] for t in topics]
+        log_only = [c.topic for c in chosen if c.log_only]
+        if log_only:
+            raise ReplayError(f"{', '.join(log_only)} is a log-only channel (no ROS message type to publish it)")
+    else:
+        chosen = [c for c in log.channels.values() if not c.log_only]
+    if clock:
+        chosen = [c for c in chosen if c.topic != "/clock"]
+    for c in chosen:
+        if c.message_encoding != "cdr" or c.schema_encoding != "ros2msg":
+            raise ReplayError(f"{log.path}: {c.topic}: encoding {c.message_encoding}/{c.schema_encoding}, expected cdr/ros2msg")
+        message_class(c.type_name)
+    return chosen
+
+
+def schedule(log: LaunchLogFile, channel_ids: set[int], start_offset: float, clock_hz: float | None) -> list[tuple[int, int, bytes | None]]:
+    """(log_time ns, channel id or -1 for /clock, data) in playback order from the offset on."""
+    msgs = [(t, cid, data) for t, _pub, cid, data in log.messages if cid in channel_ids]
+    if not log.messages:
+        return []
+    t0 = min(t for t, *_ in log.messages)
+    start = t0 + round(start_offset * 1e9)
+    events = [(t, cid, data) for t, cid, data in msgs if t >= start]
+    if clock_hz:
+        end = max((t for t, *_ in events), default=start)
+        ticks = set(range(start, end + 1, round(1e9 / clock_hz))) | {t for t, *_ in events}
+        events = sorted([(t, -1, None) for t in ticks] + events, key=lambda e: (e[0], e[1] != -1))  # clock first
+    return events
+
+
+def _sleep_until(deadline: float) -> None:
+    """Wait until ``time.perf_counter() >= deadline``: sleep, then spin the last SPIN_WINDOW."""
+    while True:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return
+        if left > SPIN_WINDOW:
+            time.sleep(left - SPIN_WINDOW)
+
+
+def play(events, publishers: dict[int, object], clock_pub, rate: float, stop, lateness: list | None = None) -> int:
+    """Publish the events at their scaled times; returns how many messages went out.
+
+    ``lateness`` (benchmarks): gets, per message, how late it was published, s.
+    """
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    if not events:
+        return 0
+    t_first = events[0][0]
+    wall0 = time.perf_counter()
+    sent = 0
+    last_clock = None
+    for t, cid, data in events:
+        if stop():
+            break
+        _sleep_until(wall0 + (t - t_first) / rate * 1e-9)
+        if cid == -1:
+            if clock_pub is not None and t != last_clock:
+                sec, nsec = divmod(t, 1_000_000_000)
+                clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nsec)))
+                last_clock = t
+            continue
+        publishers[cid].publish(data)
+        sent += 1
+        if lateness is not None:
+            lateness.append(time.perf_counter() - (wall0 + (t - t_first) / rate * 1e-9))
+    return sent
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point (``ros2 run catapult_twin replay``); returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        from rclpy.utilities import remove_ros_args
+
+        own = remove_ros_args(["replay", *argv])[1:]
+        args = parser().parse_args(own)
+        if not args.rate > 0:
+            raise ReplayError(f"--rate = {args.rate}: must be > 0")
+        if args.start_offset < 0:
+            raise ReplayError(f"--start-offset = {args.start_offset}: must be >= 0")
+        if args.clock is not None and not args.clock > 0:
+            raise ReplayError(f"--clock = {args.clock}: must be > 0 Hz")
+        log = read(args.file)
+        chosen = select(log, args.topics, args.clock is not None)
+        events = schedule(log, {c.id for c in chosen}, args.start_offset, args.clock)
+    except (ReplayError, BadLogFileError) as exc:
+        text = str(exc)
+        print(text if text.startswith("replay") else f"replay: error: {text}", file=sys.stderr)
+        return EXIT_USAGE
+    return _run(argv, args, chosen, events)
+
+
+def _run(argv, args, chosen: list[ChannelInfo], events) -> int:
+    import rclpy
+    from rclpy.qos import QoSProfile
+
+    from . import qos_yaml
+
+    stopping = False
+
+    def stop() -> bool:
+        return stopping
+
+    def on_term(signum, frame):
+        nonlocal stopping
+        stopping = True
+
+    rclpy.init(args=["replay", *argv])
+    signal.signal(signal.SIGTERM, on_term)
+    node = rclpy.create_node("catapult_replay")
+    try:
+        publishers = {}
+        for c in chosen:
+            try:
+                qos = qos_yaml.to_rclpy(qos_yaml.parse(c.metadata.get("offered_qos_profiles", "")))
+            except ValueError:
+                qos = QoSProfile(depth=qos_yaml.DEFAULT_DEPTH)
+            publishers[c.id] = node.create_publisher(message_class(c.type_name), c.topic, qos)
+        clock_pub = None
+        if args.clock is not None:
+            from rosgraph_msgs.msg import Clock
+
+            clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1))
+        if args.wait_for_subscribers > 0:
+            deadline = time.monotonic() + args.wait_for_subscribers
+            while time.monotonic() < deadline and not stopping:
+                if all(p.get_subscription_count() > 0 for p in publishers.values()):
+                    break
+                time.sleep(0.01)
+        if args.delay > 0:
+            time.sleep(args.delay)
+        while not stopping:
+            sent = play(events, publishers, clock_pub, args.rate, stop)
+            node.get_logger().info(f"replayed {sent} messages from {args.file}")
+            if not args.loop or not events:
+                break
+        while args.keep_alive and not stopping:
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

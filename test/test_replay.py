@@ -1,0 +1,266 @@
+"""``replay``: a logged launch republished to a real rclpy subscriber (private domain, localhost).
+
+The expected sequence is what the driver published (not what the file reader returns);
+timing is the subscriber's DDS reception time against the recorded stamps.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from launch_driver import TOPICS, T0_NS, context, drive, plain
+from mcap.writer import CompressionType, Writer
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from catapult_twin import launch_log
+from catapult_twin.replay import message_class
+from conftest import ros_environment
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Start offset that skips the arm phase (arm is 2 s before release in the driver), s.
+OFFSET = 1.9
+STEPS = 1200
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def short_launch(tmp_path_factory):
+    """An aborted 1.2 s launch: (file, what was published)."""
+    directory = tmp_path_factory.mktemp("replay")
+    log = launch_log.create({"log.directory": str(directory)}, context())
+    pub = drive(log, max_steps=STEPS, publish_every=10)
+    log.close()
+    (path,) = [p for p in directory.iterdir() if p.name.endswith(".mcap")]
+    return path, pub
+
+
+def start_replay(path: Path, domain: int, *extra: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), *extra]
+    return subprocess.Popen(cmd, cwd=ROOT, env=ros_environment(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+
+
+class Subscriber:
+    """rclpy subscriptions in their own context, spun on a thread; records (topic, msg, received ns)."""
+
+    def __init__(self, topics, name="replay_probe"):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.received: list[tuple[str, object, int]] = []
+        self.lock = threading.Lock()
+        for topic, type_name, qos in topics:
+            self.node.create_subscription(message_class(type_name), topic, self._callback(topic), qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.running = True
+        self.thread.start()
+
+    def _callback(self, topic):
+        def cb(msg, info):
+            with self.lock:
+                self.received.append((topic, msg, info["received_timestamp"]))
+
+        return cb
+
+    def _spin(self):
+        while self.running and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_for(self, predicate, timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.lock:
+                if predicate(list(self.received)):
+                    return list(self.received)
+            time.sleep(0.02)
+        with self.lock:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}; got {len(self.received)} messages")
+
+    def close(self):
+        self.running = False
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def subscriber_qos(qos: QoSProfile) -> QoSProfile:
+    return QoSProfile(depth=1000, reliability=qos.reliability, durability=qos.durability)
+
+
+def expected_after(pub, offset_s: float):
+    start = (T0_NS - 2_000_000_000) + round(offset_s * 1e9)  # the file's first log time is the arm
+    return [(topic, msg, ns) for topic, _type, msg, ns in pub.messages if ns >= start]
+
+
+#: Attempts of a timing measurement: the suite shares 2 cores with other work, and a wake-up
+#: can be late by tens of ms when something else holds both; a real timing fault fails every attempt.
+TIMING_ATTEMPTS = 3
+
+
+def replay_once(path, domain, rate, expected):
+    """Replay to a fresh subscriber: (received, timing errors in s less the constant latency, s of reception per s of log)."""
+    topics = [(t, ty, subscriber_qos(q)) for t, ty, q in TOPICS]
+    sub = Subscriber(topics)
+    proc = start_replay(path, domain, "--rate", str(rate), "--start-offset", str(OFFSET), "--wait-for-subscribers", "15", "--delay", "0.5")
+    try:
+        got = sub.wait_for(lambda r: len(r) >= len(expected), 30 + STEPS / 1000 / rate, f"{len(expected)} replayed messages")
+        proc.wait(timeout=15)
+        assert proc.returncode == 0, proc.stderr.read()
+    finally:
+        stop(proc)
+        sub.close()
+    # the recorded stamp of each received message (messages are unique per topic but for repeats,
+    # which then arrive in order)
+    by_key: dict = {}
+    for t, m, ns in expected:
+        by_key.setdefault((t, repr(plain(m))), []).append(ns)
+    log_ns = [by_key[(t, repr(plain(m)))].pop(0) for t, m, _ in got]
+    recv_ns = [r for _, _, r in got]
+    log_s = (np.array(log_ns) - log_ns[0]) / 1e9 / rate
+    recv_s = (np.array(recv_ns) - recv_ns[0]) / 1e9
+    err = recv_s - log_s
+    # robust slope (median of the slopes over half the record), so one host stall does not tilt it
+    half = len(log_s) // 2
+    slope = float(np.median((recv_s[half:2 * half] - recv_s[:half]) / (log_s[half:2 * half] * rate - log_s[:half] * rate)))
+    return got, err - np.median(err), slope
+
+
+@pytest.mark.parametrize("rate", [1.0, 4.0])
+def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ros_domain, rate):
+    path, pub = short_launch
+    expected = expected_after(pub, OFFSET)
+    results = []
+    for _ in range(TIMING_ATTEMPTS):
+        got, err, slope = replay_once(path, ros_domain, rate, expected)
+        assert len(got) == len(expected)
+        # per topic, the same messages in the same order (DDS orders per writer only)
+        for topic, _type, _qos in TOPICS:
+            want = [plain(m) for t, m, _ in expected if t == topic]
+            have = [plain(m) for t, m, _ in got if t == topic]
+            assert have == want, topic
+        # intervals scaled by 1/rate: the slope of reception time over recorded time
+        assert abs(slope - 1.0 / rate) < 0.01 / rate, f"slope {slope} at rate {rate}"
+        a = np.abs(err) * 1e3
+        results.append({"p50": round(float(np.percentile(a, 50)), 3), "p90": round(float(np.percentile(a, 90)), 3), "p99": round(float(np.percentile(a, 99)), 3)})
+        if results[-1]["p90"] < 2.0 and results[-1]["p50"] < 1.0:
+            break
+    print(f"replay timing error at rate {rate}, ms: {results}")
+    # p90 and the median, not the max: on 2 shared cores the host stalls any process now and then
+    # (time.sleep alone wakes up tens of ms late under load); bench/bench_log.py reports the p99.
+    assert any(r["p90"] < 2.0 and r["p50"] < 1.0 for r in results), f"timing error per attempt at rate {rate}: {results} ms"
+
+
+def test_latched_topics_latch_after_replay(short_launch, ros_domain):
+    path, pub = short_launch
+    last_state = [m for t, _ty, m, _ in pub.messages if t == "/catapult/state"][-1]
+    proc = start_replay(path, ros_domain, "--rate", "50", "--keep-alive")
+    sub = None
+    try:
+        # wait until the replay is over (it logs "replayed N messages"), then subscribe late
+        deadline = time.monotonic() + 30
+        line = ""
+        os.set_blocking(proc.stderr.fileno(), False)
+        while time.monotonic() < deadline and "replayed" not in line:
+            chunk = proc.stderr.readline()
+            line += chunk or ""
+            if not chunk:
+                assert proc.poll() is None, f"replay exited: {proc.returncode}"
+                time.sleep(0.05)
+        assert "replayed" in line, "replay did not finish"
+        qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+        sub = Subscriber([("/catapult/state", "std_msgs/msg/String", qos)], name="late_joiner")
+        got = sub.wait_for(lambda r: len(r) >= 1, 15, "the latched /catapult/state")
+        assert plain(got[0][1]) == plain(last_state) == {"data": "aborted"}
+    finally:
+        stop(proc)
+        if sub is not None:
+            sub.close()
+
+
+def test_clock_is_published_from_the_log(short_launch, ros_domain):
+    from rosgraph_msgs.msg import Clock
+
+    path, _ = short_launch
+    sub = Subscriber([("/clock", "rosgraph_msgs/msg/Clock", QoSProfile(depth=1000))])
+    proc = start_replay(path, ros_domain, "--rate", "4", "--start-offset", str(OFFSET), "--clock", "100", "--wait-for-subscribers", "15", "--delay", "0.3")
+    try:
+        proc.wait(timeout=40)
+        assert proc.returncode == 0, proc.stderr.read()
+        got = sub.wait_for(lambda r: len(r) >= 100, 10, "/clock messages")
+    finally:
+        stop(proc)
+        sub.close()
+    times = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for _, m, _ in got if isinstance(m, Clock)]
+    assert times == sorted(times)
+    start = T0_NS - 2_000_000_000 + round(OFFSET * 1e9)
+    assert times[0] == start
+    assert T0_NS + STEPS * 1_000_000 - 10_000_000 <= times[-1] <= T0_NS + STEPS * 1_000_000
+    # at least 100 Hz of log time (plus one tick at each message time)
+    assert len(times) >= (times[-1] - start) / 1e9 * 100
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "catapult_twin", "replay", *args], cwd=ROOT, capture_output=True, text=True, timeout=60)
+
+
+def write_mcap(path: Path, profile: str = "ros2", type_name: str = "std_msgs/msg/String") -> None:
+    with open(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start(profile=profile, library="test")
+        sid = w.register_schema(type_name, "ros2msg", b"string data\n")
+        cid = w.register_channel("/x", "cdr", sid, {"offered_qos_profiles": ""})
+        w.add_message(cid, 1, b"\x00\x01\x00\x00\x01\x00\x00\x00\x00", 1)
+        w.finish()
+
+
+def test_bad_files_exit_2_with_one_line(short_launch, tmp_path):
+    path, _ = short_launch
+    text = tmp_path / "text.mcap"
+    text.write_text("hello, not an mcap\n")
+    wrong = tmp_path / "wrong.mcap"
+    write_mcap(wrong, profile="ros1")
+    unknown = tmp_path / "unknown.mcap"
+    write_mcap(unknown, type_name="no_such_msgs/msg/Thing")
+    truncated = tmp_path / "truncated.mcap"
+    data = path.read_bytes()
+    truncated.write_bytes(data[: len(data) * 2 // 3])
+    cases = {
+        text: "not an MCAP",
+        wrong: "profile is 'ros1'",
+        unknown: "unknown schema 'no_such_msgs/msg/Thing'",
+        truncated: "truncated",
+        tmp_path / "missing.mcap": "cannot open",
+    }
+    for bad, words in cases.items():
+        proc = run_cli(str(bad))
+        assert proc.returncode == 2, (bad, proc.stderr)
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], (bad, proc.stderr)
+        assert "Traceback" not in proc.stderr
+    proc = run_cli(str(path), "--topics", "/catapult/physics")
+    assert proc.returncode == 2 and "log-only" in proc.stderr
+    proc = run_cli(str(path), "--rate", "0")
+    assert proc.returncode == 2 and "--rate" in proc.stderr
