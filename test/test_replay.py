@@ -17,14 +17,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-from launch_driver import TOPICS, T0_NS, context, drive, plain
+from conftest import ros_environment
+from launch_driver import T0_NS, TOPICS, context, drive, plain
 from mcap.writer import CompressionType, Writer
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from catapult_twin import launch_log
 from catapult_twin.replay import message_class
-from conftest import ros_environment
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Start offset that skips the arm phase (arm is 2 s before release in the driver), s.
