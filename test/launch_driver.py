@@ -46,6 +46,7 @@ class Published:
     samples: list = field(default_factory=list)  #: (Sample, stamp_ns)
     result: object = None
     separation_ns: int | None = None
+    separation: object = None  #: the stepper's Separation
 
 
 def stamp(sample_t: float) -> int:
@@ -102,6 +103,7 @@ def drive(log, params=None, max_steps: int | None = None, publish_every: int = 1
         if was_attached and stepper.separation is not None:
             sep_ns = stamp(stepper.separation.t)
             out.separation_ns = sep_ns
+            out.separation = stepper.separation
             log.on_separation(stepper.separation, 5.0, sep_ns)
             publish("/catapult/attached", "std_msgs/msg/Bool", sd.Bool(data=False), ns)
         if n % publish_every == 0:
