@@ -52,63 +52,75 @@ def _align(pos: int, size: int) -> int:
     return (pos + size - 1) & ~(size - 1)
 
 
-class _Plan:
-    """Per message class: (field name, kind, detail) in declaration order."""
-
-    __slots__ = ("fields",)
-
-    def __init__(self, cls):
-        self.fields = []
-        for name, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES, strict=True):
-            self.fields.append((name, slot))
+# Field kinds of a compiled plan.
+_BASIC, _STRING, _WSTRING, _NESTED, _SEQ_BASIC, _ARR_BASIC, _SEQ_OTHER, _ARR_OTHER = range(8)
 
 
-_plans: dict[type, _Plan] = {}
-
-
-def _plan(cls) -> _Plan:
-    plan = _plans.get(cls)
-    if plan is None:
-        plan = _plans[cls] = _Plan(cls)
-    return plan
-
-
-def _size_of(slot, value: Any, pos: int) -> int:
-    """Position after ``value`` of IDL type ``slot`` written at ``pos`` (relative to the CDR body)."""
+def _kind(slot) -> tuple[int, Any]:
+    """(kind, argument) of one IDL member type."""
     if isinstance(slot, BasicType):
-        size = BASIC_SIZES[slot.typename]
-        return _align(pos, size) + size
+        return _BASIC, BASIC_SIZES[slot.typename]
     if isinstance(slot, AbstractWString):
-        # Fast DDS: uint32 length in characters, then 4-byte code units (no terminator).
-        return _align(pos, 4) + 4 + 4 * len(value)
+        return _WSTRING, None
     if isinstance(slot, AbstractString):
-        return _align(pos, 4) + 4 + len(value.encode("utf-8")) + 1
+        return _STRING, None
     if isinstance(slot, NamespacedType):
-        return _struct_end(value, pos)
-    if isinstance(slot, AbstractNestedType):
+        return _NESTED, None
+    if isinstance(slot, AbstractNestedType) and isinstance(slot, (AbstractSequence, Array)):
         inner = slot.value_type
-        if isinstance(slot, AbstractSequence):
-            pos = _align(pos, 4) + 4
-        elif not isinstance(slot, Array):
-            raise TypeError(f"unsupported IDL type {slot!r}")
-        count = len(value)
-        if count == 0:
-            return pos
+        seq = isinstance(slot, AbstractSequence)
         if isinstance(inner, BasicType):
-            size = BASIC_SIZES[inner.typename]
-            return _align(pos, size) + size * count
-        for item in value:
-            pos = _size_of(inner, item, pos)
-        return pos
+            return (_SEQ_BASIC if seq else _ARR_BASIC), BASIC_SIZES[inner.typename]
+        return (_SEQ_OTHER if seq else _ARR_OTHER), _kind(inner)
     raise TypeError(f"unsupported IDL type {slot!r}")
 
 
+_plans: dict[type, tuple] = {}
+
+
+def _plan(cls) -> tuple:
+    """((field name, kind, argument), ...) of a message class, in declaration order (cached)."""
+    plan = _plans.get(cls)
+    if plan is None:
+        plan = _plans[cls] = tuple(
+            (name, *_kind(slot)) for name, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES, strict=True)
+        )
+    return plan
+
+
+def _value_end(kind: int, arg: Any, value: Any, pos: int) -> int:
+    """Position after ``value`` of this kind written at ``pos`` (relative to the CDR body)."""
+    if kind == _BASIC:
+        return ((pos + arg - 1) & ~(arg - 1)) + arg
+    if kind == _STRING:
+        return ((pos + 3) & ~3) + 5 + len(value.encode("utf-8"))  # length, bytes, NUL
+    if kind == _NESTED:
+        return _struct_end(value, pos)
+    if kind == _SEQ_BASIC or kind == _ARR_BASIC:
+        if kind == _SEQ_BASIC:
+            pos = ((pos + 3) & ~3) + 4
+        n = len(value)
+        return ((pos + arg - 1) & ~(arg - 1)) + arg * n if n else pos
+    if kind == _WSTRING:
+        # Fast DDS: uint32 length in characters, then 4-byte code units (no terminator).
+        return ((pos + 3) & ~3) + 4 + 4 * len(value)
+    if kind == _SEQ_OTHER:
+        pos = ((pos + 3) & ~3) + 4
+    inner_kind, inner_arg = arg
+    for item in value:
+        pos = _value_end(inner_kind, inner_arg, item, pos)
+    return pos
+
+
 def _struct_end(msg: Any, pos: int) -> int:
-    fields = _plan(type(msg)).fields
-    if not fields:  # IDL forbids empty structures: rosidl adds a uint8 member
+    plan = _plans.get(type(msg)) or _plan(type(msg))
+    if not plan:  # IDL forbids empty structures: rosidl adds a uint8 member
         return pos + 1
-    for name, slot in fields:
-        pos = _size_of(slot, getattr(msg, name), pos)
+    for name, kind, arg in plan:
+        if kind == _BASIC:
+            pos = ((pos + arg - 1) & ~(arg - 1)) + arg
+        else:
+            pos = _value_end(kind, arg, getattr(msg, name), pos)
     return pos
 
 

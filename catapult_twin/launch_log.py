@@ -36,6 +36,7 @@ import yaml
 
 from . import __version__, log_files, msg_definitions, physics_channel, qos_yaml
 from .cdr import serialize_exact
+from .mcap_writer import McapWriter
 from .observers import ObserverContext, ParamSpec
 from .twin_events import DiagnosticEntry, TwinObserver
 
@@ -95,13 +96,10 @@ class _LaunchFile:
     """One MCAP file being written (executor thread only)."""
 
     def __init__(self, final: Path, node: str, stamp_ns: int):
-        from mcap.writer import CompressionType, Writer
-
         self.final = final
         self.part = final.with_name(final.name[: -len(log_files.SUFFIX)] + log_files.PART_SUFFIX)
         self.stream = open(self.part, "xb")
-        self.writer = Writer(self.stream, chunk_size=CHUNK_BYTES, compression=CompressionType.NONE)
-        self.writer.start(profile="ros2", library=f"catapult_twin {__version__}")
+        self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
         self.topics: dict[str, _Topic] = {}
@@ -110,7 +108,6 @@ class _LaunchFile:
         self.end_ns = stamp_ns
         self.chunk_start_ns: int | None = None
         self.physics = physics_channel.Encoder(node)
-        self.bytes_hint = 0
 
     def schema_id(self, type_name: str, text: str) -> int:
         sid = self.schemas.get(type_name)
@@ -127,7 +124,6 @@ class _LaunchFile:
         cid = self.channels[topic]
         self.counts[topic] += 1
         self.writer.add_message(cid, log_ns, data, publish_ns, self.counts[topic])
-        self.bytes_hint += len(data) + 31
         if self.start_ns is None or log_ns < self.start_ns:
             self.start_ns = log_ns
         self.end_ns = max(self.end_ns, log_ns)

@@ -1,0 +1,248 @@
+"""Benchmark of the MCAP launch log: its CPU per launch against the physics, bytes, replay timing.
+
+    .venv/bin/python bench/bench_log.py [--launches N] [--domain D]
+
+Side by side in one run:
+- a launch stepped at 1 kHz with the node's topic set published at 50 Hz, observers off
+  (baseline: physics + building the messages) and with the launch log on; the difference is
+  the plug-in's CPU (all threads, including the closing worker), per launch and relative to
+  the baseline;
+- bytes of the launch file;
+- replay at rate 1 into a real subscriber (private ROS domain, localhost): reception time
+  error against the recorded stamps (p50/p99/max), the replay's own publish lateness, and
+  the host's time.sleep wake-up overshoot as the floor any replay on this machine sees.
+The node itself is not run here (see the report of issue 5 for the node measurement).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "test")]
+
+import numpy as np  # noqa: E402
+
+from catapult_twin import launch_log  # noqa: E402
+from catapult_twin.model import LaunchStepper  # noqa: E402
+from catapult_twin.model.config import load  # noqa: E402
+from catapult_twin.observers import ObserverContext  # noqa: E402
+
+#: Node clock at release, ns.
+T0 = 1_765_000_000_000_000_000
+PUBLISH_EVERY = 20  # steps: 50 Hz topics at a 1 kHz physics step
+
+
+def node_topics():
+    """The node's topics (catapult_twin/ros_interfaces.py on the node branch) and a message factory."""
+    import diagnostic_msgs.msg as dm
+    import geometry_msgs.msg as gm
+    import sensor_msgs.msg as sm
+    import std_msgs.msg as sd
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    stream = QoSProfile(depth=10)
+
+    def stamp(msg, ns):
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.header.frame_id = "catapult"
+        return msg
+
+    def make(sample, ns):
+        d = sample.d
+        js = stamp(sm.JointState(), ns)
+        js.name, js.position, js.velocity = ["trolley", "piston"], [d.s, d.x_p], [d.v, d.v_p]
+        acc_t = stamp(gm.AccelStamped(), ns)
+        acc_t.accel.linear.x = d.a
+        acc_p = stamp(gm.AccelStamped(), ns)
+        acc_p.accel.linear.x = d.a_p
+        cab = stamp(gm.Vector3Stamped(), ns)
+        cab.vector.z = d.beta
+        aero = stamp(gm.WrenchStamped(), ns)
+        aero.wrench.force.x, aero.wrench.force.z = d.thrust - d.drag, d.lift
+        return [
+            ("/catapult/joint_states", js),
+            ("/catapult/pressure", stamp(sm.FluidPressure(fluid_pressure=d.p), ns)),
+            ("/catapult/temperature", stamp(sm.Temperature(temperature=d.T - 273.15), ns)),
+            ("/catapult/trolley_accel", acc_t),
+            ("/catapult/piston_accel", acc_p),
+            ("/catapult/cable_angle", cab),
+            ("/catapult/uav_aero", aero),
+        ]
+
+    topics = [
+        ("/catapult/state", "std_msgs/msg/String", latched),
+        ("/catapult/joint_states", "sensor_msgs/msg/JointState", stream),
+        ("/catapult/pressure", "sensor_msgs/msg/FluidPressure", stream),
+        ("/catapult/temperature", "sensor_msgs/msg/Temperature", stream),
+        ("/catapult/trolley_accel", "geometry_msgs/msg/AccelStamped", stream),
+        ("/catapult/piston_accel", "geometry_msgs/msg/AccelStamped", stream),
+        ("/catapult/cable_angle", "geometry_msgs/msg/Vector3Stamped", stream),
+        ("/catapult/uav_aero", "geometry_msgs/msg/WrenchStamped", stream),
+        ("/catapult/launch_speed", "std_msgs/msg/Float64", latched),
+        ("/catapult/launch_report", "diagnostic_msgs/msg/DiagnosticArray", latched),
+        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", stream),
+    ]
+    extras = {"state": sd.String, "speed": sd.Float64, "diag": dm.DiagnosticArray}
+    return topics, make, extras
+
+
+def one_launch(log, params) -> tuple[float, int]:
+    """CPU seconds (process, all threads) of one launch with ``log`` (None: observers off), steps."""
+    topics, make, extras = node_topics()
+    hooks = log is not None
+    t_cpu = time.process_time()
+    if hooks:
+        for name, type_name, qos in topics:
+            log.on_advertise(name, type_name, qos)
+        log.on_arm(params, None, 1, T0 - 1_000_000_000)
+        log.on_publish("/catapult/state", extras["state"](data="armed"), T0 - 1_000_000_000)
+        log.on_release(T0)
+    stepper = LaunchStepper(params)
+    n = 0
+    while not stepper.settled and n < 60_000:
+        sample = stepper.step()
+        n += 1
+        ns = T0 + round(sample.t * 1e9)
+        if hooks:
+            log.on_sample(sample, ns)
+        if n % PUBLISH_EVERY == 0:
+            for topic, msg in make(sample, ns):
+                if hooks:
+                    log.on_publish(topic, msg, ns)
+        if n % 1000 == 0:
+            diag = extras["diag"]()
+            if hooks:
+                log.on_publish("/diagnostics", diag, ns)
+    result = stepper.result()
+    if hooks:
+        log.on_settled(result, ns)
+        log.on_publish("/catapult/launch_speed", extras["speed"](data=result.launch_speed), ns)
+        log.on_launch_end("settled", result, ns)
+        log.flush()
+    return time.process_time() - t_cpu, n
+
+
+def sleep_overshoot_ms(samples: int = 500) -> np.ndarray:
+    out = []
+    for _ in range(samples):
+        t = time.perf_counter()
+        time.sleep(0.001)
+        out.append((time.perf_counter() - t - 0.001) * 1e3)
+    return np.array(out)
+
+
+def replay_timing(path: Path, domain: int) -> dict[str, float]:
+    """Replay ``path`` at rate 1 into a subscriber here; reception error vs recorded stamps, ms."""
+    import rclpy
+    from conftest import ros_environment
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile
+
+    from catapult_twin.launch_reader import read
+    from catapult_twin.replay import message_class
+
+    log = read(path)
+    chosen = [c for c in log.channels.values() if not c.log_only]
+    expected = sorted((t, c) for t, _p, c, _d in log.messages if c in {ch.id for ch in chosen})
+    env = ros_environment(domain)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("bench_probe", context=ctx)
+    got: list[tuple[str, int]] = []
+    lock = threading.Lock()
+    for ch in chosen:
+        def cb(msg, info, topic=ch.topic):
+            with lock:
+                got.append((topic, info["received_timestamp"]))
+
+        node.create_subscription(message_class(ch.type_name), ch.topic, cb, QoSProfile(depth=1000))
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    running = True
+
+    def spin():
+        while running:
+            ex.spin_once(timeout_sec=0.05)
+
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+    cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), "--wait-for-subscribers", "15", "--delay", "0.5"]
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and len(got) < len(expected):
+        time.sleep(0.05)
+    running = False
+    th.join(timeout=5)
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    # per topic, the k-th reception is the k-th recorded message of that topic
+    per_topic: dict[str, list[int]] = {}
+    topic_of = {c.id: c.topic for c in chosen}
+    for t, cid in expected:
+        per_topic.setdefault(topic_of[cid], []).append(t)
+    seen: dict[str, int] = {}
+    pairs = []
+    for topic, recv in got:
+        k = seen.get(topic, 0)
+        seen[topic] = k + 1
+        pairs.append((per_topic[topic][k], recv))
+    # skip the latched messages re-logged at arm and the 1 s arm gap: time only the launch itself
+    pairs = [p for p in pairs if p[0] >= T0]
+    log_ns = np.array([p[0] for p in pairs], dtype=float)
+    recv = np.array([p[1] for p in pairs], dtype=float)
+    err = (recv - recv[0]) - (log_ns - log_ns[0])
+    err = np.abs(err - np.median(err)) / 1e6
+    return {"n": len(pairs), "of": len(expected), "p50": float(np.percentile(err, 50)), "p99": float(np.percentile(err, 99)), "max": float(err.max())}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--launches", type=int, default=3)
+    ap.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "47")) + 6)
+    args = ap.parse_args()
+    params = load(None)
+    ctx = ObserverContext("catapult", "/", T0, time.time_ns, lambda c, s: None, None)
+    with tempfile.TemporaryDirectory() as tmp:
+        base, logged, sizes = [], [], []
+        steps = 0
+        for i in range(args.launches):  # interleaved, so drift in machine load hits both
+            cpu, steps = one_launch(None, params)
+            base.append(cpu)
+            log = launch_log.create({"log.directory": f"{tmp}/run{i}"}, ctx)
+            cpu, _ = one_launch(log, params)
+            logged.append(cpu)
+            log.close()
+            (f,) = Path(f"{tmp}/run{i}").glob("*.mcap")
+            sizes.append(f.stat().st_size)
+        b, w = statistics.median(base), statistics.median(logged)
+        print(f"launch: {steps} physics steps (1 kHz), {len(node_topics()[0])} node topics at 50 Hz, median of {args.launches}")
+        print(f"{'':34}{'CPU per launch, s':>20}{'per step, us':>16}{'vs baseline':>14}")
+        print(f"{'physics + messages (log off)':34}{b:20.3f}{b / steps * 1e6:16.1f}{'':>14}")
+        print(f"{'physics + messages + launch log':34}{w:20.3f}{w / steps * 1e6:16.1f}{(w - b) / b * 100:13.1f}%")
+        print(f"{'launch log alone':34}{w - b:20.3f}{(w - b) / steps * 1e6:16.1f}")
+        print(f"bytes per launch: {statistics.median(sizes):,.0f} ({statistics.median(sizes) / steps:.0f} B per physics step)")
+        sl = sleep_overshoot_ms()
+        timing = replay_timing(f, args.domain)
+        print(f"{'replay at rate 1':34}{'p50, ms':>10}{'p99, ms':>10}{'max, ms':>10}")
+        print(f"{'reception error (' + str(timing['n']) + ' msgs)':34}{timing['p50']:10.3f}{timing['p99']:10.3f}{timing['max']:10.3f}")
+        print(f"{'host: time.sleep(1 ms) overshoot':34}{np.percentile(sl, 50):10.3f}{np.percentile(sl, 99):10.3f}{sl.max():10.3f}")
+        print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
