@@ -128,7 +128,7 @@ def plain(value):
     if hasattr(value, "get_fields_and_field_types"):
         return {k: plain(getattr(value, k)) for k in value.get_fields_and_field_types()}
     if hasattr(value, "__dataclass_fields__"):
-        return {k: plain(getattr(value, k)) for k in value.__dataclass_fields__ if k != "__msgtype__" and not k.isupper()}
+        return {k: plain(getattr(value, k)) for k in value.__dataclass_fields__ if k not in ("__msgtype__", "structure_needs_at_least_one_member") and not k.isupper()}
     if isinstance(value, bytes) and len(value) == 1:
         return value[0]
     if isinstance(value, (list, tuple, array.array)) or type(value).__name__ == "ndarray":

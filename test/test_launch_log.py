@@ -405,3 +405,64 @@ def test_parameters_contract():
     with pytest.raises(ValueError, match=r"log\.max_files = -1"):
         launch_log.settings_from({"log.max_files": -1})
     assert launch_log.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
+
+
+def test_file_is_a_valid_indexed_mcap(full_launch):
+    """Chunk CRCs, statistics, message indexes and the footer's summary CRC, checked independently."""
+    import zlib
+
+    path, pub, _ = full_launch
+    data = path.read_bytes()
+    assert data[:8] == data[-8:] == b"\x89MCAP0\r\n"
+    footer = len(data) - 8 - 29  # opcode, length, summary_start, summary_offset_start, crc
+    assert data[footer] == 0x02
+    summary_start, summary_offset_start, crc = struct.unpack_from("<QQI", data, footer + 9)
+    assert summary_start < summary_offset_start < footer
+    assert zlib.crc32(data[summary_start : footer + 9 + 16]) == crc
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        messages = list(reader.iter_messages())  # CRC of every chunk checked
+        by_index = list(reader.iter_messages(log_time_order=True))  # through the message indexes
+    stats = summary.statistics
+    assert stats.message_count == len(messages) == len(by_index)
+    assert stats.message_count == len(pub.samples) + len(pub.messages)
+    assert stats.chunk_count == len(summary.chunk_indexes) and stats.metadata_count == 4
+    counts = {}
+    for _s, channel, _m in messages:
+        counts[channel.id] = counts.get(channel.id, 0) + 1
+    assert dict(stats.channel_message_counts) == counts
+    assert stats.message_start_time == min(m.log_time for _s, _c, m in messages)
+    assert stats.message_end_time == max(m.log_time for _s, _c, m in messages)
+    biggest = max(len(m.data) for _s, _c, m in messages)
+    for ci in summary.chunk_indexes:
+        assert ci.compression == "" and ci.uncompressed_size <= launch_log.CHUNK_BYTES + biggest + 31
+
+
+EXACT_CDR_CASES = [
+    ("std_msgs/msg/Bool", lambda m: m.Bool(data=True)),
+    ("std_msgs/msg/Empty", lambda m: m.Empty()),
+    ("std_msgs/msg/String", lambda m: m.String(data="ünïcode")),
+    ("std_msgs/msg/Int8MultiArray", lambda m: m.Int8MultiArray(data=[1, -2, 3])),
+    ("sensor_msgs/msg/JointState", lambda m: m.JointState(name=["a", "bcd"], position=[1.0], effort=[2.0, 3.0])),
+    ("sensor_msgs/msg/FluidPressure", lambda m: m.FluidPressure(fluid_pressure=7e5, variance=1.0)),
+    ("sensor_msgs/msg/Imu", lambda m: m.Imu()),
+    ("geometry_msgs/msg/PoseArray", lambda m: m.PoseArray(poses=[m.Pose(), m.Pose()])),
+    ("geometry_msgs/msg/WrenchStamped", lambda m: m.WrenchStamped()),
+    ("diagnostic_msgs/msg/DiagnosticArray", lambda m: m.DiagnosticArray(status=[m.DiagnosticStatus(level=b"\x02", name="x", values=[m.KeyValue(key="k", value="")])])),
+    ("rosgraph_msgs/msg/Clock", lambda m: m.Clock()),
+]
+
+
+@pytest.mark.parametrize(("type_name", "make"), EXACT_CDR_CASES, ids=[c[0] for c in EXACT_CDR_CASES])
+def test_exact_cdr_has_the_length_rosbags_serializes(type_name, make):
+    import importlib
+
+    from catapult_twin.cdr import serialize_exact
+
+    module = importlib.import_module(f"{type_name.split('/')[0]}.msg")
+    msg = make(module)
+    data = serialize_exact(msg)
+    decoded = TYPESTORE.deserialize_cdr(data, type_name)
+    assert len(data) == len(TYPESTORE.serialize_cdr(decoded, type_name))
+    assert plain(decoded) == plain(msg)
