@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import collections
 import datetime as _dt
+import fcntl
 import os
 import queue
 import threading
@@ -99,6 +100,7 @@ class _LaunchFile:
         self.final = final
         self.part = final.with_name(final.name[: -len(log_files.SUFFIX)] + log_files.PART_SUFFIX)
         self.stream = open(self.part, "xb")
+        fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
         self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
@@ -142,40 +144,43 @@ class _LaunchFile:
 
 
 def _bag_metadata(lf: _LaunchFile) -> str:
-    """The ``serialized_metadata`` of the ``rosbag2`` record (rosbag2_storage BagMetadata, v9)."""
-    start = lf.start_ns or lf.end_ns
-    duration = max(0, lf.end_ns - start) if lf.counts else 0
-    total = sum(lf.counts.values())
-    topics = []
-    for name, topic in lf.topics.items():
-        if name not in lf.channels:
-            continue
-        topics.append(
-            {
-                "topic_metadata": {
-                    "name": name,
-                    "type": topic.type_name,
-                    "serialization_format": "cdr",
-                    "offered_qos_profiles": qos_yaml.parse(topic.qos_yaml),
-                    "type_description_hash": msg_definitions.type_hash(topic.type_name) if "/" in topic.type_name else "",
-                },
-                "message_count": lf.counts.get(name, 0),
-            }
-        )
+    """The ``serialized_metadata`` of the ``rosbag2`` record for a file being written."""
+    topics = [
+        (name, t.type_name, t.qos_yaml, lf.counts.get(name, 0)) for name, t in lf.topics.items() if name in lf.channels
+    ]
+    return bag_metadata(lf.final.name, topics, lf.start_ns or lf.end_ns, lf.end_ns)
+
+
+def bag_metadata(file_name: str, topics: list[tuple[str, str, str, int]], start_ns: int, end_ns: int) -> str:
+    """rosbag2_storage's BagMetadata YAML, version 9: ``topics`` as (name, type, qos YAML, count)."""
+    total = sum(t[3] for t in topics)
+    duration = max(0, end_ns - start_ns) if total else 0
     meta = {
         "version": BAG_METADATA_VERSION,
         "storage_identifier": "mcap",
         "duration": {"nanoseconds": duration},
-        "starting_time": {"nanoseconds_since_epoch": start},
+        "starting_time": {"nanoseconds_since_epoch": start_ns},
         "message_count": total,
-        "topics_with_message_count": topics,
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": name,
+                    "type": type_name,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": qos_yaml.parse(qos),
+                    "type_description_hash": msg_definitions.type_hash(type_name),
+                },
+                "message_count": count,
+            }
+            for name, type_name, qos, count in topics
+        ],
         "compression_format": "",
         "compression_mode": "",
-        "relative_file_paths": [lf.final.name],
+        "relative_file_paths": [file_name],
         "files": [
             {
-                "path": lf.final.name,
-                "starting_time": {"nanoseconds_since_epoch": start},
+                "path": file_name,
+                "starting_time": {"nanoseconds_since_epoch": start_ns},
                 "duration": {"nanoseconds": duration},
                 "message_count": total,
             }
@@ -209,6 +214,9 @@ class LaunchLog(TwinObserver):
         self._failures = 0
         self._jobs: queue.Queue = queue.Queue()
         self._worker: threading.Thread | None = None
+        self._salvaged = 0
+        if settings.enabled:
+            self._submit(self._salvage)
 
     # --- status -----------------------------------------------------------------------
     def _set(self, level: int, message: str) -> None:
@@ -241,6 +249,7 @@ class LaunchLog(TwinObserver):
                 "last_file": self._last_file,
                 "files_written": str(self._files_written),
                 "failures": str(self._failures),
+                "salvaged": str(self._salvaged),
                 "last_error": self._last_error,
             }
             return [DiagnosticEntry(f"{self.context.node_name}: launch log", self._level, self._message, values)]
@@ -421,27 +430,45 @@ class LaunchLog(TwinObserver):
         self._submit(lf)
 
     # --- closing on the worker --------------------------------------------------------
-    def _submit(self, lf: _LaunchFile) -> None:
+    def _submit(self, job) -> None:
+        """Run ``job`` (a _LaunchFile to finish, or a callable) on the worker thread."""
         if self._worker is None or not self._worker.is_alive():
             self._worker = threading.Thread(target=self._work, name="launch_log_close", daemon=True)
             self._worker.start()
-        self._jobs.put(lf)
+        self._jobs.put(job)
 
     def _work(self) -> None:
         while True:
-            lf = self._jobs.get()
-            if lf is None:
+            job = self._jobs.get()
+            if job is None:
+                self._jobs.task_done()
                 return
             try:
-                self._close_file(lf)
+                if isinstance(job, _LaunchFile):
+                    self._close_file(job)
+                else:
+                    job()
             except Exception as exc:
-                lf.abandon()
-                text = f"finishing {lf.part.name}: {exc}"
+                name = job.part.name if isinstance(job, _LaunchFile) else "salvaging unfinished files"
+                if isinstance(job, _LaunchFile):
+                    job.abandon()
+                text = f"{name}: {exc}"
                 with self._lock:
                     self._level, self._message, self._last_error = ERROR, text, text
                     self._failures += 1
             finally:
                 self._jobs.task_done()
+
+    def _salvage(self) -> None:
+        """Complete the .part files a killed run of this node left (worker thread)."""
+        from .log_salvage import salvage_directory
+
+        done = salvage_directory(self.settings.directory, self.context.node_name)
+        if done:
+            with self._lock:
+                self._salvaged += len(done)
+                if self._level == OK:
+                    self._message = f"salvaged {len(done)} unfinished launch file(s): {', '.join(p.name for p in done)}"
 
     def _close_file(self, lf: _LaunchFile) -> None:
         lf.writer.finish()

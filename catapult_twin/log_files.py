@@ -20,11 +20,15 @@ COUNTER_DIGITS = 5
 _NAME = re.compile(r"^(?P<node>[A-Za-z0-9_]+?)_(?P<counter>\d+)_(?P<utc>\d{8}T\d{6}Z)\.mcap(?P<part>\.part)?$")
 
 
+def safe_node(node: str) -> str:
+    """The node name as it appears in file names (characters other than [A-Za-z0-9_] become _)."""
+    return re.sub(r"[^A-Za-z0-9_]", "_", node) or "catapult"
+
+
 def file_name(node: str, counter: int, when: _dt.datetime) -> str:
     """Finished name of launch ``counter`` of ``node`` armed at ``when`` (converted to UTC)."""
     utc = when.astimezone(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    safe = re.sub(r"[^A-Za-z0-9_]", "_", node) or "catapult"
-    return f"{safe}_{counter:0{COUNTER_DIGITS}d}_{utc}{SUFFIX}"
+    return f"{safe_node(node)}_{counter:0{COUNTER_DIGITS}d}_{utc}{SUFFIX}"
 
 
 def parse_name(name: str) -> tuple[str, int, str, bool] | None:

@@ -287,6 +287,28 @@ def test_sigkill_mid_launch_leaves_readable_chunks(tmp_path):
     # at most the last chunk (CHUNK_SECONDS of node time, ~250 physics steps) is lost
     lost_limit = int(launch_log.CHUNK_SECONDS * 1000) + 50
     assert steps - lost_limit <= got <= steps, got
+    # the next start of the node salvages it into a complete file with those messages
+    log = make_log(tmp_path)
+    assert log.flush()
+    log.close()
+    (salvaged,) = finished(tmp_path)
+    assert not parts[0].exists() and salvaged.name == parts[0].name.removesuffix(".part")
+    _, msgs = read_all(salvaged)
+    assert sum(1 for m in msgs if m[0] == "/catapult/physics") == got
+    assert metadata_records(salvaged)["catapult_twin"][-1]["end_reason"] == "salvaged"
+    assert "salvaged" in log.diagnostics()[0].values and log.diagnostics()[0].values["salvaged"] == "1"
+
+
+def test_a_part_being_written_is_not_salvaged(tmp_path):
+    first = make_log(tmp_path)
+    drive(first, max_steps=400, end=False)  # a launch in progress: its .part is open and locked
+    second = make_log(tmp_path)  # e.g. a second process of the same node
+    assert second.flush()
+    parts = [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
+    assert len(parts) == 1 and not finished(tmp_path)
+    first.close()
+    second.close()
+    assert len(finished(tmp_path)) == 1
 
 
 def test_unwritable_directory_reports_error_and_never_raises(tmp_path):
