@@ -1,0 +1,764 @@
+"""The ``catapult`` ROS 2 node: the physics core in real time, a launch controller around it.
+
+Timing (issue 3 "Timing"): the twin runs in its own thread, the *twin thread*, not in rclpy
+timers (a 1 kHz rclpy timer costs ~22 % of a core on its own and drifts). The thread wakes
+at the next step's due time (at most every ``PHYSICS_TICK`` s while launching), reads the
+node clock (ROS time, so ``use_sim_time`` is honoured; or the node's own scaled clock when
+``time_scale != 1``) and runs every physics step due since release (``StepSchedule``).
+Telemetry goes out at ``publish_rate``, observers are polled at 100 Hz and /diagnostics at
+1 Hz from the same thread. Samples are stamped at their physics time: release stamp +
+sample time.
+
+Threads: the executor thread only answers services and parameter requests; it hands them
+to the twin thread (``_in_twin``) and waits for the answer, so the state machine, the
+physics and every observer hook run in the twin thread alone, never concurrently.
+
+Interfaces: ``ros_interfaces.py`` (names, types, QoS), documented in ``msg_docs/``.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+import traceback
+from concurrent.futures import Future
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import FluidPressure, JointState, Temperature
+from std_msgs.msg import Float64, String
+from std_srvs.srv import Trigger
+
+from . import observers as plugins
+from .charging import Charge, charge_for
+from .model import CatapultParams, LaunchResult, LaunchStepper, Sample, config
+from .model.config import ConfigError
+from .ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
+from .ros_params import (
+    AT_START,
+    NODE_KEY,
+    NODE_KEYS,
+    SAFE_ONLY,
+    check_plugin_value,
+    node_descriptor,
+    physics_descriptor,
+    plugin_descriptor,
+    preset_values,
+)
+from .state_machine import ARMED, BRAKING, CHARGING, FAULT, LAUNCHING, SAFE, StateMachine, Transition
+from .step_schedule import StepSchedule
+from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
+
+#: Longest wall wait between physics runs while launching, s (the thread normally wakes
+#: exactly at the next step's due time).
+PHYSICS_TICK = 0.001
+#: Wall period of the charge update (and idle wake-up), s: the pressure changes slowly.
+CHARGE_TICK = 0.01
+#: Wall period of /clock when the node is the clock source (time_scale != 1), s.
+CLOCK_PERIOD = 0.001
+#: Wall period of the observers' poll timer, s (twin_events: "about 100 Hz").
+POLL_PERIOD = 0.01
+#: Wall period of /diagnostics, s (1 Hz).
+DIAGNOSTICS_PERIOD = 1.0
+#: Catch-up per tick, wall s: more than this many steps due in one tick is an overrun.
+MAX_CATCH_UP = 0.02
+#: Backlog beyond which steps are given up (lost), wall s.
+MAX_BACKLOG = 0.25
+#: Joint names of ~/joint_states.
+JOINTS = ("trolley", "piston")
+#: Frame ids of the stamped messages.
+FRAME_GUIDES = "guides"  # x forward along the guides
+FRAME_RECEIVER = "receiver"
+FRAME_UAV = "uav"
+KELVIN = 273.15  #: 0 degC in K
+#: Keys of the arm-time prediction shown on ~/predicted_launch (LaunchResult fields known at separation).
+PREDICTION_KEYS = (
+    "launch_speed",
+    "peak_launch_accel_g",
+    "separation_time",
+    "separation_travel",
+    "pressure_at_separation",
+    "peak_cable_tension",
+    "peak_piston_accel",
+    "min_temperature",
+)
+
+
+class StartupError(Exception):
+    """The node cannot start with this configuration (message names key, value and range)."""
+
+
+def _stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+class CatapultNode(Node):
+    """The twin. Created by ``node_main.main``; all callbacks run in one executor thread."""
+
+    def __init__(self, **kwargs):
+        super().__init__("catapult", **kwargs)
+        self._sm = StateMachine(on_change=self._on_transition)
+        self._observers: list[TwinObserver] = []
+        self._hook_errors: dict[tuple[int, str], int] = {}
+        self._declare_parameters()
+        self._setup_clock()
+        self._schedule = self._new_schedule()
+        self._stepper: LaunchStepper | None = None
+        self._charge: Charge | None = None
+        self._charge_start_ns = 0
+        self._pressure = self._params.environment.ambient_pressure  # vented
+        self._temperature = self._params.environment.temperature
+        self._launch_number = 0
+        self._separation_sent = False
+        self._first_motion_sent = False
+        self._last_result: LaunchResult | None = None
+        self._faults: list[str] = []
+        self._end_stop_reported = False
+        self._pubs = {}
+        for topic in TOPICS:
+            self._pubs[topic.key] = self.create_publisher(_msg_type(topic.type_name), topic.name, topic.qos)
+        if self._time_scale != 1.0:
+            self._pubs["clock"] = self.create_publisher(ClockMsg, CLOCK_TOPIC.name, CLOCK_TOPIC.qos)
+        self._topic_names = {key: pub.topic_name for key, pub in self._pubs.items()}
+        self._srvs = [
+            self.create_service(Trigger, name, self._service_handler(command)) for name, command in SERVICES.items()
+        ]
+        self._create_observers()
+        for key, pub in self._pubs.items():
+            type_name = CLOCK_TOPIC.type_name if key == "clock" else next(t.type_name for t in TOPICS if t.key == key)
+            self._notify("on_advertise", pub.topic_name, type_name, pub.qos_profile)
+        self._last_clock_ns = 0
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._wake = threading.Event()
+        self._running = False
+        self._thread: threading.Thread | None = None
+        self._params_pending = False  # validated, not yet applied: arm waits (retry later)
+        self._internal_errors = 0
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self._publish_state()
+        self.get_logger().info(
+            f"{self.get_fully_qualified_name()} ready: SAFE, charge {self._params.receiver.charge_pressure_gauge:g} Pa gauge, "
+            f"UAV {self._params.uav.mass:g} kg, dt {self._physics_dt:g} s, time_scale {self._time_scale:g}"
+        )
+
+    # --- parameters ---------------------------------------------------------------------
+    def _declare_parameters(self) -> None:
+        preset = preset_values()
+        for key in config.SCHEMA.values():
+            self.declare_parameter(key.name, preset[key.name], physics_descriptor(key))
+        for key in NODE_KEYS:
+            self.declare_parameter(key.name, key.default, node_descriptor(key))
+        self._plugin_specs = {}
+        for module in plugins.load_plugins():
+            for spec in module.PARAMETERS:
+                self._plugin_specs[spec.name] = spec
+                self.declare_parameter(spec.name, spec.default, plugin_descriptor(spec))
+        self._flat = {name: self.get_parameter(name).value for name in config.SCHEMA}
+        try:
+            self._params: CatapultParams = config.build(self._flat)
+            for key in NODE_KEYS:
+                key.check(self.get_parameter(key.name).value)
+            for spec in self._plugin_specs.values():
+                check_plugin_value(spec, self.get_parameter(spec.name).value)
+        except ConfigError as exc:
+            raise StartupError(str(exc)) from None
+        self._read_node_keys()
+        self._time_scale = float(self.get_parameter("time_scale").value)
+        if self._time_scale != 1.0 and self.get_parameter("use_sim_time").value:
+            raise StartupError(
+                f"time_scale = {self._time_scale:g} makes this node the /clock source; it cannot also follow "
+                "/clock (use_sim_time = true): use time_scale = 1.0 with use_sim_time"
+            )
+
+    def _read_node_keys(self) -> None:
+        self._free_air_flow = float(self.get_parameter("compressor.free_air_flow").value)
+        self._publish_rate = float(self.get_parameter("publish_rate").value)
+        self._physics_dt = float(self.get_parameter("physics_dt").value)
+        self._max_accel_g = float(self.get_parameter("uav.max_accel_g").value)
+        self._min_launch_speed = float(self.get_parameter("uav.min_launch_speed").value)
+
+    def _validate_parameters(self, parameters) -> SetParametersResult:
+        """on-set callback: refuse the whole set if any value is wrong or not settable now."""
+        try:
+            return self._in_twin(self._validate_in_twin, parameters)
+        except TimeoutError:
+            return SetParametersResult(successful=False, reason="the twin thread did not answer; try again")
+
+    def _validate_in_twin(self, parameters) -> SetParametersResult:
+        """Validate (nothing applied here); on success hold arm until the post-set applies them."""
+        result = self._check_parameters(parameters)
+        if result.successful:
+            self._params_pending = True
+        return result
+
+    def _check_parameters(self, parameters) -> SetParametersResult:
+        physics = {}
+        for p in parameters:
+            settable = SAFE_ONLY if p.name in config.SCHEMA else None
+            if p.name in NODE_KEY:
+                settable = NODE_KEY[p.name].settable
+            if settable == SAFE_ONLY and self._sm.state != SAFE:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"{p.name} can be set only in SAFE (state is {self._sm.state}); abort or reset first",
+                )
+            if settable == AT_START:
+                return SetParametersResult(successful=False, reason=f"{p.name} is read at start only")
+            try:
+                if p.name in config.SCHEMA:
+                    physics[p.name] = config.SCHEMA[p.name].check(p.value)
+                elif p.name in NODE_KEY:
+                    NODE_KEY[p.name].check(p.value)
+                elif p.name in self._plugin_specs:
+                    check_plugin_value(self._plugin_specs[p.name], p.value)
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if physics:
+            try:
+                config.build({**self._flat, **physics})  # cross-checks on the whole new set
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters) -> None:
+        """Post-set callback: the values passed validation and are stored; take them into use."""
+        try:
+            self._in_twin(self._apply_in_twin, parameters)
+        except TimeoutError:
+            self.get_logger().error("the twin thread did not apply the parameters in time; they apply when it runs")
+
+    def _apply_in_twin(self, parameters) -> None:
+        self._params_pending = False
+        names = {p.name for p in parameters}
+        physics = {p.name: p.value for p in parameters if p.name in config.SCHEMA}
+        if physics:
+            self._flat.update(physics)
+            self._params = config.build(self._flat)
+            if self._sm.state == SAFE:
+                self._pressure = self._params.environment.ambient_pressure
+                self._temperature = self._params.environment.temperature
+        old_dt = self._physics_dt
+        self._read_node_keys()
+        if self._physics_dt != old_dt:
+            self._schedule = self._new_schedule()
+        changed = {name: self.get_parameter(name).value for name in names if name in self._plugin_specs}
+        if changed:
+            for obs in self._observers:
+                reconfigure = getattr(obs, "reconfigure", None)
+                if reconfigure is not None:
+                    self._call(obs, "reconfigure", reconfigure, changed)
+        self.get_logger().info("parameters set: " + ", ".join(f"{p.name}={p.value!r}" for p in parameters))
+
+    # --- clock --------------------------------------------------------------------------
+    def _setup_clock(self) -> None:
+        self._clock_base_ns = self.get_clock().now().nanoseconds
+        self._mono_base_ns = time.monotonic_ns()
+        self._boot_ns = self._clock_base_ns
+
+    def now_ns(self) -> int:
+        """The twin's clock, ns: the node clock (ROS time), or the node's own scaled clock."""
+        if self._time_scale == 1.0:
+            return self.get_clock().now().nanoseconds
+        return self._clock_base_ns + int((time.monotonic_ns() - self._mono_base_ns) * self._time_scale)
+
+    def _new_schedule(self) -> StepSchedule:
+        dt = self._physics_dt
+        return StepSchedule(
+            dt,
+            max_per_tick=math.ceil(MAX_CATCH_UP * self._time_scale / dt),
+            max_backlog=math.ceil(MAX_BACKLOG * self._time_scale / dt),
+            clock_per_wall=self._time_scale,
+        )
+
+    # --- observers ----------------------------------------------------------------------
+    def _create_observers(self) -> None:
+        values = {name: self.get_parameter(name).value for name in self._plugin_specs}
+        context = plugins.ObserverContext(
+            node_name=self.get_name(),
+            namespace=self.get_namespace(),
+            boot_ns=self._boot_ns,
+            now_ns=self.now_ns,
+            request=self.request,
+            logger=self.get_logger(),
+        )
+        self._observers = plugins.create_observers(values, context)
+
+    def _call(self, obs, hook: str, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:
+            key = (id(obs), hook)
+            self._hook_errors[key] = self._hook_errors.get(key, 0) + 1
+            if self._hook_errors[key] == 1:
+                self.get_logger().error(f"observer {type(obs).__name__}.{hook} failed: {exc!r} (further errors counted)")
+            return None
+
+    def _notify(self, hook: str, *args) -> None:
+        for obs in self._observers:
+            self._call(obs, hook, getattr(obs, hook), *args)
+
+    def _publish(self, key: str, msg, stamp_ns: int) -> None:
+        self._pubs[key].publish(msg)
+        if self._observers:
+            self._notify("on_publish", self._topic_names[key], msg, stamp_ns)
+
+    # --- commands -----------------------------------------------------------------------
+    def _service_handler(self, command: str):
+        def handle(request, response):
+            try:
+                result = self._in_twin(self.request, command, "ros")
+            except TimeoutError:
+                result = CommandResult(False, f"{command}: the twin thread did not answer in time; try again", retry_later=True)
+            response.success = result.accepted
+            response.message = result.message
+            return response
+
+        return handle
+
+    def request(self, command: str, source: str) -> CommandResult:
+        """Run a command through the state machine (ROS services and plug-ins alike; any thread)."""
+        if threading.current_thread() is not self._thread and self._running:
+            return self._in_twin(self.request, command, source)
+        now = self.now_ns()
+        if command == "arm" and self._sm.allowed("arm") and self._params_pending:
+            result = CommandResult(False, "arm refused: parameters are being set; try again", retry_later=True)
+        elif command == "arm" and self._sm.allowed("arm"):
+            result = self._arm(now)
+        elif self._sm.allowed(command):
+            result = self._sm.command(command, detail=f"from {source}")
+            if result.accepted:
+                self._after_command(command, now)
+        else:
+            result = self._sm.command(command)
+        log = self.get_logger().info if result.accepted else self.get_logger().warn
+        log(f"{command} from {source}: {'accepted' if result.accepted else 'refused'}: {result.message}")
+        self._notify("on_command", command, source, result, now)
+        return result
+
+    def _arm(self, now: int) -> CommandResult:
+        prediction, reason = self.predict()
+        self._publish_prediction(prediction, reason, now)
+        if reason:
+            return self._sm.command("arm", guard=lambda: reason)
+        self._launch_number += 1
+        self._last_result = None
+        self._notify("on_arm", self._params, prediction, self._launch_number, now)
+        self._charge = charge_for(self._params, self._free_air_flow, start_pressure=self._pressure)
+        self._charge_start_ns = now
+        return self._sm.command("arm", detail=f"launch {self._launch_number}, charge {self._charge.duration:.1f} s")
+
+    def _after_command(self, command: str, now: int) -> None:
+        if command == "release":
+            self._release(now)
+        elif command in ("abort", "reset", "clear_fault"):
+            if self._stepper is not None or self._charge is not None:
+                if command == "abort":
+                    self._notify("on_launch_end", "aborted", None, now)
+            self._vent()
+
+    def _vent(self) -> None:
+        """Dump valve open: the receiver and cylinder go to ambient at once; locks engaged."""
+        self._charge = None
+        self._stepper = None
+        self._schedule.stop()
+        self._pressure = self._params.environment.ambient_pressure
+        self._temperature = self._params.environment.temperature
+        self._faults = []
+
+    def predict(self) -> tuple[LaunchResult, str | None]:
+        """The offline prediction of the armed launch, and the reason to refuse it (None: fine).
+
+        Steps a LaunchStepper only to separation (~450 steps, ~10 ms) — everything the
+        arm checks need is known by then — so the service answers without stalling the loop.
+        """
+        p = self._params
+        stepper = LaunchStepper(p, self._physics_dt)
+        limit = round(p.solver.t_max / self._physics_dt)
+        for _ in range(limit):
+            if stepper.separation is not None or stepper.end_stop is not None:
+                break
+            stepper.step()
+        result = stepper.result()
+        if stepper.end_stop is not None and stepper.separation is None:
+            return result, f"predicted piston end-stop impact at t = {stepper.end_stop.t:.3f} s before separation"
+        if stepper.separation is None:
+            return result, f"predicted no separation within solver.t_max = {p.solver.t_max:g} s"
+        if result.peak_launch_accel_g > self._max_accel_g:
+            return result, (
+                f"predicted peak launch acceleration {result.peak_launch_accel_g:.2f} g exceeds "
+                f"uav.max_accel_g = {self._max_accel_g:g} g"
+            )
+        if result.launch_speed < self._min_launch_speed:
+            return result, (
+                f"predicted launch speed {result.launch_speed:.2f} m/s is below "
+                f"uav.min_launch_speed = {self._min_launch_speed:g} m/s"
+            )
+        return result, None
+
+    def _release(self, now: int) -> None:
+        self._charge = None
+        self._stepper = LaunchStepper(self._params, self._physics_dt)
+        self._schedule.start(now)
+        self._separation_sent = False
+        self._first_motion_sent = False
+        self._end_stop_reported = False
+        self._notify("on_release", now)
+
+    # --- state --------------------------------------------------------------------------
+    def _on_transition(self, t: Transition) -> None:
+        self._publish_state()
+        self._notify("on_state", t.state, t.previous, t.reason, self.now_ns())
+
+    def _publish_state(self) -> None:
+        self._publish("state", String(data=self._sm.state), self.now_ns())
+
+    def _fault(self, name: str, message: str, now: int) -> None:
+        self._faults.append(f"{name}: {message}")
+        self.get_logger().error(f"FAULT {name}: {message}")
+        self._notify("on_fault", name, message, now)
+        in_launch = self._sm.state in (LAUNCHING, BRAKING)
+        self._sm.fault(f"{name}: {message}")
+        if in_launch:
+            result = self._stepper.result() if self._stepper is not None else None
+            self._notify("on_launch_end", "fault", result, now)
+        self._schedule.stop()
+
+    # --- the twin thread ----------------------------------------------------------------
+    def start(self) -> None:
+        """Start the twin thread (after the node is constructed)."""
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, name="twin", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the twin thread and wait for it (a few ms)."""
+        self._running = False
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    def _in_twin(self, fn, *args, timeout: float = 10.0):
+        """Run ``fn(*args)`` in the twin thread and return its result (directly if already there)."""
+        if not self._running or threading.current_thread() is self._thread:
+            return fn(*args)
+        future: Future = Future()
+        self._jobs.put((fn, args, future))
+        self._wake.set()
+        try:
+            return future.result(timeout=timeout)
+        except TimeoutError:
+            raise TimeoutError(f"twin thread busy for {timeout:g} s") from None
+
+    def _run_jobs(self) -> None:
+        while True:
+            try:
+                fn, args, future = self._jobs.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                future.set_result(fn(*args))
+            except Exception as exc:
+                future.set_exception(exc)
+
+    def _loop(self) -> None:
+        """The twin thread: jobs, physics, telemetry, polls and diagnostics, each on its schedule."""
+        mono = time.monotonic
+        next_pub = next_poll = next_diag = mono()
+        while self._running:
+            try:
+                self._run_jobs()
+                self._tick()
+                now = mono()
+                if now >= next_pub:
+                    self._publish_telemetry()
+                    period = 1.0 / self._publish_rate
+                    next_pub = next_pub + period if now - next_pub < period else now + period
+                if now >= next_poll:
+                    self._poll()
+                    next_poll = next_poll + POLL_PERIOD if now - next_poll < POLL_PERIOD else now + POLL_PERIOD
+                if now >= next_diag:
+                    self._publish_diagnostics()
+                    next_diag += DIAGNOSTICS_PERIOD if now - next_diag < DIAGNOSTICS_PERIOD else now + DIAGNOSTICS_PERIOD - next_diag
+                deadline = min(next_pub, next_poll, next_diag, mono() + self._tick_wait())
+            except Exception as exc:  # a bug must not silently stop the twin: fault and go on
+                self._internal_errors += 1
+                if self._internal_errors <= 3:
+                    self.get_logger().error(f"twin thread error: {exc!r}\n{traceback.format_exc()}")
+                if self._sm.state != FAULT:
+                    self._fault("internal", repr(exc), self.now_ns())
+                deadline = mono() + POLL_PERIOD
+            wait = deadline - mono()
+            if wait > 0.0:
+                self._wake.wait(wait)
+            self._wake.clear()
+
+    def _tick_wait(self) -> float:
+        """Wall seconds until the twin thread must run the physics again."""
+        if self._sm.state in (LAUNCHING, BRAKING) and self._schedule.anchor_ns is not None:
+            s = self._schedule
+            due = s.step_stamp_ns(s.steps + 1) - self.now_ns()
+            return min(PHYSICS_TICK, max(0.0, due * 1e-9 / self._time_scale))
+        if "clock" in self._pubs:
+            return CLOCK_PERIOD
+        return CHARGE_TICK
+
+    def _tick(self) -> None:
+        state = self._sm.state
+        if state == CHARGING and self._charge is not None:
+            now = self.now_ns()
+            elapsed = (now - self._charge_start_ns) * 1e-9
+            self._pressure = self._charge.pressure(elapsed)
+            if self._charge.done(elapsed):
+                self._pressure = self._charge.target_pressure
+                self._charge = None
+                self._sm.event("charged", f"{self._params.receiver.charge_pressure_gauge:g} Pa gauge")
+        elif state in (LAUNCHING, BRAKING) and self._stepper is not None:
+            self._run_due_steps()
+        if "clock" in self._pubs:
+            now = self.now_ns()
+            if now - self._last_clock_ns >= CLOCK_PERIOD * 1e9 * self._time_scale * 0.9:
+                self._last_clock_ns = now
+                self._publish("clock", ClockMsg(clock=_stamp(now)), now)
+
+    def _run_due_steps(self) -> None:
+        schedule, stepper = self._schedule, self._stepper
+        now = self.now_ns()
+        n = schedule.due(now)
+        for _ in range(n):
+            try:
+                sample = stepper.step()
+            except Exception as exc:
+                self._fault("physics", f"step failed at t = {stepper.t:.4f} s: {exc!r}", now)
+                return
+            schedule.ran(now)
+            stamp = schedule.step_stamp_ns(schedule.steps)
+            if not (math.isfinite(sample.d.s) and math.isfinite(sample.d.p)):
+                self._fault("physics", f"non-finite state at t = {sample.t:.4f} s", stamp)
+                return
+            self._pressure, self._temperature = sample.d.p, sample.d.T
+            self._notify("on_sample", sample, stamp)
+            if stepper.end_stop is not None and not self._end_stop_reported:
+                self._end_stop_reported = True
+                es = stepper.end_stop
+                self._fault("end_stop", f"piston left its stroke at t = {es.t:.4f} s (x_p = {es.x_p:.3f} m, v_p = {es.v_p:.2f} m/s)", stamp)
+                return
+            if stepper.separation is not None and not self._separation_sent:
+                self._separated()
+            if stepper.settled or stepper.t >= self._params.solver.t_max - 1e-9:
+                self._settled(stamp)
+                return
+        if n and not self._first_motion_sent:
+            self._first_motion_sent = True  # the first moving sample goes out at once, not at the next publish tick
+            self._publish_telemetry()
+
+    def _separated(self) -> None:
+        sep = self._stepper.separation
+        self._separation_sent = True
+        stamp = self._schedule.stamp_ns(sep.t)
+        peak_g = self._stepper.result().peak_launch_accel_g
+        self._publish("launch_speed", Float64(data=float(sep.v)), stamp)
+        self._notify("on_separation", sep, peak_g, stamp)
+        self._sm.event("separated", f"{sep.v:.3f} m/s at t = {sep.t:.4f} s")
+        self.get_logger().info(f"separation: launch speed {sep.v:.3f} m/s at t = {sep.t:.4f} s, peak {peak_g:.2f} g")
+
+    def _settled(self, stamp: int) -> None:
+        stepper = self._stepper
+        result = stepper.result()
+        self._last_result = result
+        if stepper.separation is None:
+            self._fault("no_separation", f"the UAV did not leave the trolley within solver.t_max = {self._params.solver.t_max:g} s", stamp)
+            return
+        self._publish_report(result)
+        self._publish_telemetry()  # the settled sample
+        self._schedule.stop()
+        reason = "settled" if stepper.settled else "t_max"
+        if stepper.settled:
+            self._notify("on_settled", result, stamp)
+        self._notify("on_launch_end", reason, result, stamp)
+        self._sm.event("settled", f"{reason} at t = {stepper.t:.3f} s")
+
+    # --- telemetry ----------------------------------------------------------------------
+    def _current(self) -> tuple[Sample | None, int]:
+        """The sample to publish and its stamp (None at rest before release)."""
+        if self._stepper is None:
+            return None, self.now_ns()
+        if self._schedule.anchor_ns is not None:  # launching or braking: stamped at its physics time
+            return self._stepper.sample, self._schedule.step_stamp_ns(self._schedule.steps)
+        return self._stepper.sample, self.now_ns()  # launched or fault: the final sample, held
+
+    def _publish_telemetry(self) -> None:
+        sample, stamp_ns = self._current()
+        stamp = _stamp(stamp_ns)
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = list(JOINTS)
+        if sample is not None:
+            d = sample.d
+            mass = self._params.uav.mass + self._params.trolley.mass if sample.attached else self._params.trolley.mass
+            js.position = [float(d.s), float(d.x_p)]
+            js.velocity = [float(d.v), float(d.v_p)]
+            js.effort = [float(mass * d.a), float(d.tension)]
+        else:
+            js.position, js.velocity, js.effort = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+        self._publish("joint_states", js, stamp_ns)
+
+        fp = FluidPressure()
+        fp.header.stamp, fp.header.frame_id = stamp, FRAME_RECEIVER
+        fp.fluid_pressure = float(self._pressure)
+        self._publish("pressure", fp, stamp_ns)
+        tm = Temperature()
+        tm.header.stamp, tm.header.frame_id = stamp, FRAME_RECEIVER
+        tm.temperature = float(self._temperature - KELVIN)
+        self._publish("temperature", tm, stamp_ns)
+
+        d = sample.d if sample is not None else None
+        ta = AccelStamped()
+        ta.header.stamp, ta.header.frame_id = stamp, FRAME_GUIDES
+        ta.accel.linear.x = float(d.a) if d else 0.0
+        self._publish("trolley_accel", ta, stamp_ns)
+        pa = AccelStamped()
+        pa.header.stamp, pa.header.frame_id = stamp, FRAME_GUIDES
+        pa.accel.linear.x = float(d.a_p) if d else 0.0
+        self._publish("piston_accel", pa, stamp_ns)
+        ca = Vector3Stamped()
+        ca.header.stamp, ca.header.frame_id = stamp, FRAME_GUIDES
+        ca.vector.x = float(d.beta) if d else 0.0
+        ca.vector.y = math.degrees(d.beta) if d else 0.0
+        self._publish("cable_angle", ca, stamp_ns)
+        wr = WrenchStamped()
+        wr.header.stamp, wr.header.frame_id = stamp, FRAME_UAV
+        attached = sample is not None and sample.attached
+        wr.wrench.force.x = float(d.thrust - d.drag) if attached else 0.0
+        wr.wrench.force.y = float(d.drag) if attached else 0.0
+        wr.wrench.force.z = float(d.lift) if attached else 0.0
+        self._publish("uav_aero", wr, stamp_ns)
+
+    def _publish_prediction(self, prediction: LaunchResult, reason: str | None, now: int) -> None:
+        values = prediction.to_dict()
+        status = DiagnosticStatus(
+            name=f"{self.get_fully_qualified_name()}: predicted launch",
+            hardware_id=self.get_name(),
+            level=DiagnosticStatus.OK if reason is None else DiagnosticStatus.ERROR,
+            message="arm accepted" if reason is None else f"arm refused: {reason}",
+        )
+        status.values = [KeyValue(key=k, value=_fmt(float("nan") if values[k] is None else values[k])) for k in PREDICTION_KEYS]
+        status.values += [
+            KeyValue(key="accepted", value="true" if reason is None else "false"),
+            KeyValue(key="receiver.charge_pressure_gauge", value=_fmt(self._params.receiver.charge_pressure_gauge)),
+            KeyValue(key="uav.max_accel_g", value=_fmt(self._max_accel_g)),
+            KeyValue(key="uav.min_launch_speed", value=_fmt(self._min_launch_speed)),
+        ]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = _stamp(now)
+        self._publish("predicted_launch", msg, now)
+
+    def _publish_report(self, result: LaunchResult) -> None:
+        sep_ns = self._schedule.stamp_ns(self._stepper.separation.t)
+        status = DiagnosticStatus(
+            name=f"{self.get_fully_qualified_name()}: launch report",
+            hardware_id=self.get_name(),
+            level=DiagnosticStatus.OK if self._stepper.settled else DiagnosticStatus.WARN,
+            message=f"launch {self._launch_number}" + ("" if self._stepper.settled else ": not settled by solver.t_max"),
+        )
+        status.values = [KeyValue(key=k, value=_fmt(float("nan") if v is None else v)) for k, v in result.to_dict().items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = _stamp(sep_ns)
+        self._publish("launch_report", msg, sep_ns)
+
+    def _publish_diagnostics(self) -> None:
+        now = self.now_ns()
+        name = self.get_fully_qualified_name()
+        st = self._sm.state
+        p = self._params
+        state = DiagnosticStatus(
+            name=f"{name}: state",
+            hardware_id=self.get_name(),
+            level=DiagnosticStatus.ERROR if st == FAULT else DiagnosticStatus.OK,
+            message=st,
+            values=[
+                KeyValue(key="state", value=st),
+                KeyValue(key="launch_number", value=str(self._launch_number)),
+                KeyValue(key="pressure_gauge", value=_fmt(float(self._pressure - p.environment.ambient_pressure))),
+                KeyValue(key="faults", value="; ".join(self._faults) or "none"),
+            ],
+        )
+        cfg = DiagnosticStatus(
+            name=f"{name}: config",
+            hardware_id=self.get_name(),
+            level=DiagnosticStatus.OK,
+            message=f"UAV {p.uav.mass:g} kg, charge {p.receiver.charge_pressure_gauge:g} Pa gauge",
+            values=[
+                KeyValue(key=k, value=_fmt(self._flat[k]))
+                for k in ("uav.mass", "receiver.charge_pressure_gauge", "receiver.volume", "trolley.mass", "launcher.elevation_deg")
+            ]
+            + [KeyValue(key=k.name, value=_fmt(self.get_parameter(k.name).value)) for k in NODE_KEYS],
+        )
+        s = self._schedule
+        p50, p99 = s.lateness_percentiles()
+        hook_errors = sum(self._hook_errors.values())
+        loop = DiagnosticStatus(
+            name=f"{name}: loop",
+            hardware_id=self.get_name(),
+            level=DiagnosticStatus.WARN if (s.overruns or s.lost_steps or hook_errors) else DiagnosticStatus.OK,
+            message="ok" if not (s.overruns or s.lost_steps) else f"{s.overruns} overruns, {s.lost_steps} lost steps",
+            values=[
+                KeyValue(key="steps", value=str(s.total_steps)),
+                KeyValue(key="overruns", value=str(s.overruns)),
+                KeyValue(key="lost_steps", value=str(s.lost_steps)),
+                KeyValue(key="lateness_p50_ms", value=_fmt(p50 * 1e3)),
+                KeyValue(key="lateness_p99_ms", value=_fmt(p99 * 1e3)),
+                KeyValue(key="lateness_max_ms", value=_fmt(s.max_lateness * 1e3)),
+                KeyValue(key="observer_errors", value=str(hook_errors)),
+                KeyValue(key="internal_errors", value=str(self._internal_errors)),
+            ],
+        )
+        msg = DiagnosticArray(status=[state, cfg, loop])
+        for obs in self._observers:
+            entries = self._call(obs, "diagnostics", obs.diagnostics) or []
+            msg.status += [_entry(e, self.get_name()) for e in entries]
+        msg.header.stamp = _stamp(now)
+        self._publish("diagnostics", msg, now)
+
+    def _poll(self) -> None:
+        if self._observers:
+            self._notify("poll", self.now_ns())
+
+    # --- shutdown -----------------------------------------------------------------------
+    def close(self) -> None:
+        """Close the observers (flush logs); called once before destroy_node."""
+        now = self.now_ns()
+        if self._sm.state in (CHARGING, ARMED, LAUNCHING, BRAKING):
+            self._notify("on_launch_end", "shutdown", self._stepper.result() if self._stepper else None, now)
+        self._notify("close")
+        self._observers = []
+
+
+def _entry(e: DiagnosticEntry, hardware_id: str) -> DiagnosticStatus:
+    return DiagnosticStatus(
+        name=e.name,
+        level=bytes([e.level]),
+        message=e.message,
+        hardware_id=hardware_id,
+        values=[KeyValue(key=str(k), value=str(v)) for k, v in e.values.items()],
+    )
+
+
+def _msg_type(type_name: str):
+    from .ros_interfaces import message_class
+
+    return message_class(type_name)
+

@@ -1,0 +1,91 @@
+"""``ros2 run catapult_twin sim`` / ``python -m catapult_twin sim``: run the ``catapult`` node.
+
+The Jazzy idiom: ``rclpy.init(args)``, spin in ``try``, catch ``KeyboardInterrupt`` and
+``ExternalShutdownException`` (rclpy's handlers turn SIGINT and SIGTERM into a context
+shutdown), ``finally`` close the observers, destroy the node and ``rclpy.try_shutdown()``.
+Either signal ends the process with status 0 and no traceback; a bad configuration
+prints one line naming key, value and range and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import sys
+
+USAGE = """usage: sim [--ros-args ...]
+
+Start the ROS 2 node `catapult` (the catapult digital twin). Everything after --ros-args
+goes to ROS, e.g.
+  sim --ros-args --params-file config/catapult.params.yaml -p time_scale:=10.0 -r __node:=pad2
+Interfaces: msg_docs/topics.md, services.md, parameters.md, state_machine.md.
+"""
+
+EXIT_USAGE = 2
+
+#: Executor: rclpy 7.1.6's experimental EventsExecutor never fires timers here and spins a
+#: core at 100 % (measured); the node has no timers (its twin thread does the timing), so
+#: the SingleThreadedExecutor only answers services and parameters and is idle otherwise.
+USE_EVENTS_EXECUTOR = False
+
+
+def _executor(context):
+    if USE_EVENTS_EXECUTOR:
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor(context=context)
+        except ImportError:  # older rclpy: no experimental executor
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor(context=context)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the node until SIGINT/SIGTERM; returns the exit status."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.utilities import remove_ros_args
+
+    args = ["sim", *(sys.argv[1:] if argv is None else argv)]
+    extra = remove_ros_args(args)[1:]
+    if extra:
+        if extra[0] in ("-h", "--help"):
+            print(USAGE, end="")
+            return 0
+        print(f"sim: error: unexpected arguments {' '.join(extra)} (ROS arguments go after --ros-args)", file=sys.stderr)
+        return EXIT_USAGE
+
+    from .node import CatapultNode, StartupError
+
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = CatapultNode()
+        executor = _executor(rclpy.get_default_context())
+        executor.add_node(node)
+        node.start()
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except StartupError as exc:
+        print(f"sim: error: {exc}", file=sys.stderr)
+        status = EXIT_USAGE
+    except Exception as exc:
+        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+        if not isinstance(exc, (InvalidParameterValueException, InvalidParameterTypeException)):
+            raise
+        print(f"sim: error: {exc}", file=sys.stderr)
+        status = EXIT_USAGE
+    finally:
+        if node is not None:
+            node.stop()
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

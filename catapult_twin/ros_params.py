@@ -1,0 +1,156 @@
+"""ROS parameters of the node: the physics keys of ``config.SCHEMA`` plus the node's own keys.
+
+Every physics key is declared under its dotted name with a ParameterDescriptor built from
+the schema (description with unit and range, floating_point_range / integer_range). ROS
+ranges are inclusive, so an open bound ("(0, 100] m") is declared as the closed range
+and the open end is refused by ``config.build`` in the node's validation callback,
+with the key, the value and the allowed range in the reason.
+
+``python -m catapult_twin.ros_params`` prints the parameter tables of msg_docs/parameters.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+from .charging import PAPER_FREE_AIR_FLOW
+from .model import config
+from .model.config import ConfigError, Key
+
+#: When a parameter may be set.
+SAFE_ONLY = "SAFE only"
+ANY_STATE = "any state"
+AT_START = "at start only (read-only)"
+
+
+@dataclass(frozen=True)
+class NodeKey:
+    """A parameter of the node itself (not of the physics)."""
+
+    name: str
+    default: float
+    unit: str
+    doc: str
+    lo: float
+    hi: float
+    lo_open: bool = False
+    settable: str = SAFE_ONLY
+
+    def range_text(self) -> str:
+        """The allowed values, as a person reads them."""
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}] {self.unit}".rstrip()
+
+    def check(self, value: Any) -> float:
+        """The value as float, or ConfigError naming the value and the range."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(self.name, value, f"must be a finite number in {self.range_text()}")
+        below = value <= self.lo if self.lo_open else value < self.lo
+        if below or value > self.hi:
+            raise ConfigError(self.name, value, f"out of range, allowed {self.range_text()}")
+        return float(value)
+
+
+#: Default floor on the predicted launch speed, m/s. A generic "the charge failed" floor,
+#: not an aircraft's number: set it to ~1.1x your UAV's stall speed (for the paper's 50 kg
+#: UAV, sqrt(2 M g / (rho S Cy)) = 15.6 m/s, so about 17 m/s). See msg_docs/parameters.md.
+DEFAULT_MIN_LAUNCH_SPEED = 12.0
+
+#: Default ceiling on the predicted peak launch acceleration, g (a common limit for
+#: catapult-launched fixed-wing UAVs' airframe and avionics; the paper's case peaks at 5.4 g).
+DEFAULT_MAX_ACCEL_G = 10.0
+
+NODE_KEYS: tuple[NodeKey, ...] = (
+    NodeKey(
+        "compressor.free_air_flow", PAPER_FREE_AIR_FLOW, "m^3/s",
+        "compressor delivery of free air (150 L/min in the paper); sets how long CHARGING lasts", 0.0, 10.0, lo_open=True,
+    ),
+    NodeKey("publish_rate", 200.0, "Hz", "rate of the telemetry topics (wall clock)", 1.0, 1000.0, settable=ANY_STATE),
+    NodeKey("physics_dt", 0.001, "s", "fixed physics step of the real-time loop (replaces solver.dt in the node)", 1.0e-4, 0.01),
+    NodeKey(
+        "time_scale", 1.0, "-",
+        "node-clock seconds per wall second; != 1 makes the node the /clock source", 0.01, 100.0, settable=AT_START,
+    ),
+    NodeKey("uav.max_accel_g", DEFAULT_MAX_ACCEL_G, "g", "arm refuses a predicted peak launch acceleration above this", 0.0, 100.0, lo_open=True),
+    NodeKey("uav.min_launch_speed", DEFAULT_MIN_LAUNCH_SPEED, "m/s", "arm refuses a predicted launch speed below this", 0.0, 200.0),
+)
+NODE_KEY = {k.name: k for k in NODE_KEYS}
+
+
+def physics_descriptor(key: Key) -> ParameterDescriptor:
+    """Descriptor of a physics key: description with unit and range, and the ROS range."""
+    unit = "" if key.unit == "-" else f" [{key.unit}]"
+    desc = ParameterDescriptor(
+        name=key.name,
+        description=f"{key.doc}{unit}; allowed {key.range_text()}; settable in SAFE only",
+    )
+    if key.type is float and key.lo is not None and key.hi is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)]
+    elif key.type is int and key.lo is not None and key.hi is not None:
+        desc.integer_range = [IntegerRange(from_value=int(key.lo), to_value=int(key.hi), step=1)]
+    return desc
+
+
+def node_descriptor(key: NodeKey) -> ParameterDescriptor:
+    """Descriptor of a node key."""
+    return ParameterDescriptor(
+        name=key.name,
+        description=f"{key.doc} [{key.unit}]; allowed {key.range_text()}; settable {key.settable}",
+        floating_point_range=[FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)],
+        read_only=key.settable == AT_START,
+    )
+
+
+def plugin_descriptor(spec) -> ParameterDescriptor:
+    """Descriptor of a plug-in's ParamSpec (observers.ParamSpec)."""
+    text = spec.description
+    if spec.choices:
+        text += f"; one of {' | '.join(spec.choices)}"
+    desc = ParameterDescriptor(
+        name=spec.name,
+        description=f"{text}; settable {AT_START if spec.read_only else ANY_STATE}",
+        read_only=spec.read_only,
+    )
+    if spec.lo is not None and spec.hi is not None and not isinstance(spec.default, bool):
+        if isinstance(spec.default, int):
+            desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+        elif isinstance(spec.default, float):
+            desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
+    return desc
+
+
+def check_plugin_value(spec, value: Any) -> None:
+    """ConfigError if a plug-in value is outside its choices (ranges are the descriptor's)."""
+    if spec.choices and value not in spec.choices:
+        raise ConfigError(spec.name, value, f"must be one of {' | '.join(spec.choices)}")
+
+
+def preset_values() -> dict[str, Any]:
+    """The default preset's physics values (the paper's 50 kg case), dotted key -> value."""
+    return config.to_flat(config.load())
+
+
+def markdown_tables() -> str:
+    """The parameter tables of msg_docs/parameters.md (physics from SCHEMA, node keys)."""
+    preset = preset_values()
+    lines = [
+        "| name | unit | default (preset) | range | when settable | meaning |",
+        "|---|---|---|---|---|---|",
+    ]
+    for key in config.SCHEMA.values():
+        lines.append(f"| `{key.name}` | {key.unit} | {preset[key.name]!r} | {key.range_text()} | {SAFE_ONLY} | {key.doc} |")
+    lines += [
+        "",
+        "| name | unit | default | range | when settable | meaning |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k in NODE_KEYS:
+        lines.append(f"| `{k.name}` | {k.unit} | {k.default!r} | {k.range_text()} | {k.settable} | {k.doc} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown_tables(), end="")

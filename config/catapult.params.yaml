@@ -1,0 +1,54 @@
+# ROS 2 parameters of the `catapult` node: the default preset, the paper's 50 kg case
+# (same values as config/paper_50kg.yaml; test/test_params_file.py checks they agree).
+# Every key: msg_docs/parameters.md.  Use: --ros-args --params-file config/catapult.params.yaml
+/**:
+  ros__parameters:
+    uav:
+      mass: 50.0   # kg
+      wing_area: 3.8   # m^2
+      lift_coefficient: 0.865
+      lift_to_drag: 3.0
+      static_thrust_ratio: 0.2
+      propeller_rpm: 6000.0   # rpm
+      propeller_diameter: 0.0   # m
+      max_accel_g: 10.0   # g (node: arm refuses a predicted peak above this)
+      min_launch_speed: 12.0   # m/s (node: arm refuses a predicted launch speed below this)
+    trolley:
+      mass: 10.0   # kg
+      start_distance: 4.5   # m
+      attach_height: 0.3   # m
+      roller_friction: 0.03
+    pulley:
+      diameter: 0.15   # m
+      bearing_friction: 0.002
+    cylinder:
+      bore: 0.075   # m
+      dead_length: 0.05   # m
+      stroke: 4.4   # m
+      piston_gap: 0.0   # m
+      piston_mass: 0.0   # kg
+      piston_length: 0.05   # m
+      labyrinth_grooves: 0
+      groove_width: 0.002   # m
+    receiver:
+      volume: 0.04   # m^3
+      charge_pressure_gauge: 700000.0   # Pa
+      max_pressure_gauge: 3000000.0   # Pa
+    launcher:
+      elevation_deg: 0.0   # deg
+    environment:
+      ambient_pressure: 101325.0   # Pa
+      air_density: 1.225   # kg/m^3
+      temperature: 293.15   # K
+    solver:
+      dt: 0.001   # s
+      t_max: 30.0   # s
+      method: rk4
+      separation: contact
+      geometry: exact
+    # the node's own keys
+    compressor:
+      free_air_flow: 0.0025   # m^3/s of free air (150 L/min, the paper's compressor)
+    publish_rate: 200.0   # Hz
+    physics_dt: 0.001   # s
+    time_scale: 1.0   # - (1.0 = real time)
