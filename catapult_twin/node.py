@@ -197,6 +197,9 @@ class CatapultNode(Node):
             return self._in_twin(self._validate_in_twin, parameters)
         except TimeoutError:
             return SetParametersResult(successful=False, reason="the twin thread did not answer; try again")
+        except Exception as exc:  # never take the executor down with a parameter request
+            self.get_logger().error(f"parameter validation failed: {exc!r}\n{traceback.format_exc()}")
+            return SetParametersResult(successful=False, reason=f"validation failed inside the twin: {exc!r}")
 
     def _validate_in_twin(self, parameters) -> SetParametersResult:
         """Validate (nothing applied here); on success hold arm until the post-set applies them."""
@@ -240,6 +243,8 @@ class CatapultNode(Node):
             self._in_twin(self._apply_in_twin, parameters)
         except TimeoutError:
             self.get_logger().error("the twin thread did not apply the parameters in time; they apply when it runs")
+        except Exception as exc:
+            self.get_logger().error(f"applying parameters failed: {exc!r}\n{traceback.format_exc()}")
 
     def _apply_in_twin(self, parameters) -> None:
         self._params_pending = False
@@ -323,6 +328,9 @@ class CatapultNode(Node):
                 result = self._in_twin(self.request, command, "ros")
             except TimeoutError:
                 result = CommandResult(False, f"{command}: the twin thread did not answer in time; try again", retry_later=True)
+            except Exception as exc:  # never take the executor down with a service call
+                self.get_logger().error(f"{command} failed: {exc!r}\n{traceback.format_exc()}")
+                result = CommandResult(False, f"{command} failed inside the twin: {exc!r}")
             response.success = result.accepted
             response.message = result.message
             return response
@@ -344,8 +352,11 @@ class CatapultNode(Node):
                 self._after_command(command, now)
         else:
             result = self._sm.command(command)
-        log = self.get_logger().info if result.accepted else self.get_logger().warn
-        log(f"{command} from {source}: {'accepted' if result.accepted else 'refused'}: {result.message}")
+        # rclpy wants one severity per call site
+        if result.accepted:
+            self.get_logger().info(f"{command} from {source}: accepted: {result.message}")
+        else:
+            self.get_logger().warn(f"{command} from {source}: refused: {result.message}")
         self._notify("on_command", command, source, result, now)
         return result
 

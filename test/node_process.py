@@ -1,0 +1,254 @@
+"""Reusable helpers for tests and benchmarks that run the real node (reuse for MAVLink/MCAP).
+
+- ``NodeProcess``: ``python -m catapult_twin sim --ros-args ...`` as a subprocess (cwd = repo
+  root, ``ros_environment(domain)``), output to files (no pipe can fill up), stopped by PID:
+  SIGINT, wait with a timeout, then SIGKILL.
+- ``RosClient``: an rclpy node in its own Context for the test side: subscriptions that
+  record every message, service calls, parameter get/set, all with deadlines and clear
+  failure messages (never a bare sleep).
+
+Usage::
+
+    with NodeProcess(domain, ["-p", "time_scale:=5.0"]) as twin, RosClient(domain) as ros:
+        ros.wait_for_service("/catapult/arm")
+        assert ros.trigger("/catapult/arm").success
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from conftest import ros_environment
+
+REPO = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+
+
+class NodeProcess:
+    """The twin node as a child process, started and stopped by its PID."""
+
+    def __init__(
+        self,
+        domain: int,
+        ros_args: list[str] | tuple[str, ...] = (),
+        argv: list[str] | None = None,
+        env: dict[str, str] | None = None,
+    ):
+        """``ros_args`` go after ``--ros-args``; ``argv`` replaces the whole command if given."""
+        self.domain = domain
+        self.argv = argv or [PYTHON, "-m", "catapult_twin", "sim", "--ros-args", *ros_args]
+        self.env = ros_environment(domain)
+        if env:
+            self.env.update(env)
+        self._dir = tempfile.TemporaryDirectory(prefix="catapult_node_")
+        self.stdout_path = Path(self._dir.name) / "stdout.txt"
+        self.stderr_path = Path(self._dir.name) / "stderr.txt"
+        self.proc: subprocess.Popen | None = None
+        self.returncode: int | None = None
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def start(self) -> NodeProcess:
+        self._out = open(self.stdout_path, "wb")
+        self._err = open(self.stderr_path, "wb")
+        self.proc = subprocess.Popen(self.argv, cwd=REPO, env=self.env, stdout=self._out, stderr=self._err)
+        return self
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def wait(self, timeout: float) -> int:
+        """Wait for the process to end by itself; its exit status."""
+        self.returncode = self.proc.wait(timeout=timeout)
+        return self.returncode
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send ``sig`` to our PID, wait up to ``timeout`` s, then SIGKILL; the exit status."""
+        if self.proc is None:
+            return 0
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, sig)
+            try:
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.kill(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=5.0)
+                self.returncode = None
+                self._close()
+                raise AssertionError(f"node PID {self.proc.pid} did not exit within {timeout} s of signal {sig}; killed.\n{self.stderr()}") from None
+        self.returncode = self.proc.returncode
+        self._close()
+        return self.returncode
+
+    def _close(self) -> None:
+        for f in (getattr(self, "_out", None), getattr(self, "_err", None)):
+            if f is not None and not f.closed:
+                f.close()
+
+    def stderr(self) -> str:
+        return self.stderr_path.read_text(errors="replace") if self.stderr_path.exists() else ""
+
+    def stdout(self) -> str:
+        return self.stdout_path.read_text(errors="replace") if self.stdout_path.exists() else ""
+
+    def __enter__(self) -> NodeProcess:
+        return self.start()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            self.stop()
+        finally:
+            if exc_type is not None:  # shown by pytest with the failure
+                print(f"--- node {self.argv[3:]} stderr ---\n{self.stderr()[-6000:]}")
+            self._dir.cleanup()
+
+
+class RosClient:
+    """Test-side rclpy node (own Context) with recording subscriptions and deadline helpers."""
+
+    def __init__(self, domain: int, name: str = "catapult_test_client"):
+        for key, value in ros_environment(domain).items():
+            os.environ[key] = value  # rcl reads the domain and discovery range at init
+        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.messages: dict[str, list[tuple[float, Any]]] = {}
+        self._clients: dict[str, Any] = {}
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self) -> RosClient:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- spinning ----------------------------------------------------------------------
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for ``seconds`` (used to collect a stream, not to wait for a condition)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.01, max(0.0, end - time.monotonic())))
+
+    def wait_for(self, predicate: Callable[[], Any], timeout: float, what: str) -> Any:
+        """Spin until ``predicate()`` is truthy; its value. AssertionError naming ``what`` on timeout."""
+        end = time.monotonic() + timeout
+        while True:
+            value = predicate()
+            if value:
+                return value
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    # --- topics ------------------------------------------------------------------------
+    def subscribe(self, topic: str, msg_type, qos=None) -> list[tuple[float, Any]]:
+        """Record every message on ``topic`` as (monotonic receive time, msg); returns the list."""
+        from rclpy.qos import QoSProfile
+
+        log = self.messages.setdefault(topic, [])
+        self.node.create_subscription(
+            msg_type, topic, lambda m: log.append((time.monotonic(), m)), qos if qos is not None else QoSProfile(depth=100)
+        )
+        return log
+
+    def subscribe_latched(self, topic: str, msg_type) -> list[tuple[float, Any]]:
+        """As ``subscribe`` with reliable + transient_local (gets the last message on joining)."""
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        return self.subscribe(topic, msg_type, qos)
+
+    def wait_for_message(self, topic: str, predicate: Callable[[Any], bool], timeout: float, what: str = "") -> Any:
+        """The first recorded message on ``topic`` with ``predicate(msg)``."""
+        log = self.messages[topic]
+
+        def find():
+            for _, m in log:
+                if predicate(m):
+                    return m
+            return None
+
+        return self.wait_for(find, timeout, what or f"a matching message on {topic}")
+
+    def wait_for_state(self, topic: str, state: str, timeout: float) -> None:
+        """Until the last message on the (latched) state topic is ``state``."""
+        log = self.messages[topic]
+        self.wait_for(
+            lambda: log and log[-1][1].data == state,
+            timeout,
+            f"{topic} == {state} (states seen: {[m.data for _, m in log]})",
+        )
+
+    # --- services ----------------------------------------------------------------------
+    def _client(self, srv_type, name: str):
+        if name not in self._clients:
+            self._clients[name] = self.node.create_client(srv_type, name)
+        return self._clients[name]
+
+    def wait_for_service(self, name: str, timeout: float = 20.0, srv_type=None) -> None:
+        from std_srvs.srv import Trigger
+
+        client = self._client(srv_type or Trigger, name)
+        self.wait_for(lambda: client.service_is_ready(), timeout, f"service {name}")
+
+    def call(self, srv_type, name: str, request, timeout: float = 10.0):
+        client = self._client(srv_type, name)
+        self.wait_for(lambda: client.service_is_ready(), timeout, f"service {name}")
+        future = client.call_async(request)
+        self.wait_for(future.done, timeout, f"the answer of {name}")
+        return future.result()
+
+    def trigger(self, name: str, timeout: float = 10.0):
+        """Call a std_srvs/Trigger service; the response (success, message)."""
+        from std_srvs.srv import Trigger
+
+        return self.call(Trigger, name, Trigger.Request(), timeout)
+
+    # --- parameters --------------------------------------------------------------------
+    def set_parameters(self, node: str, values: dict[str, Any], atomically: bool = False):
+        """Set parameters of ``node`` (e.g. "/catapult"); the list of SetParametersResult."""
+        from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+        from rclpy.parameter import Parameter
+
+        params = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        if atomically:
+            return [self.call(SetParametersAtomically, f"{node}/set_parameters_atomically", SetParametersAtomically.Request(parameters=params)).result]
+        return self.call(SetParameters, f"{node}/set_parameters", SetParameters.Request(parameters=params)).results
+
+    def get_parameters(self, node: str, names: list[str]) -> dict[str, Any]:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        resp = self.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=names))
+        return {n: parameter_value_to_python(v) for n, v in zip(names, resp.values, strict=True)}
+
+    def list_parameters(self, node: str) -> list[str]:
+        from rcl_interfaces.srv import ListParameters
+
+        return list(self.call(ListParameters, f"{node}/list_parameters", ListParameters.Request()).result.names)
+
+
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces/Time -> ns."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec

@@ -1,0 +1,299 @@
+"""The real node over real Fast DDS on localhost (a private domain per test).
+
+Fast on 2 cores: a high compressor flow (a charge of ~0.1 s instead of 111 s) and a
+time_scale above 1 (the 50 kg trolley brakes ~6.7 s of node time). Expected values come
+from the offline model (``simulate``) of the same parameters, never from the node.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from node_process import NodeProcess, RosClient, stamp_ns
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import Float64, String
+
+from catapult_twin.model import LaunchResult, config, simulate
+
+pytestmark = [pytest.mark.ros]
+
+#: Enough flow to charge 0.70 MPa gauge into 40 L in ~0.1 s (test speed, not physics).
+FAST_FLOW = "compressor.free_air_flow:=2.5"
+START_TIMEOUT = 30.0  # s: node start + discovery on a loaded 2-core machine
+LAUNCH_SPEED_TOL = 0.005  # relative, from the issue
+
+
+def offline(**overrides) -> LaunchResult:
+    """The offline model of the default preset (the node's default) with overrides."""
+    return simulate(config.load(overrides=overrides), series=False).result
+
+
+def diag_values(msg: DiagnosticArray) -> dict[str, str]:
+    assert len(msg.status) == 1, msg
+    return {kv.key: kv.value for kv in msg.status[0].values}
+
+
+def start_client(ros: RosClient, ns: str = "/catapult") -> dict[str, list]:
+    logs = {
+        "state": ros.subscribe_latched(f"{ns}/state", String),
+        "launch_speed": ros.subscribe_latched(f"{ns}/launch_speed", Float64),
+        "launch_report": ros.subscribe_latched(f"{ns}/launch_report", DiagnosticArray),
+        "predicted": ros.subscribe_latched(f"{ns}/predicted_launch", DiagnosticArray),
+        "joint_states": ros.subscribe(f"{ns}/joint_states", JointState),
+        "pressure": ros.subscribe(f"{ns}/pressure", FluidPressure),
+    }
+    ros.wait_for_service(f"{ns}/arm", START_TIMEOUT)
+    ros.wait_for_state(f"{ns}/state", "SAFE", START_TIMEOUT)
+    return logs
+
+
+def launch(ros: RosClient, ns: str = "/catapult", timeout: float = 30.0) -> None:
+    """arm -> ARMED -> release -> LAUNCHED through the services."""
+    r = ros.trigger(f"{ns}/arm")
+    assert r.success, r.message
+    ros.wait_for_state(f"{ns}/state", "ARMED", timeout)
+    r = ros.trigger(f"{ns}/release")
+    assert r.success, r.message
+    ros.wait_for_state(f"{ns}/state", "LAUNCHED", timeout)
+
+
+def test_full_launch_through_services(ros_domain):
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=5.0"]) as twin, RosClient(ros_domain) as ros:
+        logs = start_client(ros)
+        expected = offline()
+        r = ros.trigger("/catapult/arm")
+        assert r.success, r.message
+        ros.wait_for_state("/catapult/state", "ARMED", 20.0)
+        # the prediction came with the arm, before release
+        pred = diag_values(ros.wait_for_message("/catapult/predicted_launch", lambda m: True, 5.0))
+        assert pred["accepted"] == "true"
+        assert float(pred["launch_speed"]) == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert float(pred["peak_launch_accel_g"]) == pytest.approx(expected.peak_launch_accel_g, rel=0.01)
+        # charged: the receiver shows the charge pressure (absolute, FluidPressure convention)
+        p_abs = 0.70e6 + 101325.0
+        ros.wait_for_message("/catapult/pressure", lambda m: abs(m.fluid_pressure - p_abs) < 1.0, 5.0, "pressure at charge")
+        r = ros.trigger("/catapult/release")
+        assert r.success, r.message
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
+        states = [m.data for _, m in logs["state"]]
+        assert states == ["SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED"], states
+
+        speed = ros.wait_for_message("/catapult/launch_speed", lambda m: True, 5.0).data
+        assert speed == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert len(logs["launch_speed"]) == 1, "launch_speed is published once per launch"
+
+        report_msg = ros.wait_for_message("/catapult/launch_report", lambda m: True, 5.0)
+        report = diag_values(report_msg)
+        assert set(report) == set(expected.to_dict()), "every LaunchResult field under its JSON key"
+        assert float(report["launch_speed"]) == pytest.approx(speed, rel=1e-12)
+        assert float(report["settle_time"]) == pytest.approx(expected.settle_time, rel=0.02)
+        assert float(report["braking_distance"]) == pytest.approx(expected.braking_distance, rel=0.02)
+
+        # joint_states: stamped at physics time; the trolley moves forward, the piston rearward
+        moving = [m for _, m in logs["joint_states"] if m.velocity and m.velocity[0] > 0.0]
+        assert moving, "no moving joint_states"
+        assert list(moving[0].name) == ["trolley", "piston"]
+        stamps = [stamp_ns(m.header.stamp) for _, m in logs["joint_states"]]
+        assert all(b >= a for a, b in itertools.pairwise(stamps)), "joint_states stamps go back"
+        peak_v = max(m.velocity[0] for _, m in logs["joint_states"])
+        assert peak_v <= speed * 1.05 and peak_v > 0.8 * speed
+        # the report is stamped at separation: first moving sample + (separation_time - its physics time)
+        # the release stamp follows from the first moving sample: its travel gives its physics time
+        # in the offline series (s rises monotonically while attached)
+        first = moving[0]
+        series = simulate(config.load(), series=True).series
+        attached = series["attached"] > 0.5
+        t_first = float(np.interp(first.position[0], series["s"][attached], series["t"][attached]))
+        release_ns = stamp_ns(first.header.stamp) - t_first * 1e9
+        gap = (stamp_ns(report_msg.header.stamp) - release_ns) * 1e-9
+        assert gap == pytest.approx(expected.separation_time, abs=0.0005), "report stamp is not the separation time"
+        assert twin.alive()
+
+
+def test_refused_commands(ros_domain):
+    # slow compressor (the paper's 150 L/min: 111 s) so CHARGING lasts
+    with NodeProcess(ros_domain, ["-p", "time_scale:=1.0"]) as twin, RosClient(ros_domain) as ros:
+        logs = start_client(ros)
+        for cmd in ("release", "abort", "reset", "clear_fault"):
+            r = ros.trigger(f"/catapult/{cmd}")
+            assert not r.success and "SAFE" in r.message, (cmd, r.message)
+        # arm refused by the prediction: the limits are below / above the prediction
+        expected = offline()
+        assert ros.set_parameters("/catapult", {"uav.max_accel_g": 0.5 * expected.peak_launch_accel_g})[0].successful
+        r = ros.trigger("/catapult/arm")
+        assert not r.success and "uav.max_accel_g" in r.message, r.message
+        refused = diag_values(ros.wait_for_message("/catapult/predicted_launch", lambda m: True, 5.0))
+        assert refused["accepted"] == "false"
+        assert ros.set_parameters("/catapult", {"uav.max_accel_g": 10.0, "uav.min_launch_speed": expected.launch_speed + 1.0})
+        r = ros.trigger("/catapult/arm")
+        assert not r.success and "uav.min_launch_speed" in r.message, r.message
+        assert ros.set_parameters("/catapult", {"uav.min_launch_speed": 12.0})[0].successful
+        assert [m.data for _, m in logs["state"]] == ["SAFE"], "refused arms changed the state"
+
+        r = ros.trigger("/catapult/arm")
+        assert r.success, r.message
+        ros.wait_for_state("/catapult/state", "CHARGING", 5.0)
+        for cmd in ("arm", "release", "reset", "clear_fault"):
+            r = ros.trigger(f"/catapult/{cmd}")
+            assert not r.success and "CHARGING" in r.message, (cmd, r.message)
+        # the pressure rises at the compressor's rate: p0 Q / V = 101325 * 0.0025 / 0.04022 Pa/s
+        rate = 101325.0 * 0.0025 / (0.040 + 0.05 * math.pi * 0.075**2 / 4)
+        ros.spin_for(1.0)
+        samples = [(stamp_ns(m.header.stamp) * 1e-9, m.fluid_pressure) for _, m in logs["pressure"][-100:]]
+        (t0, p0), (t1, p1) = samples[0], samples[-1]
+        assert (p1 - p0) / (t1 - t0) == pytest.approx(rate, rel=0.05)
+        r = ros.trigger("/catapult/abort")
+        assert r.success, r.message
+        ros.wait_for_state("/catapult/state", "SAFE", 5.0)
+        ros.wait_for_message("/catapult/pressure", lambda m: m.fluid_pressure == 101325.0 and m is logs["pressure"][-1][1], 5.0, "vented")
+        assert twin.alive()
+
+
+def test_refused_in_armed_launching_launched(ros_domain):
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=2.0"]), RosClient(ros_domain) as ros:
+        start_client(ros)
+        assert ros.trigger("/catapult/arm").success
+        ros.wait_for_state("/catapult/state", "ARMED", 10.0)
+        for cmd in ("arm", "reset", "clear_fault"):
+            r = ros.trigger(f"/catapult/{cmd}")
+            assert not r.success and "ARMED" in r.message, (cmd, r.message)
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
+        for cmd in ("arm", "release", "abort", "reset"):
+            r = ros.trigger(f"/catapult/{cmd}")
+            assert not r.success and "BRAKING" in r.message, (cmd, r.message)
+        res = ros.set_parameters("/catapult", {"uav.mass": 60.0})[0]
+        assert not res.successful and "SAFE" in res.reason and "BRAKING" in res.reason, res.reason
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 20.0)
+        for cmd in ("arm", "release", "abort"):
+            r = ros.trigger(f"/catapult/{cmd}")
+            assert not r.success and "LAUNCHED" in r.message, (cmd, r.message)
+        assert ros.trigger("/catapult/reset").success
+        ros.wait_for_state("/catapult/state", "SAFE", 5.0)
+
+
+def test_parameter_validation(ros_domain):
+    with NodeProcess(ros_domain, []), RosClient(ros_domain) as ros:
+        start_client(ros)
+        names = ros.list_parameters("/catapult")
+        for key in config.SCHEMA:
+            assert key in names, key
+        # out of range: rejected naming the value and the range
+        res = ros.set_parameters("/catapult", {"uav.mass": -5.0})[0]
+        assert not res.successful and "-5" in res.reason, res.reason
+        res = ros.set_parameters("/catapult", {"uav.mass": 0.0})[0]  # open bound: (0, 10000] kg
+        assert not res.successful and "uav.mass" in res.reason and "(0, 10000]" in res.reason, res.reason
+        # cross-check: the attachment must be above the pulley radius (0.075 m)
+        res = ros.set_parameters("/catapult", {"trolley.attach_height": 0.05})[0]
+        assert not res.successful and "trolley.attach_height" in res.reason, res.reason
+        res = ros.set_parameters("/catapult", {"receiver.charge_pressure_gauge": 3.5e6})[0]
+        assert not res.successful and "max_pressure_gauge" in res.reason, res.reason
+        res = ros.set_parameters("/catapult", {"solver.method": "euler"})[0]
+        assert not res.successful and "rk4" in res.reason, res.reason
+        # wrong type
+        res = ros.set_parameters("/catapult", {"uav.mass": 60})[0]
+        assert not res.successful
+        # read-only at start
+        res = ros.set_parameters("/catapult", {"time_scale": 2.0})[0]
+        assert not res.successful
+        # atomic: one bad value and nothing is applied
+        res = ros.set_parameters("/catapult", {"uav.mass": 70.0, "pulley.diameter": -1.0}, atomically=True)[0]
+        assert not res.successful
+        assert ros.get_parameters("/catapult", ["uav.mass"])["uav.mass"] == 50.0
+        # a good value in SAFE is taken and used by the next prediction
+        assert ros.set_parameters("/catapult", {"uav.mass": 70.0, "uav.wing_area": 0.0})[0].successful
+        assert ros.get_parameters("/catapult", ["uav.mass"])["uav.mass"] == 70.0
+        expected = offline(**{"uav.mass": 70.0, "uav.wing_area": 0.0})
+        assert ros.trigger("/catapult/arm").success
+        pred = diag_values(ros.wait_for_message("/catapult/predicted_launch", lambda m: True, 5.0))
+        assert float(pred["launch_speed"]) == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        ros.wait_for_state("/catapult/state", "CHARGING", 5.0)
+        res = ros.set_parameters("/catapult", {"uav.mass": 50.0})[0]
+        assert not res.successful and "SAFE" in res.reason and "CHARGING" in res.reason, res.reason
+        res = ros.set_parameters("/catapult", {"publish_rate": 50.0})[0]
+        assert res.successful, res.reason  # telemetry rate: any state
+
+
+def test_late_subscriber_gets_state_and_launch_speed(ros_domain):
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=10.0"]):
+        with RosClient(ros_domain) as ros:
+            start_client(ros)
+            launch(ros)
+            speed = ros.messages["/catapult/launch_speed"][-1][1].data
+        with RosClient(ros_domain, name="late_client") as late:  # joins after the launch
+            state = late.subscribe_latched("/catapult/state", String)
+            speeds = late.subscribe_latched("/catapult/launch_speed", Float64)
+            late.wait_for(lambda: state and speeds, START_TIMEOUT, "the latched state and launch speed")
+            assert state[-1][1].data == "LAUNCHED"
+            assert speeds[-1][1].data == speed
+            assert len(speeds) == 1
+
+
+def test_two_twins_side_by_side(ros_domain):
+    pad2_args = ["-r", "__node:=pad2", "-p", FAST_FLOW, "-p", "time_scale:=10.0", "-p", "receiver.charge_pressure_gauge:=0.8e6"]
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW]), NodeProcess(ros_domain, pad2_args), RosClient(ros_domain) as ros:
+        start_client(ros, "/catapult")
+        start_client(ros, "/pad2")
+        launch(ros, "/pad2")
+        assert [m.data for _, m in ros.messages["/catapult/state"]] == ["SAFE"], "pad2's launch moved /catapult"
+        speed = ros.messages["/pad2/launch_speed"][-1][1].data
+        assert speed == pytest.approx(offline(**{"receiver.charge_pressure_gauge": 0.8e6}).launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert ros.messages["/catapult/launch_speed"] == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_clean_exit_on_signal(ros_domain, sig):
+    twin = NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0"]).start()
+    try:
+        with RosClient(ros_domain) as ros:
+            start_client(ros)
+            assert ros.trigger("/catapult/arm").success
+            ros.wait_for_state("/catapult/state", "ARMED", 10.0)
+            assert ros.trigger("/catapult/release").success
+            ros.wait_for_state("/catapult/state", "BRAKING", 10.0)  # mid-launch
+        status = twin.stop(sig, timeout=10.0)
+    finally:
+        if twin.alive():
+            twin.stop(signal.SIGKILL)
+    err = twin.stderr()
+    assert status == 0, f"exit status {status}\n{err}"
+    assert "Traceback" not in err, err
+
+
+def test_bad_parameter_at_start_one_line_no_traceback(ros_domain):
+    twin = NodeProcess(ros_domain, ["-p", "trolley.attach_height:=0.05"]).start()
+    status = twin.wait(timeout=START_TIMEOUT)
+    err = twin.stderr()
+    twin.stop()
+    assert status == 2, err
+    assert "Traceback" not in err, err
+    assert "trolley.attach_height" in err and "0.05" in err, err
+
+
+def test_time_scale_runs_faster_and_publishes_clock(ros_domain):
+    scale = 10.0
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}"]), RosClient(ros_domain) as ros:
+        logs = start_client(ros)
+        clock = ros.subscribe("/clock", Clock)
+        ros.wait_for(lambda: len(clock) > 10, 10.0, "/clock")
+        ros.spin_for(1.0)
+        (w0, c0), (w1, c1) = clock[0], clock[-1]
+        assert (stamp_ns(c1.clock) - stamp_ns(c0.clock)) * 1e-9 / (w1 - w0) == pytest.approx(scale, rel=0.2)
+        expected = offline()
+        assert ros.trigger("/catapult/arm").success
+        ros.wait_for_state("/catapult/state", "ARMED", 10.0)
+        t0 = time.monotonic()
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
+        wall = time.monotonic() - t0
+        node_time = expected.separation_time + expected.settle_time + 0.1  # + the settle window
+        assert wall < 0.6 * node_time, f"launch took {wall:.2f} s wall for {node_time:.2f} s of node time"
+        assert wall > 0.5 * node_time / scale
+        assert logs["launch_speed"][-1][1].data == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
