@@ -136,12 +136,16 @@ def preset_values() -> dict[str, Any]:
 def markdown_tables() -> str:
     """The parameter tables of msg_docs/parameters.md (physics from SCHEMA, node keys)."""
     preset = preset_values()
+
+    def cell(text) -> str:
+        return str(text).replace("|", "\\|")
+
     lines = [
         "| name | unit | default (preset) | range | when settable | meaning |",
         "|---|---|---|---|---|---|",
     ]
     for key in config.SCHEMA.values():
-        lines.append(f"| `{key.name}` | {key.unit} | {preset[key.name]!r} | {key.range_text()} | {SAFE_ONLY} | {key.doc} |")
+        lines.append(f"| `{key.name}` | {key.unit} | {preset[key.name]!r} | {cell(key.range_text())} | {SAFE_ONLY} | {cell(key.doc)} |")
     lines += [
         "",
         "| name | unit | default | range | when settable | meaning |",
