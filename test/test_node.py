@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from node_process import NodeProcess, RosClient, stamp_ns
+from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, String
@@ -179,12 +179,19 @@ def test_refused_in_armed_launching_launched(ros_domain):
         ros.wait_for_state("/catapult/state", "SAFE", 5.0)
 
 
-def test_parameter_validation(ros_domain):
-    with NodeProcess(ros_domain, []), RosClient(ros_domain) as ros:
+def test_parameter_validation(ros_domain, tmp_path):
+    # started from a params file: the default one with the UAV mass changed
+    params = (REPO / "config" / "catapult.params.yaml").read_text().replace("mass: 50.0", "mass: 55.0")
+    assert "mass: 55.0" in params
+    (tmp_path / "p.yaml").write_text(params)
+    with NodeProcess(ros_domain, ["--params-file", str(tmp_path / "p.yaml")]), RosClient(ros_domain) as ros:
         start_client(ros)
         names = ros.list_parameters("/catapult")
         for key in config.SCHEMA:
             assert key in names, key
+        got = ros.get_parameters("/catapult", ["uav.mass", "receiver.charge_pressure_gauge", "solver.t_max", "compressor.free_air_flow"])
+        assert got == {"uav.mass": 55.0, "receiver.charge_pressure_gauge": 0.70e6, "solver.t_max": 30.0, "compressor.free_air_flow": 0.0025}
+        assert ros.set_parameters("/catapult", {"uav.mass": 50.0})[0].successful
         # out of range: rejected naming the value and the range
         res = ros.set_parameters("/catapult", {"uav.mass": -5.0})[0]
         assert not res.successful and "-5" in res.reason, res.reason
