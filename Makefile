@@ -10,6 +10,8 @@ STAMP := $(VENV)/.catapult_twin-installed
 ARGS ?=
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+# ROS_LOCALHOST_ONLY would override the discovery range: never pass it on.
+unexport ROS_LOCALHOST_ONLY
 export AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 
 .PHONY: sim test lint bench venv clean
@@ -23,8 +25,10 @@ $(STAMP): requirements.txt constraints.txt setup.py setup.cfg package.xml
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
+# The node with the default preset (the paper's 50 kg case); ARGS are more ROS arguments,
+# e.g. make sim ARGS="-p time_scale:=10.0 -r __node:=pad2". Ctrl-C stops it cleanly.
 sim: $(STAMP)
-	$(PY) -m catapult_twin sim $(ARGS)
+	$(PY) -m catapult_twin sim --ros-args --params-file config/catapult.params.yaml $(ARGS)
 
 test: $(STAMP)
 	$(PY) -m ruff check .
@@ -35,6 +39,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_physics.py
+	$(PY) bench/bench_node.py
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache
