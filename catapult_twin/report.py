@@ -196,15 +196,26 @@ def summary(launch: Launch, png_name: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def report_file(path: str | Path, out_dir: str | Path) -> tuple[Path, Path, str]:
-    """Figure and summary of one launch into ``out_dir``: (png, md, markdown text)."""
-    launch = load(path)
+def report_file(path: str | Path, out_dir: str | Path, progress: bool = True) -> tuple[Path, Path, str]:
+    """Figure and summary of one launch into ``out_dir``: (png, md, markdown text).
+
+    A progress bar (stderr) over read, plot and save appears when it takes longer than a second.
+    """
+    from tqdm import tqdm
+
     out = Path(out_dir)
     stem = Path(path).name.removesuffix(".mcap")
-    png = figure(launch, out / f"{stem}.png")
-    text = summary(launch, png.name)
-    md = out / f"{stem}.md"
-    md.write_text(text, encoding="utf-8")
+    with tqdm(total=3, desc="report", unit="step", delay=PROGRESS_DELAY, leave=False, disable=not progress) as bar:
+        bar.set_postfix_str("reading")
+        launch = load(path, progress=False)
+        bar.update()
+        bar.set_postfix_str("plotting")
+        png = figure(launch, out / f"{stem}.png")
+        bar.update()
+        text = summary(launch, png.name)
+        md = out / f"{stem}.md"
+        md.write_text(text, encoding="utf-8")
+        bar.update()
     return png, md, text
 
 
