@@ -43,7 +43,11 @@ from .twin_events import DiagnosticEntry, TwinObserver
 
 #: ROS parameters of the plug-in (msg_docs/parameters.md).
 PARAMETERS = (
-    ParamSpec("log.directory", "~/.ros/catapult_twin/launches", "directory of the launch logs, one MCAP file per launch (~ expanded)"),
+    ParamSpec(
+        "log.directory",
+        "~/.ros/catapult_twin/launches",
+        "directory of the launch logs, one MCAP file per launch (~/.ros follows ROS_HOME; ~ expanded)",
+    ),
     ParamSpec("log.enabled", True, "record every launch (arm to settled/abort) to an MCAP file"),
     ParamSpec("log.max_files", 0, "keep at most this many launch files, removing the oldest; 0 = keep all", lo=0, hi=1_000_000),
 )
@@ -551,7 +555,15 @@ def settings_from(values: dict[str, Any]) -> LogSettings:
     max_files = int(merged["log.max_files"])
     if max_files < 0:
         raise ValueError(f"log.max_files = {max_files}: must be >= 0 (0 keeps all)")
-    return LogSettings(Path(os.path.expanduser(str(merged["log.directory"]))), bool(merged["log.enabled"]), max_files)
+    return LogSettings(expand_directory(str(merged["log.directory"])), bool(merged["log.enabled"]), max_files)
+
+
+def expand_directory(text: str) -> Path:
+    """``log.directory`` as a path: a leading ``~/.ros`` follows ROS_HOME (the ROS 2 convention), then ``~``."""
+    ros_home = os.environ.get("ROS_HOME")
+    if ros_home and (text == "~/.ros" or text.startswith("~/.ros/")):
+        text = ros_home + text[len("~/.ros") :]
+    return Path(os.path.expanduser(text))
 
 
 def create(values: dict[str, Any], context: ObserverContext) -> LaunchLog:

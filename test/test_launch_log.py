@@ -426,7 +426,14 @@ def test_parameters_contract():
     assert "catapult_twin.launch_log" in __import__("catapult_twin.observers", fromlist=["PLUGINS"]).PLUGINS
     with pytest.raises(ValueError, match=r"log\.max_files = -1"):
         launch_log.settings_from({"log.max_files": -1})
+    os.environ.pop("ROS_HOME", None)
     assert launch_log.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
+
+
+def test_ros_home_moves_the_default_directory(monkeypatch, tmp_path):
+    monkeypatch.setenv("ROS_HOME", str(tmp_path))
+    assert launch_log.settings_from({}).directory == tmp_path / "catapult_twin" / "launches"
+    assert launch_log.settings_from({"log.directory": "~/other"}).directory == Path(os.path.expanduser("~/other"))
 
 
 def test_file_is_a_valid_indexed_mcap(full_launch):
