@@ -418,7 +418,7 @@ def test_bad_input_never_raises_out_of_a_hook(tmp_path):
     assert len(finished(tmp_path)) == 1
 
 
-def test_parameters_contract():
+def test_parameters_contract(monkeypatch):
     names = {p.name: p for p in launch_log.PARAMETERS}
     assert names["log.directory"].default == "~/.ros/catapult_twin/launches"
     assert names["log.enabled"].default is True
@@ -426,7 +426,7 @@ def test_parameters_contract():
     assert "catapult_twin.launch_log" in __import__("catapult_twin.observers", fromlist=["PLUGINS"]).PLUGINS
     with pytest.raises(ValueError, match=r"log\.max_files = -1"):
         launch_log.settings_from({"log.max_files": -1})
-    os.environ.pop("ROS_HOME", None)
+    monkeypatch.delenv("ROS_HOME", raising=False)
     assert launch_log.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
 
 
