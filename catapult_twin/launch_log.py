@@ -360,7 +360,7 @@ class LaunchLog(TwinObserver):
             self.physics_topic,
             physics_channel.TYPE_NAME,
             physics_channel.schema_text(),
-            {"offered_qos_profiles": "", physics_channel.LOG_ONLY_KEY: "true"},
+            {"offered_qos_profiles": "", "topic_type_hash": "", physics_channel.LOG_ONLY_KEY: "true"},
         )
         lf.topics[self.physics_topic] = _Topic(self.physics_topic, physics_channel.TYPE_NAME, "", False)
         for t in self._topics.values():
