@@ -5,7 +5,8 @@
 uninitialised bytes (a ``std_msgs/Bool`` comes back as 8 bytes, its CDR is 5). Strict
 readers reject that trailing garbage. ``serialize_exact`` serializes with rclpy (fast, C)
 and cuts the buffer at the true end of the CDR data, which ``cdr_length`` computes by
-walking the message with the type's ``SLOT_TYPES`` and the classic CDR (XCDR1) rules:
+walking the message with the type's ``SLOT_TYPES`` (a size function generated once per
+type, small nested structures inlined) and the classic CDR (XCDR1) rules:
 a primitive is aligned to its size (8 at most), counted from the byte after the 4-byte
 encapsulation header; strings are a uint32 length (including the NUL) and the bytes;
 sequences a uint32 count and the elements; nested structures add no padding of their own.
@@ -65,7 +66,7 @@ def _kind(slot) -> tuple[int, Any]:
     if isinstance(slot, AbstractString):
         return _STRING, None
     if isinstance(slot, NamespacedType):
-        return _NESTED, None
+        return _NESTED, slot
     if isinstance(slot, AbstractNestedType) and isinstance(slot, (AbstractSequence, Array)):
         inner = slot.value_type
         seq = isinstance(slot, AbstractSequence)
@@ -88,52 +89,88 @@ def _plan(cls) -> tuple:
     return plan
 
 
-def _value_end(kind: int, arg: Any, value: Any, pos: int) -> int:
-    """Position after ``value`` of this kind written at ``pos`` (relative to the CDR body)."""
-    if kind == _BASIC:
-        return ((pos + arg - 1) & ~(arg - 1)) + arg
-    if kind == _STRING:
-        return ((pos + 3) & ~3) + 5 + len(value.encode("utf-8"))  # length, bytes, NUL
-    if kind == _NESTED:
-        return _struct_end(value, pos)
-    if kind == _SEQ_BASIC or kind == _ARR_BASIC:
-        if kind == _SEQ_BASIC:
-            pos = ((pos + 3) & ~3) + 4
-        n = len(value)
-        return ((pos + arg - 1) & ~(arg - 1)) + arg * n if n else pos
-    if kind == _WSTRING:
-        # Fast DDS: uint32 length in characters, then 4-byte code units (no terminator).
-        return ((pos + 3) & ~3) + 4 + 4 * len(value)
-    if kind == _SEQ_OTHER:
-        pos = ((pos + 3) & ~3) + 4
-    inner_kind, inner_arg = arg
-    for item in value:
-        pos = _value_end(inner_kind, inner_arg, item, pos)
-    return pos
+def _nested_class(slot: NamespacedType):
+    import importlib
+
+    return getattr(importlib.import_module(".".join(slot.namespaces)), slot.name)
 
 
-def _struct_end(msg: Any, pos: int) -> int:
-    plan = _plans.get(type(msg)) or _plan(type(msg))
-    if not plan:  # IDL forbids empty structures: rosidl adds a uint8 member
-        return pos + 1
-    for name, kind, arg in plan:
+_size_fns: dict[type, Any] = {}
+
+
+def _size_fn(cls):
+    """A generated ``f(msg, pos) -> end`` for ``cls``: the walk of ``_struct_end`` unrolled (cached)."""
+    fn = _size_fns.get(cls)
+    if fn is not None:
+        return fn
+    lines = ["def size(m, pos):"]
+    env: dict[str, Any] = {}
+    counter = [0]
+
+    def var() -> str:
+        counter[0] += 1
+        return f"v{counter[0]}"
+
+    def item(kind: int, arg: Any, v: str, ind: str) -> None:
         if kind == _BASIC:
-            pos = ((pos + arg - 1) & ~(arg - 1)) + arg
-        else:
-            pos = _value_end(kind, arg, getattr(msg, name), pos)
-    return pos
+            lines.append(f"{ind}pos = ((pos + {arg - 1}) & {-arg}) + {arg}" if arg > 1 else f"{ind}pos += 1")
+        elif kind == _STRING:
+            lines.append(f"{ind}pos = ((pos + 3) & -4) + 5 + len({v}.encode())")
+        elif kind == _WSTRING:
+            lines.append(f"{ind}pos = ((pos + 3) & -4) + 4 + 4 * len({v})")
+        elif kind == _NESTED:
+            nested = _nested_class(arg)
+            if len(_plan(nested)) <= 8:  # inline small structures (Header, Time, Vector3, ...)
+                name = var()
+                lines.append(f"{ind}{name} = {v}")
+                struct(nested, name, ind)
+            else:
+                key = f"f_{len(env)}"
+                env[key] = _size_fn(nested)
+                lines.append(f"{ind}pos = {key}({v}, pos)")
+        elif kind in (_SEQ_BASIC, _ARR_BASIC):
+            n = var()
+            lines.append(f"{ind}{n} = len({v})")
+            if kind == _SEQ_BASIC:
+                lines.append(f"{ind}pos = ((pos + 3) & -4) + 4")
+            lines.append(f"{ind}if {n}:")
+            lines.append(f"{ind}    pos = ((pos + {arg - 1}) & {-arg}) + {arg} * {n}")
+        else:  # sequence / array of strings or structures
+            if kind == _SEQ_OTHER:
+                lines.append(f"{ind}pos = ((pos + 3) & -4) + 4")
+            it = var()
+            lines.append(f"{ind}for {it} in {v}:")
+            item(arg[0], arg[1], it, ind + "    ")
+
+    def struct(c, expr: str, ind: str) -> None:
+        plan = _plan(c)
+        if not plan:  # IDL forbids empty structures: rosidl adds a uint8 member
+            lines.append(f"{ind}pos += 1")
+        for name, kind, arg in plan:
+            item(kind, arg, f"{expr}.{name}", ind)
+
+    struct(cls, "m", "    ")
+    lines.append("    return pos")
+    exec("\n".join(lines), env)  # source generated above from the type's own description
+    fn = _size_fns[cls] = env["size"]
+    return fn
 
 
 def cdr_length(msg: Any) -> int:
     """Exact length in bytes of ``msg`` as CDR, encapsulation header included."""
-    return ENCAPSULATION + _struct_end(msg, 0)
+    fn = _size_fns.get(type(msg)) or _size_fn(type(msg))
+    return ENCAPSULATION + fn(msg, 0)
+
+
+_serialize = None  # rclpy.serialization.serialize_message, imported on first use
 
 
 def serialize_exact(msg: Any) -> bytes:
     """CDR of ``msg`` with exactly its length (no trailing bytes), as a subscriber receives it."""
-    from rclpy.serialization import serialize_message
-
-    data = serialize_message(msg)
+    global _serialize
+    if _serialize is None:
+        from rclpy.serialization import serialize_message as _serialize
+    data = _serialize(msg)
     n = cdr_length(msg)
     if n > len(data):  # cannot happen for a consistent middleware; never drop data
         raise ValueError(f"CDR length {n} of {type(msg).__name__} exceeds the serialized {len(data)} bytes")
