@@ -3,7 +3,7 @@
     .venv/bin/python bench/bench_log.py [--launches N] [--domain D]
 
 Side by side in one run:
-- a launch stepped at 1 kHz with the node's topic set published at 50 Hz, observers off
+- a launch stepped at 1 kHz with the node's topic set published at 200 Hz, observers off
   (baseline: physics + building the messages) and with the launch log on; the difference is
   the plug-in's CPU (all threads, including the closing worker), per launch and relative to
   the baseline;
@@ -38,7 +38,7 @@ from catapult_twin.observers import ObserverContext  # noqa: E402
 
 #: Node clock at release, ns.
 T0 = 1_765_000_000_000_000_000
-PUBLISH_EVERY = 20  # steps: 50 Hz topics at a 1 kHz physics step
+PUBLISH_EVERY = 5  # steps: 200 Hz topics (the node's default publish_rate) at a 1 kHz physics step
 
 
 def node_topics():
@@ -132,13 +132,25 @@ def one_launch(log, params) -> tuple[float, int]:
     return time.process_time() - t_cpu, n
 
 
-def sleep_overshoot_ms(samples: int = 500) -> np.ndarray:
-    out = []
-    for _ in range(samples):
-        t = time.perf_counter()
-        time.sleep(0.001)
-        out.append((time.perf_counter() - t - 0.001) * 1e3)
-    return np.array(out)
+class SleepProbe:
+    """time.sleep(1 ms) wake-up overshoot, sampled on a thread while something else runs, ms."""
+
+    def __init__(self):
+        self.samples: list[float] = []
+        self._run = True
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _loop(self):
+        while self._run:
+            t = time.perf_counter()
+            time.sleep(0.001)
+            self.samples.append((time.perf_counter() - t - 0.001) * 1e3)
+
+    def stop(self) -> np.ndarray:
+        self._run = False
+        self._thread.join(timeout=2)
+        return np.array(self.samples)
 
 
 def replay_timing(path: Path, domain: int) -> dict[str, float]:
@@ -178,7 +190,9 @@ def replay_timing(path: Path, domain: int) -> dict[str, float]:
     th = threading.Thread(target=spin, daemon=True)
     th.start()
     cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), "--wait-for-subscribers", "15", "--delay", "0.5"]
+    probe = SleepProbe()  # the host's own wake-up delays over the same seconds
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    host = probe.stop()
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline and len(got) < len(expected):
         time.sleep(0.05)
@@ -206,7 +220,14 @@ def replay_timing(path: Path, domain: int) -> dict[str, float]:
     recv = np.array([p[1] for p in pairs], dtype=float)
     err = (recv - recv[0]) - (log_ns - log_ns[0])
     err = np.abs(err - np.median(err)) / 1e6
-    return {"n": len(pairs), "of": len(expected), "p50": float(np.percentile(err, 50)), "p99": float(np.percentile(err, 99)), "max": float(err.max())}
+    return {
+        "n": len(pairs),
+        "of": len(expected),
+        "p50": float(np.percentile(err, 50)),
+        "p99": float(np.percentile(err, 99)),
+        "max": float(err.max()),
+        "host": host,
+    }
 
 
 def main() -> int:
@@ -229,17 +250,17 @@ def main() -> int:
             (f,) = Path(f"{tmp}/run{i}").glob("*.mcap")
             sizes.append(f.stat().st_size)
         b, w = statistics.median(base), statistics.median(logged)
-        print(f"launch: {steps} physics steps (1 kHz), {len(node_topics()[0])} node topics at 50 Hz, median of {args.launches}")
+        print(f"launch: {steps} physics steps (1 kHz), {len(node_topics()[0])} node topics at {1000 // PUBLISH_EVERY} Hz, median of {args.launches}")
         print(f"{'':34}{'CPU per launch, s':>20}{'per step, us':>16}{'vs baseline':>14}")
         print(f"{'physics + messages (log off)':34}{b:20.3f}{b / steps * 1e6:16.1f}{'':>14}")
         print(f"{'physics + messages + launch log':34}{w:20.3f}{w / steps * 1e6:16.1f}{(w - b) / b * 100:13.1f}%")
         print(f"{'launch log alone':34}{w - b:20.3f}{(w - b) / steps * 1e6:16.1f}")
         print(f"bytes per launch: {statistics.median(sizes):,.0f} ({statistics.median(sizes) / steps:.0f} B per physics step)")
-        sl = sleep_overshoot_ms()
         timing = replay_timing(f, args.domain)
+        sl = timing["host"]
         print(f"{'replay at rate 1':34}{'p50, ms':>10}{'p99, ms':>10}{'max, ms':>10}")
         print(f"{'reception error (' + str(timing['n']) + ' msgs)':34}{timing['p50']:10.3f}{timing['p99']:10.3f}{timing['max']:10.3f}")
-        print(f"{'host: time.sleep(1 ms) overshoot':34}{np.percentile(sl, 50):10.3f}{np.percentile(sl, 99):10.3f}{sl.max():10.3f}")
+        print(f"{'host: sleep(1 ms) overshoot, same s':34}{np.percentile(sl, 50):10.3f}{np.percentile(sl, 99):10.3f}{sl.max():10.3f}")
         print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     return 0
 
