@@ -244,12 +244,13 @@ class LaunchLog(TwinObserver):
                 pass
 
     def diagnostics(self) -> list[DiagnosticEntry]:
+        lf = self._file  # one read: the hooks may swap it meanwhile
         with self._lock:
             values = {
                 "directory": str(self.settings.directory),
                 "enabled": str(self.settings.enabled).lower(),
                 "max_files": str(self.settings.max_files),
-                "recording": self._file.part.name if self._file else "",
+                "recording": lf.part.name if lf is not None else "",
                 "last_file": self._last_file,
                 "files_written": str(self._files_written),
                 "failures": str(self._failures),
