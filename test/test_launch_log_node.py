@@ -1,0 +1,128 @@
+"""End to end: the real node process writes its launches to MCAP; rosbags decodes them.
+
+A live subscriber records what the node publishes during a launch; every message it got
+must be in the file, in order, with exactly the same values (rosbags' own Jazzy typestore
+and CDR decoder). SIGTERM in the middle of a launch must leave a complete file.
+"""
+
+from __future__ import annotations
+
+import signal
+from itertools import pairwise
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("catapult_twin.node", reason="the ROS node (issue 3) is not on this branch yet")
+rclpy = pytest.importorskip("rclpy")
+
+from launch_driver import plain  # noqa: E402
+from node_process import NodeProcess, RosClient  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from catapult_twin.launch_reader import read  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+#: Fast compressor so CHARGING takes a fraction of a second (compressor.free_air_flow, m^3/s of free air).
+FAST_COMPRESSOR = 10.0
+#: Topics the live probe records and compares with the file.
+COMPARED = (
+    ("/catapult/joint_states", "sensor_msgs.msg", "JointState"),
+    ("/catapult/pressure", "sensor_msgs.msg", "FluidPressure"),
+    ("/catapult/trolley_accel", "geometry_msgs.msg", "AccelStamped"),
+    ("/catapult/launch_speed", "std_msgs.msg", "Float64"),
+)
+
+
+def msg_type(module: str, name: str):
+    import importlib
+
+    return getattr(importlib.import_module(module), name)
+
+
+def node(domain: int, log_dir: Path, *extra: str) -> NodeProcess:
+    args = ["-p", f"log.directory:={log_dir}", "-p", f"compressor.free_air_flow:={FAST_COMPRESSOR}", *extra]
+    return NodeProcess(domain, args, env={"ROS_HOME": str(log_dir.parent / "ros_home")})
+
+
+def decoded(path: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=TYPESTORE) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def stamp_of(m: dict) -> int:
+    return m["header"]["stamp"]["sec"] * 1_000_000_000 + m["header"]["stamp"]["nanosec"]
+
+
+def finished(directory: Path) -> list[Path]:
+    return sorted(p for p in directory.iterdir() if p.name.endswith(".mcap"))
+
+
+def test_live_launch_to_mcap_decodes_to_what_subscribers_received(ros_domain, tmp_path):
+    from std_msgs.msg import String
+
+    log_dir = tmp_path / "launches"
+    with node(ros_domain, log_dir) as twin, RosClient(ros_domain) as ros:
+        state = ros.subscribe_latched("/catapult/state", String)
+        live = {topic: ros.subscribe(topic, msg_type(mod, name)) for topic, mod, name in COMPARED[:-1]}
+        live["/catapult/launch_speed"] = ros.subscribe_latched("/catapult/launch_speed", msg_type(*COMPARED[-1][1:]))
+        ros.wait_for_service("/catapult/arm")
+        ros.wait_for_state("/catapult/state", "SAFE", 20)
+        assert ros.trigger("/catapult/arm").success
+        ros.wait_for_state("/catapult/state", "ARMED", 30)
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 60)
+        ros.wait_for(lambda: finished(log_dir), 20, "the finished launch file")
+        ros.spin_for(0.2)
+        assert twin.alive(), twin.stderr()
+    (path,) = finished(log_dir)
+    content = decoded(path)
+    for topic, _mod, _name in COMPARED[:-1]:  # stamped streams
+        logged = [plain(m) for _, m in content[topic]]
+        assert logged, f"nothing logged on {topic}"
+        lo, hi = stamp_of(logged[0]), stamp_of(logged[-1])
+        got = [plain(m) for _, m in live[topic] if lo <= stamp_of(plain(m)) <= hi]
+        # while the file was open, the file has exactly what the live subscriber received
+        assert got == logged, f"{topic}: {len(got)} received live, {len(logged)} logged"
+    physics = content["/catapult/physics"]
+    ts = [m.t for _, m in physics]
+    steps = [round((b - a) * 1e6) for a, b in pairwise(ts)]
+    assert len(physics) > 300 and set(steps) == {1000}, "the physics channel must hold every 1 ms step"
+    phases = [m.phase for _, m in physics]
+    assert phases[0] == 0 and 1 in phases and phases == sorted(phases)
+    log = read(path, with_messages=False)
+    meta = log.latest_metadata("catapult_twin")
+    assert meta["end_reason"] in ("settled", "launched")
+    speed = [m for _, m in live["/catapult/launch_speed"]][-1].data
+    assert float(meta["result.launch_speed"]) == speed == [m for _, m in content["/catapult/launch_speed"]][-1].data
+    assert [m.data for _, m in state][-1] == "LAUNCHED"
+
+
+def test_sigterm_mid_launch_leaves_a_complete_file(ros_domain, tmp_path):
+    from std_msgs.msg import String
+
+    log_dir = tmp_path / "launches"
+    twin = node(ros_domain, log_dir).start()
+    try:
+        with RosClient(ros_domain) as ros:
+            ros.subscribe_latched("/catapult/state", String)
+            ros.wait_for_service("/catapult/arm")
+            assert ros.trigger("/catapult/arm").success
+            ros.wait_for_state("/catapult/state", "ARMED", 30)
+            assert ros.trigger("/catapult/release").success
+            ros.wait_for_message("/catapult/state", lambda m: m.data in ("LAUNCHING", "BRAKING"), 20, "the launch to start")
+        assert twin.stop(signal.SIGTERM, timeout=20) in (0, -signal.SIGTERM, 128 + signal.SIGTERM), twin.stderr()
+    finally:
+        if twin.alive():
+            twin.stop()
+    assert not [p for p in log_dir.iterdir() if p.name.endswith(".part")], list(log_dir.iterdir())
+    (path,) = finished(log_dir)
+    content = decoded(path)  # a complete file: rosbags needs its summary and footer
+    assert content["/catapult/physics"]
+    assert read(path, with_messages=False).latest_metadata("catapult_twin")["end_reason"] == "shutdown"
