@@ -378,9 +378,7 @@ class LaunchLog(TwinObserver):
         if lf is None:
             return
         try:
-            values = physics_channel.sample_values(sample)
-            data = lf.physics.encode(stamp_ns, values, physics_channel.PHASES.get(sample.phase, 255))
-            lf.write(self.physics_topic, data, stamp_ns, stamp_ns)
+            lf.write(self.physics_topic, lf.physics.encode_sample(sample, stamp_ns), stamp_ns, stamp_ns)
         except OSError as exc:
             self._fail("writing the physics channel", exc)
         except Exception as exc:

@@ -89,7 +89,7 @@ _STAMP = struct.Struct("<iI")
 
 
 class Encoder:
-    """CDR of PhysicsSample for a fixed ``frame_id``."""
+    """CDR of PhysicsSample for a fixed ``frame_id``: one ``struct`` call per sample."""
 
     def __init__(self, frame_id: str):
         raw = frame_id.encode("utf-8")
@@ -97,11 +97,33 @@ class Encoder:
         end = 12 + len(raw) + 1
         pad = (-end) % 8
         self._frame = struct.pack("<I", len(raw) + 1) + raw + b"\0" + b"\0" * pad
+        self._struct = struct.Struct(f"<4siI{len(self._frame)}s{len(FIELDS)}dB")
+        self._pack = self._struct.pack
 
     def encode(self, stamp_ns: int, values: Sequence[float], phase: int) -> bytes:
         """Exact CDR bytes for one sample (``values`` in ``FIELDS`` order)."""
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-        return b"\x00\x01\x00\x00" + _STAMP.pack(sec, nsec) + self._frame + _FLOATS.pack(*values) + _PHASE.pack(phase)
+        return self._pack(b"\x00\x01\x00\x00", sec, nsec, self._frame, *values, phase)
+
+    def encode_sample(self, sample, stamp_ns: int) -> bytes:
+        """Exact CDR bytes of a model ``Sample`` stamped ``stamp_ns``."""
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        if _DERIVED_IN_ORDER:  # Derived's fields are FIELDS[1:22]: unpack the NamedTuple directly
+            return self._pack(
+                b"\x00\x01\x00\x00", sec, nsec, self._frame, sample.t, *sample.d, sample.leaked, sample.gas_work, PHASES.get(sample.phase, 255)
+            )
+        return self.encode(stamp_ns, sample_values(sample), PHASES.get(sample.phase, 255))
+
+
+def _derived_in_order() -> bool:
+    from .model.dynamics import Derived
+
+    names = tuple(n if n != "T" else "temperature" for n in Derived._fields)
+    return names == tuple(f[0] for f in FIELDS[1 : 1 + len(names)]) and len(names) + 3 == len(FIELDS)
+
+
+#: True when the model's Derived tuple lists exactly the fields s .. separation_margin in wire order.
+_DERIVED_IN_ORDER = _derived_in_order()
 
 
 def sample_values(sample) -> tuple[float, ...]:

@@ -101,9 +101,10 @@ def test_physics_channel_has_every_step_exactly(full_launch):
         assert t == ns
         assert d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec == ns
         assert d.header.frame_id == "catapult"
-        assert d.t == sample.t and d.s == sample.d.s and d.v == sample.d.v and d.a == sample.d.a
-        assert d.p == sample.d.p and d.temperature == sample.d.T and d.beta == sample.d.beta
-        assert d.a_p == sample.d.a_p and d.uav_accel == sample.d.uav_accel and d.gas_work == sample.gas_work
+        for name, _unit, _doc in physics_channel.FIELDS:
+            want = {"t": sample.t, "temperature": sample.d.T, "leaked_air_mass": sample.leaked, "gas_work": sample.gas_work}
+            expected = want[name] if name in want else getattr(sample.d, name)
+            assert getattr(d, name) == expected, name
         assert d.phase == {"attached": 0, "free": 1, "settled": 2}[sample.phase]
 
 
