@@ -11,7 +11,8 @@ Side by side in one run:
 - replay at rate 1 into a real subscriber (private ROS domain, localhost): reception time
   error against the recorded stamps (p50/p99/max), the replay's own publish lateness, and
   the host's time.sleep wake-up overshoot as the floor any replay on this machine sees.
-The node itself is not run here (see the report of issue 5 for the node measurement).
+- the real node (when ``catapult_twin.node`` is on the branch): its process CPU from release
+  to LAUNCHED with ``log.enabled`` false and true, interleaved (test/node_process.py).
 """
 
 from __future__ import annotations
@@ -230,10 +231,50 @@ def replay_timing(path: Path, domain: int) -> dict[str, float]:
     }
 
 
+def node_launch_cpu(domain: int, log_on: bool, log_dir: Path) -> tuple[float, float]:
+    """(node CPU over one launch from release to LAUNCHED, s; that launch's wall time, s) of the real node."""
+    import psutil
+    from node_process import NodeProcess, RosClient
+    from std_msgs.msg import String
+
+    args = ["-p", f"log.enabled:={'true' if log_on else 'false'}", "-p", f"log.directory:={log_dir}", "-p", "compressor.free_air_flow:=10.0"]
+    with NodeProcess(domain, args) as twin, RosClient(domain, name="bench_client") as ros:
+        ros.subscribe_latched("/catapult/state", String)
+        ros.wait_for_service("/catapult/arm")
+        ros.wait_for_state("/catapult/state", "SAFE", 30)
+        assert ros.trigger("/catapult/arm").success
+        ros.wait_for_state("/catapult/state", "ARMED", 30)
+        proc = psutil.Process(twin.pid)
+        c0, w0 = sum(proc.cpu_times()[:2]), time.monotonic()
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 60)
+        c1, w1 = sum(proc.cpu_times()[:2]), time.monotonic()
+    return c1 - c0, w1 - w0
+
+
+def node_section(domain: int, runs: int) -> None:
+    try:
+        import catapult_twin.node  # noqa: F401
+    except ImportError:
+        print("node: catapult_twin.node is not on this branch: node CPU not measured")
+        return
+    on, off = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(runs):  # interleaved
+            off.append(node_launch_cpu(domain, False, Path(tmp) / f"off{i}"))
+            on.append(node_launch_cpu(domain, True, Path(tmp) / f"on{i}"))
+    cpu_off = statistics.median(c / w for c, w in off)
+    cpu_on = statistics.median(c / w for c, w in on)
+    print(f"{'node, release to LAUNCHED':34}{'CPU, % of a core':>20}{'launch wall, s':>16}{'vs log off':>14}")
+    print(f"{'log.enabled false':34}{cpu_off * 100:20.1f}{statistics.median(w for _, w in off):16.2f}{'':>14}")
+    print(f"{'log.enabled true':34}{cpu_on * 100:20.1f}{statistics.median(w for _, w in on):16.2f}{(cpu_on - cpu_off) / cpu_off * 100:13.1f}%")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--launches", type=int, default=3)
-    ap.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "47")) + 6)
+    ap.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "41")) + 6)
+    ap.add_argument("--node-runs", type=int, default=3, help="launches of the real node per setting (0: skip)")
     args = ap.parse_args()
     params = load(None)
     ctx = ObserverContext("catapult", "/", T0, time.time_ns, lambda c, s: None, None)
@@ -261,6 +302,8 @@ def main() -> int:
         print(f"{'replay at rate 1':34}{'p50, ms':>10}{'p99, ms':>10}{'max, ms':>10}")
         print(f"{'reception error (' + str(timing['n']) + ' msgs)':34}{timing['p50']:10.3f}{timing['p99']:10.3f}{timing['max']:10.3f}")
         print(f"{'host: sleep(1 ms) overshoot, same s':34}{np.percentile(sl, 50):10.3f}{np.percentile(sl, 99):10.3f}{sl.max():10.3f}")
+        if args.node_runs > 0:
+            node_section(args.domain + 1, args.node_runs)
         print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     return 0
 
