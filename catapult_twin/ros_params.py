@@ -153,6 +153,25 @@ def markdown_tables() -> str:
     ]
     for k in NODE_KEYS:
         lines.append(f"| `{k.name}` | {k.unit} | {k.default!r} | {k.range_text()} | {k.settable} | {k.doc} |")
+    from .observers import load_plugins
+
+    for module in load_plugins():
+        lines += [
+            "",
+            f"Plug-in `{module.__name__}` (see its page in msg_docs/):",
+            "",
+            "| name | default | range | when settable | meaning |",
+            "|---|---|---|---|---|",
+        ]
+        for spec in module.PARAMETERS:
+            if spec.choices:
+                allowed = " \\| ".join(spec.choices)
+            elif spec.lo is not None or spec.hi is not None:
+                allowed = f"[{spec.lo:g}, {spec.hi:g}]"
+            else:
+                allowed = "—"
+            when = "at start only (read-only)" if spec.read_only else "any state"
+            lines.append(f"| `{spec.name}` | {spec.default!r} | {allowed} | {when} | {cell(spec.description)} |")
     return "\n".join(lines) + "\n"
 
 
