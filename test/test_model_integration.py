@@ -240,3 +240,19 @@ def test_series_are_consistent():
     assert_allclose(s["v_p"], s["v"] * np.sin(s["beta"]), atol=1e-9)
     assert_allclose(s["tension"], s["f_p"])
     assert s["attached"][0] == 1.0 and s["attached"][-1] == 0.0
+
+
+def test_leaking_launcher_on_a_slope_ends_on_the_rear_buffer():
+    # A 0.5 mm gap drains the gas during the braking swings and the trolley rolls back down a
+    # 15 deg slope: the run ends when it reaches its start buffer, and the batch agrees.
+    from catapult_twin.model import LaunchStepper, simulate_batch
+
+    p = preset(**{"cylinder.piston_gap": 0.0005, "launcher.elevation_deg": 15.0})
+    stepper = LaunchStepper(p)
+    res = stepper.run()
+    assert stepper.rear_stop is not None and stepper.rear_stop.v < 0
+    assert stepper.settled and stepper.y[0] < 0.0
+    assert abs(res.energy_balance_rel) < 1e-6  # the impact energy is the trolley's final KE
+    batch = simulate_batch([p]).result(0)
+    for name, value in res.to_dict().items():
+        assert getattr(batch, name) == pytest.approx(value, rel=1e-9), name

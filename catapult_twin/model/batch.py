@@ -289,6 +289,10 @@ class _Run:
         self.window = np.where(free & quiet & np.isnan(self.window), t, self.window)
         self.window = np.where(free & ~quiet, np.nan, self.window)
         settled = free & quiet & (t - self.window >= SETTLE_WINDOW - 1e-12)
+        # Back on the start buffer (s < 0): the run ends there, as in the scalar stepper.
+        rear = (d.s < 0.0) & ~settled
+        self.window = np.where(rear, t, self.window)
+        settled |= rear
         self._peaks(d)  # the settling sample counts (the scalar adds it before stopping)
         done = settled | (self.k >= self.steps)
         if self.until_separation:

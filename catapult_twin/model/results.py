@@ -75,6 +75,15 @@ class EndStop:
 
 
 @dataclass(frozen=True)
+class RearStop:
+    """The trolley rolled back onto its start buffer (s < 0), e.g. a leaking launcher on a
+    slope: the run ends there, the impact's kinetic energy counted as the trolley's final."""
+
+    t: float  #: s
+    v: float  #: trolley speed at the buffer, m/s (negative)
+
+
+@dataclass(frozen=True)
 class CableBreak:
     """The cable parted (fault injection): the trolley and UAV coast from here."""
 

@@ -17,7 +17,7 @@ from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 from .dynamics import N_DYNAMIC, Derived, evaluate
 from .integrators import METHODS
 from .params import CatapultParams
-from .results import CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
+from .results import CableBreak, EndStop, LaunchResult, PhysicsFaults, RearStop, Separation
 
 #: Phases of the physics (the node's state machine wraps them).
 ATTACHED, FREE, SETTLED = "attached", "free", "settled"
@@ -91,6 +91,7 @@ class LaunchStepper:
         self.phase = ATTACHED
         self.separation: Separation | None = None
         self.end_stop: EndStop | None = None
+        self.rear_stop: RearStop | None = None
         self.settle_start: float | None = None
         self._window: float | None = None
         self._final: tuple | None = None  # state when settled
@@ -174,7 +175,11 @@ class LaunchStepper:
         was_settled = self.phase == SETTLED
         if self.end_stop is None and not (0.0 <= d.x_p <= self.c.stroke):
             self.end_stop = EndStop(t=t, x_p=d.x_p, v_p=d.v_p)
-        if self._watch_settling:
+        if not was_settled and y[0] < 0.0:
+            # Back on the start buffer: the guides end here, so does the run (spec §8 has no rear stop).
+            self.rear_stop = RearStop(t=t, v=d.v)
+            self.settle_start, self.phase, self._final = t, SETTLED, y
+        elif self._watch_settling:
             if abs(d.v) < SETTLE_SPEED and abs(d.a) < SETTLE_ACCEL:
                 if self._window is None:
                     self._window = t
