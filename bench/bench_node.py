@@ -69,9 +69,9 @@ def arm(ros: RosClient) -> None:
     ros.wait_for_state("/catapult/state", "ARMED", 30.0)
 
 
-def bench_realtime(domain: int) -> dict[str, float]:
+def bench_realtime(domain: int, extra: list[str]) -> dict[str, float]:
     """One 50 kg launch at time_scale 1, 200 Hz publishing: lateness, overruns, CPU."""
-    with NodeProcess(domain, ["-p", FAST_FLOW]) as twin, RosClient(domain) as ros:
+    with NodeProcess(domain, ["-p", FAST_FLOW, *extra]) as twin, RosClient(domain) as ros:
         connect(ros)
         proc = psutil.Process(twin.pid)
         proc.cpu_percent()
@@ -123,11 +123,11 @@ def bench_release_latency(domain: int, trials: int) -> tuple[list[float], list[f
     return from_request, from_response
 
 
-def bench_time_scale(domain: int, scales: list[float]) -> list[tuple[float, dict[str, str], float]]:
+def bench_time_scale(domain: int, scales: list[float], extra: list[str]) -> list[tuple[float, dict[str, str], float]]:
     """A whole 50 kg launch at each time_scale: the loop status after it, and the wall time."""
     rows = []
     for scale in scales:
-        with NodeProcess(domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}"]), RosClient(domain) as ros:
+        with NodeProcess(domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *extra]), RosClient(domain) as ros:
             connect(ros)
             arm(ros)
             t0 = time.monotonic()
@@ -143,34 +143,49 @@ def main() -> int:
     parser.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "42")))
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--scales", default="10,20,40,60,80,100")
+    parser.add_argument("--rt-priority", type=int, default=50, help="realtime_priority of the second column (0: skip it)")
     args = parser.parse_args()
     scales = [float(s) for s in args.scales.split(",")]
+    variants = [("normal", [])]
+    if args.rt_priority > 0:
+        variants.append((f"SCHED_FIFO {args.rt_priority}", ["-p", f"realtime_priority:={args.rt_priority}"]))
 
-    rt = bench_realtime(args.domain)
+    cols = {}
+    for name, extra in variants:
+        rt = bench_realtime(args.domain, extra)
+        ts = bench_time_scale(args.domain, scales, extra)
+        held = [s for s, loop, _ in ts if loop["overruns"] == "0" and loop["lost_steps"] == "0"]
+        cols[name] = (rt, ts, max(held) if held else float("nan"))
     req, resp = bench_release_latency(args.domain, args.trials)
-    ts = bench_time_scale(args.domain, scales)
-    held = [s for s, loop, _ in ts if loop["overruns"] == "0" and loop["lost_steps"] == "0"]
-    largest = max(held) if held else float("nan")
 
-    print(f"bench_node: {os.cpu_count()} CPUs, physics_dt 1 ms, publish_rate 200 Hz, domain {args.domain}")
+    names = list(cols)
+    print(f"bench_node: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, physics_dt 1 ms, publish_rate 200 Hz, domain {args.domain}")
     print()
-    print("| figure | value | goal |")
-    print("|---|---|---|")
-    print(f"| physics steps in the 50 kg launch | {rt['steps']:.0f} | |")
-    print(f"| step lateness p50 (1 kHz) | {rt['p50']:.3f} ms | |")
-    print(f"| step lateness p99 (1 kHz) | {rt['p99']:.3f} ms | < 2 ms |")
-    print(f"| step lateness max (1 kHz) | {rt['max']:.3f} ms | |")
-    print(f"| overruns / lost steps (1 kHz) | {rt['overruns']:.0f} / {rt['lost']:.0f} | 0 lost |")
-    print(f"| release response -> first motion, median (min..max, n={len(resp)}) | {statistics.median(resp):.2f} ms ({min(resp):.2f}..{max(resp):.2f}) | < 5 ms |")
-    print(f"| release request -> first motion, median | {statistics.median(req):.2f} ms | |")
-    print(f"| node CPU during a launch (200 Hz publishing, {rt['launch_wall']:.1f} s) | {rt['launch_cpu']:.1f} % of one core | < 15 % |")
-    print(f"| node CPU idle (SAFE, 200 Hz publishing) | {rt['idle_cpu']:.1f} % of one core | |")
-    print(f"| largest time_scale with no overrun or lost step (tried {args.scales}) | {largest:g} | >= 20 |")
+    print("| figure | " + " | ".join(names) + " | goal |")
+    print("|---|" + "---|" * len(names) + "---|")
+
+    def row(label, fmt, goal=""):
+        print(f"| {label} | " + " | ".join(fmt(cols[n]) for n in names) + f" | {goal} |")
+
+    row("physics steps in the 50 kg launch", lambda c: f"{c[0]['steps']:.0f}")
+    row("step lateness p50 (1 kHz)", lambda c: f"{c[0]['p50']:.3f} ms")
+    row("step lateness p99 (1 kHz)", lambda c: f"{c[0]['p99']:.3f} ms", "< 2 ms")
+    row("step lateness max (1 kHz)", lambda c: f"{c[0]['max']:.3f} ms")
+    row("overruns / lost steps (1 kHz)", lambda c: f"{c[0]['overruns']:.0f} / {c[0]['lost']:.0f}", "0 lost")
+    row("node CPU during a launch (200 Hz publishing)", lambda c: f"{c[0]['launch_cpu']:.1f} % of one core", "< 15 %")
+    row("node CPU idle (SAFE, 200 Hz publishing)", lambda c: f"{c[0]['idle_cpu']:.1f} %")
+    row(f"largest time_scale, no overrun/lost step (of {args.scales})", lambda c: f"{c[2]:g}", ">= 20")
+    print(f"| release response -> first motion, median (min..max, n={len(resp)}) | {statistics.median(resp):.2f} ms ({min(resp):.2f}..{max(resp):.2f}) | | < 5 ms |")
+    print(f"| release request -> first motion, median | {statistics.median(req):.2f} ms | | |")
     print()
-    print("| time_scale | launch wall s | overruns | lost steps | lateness p99 ms (wall) |")
-    print("|---|---|---|---|---|")
-    for scale, loop, wall in ts:
-        print(f"| {scale:g} | {wall:.2f} | {loop['overruns']} | {loop['lost_steps']} | {float(loop['lateness_p99_ms']):.3f} |")
+    print("| time_scale | " + " | ".join(f"{n}: wall s / overruns / lost / p99 ms" for n in names) + " |")
+    print("|---|" + "---|" * len(names))
+    for i, scale in enumerate(scales):
+        cells = []
+        for n in names:
+            _, loop, wall = cols[n][1][i]
+            cells.append(f"{wall:.2f} / {loop['overruns']} / {loop['lost_steps']} / {float(loop['lateness_p99_ms']):.2f}")
+        print(f"| {scale:g} | " + " | ".join(cells) + " |")
     return 0
 
 

@@ -19,6 +19,7 @@ Interfaces: ``ros_interfaces.py`` (names, types, QoS), documented in ``msg_docs/
 from __future__ import annotations
 
 import math
+import os
 import queue
 import threading
 import time
@@ -141,6 +142,7 @@ class CatapultNode(Node):
             type_name = CLOCK_TOPIC.type_name if key == "clock" else next(t.type_name for t in TOPICS if t.key == key)
             self._notify("on_advertise", pub.topic_name, type_name, pub.qos_profile)
         self._last_clock_ns = 0
+        self._telemetry_cache = None
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._wake = threading.Event()
         self._running = False
@@ -485,8 +487,20 @@ class CatapultNode(Node):
             except Exception as exc:
                 future.set_exception(exc)
 
+    def _set_priority(self) -> None:
+        """Real-time scheduling of this (the twin) thread if asked for and permitted."""
+        prio = int(self.get_parameter("realtime_priority").value)
+        if prio <= 0:
+            return
+        try:  # Linux: pid 0 = the calling thread only
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+            self.get_logger().info(f"twin thread runs SCHED_FIFO priority {prio}")
+        except (AttributeError, OSError) as exc:
+            self.get_logger().warn(f"realtime_priority = {prio} not applied ({exc}); normal scheduling")
+
     def _loop(self) -> None:
         """The twin thread: jobs, physics, telemetry, polls and diagnostics, each on its schedule."""
+        self._set_priority()
         mono = time.monotonic
         next_pub = next_poll = next_diag = mono()
         while self._running:
@@ -611,51 +625,55 @@ class CatapultNode(Node):
             return self._stepper.sample, self._schedule.step_stamp_ns(self._schedule.steps)
         return self._stepper.sample, self.now_ns()  # launched or fault: the final sample, held
 
+    def _telemetry_messages(self) -> tuple:
+        """Message objects for one telemetry round: reused when no observer could keep a reference
+        (constructing rclpy messages costs more than publishing them), fresh otherwise."""
+        if self._observers or self._telemetry_cache is None:
+            msgs = (JointState(), FluidPressure(), Temperature(), AccelStamped(), AccelStamped(), Vector3Stamped(), WrenchStamped())
+            msgs[0].name = list(JOINTS)
+            for m, frame in zip(msgs[1:], (FRAME_RECEIVER, FRAME_RECEIVER, FRAME_GUIDES, FRAME_GUIDES, FRAME_GUIDES, FRAME_UAV), strict=True):
+                m.header.frame_id = frame
+            if self._observers:
+                return msgs
+            self._telemetry_cache = msgs
+        return self._telemetry_cache
+
     def _publish_telemetry(self) -> None:
         sample, stamp_ns = self._current()
         stamp = _stamp(stamp_ns)
-        js = JointState()
+        js, fp, tm, ta, pa, ca, wr = self._telemetry_messages()
+        d = sample.d if sample is not None else None
         js.header.stamp = stamp
-        js.name = list(JOINTS)
-        if sample is not None:
-            d = sample.d
+        if d is not None:
             mass = self._params.uav.mass + self._params.trolley.mass if sample.attached else self._params.trolley.mass
             js.position = [float(d.s), float(d.x_p)]
             js.velocity = [float(d.v), float(d.v_p)]
             js.effort = [float(mass * d.a), float(d.tension)]
         else:
-            js.position, js.velocity, js.effort = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+            js.position = js.velocity = js.effort = [0.0, 0.0]
         self._publish("joint_states", js, stamp_ns)
-
-        fp = FluidPressure()
-        fp.header.stamp, fp.header.frame_id = stamp, FRAME_RECEIVER
+        fp.header.stamp = stamp
         fp.fluid_pressure = float(self._pressure)
         self._publish("pressure", fp, stamp_ns)
-        tm = Temperature()
-        tm.header.stamp, tm.header.frame_id = stamp, FRAME_RECEIVER
+        tm.header.stamp = stamp
         tm.temperature = float(self._temperature - KELVIN)
         self._publish("temperature", tm, stamp_ns)
-
-        d = sample.d if sample is not None else None
-        ta = AccelStamped()
-        ta.header.stamp, ta.header.frame_id = stamp, FRAME_GUIDES
+        ta.header.stamp = stamp
         ta.accel.linear.x = float(d.a) if d else 0.0
         self._publish("trolley_accel", ta, stamp_ns)
-        pa = AccelStamped()
-        pa.header.stamp, pa.header.frame_id = stamp, FRAME_GUIDES
+        pa.header.stamp = stamp
         pa.accel.linear.x = float(d.a_p) if d else 0.0
         self._publish("piston_accel", pa, stamp_ns)
-        ca = Vector3Stamped()
-        ca.header.stamp, ca.header.frame_id = stamp, FRAME_GUIDES
+        ca.header.stamp = stamp
         ca.vector.x = float(d.beta) if d else 0.0
         ca.vector.y = math.degrees(d.beta) if d else 0.0
         self._publish("cable_angle", ca, stamp_ns)
-        wr = WrenchStamped()
-        wr.header.stamp, wr.header.frame_id = stamp, FRAME_UAV
+        wr.header.stamp = stamp
         attached = sample is not None and sample.attached
-        wr.wrench.force.x = float(d.thrust - d.drag) if attached else 0.0
-        wr.wrench.force.y = float(d.drag) if attached else 0.0
-        wr.wrench.force.z = float(d.lift) if attached else 0.0
+        force = wr.wrench.force
+        force.x = float(d.thrust - d.drag) if attached else 0.0
+        force.y = float(d.drag) if attached else 0.0
+        force.z = float(d.lift) if attached else 0.0
         self._publish("uav_aero", wr, stamp_ns)
 
     def _publish_prediction(self, prediction: LaunchResult, reason: str | None, now: int) -> None:

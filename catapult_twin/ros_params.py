@@ -40,18 +40,26 @@ class NodeKey:
     lo_open: bool = False
     settable: str = SAFE_ONLY
 
+    @property
+    def type(self) -> type:
+        """float or int, from the default (ROS parameters are typed)."""
+        return type(self.default)
+
     def range_text(self) -> str:
         """The allowed values, as a person reads them."""
-        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}] {self.unit}".rstrip()
+        unit = "" if self.unit == "-" else f" {self.unit}"
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]{unit}"
 
-    def check(self, value: Any) -> float:
-        """The value as float, or ConfigError naming the value and the range."""
+    def check(self, value: Any) -> float | int:
+        """The value in the key's type, or ConfigError naming the value and the range."""
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ConfigError(self.name, value, f"must be a finite number in {self.range_text()}")
+        if self.type is int and not float(value).is_integer():
+            raise ConfigError(self.name, value, f"must be a whole number in {self.range_text()}")
         below = value <= self.lo if self.lo_open else value < self.lo
         if below or value > self.hi:
             raise ConfigError(self.name, value, f"out of range, allowed {self.range_text()}")
-        return float(value)
+        return self.type(value)
 
 
 #: Default floor on the predicted launch speed, m/s. A generic "the charge failed" floor,
@@ -76,6 +84,10 @@ NODE_KEYS: tuple[NodeKey, ...] = (
     ),
     NodeKey("uav.max_accel_g", DEFAULT_MAX_ACCEL_G, "g", "arm refuses a predicted peak launch acceleration above this", 0.0, 100.0, lo_open=True),
     NodeKey("uav.min_launch_speed", DEFAULT_MIN_LAUNCH_SPEED, "m/s", "arm refuses a predicted launch speed below this", 0.0, 200.0),
+    NodeKey(
+        "realtime_priority", 0, "-",
+        "SCHED_FIFO priority of the twin thread (1-99, needs CAP_SYS_NICE; 0 = normal scheduling)", 0, 99, settable=AT_START,
+    ),
 )
 NODE_KEY = {k.name: k for k in NODE_KEYS}
 
@@ -96,12 +108,16 @@ def physics_descriptor(key: Key) -> ParameterDescriptor:
 
 def node_descriptor(key: NodeKey) -> ParameterDescriptor:
     """Descriptor of a node key."""
-    return ParameterDescriptor(
+    desc = ParameterDescriptor(
         name=key.name,
         description=f"{key.doc} [{key.unit}]; allowed {key.range_text()}; settable {key.settable}",
-        floating_point_range=[FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)],
         read_only=key.settable == AT_START,
     )
+    if key.type is int:
+        desc.integer_range = [IntegerRange(from_value=int(key.lo), to_value=int(key.hi), step=1)]
+    else:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)]
+    return desc
 
 
 def plugin_descriptor(spec) -> ParameterDescriptor:

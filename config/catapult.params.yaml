@@ -52,3 +52,4 @@
     publish_rate: 200.0   # Hz
     physics_dt: 0.001   # s
     time_scale: 1.0   # - (1.0 = real time)
+    realtime_priority: 0   # SCHED_FIFO priority of the twin thread (0 = normal scheduling)

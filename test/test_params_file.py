@@ -30,7 +30,7 @@ def test_params_file_equals_paper_50kg_preset():
         # ROS parameters are typed: a float key must be written as a float (70000.0, not 70000)
         assert type(physics[key]) is config.SCHEMA[key].type, key
     for key in NODE_KEYS:
-        assert values[key.name] == key.default and isinstance(values[key.name], float), key.name
+        assert values[key.name] == key.default and type(values[key.name]) is key.type, key.name
     assert set(values) == set(config.SCHEMA) | {k.name for k in NODE_KEYS}
     config.build(physics)  # valid as a whole
 
