@@ -3,6 +3,7 @@
 Pure Python + numpy (+ scipy for root finding): nothing here imports ROS, MAVLink or MCAP.
 """
 
+from .batch import BatchResult, DesignBatch, design_batch, simulate_batch
 from .params import (
     CatapultParams,
     CylinderParams,
@@ -14,7 +15,7 @@ from .params import (
     TrolleyParams,
     UavParams,
 )
-from .results import RESULT_FIELDS, UNITS, LaunchResult, Separation
+from .results import RESULT_FIELDS, UNITS, CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
 from .simulate import Run, reference, simulate
 from .stepper import ATTACHED, FREE, SETTLED, LaunchStepper, Sample
 
@@ -24,12 +25,17 @@ __all__ = [
     "RESULT_FIELDS",
     "SETTLED",
     "UNITS",
+    "BatchResult",
+    "CableBreak",
     "CatapultParams",
     "CylinderParams",
+    "DesignBatch",
+    "EndStop",
     "EnvironmentParams",
     "LaunchResult",
     "LaunchStepper",
     "LauncherParams",
+    "PhysicsFaults",
     "PulleyParams",
     "ReceiverParams",
     "Run",
@@ -38,6 +44,8 @@ __all__ = [
     "SolverParams",
     "TrolleyParams",
     "UavParams",
+    "design_batch",
     "reference",
     "simulate",
+    "simulate_batch",
 ]
