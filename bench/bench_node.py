@@ -27,12 +27,16 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO / "test"), str(REPO)]
 
+import tempfile  # noqa: E402
+
 import psutil  # noqa: E402
+from conftest import free_udp_port  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from node_process import NodeProcess, RosClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]  # the node without its plug-ins
 FAST_FLOW = "compressor.free_air_flow:=5.0"  # charge in well under a second (not what is measured)
 HEAVY = [  # the paper's 250 kg case (config/paper_250kg.yaml): settles 1.3 s after separation
     "-p", "uav.mass:=250.0", "-p", "uav.wing_area:=19.0", "-p", "receiver.charge_pressure_gauge:=2920000.0",
@@ -101,7 +105,7 @@ def bench_realtime(domain: int, extra: list[str]) -> dict[str, float]:
 def bench_release_latency(domain: int, trials: int) -> tuple[list[float], list[float]]:
     """release request / response -> first moving joint_states received, ms, per launch."""
     from_request, from_response = [], []
-    with NodeProcess(domain, ["-p", FAST_FLOW, *HEAVY]), RosClient(domain) as ros:
+    with NodeProcess(domain, ["-p", FAST_FLOW, *HEAVY, *QUIET]), RosClient(domain) as ros:
         connect(ros)
         js = ros.messages["/catapult/joint_states"]
         for _ in range(trials):
@@ -143,12 +147,16 @@ def main() -> int:
     parser.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "42")))
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--scales", default="10,20,40,60,80,100")
-    parser.add_argument("--rt-priority", type=int, default=50, help="realtime_priority of the second column (0: skip it)")
+    parser.add_argument("--rt-priority", type=int, default=0, help="add a column with realtime_priority at this value")
     args = parser.parse_args()
     scales = [float(s) for s in args.scales.split(",")]
-    variants = [("normal", [])]
+    logs = tempfile.TemporaryDirectory(prefix="bench_node_logs_")
+    variants = [
+        ("node alone (plug-ins off)", QUIET),
+        ("MAVLink + MCAP log on", ["-p", f"log.directory:={logs.name}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]),
+    ]
     if args.rt_priority > 0:
-        variants.append((f"SCHED_FIFO {args.rt_priority}", ["-p", f"realtime_priority:={args.rt_priority}"]))
+        variants.append((f"alone, SCHED_FIFO {args.rt_priority}", [*QUIET, "-p", f"realtime_priority:={args.rt_priority}"]))
 
     cols = {}
     for name, extra in variants:
@@ -175,8 +183,9 @@ def main() -> int:
     row("node CPU during a launch (200 Hz publishing)", lambda c: f"{c[0]['launch_cpu']:.1f} % of one core", "< 15 %")
     row("node CPU idle (SAFE, 200 Hz publishing)", lambda c: f"{c[0]['idle_cpu']:.1f} %")
     row(f"largest time_scale, no overrun/lost step (of {args.scales})", lambda c: f"{c[2]:g}", ">= 20")
-    print(f"| release response -> first motion, median (min..max, n={len(resp)}) | {statistics.median(resp):.2f} ms ({min(resp):.2f}..{max(resp):.2f}) | | < 5 ms |")
-    print(f"| release request -> first motion, median | {statistics.median(req):.2f} ms | | |")
+    blank = " |" * (len(names) - 1)
+    print(f"| release response -> first motion, median (min..max, n={len(resp)}) | {statistics.median(resp):.2f} ms ({min(resp):.2f}..{max(resp):.2f}) |{blank} < 5 ms |")
+    print(f"| release request -> first motion, median | {statistics.median(req):.2f} ms |{blank} |")
     print()
     print("| time_scale | " + " | ".join(f"{n}: wall s / overruns / lost / p99 ms" for n in names) + " |")
     print("|---|" + "---|" * len(names))

@@ -169,6 +169,25 @@ def markdown_tables() -> str:
     ]
     for k in NODE_KEYS:
         lines.append(f"| `{k.name}` | {k.unit} | {k.default!r} | {k.range_text()} | {k.settable} | {k.doc} |")
+    from .observers import PLUGINS, load_plugins
+
+    lines += [
+        "",
+        f"Plug-in parameters ({', '.join(f'`{name}`' for name in PLUGINS)}; their pages in msg_docs/ tell more):",
+        "",
+        "| name | default | range | when settable | meaning (unit) |",
+        "|---|---|---|---|---|",
+    ]
+    for module in load_plugins():
+        for spec in module.PARAMETERS:
+            if spec.choices:
+                allowed = "one of " + " \\| ".join(spec.choices)
+            elif spec.lo is not None or spec.hi is not None:
+                allowed = f"[{spec.lo:g}, {spec.hi:g}]" if spec.lo is not None and spec.hi is not None else f"lo {spec.lo}, hi {spec.hi}"
+            else:
+                allowed = "-"
+            when = AT_START if spec.read_only else ANY_STATE
+            lines.append(f"| `{spec.name}` | {spec.default!r} | {allowed} | {when} | {cell(spec.description)} |")
     return "\n".join(lines) + "\n"
 
 

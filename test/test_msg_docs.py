@@ -65,7 +65,7 @@ def test_topics_services_states_documented():
 def test_live_node_interfaces_all_documented(ros_domain):
     """What the running node really declares and advertises is on the pages."""
     params_text, topics_text, services_text = page("parameters.md"), page("topics.md"), page("services.md")
-    with NodeProcess(ros_domain, ["-p", "time_scale:=2.0"]), RosClient(ros_domain) as ros:
+    with NodeProcess(ros_domain, ["-p", "time_scale:=2.0", "-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]), RosClient(ros_domain) as ros:
         ros.wait_for_service("/catapult/arm", 30.0)
         names = ros.list_parameters("/catapult")
         node = ("catapult", "/")

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import free_udp_port
 from diagnostic_msgs.msg import DiagnosticArray
 from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rosgraph_msgs.msg import Clock
@@ -28,6 +29,9 @@ pytestmark = [pytest.mark.ros]
 FAST_FLOW = "compressor.free_air_flow:=2.5"
 START_TIMEOUT = 30.0  # s: node start + discovery on a loaded 2-core machine
 LAUNCH_SPEED_TOL = 0.005  # relative, from the issue
+#: The node alone: no MAVLink datagrams, no MCAP files in ~/.ros (the full-launch test runs
+#: with both plug-ins on, logging into its tmp_path).
+QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]
 
 
 def offline(**overrides) -> LaunchResult:
@@ -64,8 +68,9 @@ def launch(ros: RosClient, ns: str = "/catapult", timeout: float = 30.0) -> None
     ros.wait_for_state(f"{ns}/state", "LAUNCHED", timeout)
 
 
-def test_full_launch_through_services(ros_domain):
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=5.0"]) as twin, RosClient(ros_domain) as ros:
+def test_full_launch_through_services(ros_domain, tmp_path):
+    plugins_on = ["-p", f"log.directory:={tmp_path}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=5.0", *plugins_on]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
         expected = offline()
         r = ros.trigger("/catapult/arm")
@@ -115,11 +120,12 @@ def test_full_launch_through_services(ros_domain):
         gap = (stamp_ns(report_msg.header.stamp) - release_ns) * 1e-9
         assert gap == pytest.approx(expected.separation_time, abs=0.0005), "report stamp is not the separation time"
         assert twin.alive()
+    assert list(tmp_path.glob("*.mcap")), "the MCAP plug-in wrote no launch log beside the node"
 
 
 def test_refused_commands(ros_domain):
     # slow compressor (the paper's 150 L/min: 111 s) so CHARGING lasts
-    with NodeProcess(ros_domain, ["-p", "time_scale:=1.0"]) as twin, RosClient(ros_domain) as ros:
+    with NodeProcess(ros_domain, ["-p", "time_scale:=1.0", *QUIET]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
         for cmd in ("release", "abort", "reset", "clear_fault"):
             r = ros.trigger(f"/catapult/{cmd}")
@@ -157,7 +163,7 @@ def test_refused_commands(ros_domain):
 
 
 def test_refused_in_armed_launching_launched(ros_domain):
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=2.0"]), RosClient(ros_domain) as ros:
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=2.0", *QUIET]), RosClient(ros_domain) as ros:
         start_client(ros)
         assert ros.trigger("/catapult/arm").success
         ros.wait_for_state("/catapult/state", "ARMED", 10.0)
@@ -184,7 +190,7 @@ def test_parameter_validation(ros_domain, tmp_path):
     params = (REPO / "config" / "catapult.params.yaml").read_text().replace("mass: 50.0", "mass: 55.0")
     assert "mass: 55.0" in params
     (tmp_path / "p.yaml").write_text(params)
-    with NodeProcess(ros_domain, ["--params-file", str(tmp_path / "p.yaml")]), RosClient(ros_domain) as ros:
+    with NodeProcess(ros_domain, ["--params-file", str(tmp_path / "p.yaml"), *QUIET]), RosClient(ros_domain) as ros:
         start_client(ros)
         names = ros.list_parameters("/catapult")
         for key in config.SCHEMA:
@@ -229,7 +235,7 @@ def test_parameter_validation(ros_domain, tmp_path):
 
 
 def test_late_subscriber_gets_state_and_launch_speed(ros_domain):
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=10.0"]):
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=10.0", *QUIET]):
         with RosClient(ros_domain) as ros:
             start_client(ros)
             launch(ros)
@@ -244,8 +250,8 @@ def test_late_subscriber_gets_state_and_launch_speed(ros_domain):
 
 
 def test_two_twins_side_by_side(ros_domain):
-    pad2_args = ["-r", "__node:=pad2", "-p", FAST_FLOW, "-p", "time_scale:=10.0", "-p", "receiver.charge_pressure_gauge:=0.8e6"]
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW]), NodeProcess(ros_domain, pad2_args), RosClient(ros_domain) as ros:
+    pad2_args = [*QUIET, "-r", "__node:=pad2", "-p", FAST_FLOW, "-p", "time_scale:=10.0", "-p", "receiver.charge_pressure_gauge:=0.8e6"]
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), NodeProcess(ros_domain, pad2_args), RosClient(ros_domain) as ros:
         start_client(ros, "/catapult")
         start_client(ros, "/pad2")
         launch(ros, "/pad2")
@@ -257,7 +263,7 @@ def test_two_twins_side_by_side(ros_domain):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_clean_exit_on_signal(ros_domain, sig):
-    twin = NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0"]).start()
+    twin = NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0", *QUIET]).start()
     try:
         with RosClient(ros_domain) as ros:
             start_client(ros)
@@ -275,7 +281,7 @@ def test_clean_exit_on_signal(ros_domain, sig):
 
 
 def test_bad_parameter_at_start_one_line_no_traceback(ros_domain):
-    twin = NodeProcess(ros_domain, ["-p", "trolley.attach_height:=0.05"]).start()
+    twin = NodeProcess(ros_domain, ["-p", "trolley.attach_height:=0.05", *QUIET]).start()
     status = twin.wait(timeout=START_TIMEOUT)
     err = twin.stderr()
     twin.stop()
@@ -286,7 +292,7 @@ def test_bad_parameter_at_start_one_line_no_traceback(ros_domain):
 
 def test_time_scale_runs_faster_and_publishes_clock(ros_domain):
     scale = 10.0
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}"]), RosClient(ros_domain) as ros:
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *QUIET]), RosClient(ros_domain) as ros:
         logs = start_client(ros)
         clock = ros.subscribe("/clock", Clock)
         ros.wait_for(lambda: len(clock) > 10, 10.0, "/clock")

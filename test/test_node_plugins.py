@@ -119,7 +119,7 @@ def test_plugin_contract(ros_domain, tmp_path):
     (tmp_path / "fake_twin_plugin.py").write_text(FAKE)
     log_path = tmp_path / "fake.jsonl"
     scale = 10.0
-    argv = [PYTHON, "-c", BOOT, "--ros-args", "-p", f"fake.path:={log_path}", "-p", "compressor.free_air_flow:=2.5", "-p", f"time_scale:={scale}"]
+    argv = [PYTHON, "-c", BOOT, "--ros-args", "-p", f"fake.path:={log_path}", "-p", "compressor.free_air_flow:=2.5", "-p", f"time_scale:={scale}", "-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]
     env = {"PYTHONPATH": f"{tmp_path}:{sys.path[0]}"}
     twin = NodeProcess(ros_domain, argv=argv, env=env)
     with twin, RosClient(ros_domain) as ros:
