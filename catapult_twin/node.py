@@ -53,7 +53,7 @@ from .ros_params import (
     plugin_descriptor,
     preset_values,
 )
-from .state_machine import ARMED, BRAKING, CHARGING, FAULT, LAUNCHING, SAFE, StateMachine, Transition
+from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING, SAFE, StateMachine, Transition
 from .step_schedule import StepSchedule
 from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
 
@@ -143,6 +143,7 @@ class CatapultNode(Node):
             self._notify("on_advertise", pub.topic_name, type_name, pub.qos_profile)
         self._last_clock_ns = 0
         self._telemetry_cache = None
+        self._launch_open = False  # between on_arm and on_launch_end
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._wake = threading.Event()
         self._running = False
@@ -369,6 +370,7 @@ class CatapultNode(Node):
             return self._sm.command("arm", guard=lambda: reason)
         self._launch_number += 1
         self._last_result = None
+        self._launch_open = True
         self._notify("on_arm", self._params, prediction, self._launch_number, now)
         self._charge = charge_for(self._params, self._free_air_flow, start_pressure=self._pressure)
         self._charge_start_ns = now
@@ -378,10 +380,15 @@ class CatapultNode(Node):
         if command == "release":
             self._release(now)
         elif command in ("abort", "reset", "clear_fault"):
-            if self._stepper is not None or self._charge is not None:
-                if command == "abort":
-                    self._notify("on_launch_end", "aborted", None, now)
+            if command == "abort":
+                self._end_launch("aborted", None, now)
             self._vent()
+
+    def _end_launch(self, reason: str, result: LaunchResult | None, stamp_ns: int) -> None:
+        """on_launch_end, once per launch (from arm to settled / aborted / fault / shutdown)."""
+        if self._launch_open:
+            self._launch_open = False
+            self._notify("on_launch_end", reason, result, stamp_ns)
 
     def _vent(self) -> None:
         """Dump valve open: the receiver and cylinder go to ambient at once; locks engaged."""
@@ -443,12 +450,10 @@ class CatapultNode(Node):
         self._faults.append(f"{name}: {message}")
         self.get_logger().error(f"FAULT {name}: {message}")
         self._notify("on_fault", name, message, now)
-        in_launch = self._sm.state in (LAUNCHING, BRAKING)
         self._sm.fault(f"{name}: {message}")
-        if in_launch:
-            result = self._stepper.result() if self._stepper is not None else None
-            self._notify("on_launch_end", "fault", result, now)
+        self._end_launch("fault", self._stepper.result() if self._stepper is not None else None, now)
         self._schedule.stop()
+        self._charge = None
 
     # --- the twin thread ----------------------------------------------------------------
     def start(self) -> None:
@@ -613,7 +618,7 @@ class CatapultNode(Node):
         reason = "settled" if stepper.settled else "t_max"
         if stepper.settled:
             self._notify("on_settled", result, stamp)
-        self._notify("on_launch_end", reason, result, stamp)
+        self._end_launch(reason, result, stamp)
         self._sm.event("settled", f"{reason} at t = {stepper.t:.3f} s")
 
     # --- telemetry ----------------------------------------------------------------------
@@ -770,8 +775,7 @@ class CatapultNode(Node):
     def close(self) -> None:
         """Close the observers (flush logs); called once before destroy_node."""
         now = self.now_ns()
-        if self._sm.state in (CHARGING, ARMED, LAUNCHING, BRAKING):
-            self._notify("on_launch_end", "shutdown", self._stepper.result() if self._stepper else None, now)
+        self._end_launch("shutdown", self._stepper.result() if self._stepper else None, now)
         self._notify("close")
         self._observers = []
 

@@ -141,6 +141,14 @@ def test_plugin_contract(ros_domain, tmp_path):
         ros.wait_for(
             lambda: any(s.name == "fake plug-in" for _, m in diags for s in m.status), 5.0, "the plug-in's status in /diagnostics"
         )
+        # a second launch aborted while charging (slow compressor) ends with on_launch_end("aborted")
+        assert ros.trigger("/catapult/reset").success
+        ros.wait_for_state("/catapult/state", "SAFE", 10.0)
+        assert ros.set_parameters("/catapult", {"compressor.free_air_flow": 0.0025})[0].successful
+        assert ros.trigger("/catapult/arm").success
+        ros.wait_for_state("/catapult/state", "CHARGING", 10.0)
+        assert ros.trigger("/catapult/abort").success
+        ros.wait_for_state("/catapult/state", "SAFE", 10.0)
     events = read_log(log_path)
     hooks = [e["hook"] for e in events]
     assert hooks[0] == "create" and hooks[-1] == "close"
@@ -154,14 +162,16 @@ def test_plugin_contract(ros_domain, tmp_path):
 
     assert [e["values"] for e in events if e["hook"] == "reconfigure"] == [{"fake.gain": 2.0}]
     order = [h for h in hooks if h in ("on_arm", "on_release", "on_separation", "on_settled", "on_launch_end")]
-    assert order == ["on_arm", "on_release", "on_separation", "on_settled", "on_launch_end"]
+    assert order == ["on_arm", "on_release", "on_separation", "on_settled", "on_launch_end", "on_arm", "on_launch_end"]
+    assert [e["reason"] for e in events if e["hook"] == "on_launch_end"] == ["settled", "aborted"]
+    assert [e["n"] for e in events if e["hook"] == "on_arm"] == [1, 2]
     req = next(e for e in events if e["hook"] == "request")
     assert req["accepted"], req
     assert any(e["hook"] == "on_command" and e["source"] == "fake" and e["command"] == "release" for e in events)
 
     # every physics step after release, each exactly dt, stamped release + t
     offline = simulate(config.load(), series=False).result
-    end = next(e for e in events if e["hook"] == "on_launch_end")
+    end = next(e for e in events if e["hook"] == "on_launch_end")  # the first launch
     assert end["reason"] == "settled"
     samples = end["samples"]
     dt = 0.001
