@@ -310,3 +310,41 @@ def test_time_scale_runs_faster_and_publishes_clock(ros_domain):
         assert wall < 0.6 * node_time, f"launch took {wall:.2f} s wall for {node_time:.2f} s of node time"
         assert wall > 0.5 * node_time / scale
         assert logs["launch_speed"][-1][1].data == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+
+
+def test_use_sim_time_steps_follow_clock(ros_domain):
+    """With use_sim_time the physics advances exactly as far as /clock says, and no further."""
+    from builtin_interfaces.msg import Time
+
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "use_sim_time:=true", *QUIET]), RosClient(ros_domain) as ros:
+        clock_pub = ros.node.create_publisher(Clock, "/clock", 10)
+        sim = {"ns": 100_000_000_000}
+
+        def advance_to(ns: int, step_ns: int = 5_000_000) -> None:
+            while sim["ns"] < ns:
+                sim["ns"] = min(ns, sim["ns"] + step_ns)
+                clock_pub.publish(Clock(clock=Time(sec=sim["ns"] // 10**9, nanosec=sim["ns"] % 10**9)))
+                ros.spin_for(0.002)
+
+        logs = start_client(ros)
+        ros.wait_for(lambda: clock_pub.get_subscription_count() > 0, 20.0, "the node subscribing /clock")
+        advance_to(sim["ns"] + 50_000_000)
+        assert ros.trigger("/catapult/arm").success
+        ros.wait_for_state("/catapult/state", "CHARGING", 5.0)
+        advance_to(sim["ns"] + 200_000_000)  # the charge takes 0.11 s of (sim) node time
+        ros.wait_for_state("/catapult/state", "ARMED", 10.0)
+        ros.spin_for(0.1)
+        release_ns = sim["ns"]
+        assert ros.trigger("/catapult/release").success
+        advance_to(release_ns + 100_000_000)  # 0.100 s of physics
+        js = logs["joint_states"]
+        target = release_ns + 100_000_000
+        ros.wait_for(lambda: any(stamp_ns(m.header.stamp) == target for _, m in js), 10.0, "joint_states stamped release + 0.100 s")
+        ros.spin_for(0.5)  # /clock holds: the physics must not run ahead
+        launch_stamps = [stamp_ns(m.header.stamp) for _, m in js if stamp_ns(m.header.stamp) >= release_ns]
+        assert max(launch_stamps) == target, "the physics ran past the clock"
+        last = next(m for _, m in reversed(js) if stamp_ns(m.header.stamp) == target)
+        series = simulate(config.load(), series=True).series
+        s_expected = float(np.interp(0.100, series["t"], series["s"]))
+        assert last.position[0] == pytest.approx(s_expected, rel=1e-6)
+        assert [m.data for _, m in logs["state"]][-1] == "LAUNCHING"
