@@ -31,6 +31,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, JointState, Temperature
@@ -56,6 +57,8 @@ from .ros_params import (
 from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING, SAFE, StateMachine, Transition
 from .step_schedule import StepSchedule
 from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
+
+RCLError = _rclpy.RCLError
 
 #: Longest wall wait between physics runs while launching, s (the thread normally wakes
 #: exactly at the next step's due time).
@@ -320,7 +323,13 @@ class CatapultNode(Node):
             self._call(obs, hook, getattr(obs, hook), *args)
 
     def _publish(self, key: str, msg, stamp_ns: int) -> None:
-        self._pubs[key].publish(msg)
+        try:
+            self._pubs[key].publish(msg)
+        except RCLError:
+            if not self.context.ok():  # SIGINT/SIGTERM shut the context down under us: stopping
+                self._running = False
+                return
+            raise
         if self._observers:
             self._notify("on_publish", self._topic_names[key], msg, stamp_ns)
 
@@ -508,7 +517,7 @@ class CatapultNode(Node):
         self._set_priority()
         mono = time.monotonic
         next_pub = next_poll = next_diag = mono()
-        while self._running:
+        while self._running and self.context.ok():
             try:
                 self._run_jobs()
                 self._tick()
@@ -528,8 +537,11 @@ class CatapultNode(Node):
                 self._internal_errors += 1
                 if self._internal_errors <= 3:
                     self.get_logger().error(f"twin thread error: {exc!r}\n{traceback.format_exc()}")
-                if self._sm.state != FAULT:
-                    self._fault("internal", repr(exc), self.now_ns())
+                try:
+                    if self._sm.state != FAULT and self.context.ok():
+                        self._fault("internal", repr(exc), self.now_ns())
+                except Exception:
+                    pass
                 deadline = mono() + POLL_PERIOD
             wait = deadline - mono()
             if wait > 0.0:
