@@ -142,6 +142,23 @@ def bench_time_scale(domain: int, scales: list[float], extra: list[str]) -> list
     return rows
 
 
+def host_baseline(seconds: float = 3.0) -> tuple[float, float, float]:
+    """Overshoot of a bare 1 ms Event.wait loop in this process, ms (p50, p99, max): what the
+    host does to any sleeper; compare the node's lateness with it."""
+    import threading
+
+    import numpy as np
+
+    event, over = threading.Event(), []
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        t = time.perf_counter()
+        event.wait(0.001)
+        over.append((time.perf_counter() - t - 0.001) * 1e3)
+    p50, p99 = np.percentile(over, [50.0, 99.0])
+    return float(p50), float(p99), float(max(over))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "42")))
@@ -165,6 +182,7 @@ def main() -> int:
         held = [s for s, loop, _ in ts if loop["overruns"] == "0" and loop["lost_steps"] == "0"]
         cols[name] = (rt, ts, max(held) if held else float("nan"))
     req, resp = bench_release_latency(args.domain, args.trials)
+    base = host_baseline()
 
     names = list(cols)
     print(f"bench_node: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, physics_dt 1 ms, publish_rate 200 Hz, domain {args.domain}")
@@ -186,6 +204,7 @@ def main() -> int:
     blank = " |" * (len(names) - 1)
     print(f"| release response -> first motion, median (min..max, n={len(resp)}) | {statistics.median(resp):.2f} ms ({min(resp):.2f}..{max(resp):.2f}) |{blank} < 5 ms |")
     print(f"| release request -> first motion, median | {statistics.median(req):.2f} ms |{blank} |")
+    print(f"| host baseline: bare 1 ms sleep overshoot p50 / p99 / max | {base[0]:.3f} / {base[1]:.3f} / {base[2]:.2f} ms |{blank} |")
     print()
     print("| time_scale | " + " | ".join(f"{n}: wall s / overruns / lost / p99 ms" for n in names) + " |")
     print("|---|" + "---|" * len(names))

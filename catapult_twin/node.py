@@ -60,8 +60,9 @@ from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
 
 RCLError = _rclpy.RCLError
 
-#: Longest wall wait between physics runs while launching, s (the thread normally wakes
-#: exactly at the next step's due time).
+#: Wall period of the physics runs while launching, s: the thread wakes when the steps of
+#: one period are due (at 1x and 1 ms steps: exactly at each step's due time). Measured:
+#: 2 ms saves ~5 % of a core but triples the median lateness (0.13 -> 0.4-0.7 ms).
 PHYSICS_TICK = 0.001
 #: Wall period of the charge update (and idle wake-up), s: the pressure changes slowly.
 CHARGE_TICK = 0.01
@@ -552,7 +553,8 @@ class CatapultNode(Node):
         """Wall seconds until the twin thread must run the physics again."""
         if self._sm.state in (LAUNCHING, BRAKING) and self._schedule.anchor_ns is not None:
             s = self._schedule
-            due = s.step_stamp_ns(s.steps + 1) - self.now_ns()
+            batch = max(1, round(PHYSICS_TICK * self._time_scale / self._physics_dt))
+            due = s.step_stamp_ns(s.steps + batch) - self.now_ns()
             return min(PHYSICS_TICK, max(0.0, due * 1e-9 / self._time_scale))
         if "clock" in self._pubs:
             return CLOCK_PERIOD
