@@ -27,12 +27,16 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO / "test"), str(REPO)]
 
+import tempfile  # noqa: E402
+
 import psutil  # noqa: E402
+from conftest import free_udp_port  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from node_process import NodeProcess, RosClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]  # the node without its plug-ins
 FAST_FLOW = "compressor.free_air_flow:=5.0"  # charge in well under a second (not what is measured)
 HEAVY = [  # the paper's 250 kg case (config/paper_250kg.yaml): settles 1.3 s after separation
     "-p", "uav.mass:=250.0", "-p", "uav.wing_area:=19.0", "-p", "receiver.charge_pressure_gauge:=2920000.0",
@@ -69,9 +73,9 @@ def arm(ros: RosClient) -> None:
     ros.wait_for_state("/catapult/state", "ARMED", 30.0)
 
 
-def bench_realtime(domain: int) -> dict[str, float]:
+def bench_realtime(domain: int, extra: list[str]) -> dict[str, float]:
     """One 50 kg launch at time_scale 1, 200 Hz publishing: lateness, overruns, CPU."""
-    with NodeProcess(domain, ["-p", FAST_FLOW]) as twin, RosClient(domain) as ros:
+    with NodeProcess(domain, ["-p", FAST_FLOW, *extra]) as twin, RosClient(domain) as ros:
         connect(ros)
         proc = psutil.Process(twin.pid)
         proc.cpu_percent()
@@ -101,7 +105,7 @@ def bench_realtime(domain: int) -> dict[str, float]:
 def bench_release_latency(domain: int, trials: int) -> tuple[list[float], list[float]]:
     """release request / response -> first moving joint_states received, ms, per launch."""
     from_request, from_response = [], []
-    with NodeProcess(domain, ["-p", FAST_FLOW, *HEAVY]), RosClient(domain) as ros:
+    with NodeProcess(domain, ["-p", FAST_FLOW, *HEAVY, *QUIET]), RosClient(domain) as ros:
         connect(ros)
         js = ros.messages["/catapult/joint_states"]
         for _ in range(trials):
@@ -123,11 +127,11 @@ def bench_release_latency(domain: int, trials: int) -> tuple[list[float], list[f
     return from_request, from_response
 
 
-def bench_time_scale(domain: int, scales: list[float]) -> list[tuple[float, dict[str, str], float]]:
+def bench_time_scale(domain: int, scales: list[float], extra: list[str]) -> list[tuple[float, dict[str, str], float]]:
     """A whole 50 kg launch at each time_scale: the loop status after it, and the wall time."""
     rows = []
     for scale in scales:
-        with NodeProcess(domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}"]), RosClient(domain) as ros:
+        with NodeProcess(domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *extra]), RosClient(domain) as ros:
             connect(ros)
             arm(ros)
             t0 = time.monotonic()
@@ -138,39 +142,78 @@ def bench_time_scale(domain: int, scales: list[float]) -> list[tuple[float, dict
     return rows
 
 
+def host_baseline(seconds: float = 3.0) -> tuple[float, float, float]:
+    """Overshoot of a bare 1 ms Event.wait loop in this process, ms (p50, p99, max): what the
+    host does to any sleeper; compare the node's lateness with it."""
+    import threading
+
+    import numpy as np
+
+    event, over = threading.Event(), []
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        t = time.perf_counter()
+        event.wait(0.001)
+        over.append((time.perf_counter() - t - 0.001) * 1e3)
+    p50, p99 = np.percentile(over, [50.0, 99.0])
+    return float(p50), float(p99), float(max(over))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "42")))
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--scales", default="10,20,40,60,80,100")
+    parser.add_argument("--rt-priority", type=int, default=0, help="add a column with realtime_priority at this value")
     args = parser.parse_args()
     scales = [float(s) for s in args.scales.split(",")]
+    logs = tempfile.TemporaryDirectory(prefix="bench_node_logs_")
+    variants = [
+        ("node alone (plug-ins off)", QUIET),
+        ("MAVLink + MCAP log on", ["-p", f"log.directory:={logs.name}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]),
+    ]
+    if args.rt_priority > 0:
+        variants.append((f"alone, SCHED_FIFO {args.rt_priority}", [*QUIET, "-p", f"realtime_priority:={args.rt_priority}"]))
 
-    rt = bench_realtime(args.domain)
+    cols = {}
+    for name, extra in variants:
+        rt = bench_realtime(args.domain, extra)
+        ts = bench_time_scale(args.domain, scales, extra)
+        held = [s for s, loop, _ in ts if loop["overruns"] == "0" and loop["lost_steps"] == "0"]
+        cols[name] = (rt, ts, max(held) if held else float("nan"))
     req, resp = bench_release_latency(args.domain, args.trials)
-    ts = bench_time_scale(args.domain, scales)
-    held = [s for s, loop, _ in ts if loop["overruns"] == "0" and loop["lost_steps"] == "0"]
-    largest = max(held) if held else float("nan")
+    base = host_baseline()
 
-    print(f"bench_node: {os.cpu_count()} CPUs, physics_dt 1 ms, publish_rate 200 Hz, domain {args.domain}")
+    names = list(cols)
+    print(f"bench_node: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, physics_dt 1 ms, publish_rate 200 Hz, domain {args.domain}")
     print()
-    print("| figure | value | goal |")
-    print("|---|---|---|")
-    print(f"| physics steps in the 50 kg launch | {rt['steps']:.0f} | |")
-    print(f"| step lateness p50 (1 kHz) | {rt['p50']:.3f} ms | |")
-    print(f"| step lateness p99 (1 kHz) | {rt['p99']:.3f} ms | < 2 ms |")
-    print(f"| step lateness max (1 kHz) | {rt['max']:.3f} ms | |")
-    print(f"| overruns / lost steps (1 kHz) | {rt['overruns']:.0f} / {rt['lost']:.0f} | 0 lost |")
-    print(f"| release response -> first motion, median (min..max, n={len(resp)}) | {statistics.median(resp):.2f} ms ({min(resp):.2f}..{max(resp):.2f}) | < 5 ms |")
-    print(f"| release request -> first motion, median | {statistics.median(req):.2f} ms | |")
-    print(f"| node CPU during a launch (200 Hz publishing, {rt['launch_wall']:.1f} s) | {rt['launch_cpu']:.1f} % of one core | < 15 % |")
-    print(f"| node CPU idle (SAFE, 200 Hz publishing) | {rt['idle_cpu']:.1f} % of one core | |")
-    print(f"| largest time_scale with no overrun or lost step (tried {args.scales}) | {largest:g} | >= 20 |")
+    print("| figure | " + " | ".join(names) + " | goal |")
+    print("|---|" + "---|" * len(names) + "---|")
+
+    def row(label, fmt, goal=""):
+        print(f"| {label} | " + " | ".join(fmt(cols[n]) for n in names) + f" | {goal} |")
+
+    row("physics steps in the 50 kg launch", lambda c: f"{c[0]['steps']:.0f}")
+    row("step lateness p50 (1 kHz)", lambda c: f"{c[0]['p50']:.3f} ms")
+    row("step lateness p99 (1 kHz)", lambda c: f"{c[0]['p99']:.3f} ms", "< 2 ms")
+    row("step lateness max (1 kHz)", lambda c: f"{c[0]['max']:.3f} ms")
+    row("overruns / lost steps (1 kHz)", lambda c: f"{c[0]['overruns']:.0f} / {c[0]['lost']:.0f}", "0 lost")
+    row("node CPU during a launch (200 Hz publishing)", lambda c: f"{c[0]['launch_cpu']:.1f} % of one core", "< 15 %")
+    row("node CPU idle (SAFE, 200 Hz publishing)", lambda c: f"{c[0]['idle_cpu']:.1f} %")
+    row(f"largest time_scale, no overrun/lost step (of {args.scales})", lambda c: f"{c[2]:g}", ">= 20")
+    blank = " |" * (len(names) - 1)
+    print(f"| release response -> first motion, median (min..max, n={len(resp)}) | {statistics.median(resp):.2f} ms ({min(resp):.2f}..{max(resp):.2f}) |{blank} < 5 ms |")
+    print(f"| release request -> first motion, median | {statistics.median(req):.2f} ms |{blank} |")
+    print(f"| host baseline: bare 1 ms sleep overshoot p50 / p99 / max | {base[0]:.3f} / {base[1]:.3f} / {base[2]:.2f} ms |{blank} |")
     print()
-    print("| time_scale | launch wall s | overruns | lost steps | lateness p99 ms (wall) |")
-    print("|---|---|---|---|---|")
-    for scale, loop, wall in ts:
-        print(f"| {scale:g} | {wall:.2f} | {loop['overruns']} | {loop['lost_steps']} | {float(loop['lateness_p99_ms']):.3f} |")
+    print("| time_scale | " + " | ".join(f"{n}: wall s / overruns / lost / p99 ms" for n in names) + " |")
+    print("|---|" + "---|" * len(names))
+    for i, scale in enumerate(scales):
+        cells = []
+        for n in names:
+            _, loop, wall = cols[n][1][i]
+            cells.append(f"{wall:.2f} / {loop['overruns']} / {loop['lost_steps']} / {float(loop['lateness_p99_ms']):.2f}")
+        print(f"| {scale:g} | " + " | ".join(cells) + " |")
     return 0
 
 

@@ -19,6 +19,7 @@ Interfaces: ``ros_interfaces.py`` (names, types, QoS), documented in ``msg_docs/
 from __future__ import annotations
 
 import math
+import os
 import queue
 import threading
 import time
@@ -30,6 +31,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, JointState, Temperature
@@ -52,12 +54,15 @@ from .ros_params import (
     plugin_descriptor,
     preset_values,
 )
-from .state_machine import ARMED, BRAKING, CHARGING, FAULT, LAUNCHING, SAFE, StateMachine, Transition
+from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING, SAFE, StateMachine, Transition
 from .step_schedule import StepSchedule
 from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
 
-#: Longest wall wait between physics runs while launching, s (the thread normally wakes
-#: exactly at the next step's due time).
+RCLError = _rclpy.RCLError
+
+#: Wall period of the physics runs while launching, s: the thread wakes when the steps of
+#: one period are due (at 1x and 1 ms steps: exactly at each step's due time). Measured:
+#: 2 ms saves ~5 % of a core but triples the median lateness (0.13 -> 0.4-0.7 ms).
 PHYSICS_TICK = 0.001
 #: Wall period of the charge update (and idle wake-up), s: the pressure changes slowly.
 CHARGE_TICK = 0.01
@@ -141,6 +146,8 @@ class CatapultNode(Node):
             type_name = CLOCK_TOPIC.type_name if key == "clock" else next(t.type_name for t in TOPICS if t.key == key)
             self._notify("on_advertise", pub.topic_name, type_name, pub.qos_profile)
         self._last_clock_ns = 0
+        self._telemetry_cache = None
+        self._launch_open = False  # between on_arm and on_launch_end
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._wake = threading.Event()
         self._running = False
@@ -317,7 +324,13 @@ class CatapultNode(Node):
             self._call(obs, hook, getattr(obs, hook), *args)
 
     def _publish(self, key: str, msg, stamp_ns: int) -> None:
-        self._pubs[key].publish(msg)
+        try:
+            self._pubs[key].publish(msg)
+        except RCLError:
+            if not self.context.ok():  # SIGINT/SIGTERM shut the context down under us: stopping
+                self._running = False
+                return
+            raise
         if self._observers:
             self._notify("on_publish", self._topic_names[key], msg, stamp_ns)
 
@@ -367,6 +380,7 @@ class CatapultNode(Node):
             return self._sm.command("arm", guard=lambda: reason)
         self._launch_number += 1
         self._last_result = None
+        self._launch_open = True
         self._notify("on_arm", self._params, prediction, self._launch_number, now)
         self._charge = charge_for(self._params, self._free_air_flow, start_pressure=self._pressure)
         self._charge_start_ns = now
@@ -376,10 +390,15 @@ class CatapultNode(Node):
         if command == "release":
             self._release(now)
         elif command in ("abort", "reset", "clear_fault"):
-            if self._stepper is not None or self._charge is not None:
-                if command == "abort":
-                    self._notify("on_launch_end", "aborted", None, now)
+            if command == "abort":
+                self._end_launch("aborted", None, now)
             self._vent()
+
+    def _end_launch(self, reason: str, result: LaunchResult | None, stamp_ns: int) -> None:
+        """on_launch_end, once per launch (from arm to settled / aborted / fault / shutdown)."""
+        if self._launch_open:
+            self._launch_open = False
+            self._notify("on_launch_end", reason, result, stamp_ns)
 
     def _vent(self) -> None:
         """Dump valve open: the receiver and cylinder go to ambient at once; locks engaged."""
@@ -441,12 +460,10 @@ class CatapultNode(Node):
         self._faults.append(f"{name}: {message}")
         self.get_logger().error(f"FAULT {name}: {message}")
         self._notify("on_fault", name, message, now)
-        in_launch = self._sm.state in (LAUNCHING, BRAKING)
         self._sm.fault(f"{name}: {message}")
-        if in_launch:
-            result = self._stepper.result() if self._stepper is not None else None
-            self._notify("on_launch_end", "fault", result, now)
+        self._end_launch("fault", self._stepper.result() if self._stepper is not None else None, now)
         self._schedule.stop()
+        self._charge = None
 
     # --- the twin thread ----------------------------------------------------------------
     def start(self) -> None:
@@ -485,11 +502,23 @@ class CatapultNode(Node):
             except Exception as exc:
                 future.set_exception(exc)
 
+    def _set_priority(self) -> None:
+        """Real-time scheduling of this (the twin) thread if asked for and permitted."""
+        prio = int(self.get_parameter("realtime_priority").value)
+        if prio <= 0:
+            return
+        try:  # Linux: pid 0 = the calling thread only
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+            self.get_logger().info(f"twin thread runs SCHED_FIFO priority {prio}")
+        except (AttributeError, OSError) as exc:
+            self.get_logger().warn(f"realtime_priority = {prio} not applied ({exc}); normal scheduling")
+
     def _loop(self) -> None:
         """The twin thread: jobs, physics, telemetry, polls and diagnostics, each on its schedule."""
+        self._set_priority()
         mono = time.monotonic
         next_pub = next_poll = next_diag = mono()
-        while self._running:
+        while self._running and self.context.ok():
             try:
                 self._run_jobs()
                 self._tick()
@@ -509,8 +538,11 @@ class CatapultNode(Node):
                 self._internal_errors += 1
                 if self._internal_errors <= 3:
                     self.get_logger().error(f"twin thread error: {exc!r}\n{traceback.format_exc()}")
-                if self._sm.state != FAULT:
-                    self._fault("internal", repr(exc), self.now_ns())
+                try:
+                    if self._sm.state != FAULT and self.context.ok():
+                        self._fault("internal", repr(exc), self.now_ns())
+                except Exception:
+                    pass
                 deadline = mono() + POLL_PERIOD
             wait = deadline - mono()
             if wait > 0.0:
@@ -521,7 +553,8 @@ class CatapultNode(Node):
         """Wall seconds until the twin thread must run the physics again."""
         if self._sm.state in (LAUNCHING, BRAKING) and self._schedule.anchor_ns is not None:
             s = self._schedule
-            due = s.step_stamp_ns(s.steps + 1) - self.now_ns()
+            batch = max(1, round(PHYSICS_TICK * self._time_scale / self._physics_dt))
+            due = s.step_stamp_ns(s.steps + batch) - self.now_ns()
             return min(PHYSICS_TICK, max(0.0, due * 1e-9 / self._time_scale))
         if "clock" in self._pubs:
             return CLOCK_PERIOD
@@ -599,7 +632,7 @@ class CatapultNode(Node):
         reason = "settled" if stepper.settled else "t_max"
         if stepper.settled:
             self._notify("on_settled", result, stamp)
-        self._notify("on_launch_end", reason, result, stamp)
+        self._end_launch(reason, result, stamp)
         self._sm.event("settled", f"{reason} at t = {stepper.t:.3f} s")
 
     # --- telemetry ----------------------------------------------------------------------
@@ -611,51 +644,55 @@ class CatapultNode(Node):
             return self._stepper.sample, self._schedule.step_stamp_ns(self._schedule.steps)
         return self._stepper.sample, self.now_ns()  # launched or fault: the final sample, held
 
+    def _telemetry_messages(self) -> tuple:
+        """Message objects for one telemetry round: reused when no observer could keep a reference
+        (constructing rclpy messages costs more than publishing them), fresh otherwise."""
+        if self._observers or self._telemetry_cache is None:
+            msgs = (JointState(), FluidPressure(), Temperature(), AccelStamped(), AccelStamped(), Vector3Stamped(), WrenchStamped())
+            msgs[0].name = list(JOINTS)
+            for m, frame in zip(msgs[1:], (FRAME_RECEIVER, FRAME_RECEIVER, FRAME_GUIDES, FRAME_GUIDES, FRAME_GUIDES, FRAME_UAV), strict=True):
+                m.header.frame_id = frame
+            if self._observers:
+                return msgs
+            self._telemetry_cache = msgs
+        return self._telemetry_cache
+
     def _publish_telemetry(self) -> None:
         sample, stamp_ns = self._current()
         stamp = _stamp(stamp_ns)
-        js = JointState()
+        js, fp, tm, ta, pa, ca, wr = self._telemetry_messages()
+        d = sample.d if sample is not None else None
         js.header.stamp = stamp
-        js.name = list(JOINTS)
-        if sample is not None:
-            d = sample.d
+        if d is not None:
             mass = self._params.uav.mass + self._params.trolley.mass if sample.attached else self._params.trolley.mass
             js.position = [float(d.s), float(d.x_p)]
             js.velocity = [float(d.v), float(d.v_p)]
             js.effort = [float(mass * d.a), float(d.tension)]
         else:
-            js.position, js.velocity, js.effort = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+            js.position = js.velocity = js.effort = [0.0, 0.0]
         self._publish("joint_states", js, stamp_ns)
-
-        fp = FluidPressure()
-        fp.header.stamp, fp.header.frame_id = stamp, FRAME_RECEIVER
+        fp.header.stamp = stamp
         fp.fluid_pressure = float(self._pressure)
         self._publish("pressure", fp, stamp_ns)
-        tm = Temperature()
-        tm.header.stamp, tm.header.frame_id = stamp, FRAME_RECEIVER
+        tm.header.stamp = stamp
         tm.temperature = float(self._temperature - KELVIN)
         self._publish("temperature", tm, stamp_ns)
-
-        d = sample.d if sample is not None else None
-        ta = AccelStamped()
-        ta.header.stamp, ta.header.frame_id = stamp, FRAME_GUIDES
+        ta.header.stamp = stamp
         ta.accel.linear.x = float(d.a) if d else 0.0
         self._publish("trolley_accel", ta, stamp_ns)
-        pa = AccelStamped()
-        pa.header.stamp, pa.header.frame_id = stamp, FRAME_GUIDES
+        pa.header.stamp = stamp
         pa.accel.linear.x = float(d.a_p) if d else 0.0
         self._publish("piston_accel", pa, stamp_ns)
-        ca = Vector3Stamped()
-        ca.header.stamp, ca.header.frame_id = stamp, FRAME_GUIDES
+        ca.header.stamp = stamp
         ca.vector.x = float(d.beta) if d else 0.0
         ca.vector.y = math.degrees(d.beta) if d else 0.0
         self._publish("cable_angle", ca, stamp_ns)
-        wr = WrenchStamped()
-        wr.header.stamp, wr.header.frame_id = stamp, FRAME_UAV
+        wr.header.stamp = stamp
         attached = sample is not None and sample.attached
-        wr.wrench.force.x = float(d.thrust - d.drag) if attached else 0.0
-        wr.wrench.force.y = float(d.drag) if attached else 0.0
-        wr.wrench.force.z = float(d.lift) if attached else 0.0
+        force = wr.wrench.force
+        force.x = float(d.thrust - d.drag) if attached else 0.0
+        force.y = float(d.drag) if attached else 0.0
+        force.z = float(d.lift) if attached else 0.0
         self._publish("uav_aero", wr, stamp_ns)
 
     def _publish_prediction(self, prediction: LaunchResult, reason: str | None, now: int) -> None:
@@ -752,8 +789,7 @@ class CatapultNode(Node):
     def close(self) -> None:
         """Close the observers (flush logs); called once before destroy_node."""
         now = self.now_ns()
-        if self._sm.state in (CHARGING, ARMED, LAUNCHING, BRAKING):
-            self._notify("on_launch_end", "shutdown", self._stepper.result() if self._stepper else None, now)
+        self._end_launch("shutdown", self._stepper.result() if self._stepper else None, now)
         self._notify("close")
         self._observers = []
 
