@@ -103,8 +103,12 @@ class _LaunchFile:
     def __init__(self, final: Path, node: str, stamp_ns: int):
         self.final = final
         self.part = final.with_name(final.name[: -len(log_files.SUFFIX)] + log_files.PART_SUFFIX)
-        self.stream = open(self.part, "xb")
+        # Locked before it appears as .part (created under another name, then renamed), so the
+        # salvage of a starting node (log_salvage) can tell a live recording from a dead one.
+        fresh = self.part.with_name(self.part.name + ".new")
+        self.stream = open(fresh, "xb")
         fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
+        os.rename(fresh, self.part)
         self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}

@@ -8,7 +8,8 @@ records, a fresh ``rosbag2`` record with the real message counts, and a
 ``catapult_twin/salvaged`` record saying so), then removes the ``.part``.
 
 The launch log plug-in salvages the ``.part`` files of its node at start. A ``.part``
-still being written is locked (flock) by its writer and is left alone.
+still being written is locked (flock) by its writer from before it has that name, and is
+left alone; the salvager holds the lock of a dead one until it is replaced.
 """
 
 from __future__ import annotations
@@ -26,21 +27,18 @@ from .mcap_writer import McapWriter
 CHUNK_BYTES = 64 * 1024
 
 
-def is_locked(path: Path) -> bool:
-    """True if another open file description holds the writer's lock on ``path``."""
+def try_lock(path: Path) -> int | None:
+    """A descriptor of ``path`` holding its exclusive lock, or None if its writer still holds it."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
-        return True
+        return None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
-        return True
-    else:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return False
-    finally:
         os.close(fd)
+        return None
+    return fd
 
 
 def read_records(data: bytes):
@@ -126,9 +124,15 @@ def salvage_directory(directory: Path, node: str) -> list[Path]:
         return done
     for path in candidates:
         parsed = log_files.parse_name(path.name)
-        if not parsed or not parsed[3] or parsed[0] != log_files.safe_node(node) or is_locked(path):
+        if not parsed or not parsed[3] or parsed[0] != log_files.safe_node(node):
             continue
-        result = salvage(path)
+        fd = try_lock(path)  # held until the .part is gone: no writer can be using it
+        if fd is None:
+            continue
+        try:
+            result = salvage(path)
+        finally:
+            os.close(fd)
         if result is not None:
             done.append(result)
     return done
