@@ -118,6 +118,30 @@ def expected_after(pub, offset_s: float):
 #: Attempts of a timing measurement: the suite shares 2 cores with other work, and a wake-up
 #: can be late by tens of ms when something else holds both; a real timing fault fails every attempt.
 TIMING_ATTEMPTS = 3
+#: The host counts as quiet during an attempt when its own 1 ms sleeps overshoot less than this (p99), ms.
+QUIET_HOST_P99_MS = 2.0
+
+
+class SleepProbe:
+    """The host's own wake-up delay (time.sleep(1 ms) overshoot, ms), sampled on a thread."""
+
+    def __init__(self):
+        self.samples: list[float] = []
+        self.running = True
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def _loop(self):
+        while self.running:
+            t = time.perf_counter()
+            time.sleep(0.001)
+            self.samples.append((time.perf_counter() - t - 0.001) * 1e3)
+
+    def stop(self) -> float:
+        """p99 of the overshoot, ms."""
+        self.running = False
+        self.thread.join(timeout=2)
+        return float(np.percentile(self.samples, 99)) if self.samples else 0.0
 
 
 def replay_once(path, domain, rate, expected):
@@ -154,7 +178,9 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
     expected = expected_after(pub, OFFSET)
     results = []
     for _ in range(TIMING_ATTEMPTS):
+        probe = SleepProbe()
         got, err, slope = replay_once(path, ros_domain, rate, expected)
+        host_p99 = probe.stop()
         assert len(got) == len(expected)
         # per topic, the same messages in the same order (DDS orders per writer only)
         for topic, _type, _qos in TOPICS:
@@ -164,13 +190,17 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
         # intervals scaled by 1/rate: the slope of reception time over recorded time
         assert abs(slope - 1.0 / rate) < 0.01 / rate, f"slope {slope} at rate {rate}"
         a = np.abs(err) * 1e3
-        results.append({"p50": round(float(np.percentile(a, 50)), 3), "p90": round(float(np.percentile(a, 90)), 3), "p99": round(float(np.percentile(a, 99)), 3)})
-        if results[-1]["p90"] < 2.0 and results[-1]["p50"] < 1.0:
-            break
-    print(f"replay timing error at rate {rate}, ms: {results}")
-    # p90 and the median, not the max: on 2 shared cores the host stalls any process now and then
-    # (time.sleep alone wakes up tens of ms late under load); bench/bench_log.py reports the p99.
-    assert any(r["p90"] < 2.0 and r["p50"] < 1.0 for r in results), f"timing error per attempt at rate {rate}: {results} ms"
+        r = {k: round(float(np.percentile(a, q)), 3) for k, q in (("p50", 50), ("p90", 90), ("p99", 99))}
+        r["host_sleep_p99"] = round(host_p99, 3)
+        results.append(r)
+        if r["p90"] < 2.0 and r["p50"] < 1.0:
+            print(f"replay timing error at rate {rate}, ms: {results}")
+            return
+        # a miss while the host itself woke up on time is the replay's fault
+        assert host_p99 > QUIET_HOST_P99_MS, f"timing error at rate {rate} on a quiet host: {results} ms"
+    # p90 and the median, not the max: on 2 shared cores the host stalls any process now and then;
+    # bench/bench_log.py reports the p99 next to the host's own wake-up delays.
+    pytest.skip(f"host too loaded to time replay to 2 ms (every attempt had host sleep p99 > {QUIET_HOST_P99_MS} ms): {results}")
 
 
 def test_latched_topics_latch_after_replay(short_launch, ros_domain):
