@@ -546,3 +546,16 @@ def test_generated_packers_match_rclpy_on_random_values():
             data = serialize_exact(msg)
             assert plain(deserialize_message(data, cls)) == plain(msg), type_name
             assert data == bytes(TYPESTORE.serialize_cdr(TYPESTORE.deserialize_cdr(data, type_name), type_name)), type_name
+
+
+def test_every_plugin_parameter_is_on_the_parameters_page():
+    from catapult_twin.observers import load_plugins
+
+    text = (ROOT / "msg_docs" / "parameters.md").read_text()
+    rows = {line.split("|")[1].strip().strip("`"): line for line in text.splitlines() if line.startswith("| `")}
+    for module in load_plugins():
+        for spec in module.PARAMETERS:
+            assert spec.name in rows, f"{spec.name} not in msg_docs/parameters.md"
+    for spec in launch_log.PARAMETERS:
+        default = str(spec.default).lower() if isinstance(spec.default, bool) else str(spec.default)
+        assert default in rows[spec.name], spec.name
