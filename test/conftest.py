@@ -7,15 +7,22 @@ that test runs started side by side on one machine do not cross.
 
 from __future__ import annotations
 
+import atexit
 import itertools
 import os
+import shutil
 import socket
 import sys
+import tempfile
 
 import pytest
 
 _DOMAIN_BASE = int(os.environ.get("CATAPULT_TEST_DOMAIN", "42"))
 _domains = itertools.count(0)
+#: ROS_HOME of the test processes: the node's launch logs (log.directory defaults under
+#: ~/.ros, which follows ROS_HOME) and rcl logs stay out of the user's home; removed at exit.
+_ROS_HOME = tempfile.mkdtemp(prefix="catapult_test_ros_home_")
+atexit.register(shutil.rmtree, _ROS_HOME, True)
 
 
 def next_domain_id() -> int:
@@ -31,6 +38,7 @@ def ros_environment(domain_id: int) -> dict[str, str]:
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["AMENT_PREFIX_PATH"] = sys.prefix
     env["PYTHONUNBUFFERED"] = "1"
+    env["ROS_HOME"] = _ROS_HOME
     return env
 
 
