@@ -64,11 +64,15 @@ def finished(directory: Path) -> list[Path]:
     return sorted(p for p in directory.iterdir() if p.name.endswith(".mcap"))
 
 
-def test_live_launch_to_mcap_decodes_to_what_subscribers_received(ros_domain, tmp_path):
+@pytest.fixture(scope="module")
+def live_launch(tmp_path_factory):
+    """One launch of the real node: (its MCAP file, what a live subscriber received, the state topic)."""
+    from conftest import next_domain_id
     from std_msgs.msg import String
 
-    log_dir = tmp_path / "launches"
-    with node(ros_domain, log_dir) as twin, RosClient(ros_domain) as ros:
+    domain = next_domain_id()
+    log_dir = tmp_path_factory.mktemp("live") / "launches"
+    with node(domain, log_dir) as twin, RosClient(domain) as ros:
         state = ros.subscribe_latched("/catapult/state", String)
         live = {topic: ros.subscribe(topic, msg_type(mod, name)) for topic, mod, name in COMPARED[:-1]}
         live["/catapult/launch_speed"] = ros.subscribe_latched("/catapult/launch_speed", msg_type(*COMPARED[-1][1:]))
@@ -82,6 +86,11 @@ def test_live_launch_to_mcap_decodes_to_what_subscribers_received(ros_domain, tm
         ros.spin_for(0.2)
         assert twin.alive(), twin.stderr()
     (path,) = finished(log_dir)
+    return path, live, state
+
+
+def test_live_launch_to_mcap_decodes_to_what_subscribers_received(live_launch):
+    path, live, state = live_launch
     content = decoded(path)
     for topic, _mod, _name in COMPARED[:-1]:  # stamped streams
         logged = [plain(m) for _, m in content[topic]]
@@ -102,6 +111,37 @@ def test_live_launch_to_mcap_decodes_to_what_subscribers_received(ros_domain, tm
     speed = [m for _, m in live["/catapult/launch_speed"]][-1].data
     assert float(meta["result.launch_speed"]) == speed == [m for _, m in content["/catapult/launch_speed"]][-1].data
     assert [m.data for _, m in state][-1] == "LAUNCHED"
+
+
+def test_replay_of_a_live_launch_gives_a_subscriber_the_same_messages(live_launch, ros_domain):
+    """A ground station subscribed to a replay of the file gets what it got from the live twin."""
+    import subprocess
+    import sys
+
+    from conftest import ros_environment
+
+    path, live, _ = live_launch
+    content = decoded(path)
+    with RosClient(ros_domain, name="replay_probe") as ros:
+        from rclpy.qos import QoSProfile
+
+        deep = QoSProfile(depth=20000)  # the probe spins slower than a replay bursts; keep everything
+        replayed = {topic: ros.subscribe(topic, msg_type(mod, name), deep) for topic, mod, name in COMPARED[:-1]}
+        cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), "--rate", "2", "--wait-for-subscribers", "20", "--delay", "0.5"]
+        proc = subprocess.Popen(cmd, cwd=Path(__file__).resolve().parents[1], env=ros_environment(ros_domain), stderr=subprocess.PIPE, text=True)
+        try:
+            want = {t: len(content[t]) for t in replayed}
+            ros.wait_for(lambda: all(len(replayed[t]) >= n for t, n in want.items()), 60, f"the replayed messages {want}")
+            assert proc.wait(timeout=30) == 0, proc.stderr.read()
+        finally:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                proc.wait(timeout=10)
+    for topic in replayed:
+        got = [plain(m) for _, m in replayed[topic]]
+        assert got == [plain(m) for _, m in content[topic]], topic
+        lo, hi = stamp_of(got[0]), stamp_of(got[-1])
+        assert got == [plain(m) for _, m in live[topic] if lo <= stamp_of(plain(m)) <= hi], topic
 
 
 def test_sigterm_mid_launch_leaves_a_complete_file(ros_domain, tmp_path):
