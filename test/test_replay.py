@@ -230,6 +230,20 @@ def test_latched_topics_latch_after_replay(short_launch, ros_domain):
             sub.close()
 
 
+def test_topics_are_remappable_with_ros_args(short_launch, ros_domain):
+    path, pub = short_launch
+    last_state = [m for t, _ty, m, _ in pub.messages if t == "/catapult/state"][-1]
+    qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+    sub = Subscriber([("/pad2/state", "std_msgs/msg/String", qos)], name="remap_probe")
+    proc = start_replay(path, ros_domain, "--rate", "50", "--topics", "/catapult/state", "--keep-alive", "--ros-args", "-r", "/catapult/state:=/pad2/state")
+    try:
+        got = sub.wait_for(lambda r: r and plain(r[-1][1]) == plain(last_state), 30, "the last state on the remapped /pad2/state")
+        assert all(t == "/pad2/state" for t, _, _ in got)
+    finally:
+        stop(proc)
+        sub.close()
+
+
 def test_clock_is_published_from_the_log(short_launch, ros_domain):
     from rosgraph_msgs.msg import Clock
 
