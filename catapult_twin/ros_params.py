@@ -187,7 +187,8 @@ def markdown_tables() -> str:
             else:
                 allowed = "-"
             when = AT_START if spec.read_only else ANY_STATE
-            lines.append(f"| `{spec.name}` | {spec.default!r} | {allowed} | {when} | {cell(spec.description)} |")
+            default = str(spec.default).lower() if isinstance(spec.default, bool) else f"`{spec.default!r}`"
+            lines.append(f"| `{spec.name}` | {default} | {allowed} | {when} | {cell(spec.description)} |")
     return "\n".join(lines) + "\n"
 
 

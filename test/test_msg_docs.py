@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from node_process import NodeProcess, RosClient
+from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 
 from catapult_twin.model import RESULT_FIELDS, config
 from catapult_twin.ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
@@ -71,8 +72,11 @@ def test_live_node_interfaces_all_documented(ros_domain):
         node = ("catapult", "/")
 
         def graph():
-            pubs = dict(ros.node.get_publisher_names_and_types_by_node(*node))
-            srvs = dict(ros.node.get_service_names_and_types_by_node(*node))
+            try:
+                pubs = dict(ros.node.get_publisher_names_and_types_by_node(*node))
+                srvs = dict(ros.node.get_service_names_and_types_by_node(*node))
+            except NodeNameNonExistentError:  # its services can be discovered before its name
+                return None
             return (pubs, srvs) if "/clock" in pubs and "/catapult/clear_fault" in srvs else None
 
         pubs, srvs = ros.wait_for(graph, 20.0, "the node's publishers and services in the graph")
