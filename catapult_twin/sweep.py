@@ -20,7 +20,7 @@ import numpy as np
 
 from .model import CatapultParams
 from .model.batch import BatchResult, design_batch, simulate_batch
-from .model.config import SCHEMA, ConfigError, build, to_flat
+from .model.config import SCHEMA, ConfigError, build
 from .model.results import RESULT_FIELDS, UNITS
 
 #: Most points along one axis, and in a whole grid (memory and time stay reasonable).
@@ -106,13 +106,11 @@ def grid(base: CatapultParams, axes: Sequence[Axis]) -> tuple[np.ndarray, list[C
     if total > MAX_GRID_POINTS:
         raise ConfigError("sweep", total, f"grid points, at most {MAX_GRID_POINTS}")
     points = np.array(list(product(*(a.values for a in axes))), dtype=float).reshape(total, len(axes))
-    flat = to_flat(base)
     params = []
     for row in points:
-        values = dict(flat)
-        values.update({a.key: (int(v) if SCHEMA[a.key].type is int else float(v)) for a, v in zip(axes, row, strict=True)})
+        values = {a.key: (int(v) if SCHEMA[a.key].type is int else float(v)) for a, v in zip(axes, row, strict=True)}
         try:
-            params.append(build(values))
+            params.append(build(values, base))
         except ConfigError as exc:
             where = ", ".join(f"{a.key} = {v:g}" for a, v in zip(axes, row, strict=True))
             raise ConfigError(exc.key, exc.value, f"{exc.allowed} (at the sweep point {where})") from None

@@ -146,3 +146,24 @@ def test_design_batch_out_of_reach_is_nan():
     assert got.params[1] is HEAVY
     with pytest.raises(ValueError, match="must be > 0"):
         design_batch([BASE], 0.0)
+
+
+def test_small_pool_refills_and_agrees(monkeypatch):
+    """With an active set smaller than the batch, configurations queue and are admitted as others
+    finish (different start times inside one array): results still match the scalar runs."""
+    from catapult_twin.model import batch as batch_module
+
+    monkeypatch.setattr(batch_module, "POOL", 3)
+    params = [
+        _cfg(HEAVY, solver__t_max=t, receiver__charge_pressure_gauge=g)
+        for t, g in ((0.3, 2.9e6), (0.8, 2.0e6), (0.5, 2.9e6), (1.2, 1.5e6), (0.7, 2.5e6), (0.9, 2.9e6), (0.6, 1.0e6))
+    ]
+    params.append(_cfg(HEAVY, receiver__charge_pressure_gauge=1.0e3, solver__t_max=0.5))  # leaves at release
+    got = simulate_batch(params)
+    for i, p in enumerate(params):
+        want = simulate(p, series=False).result
+        for name in RESULT_FIELDS:
+            np.testing.assert_allclose(getattr(got, name)[i], getattr(want, name), rtol=RTOL, atol=ATOL.get(name, 0.0),
+                                       equal_nan=True, err_msg=f"config {i}: {name}")  # fmt: skip
+    sep = simulate_batch(params, until="separation")
+    np.testing.assert_allclose(np.where(sep.separated, sep.launch_speed, 0.0), [launch_speed(p) for p in params], rtol=1e-9)

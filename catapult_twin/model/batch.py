@@ -35,6 +35,12 @@ from .stepper import EVENT_MAX_ITER, EVENT_TIME_TOL
 #: ``until`` options of ``simulate_batch``.
 UNTIL = ("settled", "separation")
 
+#: Most configurations stepped at once, per group; more wait in a queue and are admitted as
+#: others finish. This bounds memory for very large sweeps. Smaller pools were measured slower
+#: (bench_batch, 4,000 configs: 2,048 gave 340 launches/s to settling against 455 with one
+#: pool): admitted late, configurations stretch the run's tail, where steps cost per call.
+POOL = 16384
+
 #: Compact the active arrays when at least this fraction of them has finished (finished
 #: configurations are carried along, frozen, until then: compaction costs about one step).
 COMPACT_FRACTION = 0.05
@@ -93,6 +99,13 @@ def _take(c: Coefficients, idx) -> Coefficients:
     return Coefficients(**{n: (v[idx] if isinstance(v, np.ndarray) else v) for n, v in ((n, getattr(c, n)) for n in _COEFF_FIELDS)})
 
 
+def _scatter(a: np.ndarray, idx: np.ndarray, b) -> np.ndarray:
+    """A copy of ``a`` with ``a[idx] = b``."""
+    out = np.array(a, dtype=float, copy=True)
+    out[idx] = b
+    return out
+
+
 def _locate_events(advance, margin, y, h, g0, g1, y1):
     """Illinois root of the event function on (0, h], elementwise: ``stepper.locate_event``.
 
@@ -130,7 +143,7 @@ class _Run:
 
     # Per-configuration local arrays, compacted together with the state.
     _LOCAL = (
-        "ids", "dt", "steps", "n", "t", "att", "live", "window",
+        "ids", "dt", "steps", "k", "n", "t", "att", "live", "window", "settled_now",
         "sep_t", "sep_s", "sep_v", "sep_p", "end_stop",
         "launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after",
     )  # fmt: skip
@@ -165,7 +178,8 @@ class _Run:
         charge = np.array([p.charge_pressure for p in params])
         temp0 = np.array([p.environment.temperature for p in params])
         self.y = (zero, zero, charge, temp0, zero, zero, zero, zero, zero, zero)
-        self.k = 0  # steps taken (all configurations start together)
+        self.k = np.zeros(n_cfg, dtype=np.int64)  # steps taken
+        self.settled_now = np.zeros(n_cfg, dtype=bool)
         self._index()
 
         rates, d = evaluate(self.y, self.c, self.att, ARRAY, full=True)
@@ -194,14 +208,33 @@ class _Run:
         self.tension = np.maximum(self.tension, d.tension)
         self.min_temperature = np.minimum(self.min_temperature, d.T)
 
+    def finished_at_release(self) -> np.ndarray:
+        """Local indices done before the first step (t_max of zero steps, or stopping at separation at release)."""
+        return np.nonzero(self.live & ((self.steps <= 0) | ((self.att == 0.0) & self.until_separation)))[0]
+
     def compact(self) -> None:
         """Drop finished configurations from every local array."""
-        keep = np.nonzero(self.live)[0]
+        self._reindex(np.nonzero(self.live)[0])
+
+    def admit(self, other: _Run) -> None:
+        """Add the configurations of ``other`` (freshly released) to this active set."""
         for name in self._LOCAL:
-            setattr(self, name, getattr(self, name)[keep])
-        self.y = tuple(a[keep] for a in self.y)
-        self.rates = tuple(a[keep] for a in self.rates)
-        self.c = _take(self.c, keep)
+            setattr(self, name, np.concatenate([getattr(self, name), getattr(other, name)]))
+        self.y = tuple(np.concatenate(ab) for ab in zip(self.y, other.y, strict=True))
+        self.rates = tuple(np.concatenate(ab) for ab in zip(self.rates, other.rates, strict=True))
+        merged = {}
+        for name in _COEFF_FIELDS:
+            a, b = getattr(self.c, name), getattr(other.c, name)
+            merged[name] = np.concatenate([a, b]) if isinstance(a, np.ndarray) else (a or b if name == "has_leak" else a)
+        self.c = Coefficients(**merged)
+        self._reindex(np.argsort(-self.n, kind="stable"))  # most substeps first again
+
+    def _reindex(self, idx: np.ndarray) -> None:
+        for name in self._LOCAL:
+            setattr(self, name, getattr(self, name)[idx])
+        self.y = tuple(a[idx] for a in self.y)
+        self.rates = tuple(a[idx] for a in self.rates)
+        self.c = _take(self.c, idx)
         self._index()
 
     def _index(self) -> None:
@@ -237,25 +270,30 @@ class _Run:
                     tails.append((
                         tuple(a[cnt:prev] for a in cur_y),
                         tuple(a[cnt:prev] for a in cur_r),
-                        {k: getattr(cur_d, k)[cnt:prev] for k in _SAMPLE},
+                        {k: v[cnt:prev] for k, v in cur_d.items()},
                     ))
             y_new = method(lambda yy, cs=cs, atts=atts: evaluate(yy, cs, atts, ARRAY), ys, hs, k1)
-            r_new, d_new = evaluate(y_new, cs, atts, ARRAY, full=True)
-            cross = (atts == 1.0) & (d_new.separation_margin <= 0.0) & self.live[:cnt]
+            r_new, derived = evaluate(y_new, cs, atts, ARRAY, full=True)
+            d_new = {k: getattr(derived, k) for k in _SAMPLE}
+            cross = (atts == 1.0) & (derived.separation_margin <= 0.0) & self.live[:cnt]
             if cross.any():
-                y_new = self._cross(j, np.nonzero(cross)[0], ys, cs, hs, y_new, d_new.separation_margin)
-                r_new, d_new = evaluate(y_new, cs, self.att[:cnt], ARRAY, full=True)
+                ci = np.nonzero(cross)[0]
+                y_new = self._cross(j, ci, ys, cs, hs, y_new, derived.separation_margin)
+                # only the separated rows changed: re-evaluate those, free phase
+                r_ci, d_ci = evaluate(tuple(a[ci] for a in y_new), _take(cs, ci), 0.0, ARRAY, full=True)
+                r_new = tuple(_scatter(a, ci, b) for a, b in zip(r_new, r_ci, strict=True))
+                d_new = {k: _scatter(v, ci, getattr(d_ci, k)) for k, v in d_new.items()}
             cur_y, cur_r, cur_d, prev = y_new, r_new, d_new, cnt
         if tails:
             tails.reverse()
             self.y = tuple(np.concatenate([a, *(tl[0][i] for tl in tails)]) for i, a in enumerate(cur_y))
             self.rates = tuple(np.concatenate([a, *(tl[1][i] for tl in tails)]) for i, a in enumerate(cur_r))
-            d = {k: np.concatenate([getattr(cur_d, k), *(tl[2][k] for tl in tails)]) for k in _SAMPLE}
+            d = {k: np.concatenate([v, *(tl[2][k] for tl in tails)]) for k, v in cur_d.items()}
         else:
             self.y, self.rates = cur_y, cur_r
-            d = {k: getattr(cur_d, k) for k in _SAMPLE}
+            d = cur_d
         self.t = self.t + self.dt
-        self.k += 1
+        self.k = self.k + 1
         return self._after_step(d)
 
     def _cross(self, j, ci, ys, cs, hs, y_new, margin_new):
@@ -403,27 +441,41 @@ def simulate_batch(
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for idx in groups.values():
             ids = np.asarray(idx)
-            run = _Run([params_list[i] for i in idx], ids, dts[ids], until)
-            _drive(run, out, progress)
+            _drive([params_list[i] for i in idx], ids, dts[ids], until, out, progress)
     return _assemble(params_list, out, to_separation=until == "separation")
 
 
-def _drive(run: _Run, out: _Outputs, progress) -> None:
-    """Step a group until every configuration has finished, compacting as they leave."""
-    run.settled_now = np.zeros(len(run.t), dtype=bool)
-    done = np.nonzero(run.live & ((run.steps <= 0) | ((run.att == 0.0) & run.until_separation)))[0]
-    while True:
-        if done.size:
-            out.collect(run, done)
-            run.live[done] = False
+def _drive(params: Sequence[CatapultParams], ids: np.ndarray, dts: np.ndarray, until: str, out: _Outputs, progress) -> None:
+    """Run one group through an active set of at most POOL configurations, refilled as they finish."""
+    queue = 0
+
+    def fresh(count: int) -> _Run:
+        nonlocal queue
+        sl = slice(queue, queue + count)
+        queue += count
+        return _Run(params[sl], ids[sl], dts[sl], until)
+
+    def finish(r: _Run, idx: np.ndarray) -> None:
+        if idx.size:
+            out.collect(r, idx)
+            r.live[idx] = False
             if progress is not None:
-                progress(int(done.size))
-            n_live = int(run.live.sum())
+                progress(int(idx.size))
+
+    run = fresh(min(POOL, len(params)))
+    finish(run, run.finished_at_release())
+    while True:
+        n_live = int(run.live.sum())
+        if n_live == 0 or len(run.live) - n_live >= COMPACT_FRACTION * len(run.live):
+            run.compact()
+            while queue < len(params) and (n_live == 0 or POOL - n_live >= COMPACT_FRACTION * POOL):
+                new = fresh(min(POOL - n_live, len(params) - queue))
+                finish(new, new.finished_at_release())
+                run.admit(new)
+                n_live = int(run.live.sum())
             if n_live == 0:
                 return
-            if len(run.live) - n_live >= COMPACT_FRACTION * len(run.live):
-                run.compact()
-        done = run.step()
+        finish(run, run.step())
 
 
 # --- inverse design -----------------------------------------------------------------------
