@@ -11,7 +11,10 @@ from __future__ import annotations
 import math
 import re
 import struct
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -207,3 +210,20 @@ def test_claims_table_has_every_claim(reproduced):
     verdicts = {int(r.split("|")[1]): r.split("|")[4].strip() for r in rows}
     assert verdicts[2] == "**does not hold**"
     assert verdicts[1] == verdicts[5] == verdicts[8] == "**holds**"
+
+
+@pytest.mark.slow
+def test_docs_claims_table_is_current(reproduced):
+    """docs/reproduction.md shows the table ``reproduce`` writes today (regenerate the docs if not)."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "reproduction.md").read_text()
+    rows = [line for line in (reproduced / "claims.md").read_text().splitlines() if re.match(r"^\| \d ", line)]
+    for r in rows:
+        assert r in doc, f"docs/reproduction.md is stale: run `catapult-twin reproduce --out docs/figures`\n{r}"
+
+
+def test_model_imports_no_plotting():
+    """Plotting stays out of the physics core (and so does the progress bar)."""
+    code = "import sys, catapult_twin.model.batch; print(sorted({'matplotlib', 'tqdm'} & set(sys.modules)))"
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root)
+    assert out.stdout.strip() == "[]", out.stdout
