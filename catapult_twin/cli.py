@@ -20,10 +20,12 @@ COMMANDS = {
     "reproduce": ("catapult_twin.commands.reproduce", "reproduce the paper's Figures 6-12 (PNG) and its claims table"),
     "sweep": ("catapult_twin.commands.sweep", "grid over one or two parameters: CSV of every LaunchResult field and a PNG"),
     "sim": ("catapult_twin.node_main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
+    "replay": ("catapult_twin.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
+    "report": ("catapult_twin.commands.report", "figure and summary of a launch log, or a table of a directory of them"),
 }
 
 #: Subcommands that take their own argv (ROS arguments pass through untouched).
-PASSTHROUGH = {"sim"}
+PASSTHROUGH = {"sim", "replay"}
 
 EXIT_USAGE = 2
 

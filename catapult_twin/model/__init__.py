@@ -15,7 +15,7 @@ from .params import (
     TrolleyParams,
     UavParams,
 )
-from .results import RESULT_FIELDS, UNITS, LaunchResult, Separation
+from .results import RESULT_FIELDS, UNITS, CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
 from .simulate import Run, reference, simulate
 from .stepper import ATTACHED, FREE, SETTLED, LaunchStepper, Sample
 
@@ -26,13 +26,16 @@ __all__ = [
     "SETTLED",
     "UNITS",
     "BatchResult",
+    "CableBreak",
     "CatapultParams",
     "CylinderParams",
     "DesignBatch",
+    "EndStop",
     "EnvironmentParams",
     "LaunchResult",
     "LaunchStepper",
     "LauncherParams",
+    "PhysicsFaults",
     "PulleyParams",
     "ReceiverParams",
     "Run",
