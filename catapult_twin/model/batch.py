@@ -8,6 +8,10 @@ function (then the rest of the substep in the free phase), the settling rule of 
 and running extrema over the same samples. It therefore agrees with ``simulate()`` to
 rounding (numpy's and ``math``'s elementary functions may differ in the last bit).
 
+The batch runs the fault-free physics (no ``PhysicsFaults``: fault injection belongs to the
+node's scalar stepper). RK4 stages are built for the dynamic entries only (``N_DYNAMIC``),
+as in the scalar stepper.
+
 Configurations leave the active set as they settle, reach ``solver.t_max`` or (with
 ``until="separation"``) separate; the arrays are compacted when enough have left, so the
 cost per step falls with time.
@@ -25,7 +29,7 @@ from .backend import ARRAY
 from .coefficients import Coefficients, coefficients, stack
 from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 from .design import LOWEST_PRESSURE, with_pressure
-from .dynamics import evaluate
+from .dynamics import N_DYNAMIC, evaluate
 from .geometry import cable
 from .integrators import METHODS
 from .params import CatapultParams
@@ -302,7 +306,7 @@ class _Run:
                         tuple(a[cnt:prev] for a in cur_r),
                         {k: v[cnt:prev] for k, v in cur_d.items()},
                     ))
-            y_new = method(lambda yy, cs=cs, atts=atts: evaluate(yy, cs, atts, ARRAY), ys, hs, k1)
+            y_new = method(lambda yy, cs=cs, atts=atts: evaluate(yy, cs, atts, ARRAY), ys, hs, k1, N_DYNAMIC)
             r_new, derived = evaluate(y_new, cs, atts, ARRAY, full=True)
             d_new = {k: getattr(derived, k) for k in _SAMPLE}
             cross = (atts == 1.0) & (derived.separation_margin <= 0.0) & live[:cnt]
@@ -332,13 +336,13 @@ class _Run:
         y1 = tuple(a[ci] for a in y_new)
         f_att = lambda yy: evaluate(yy, cc, 1.0, ARRAY)  # noqa: E731
         f_free = lambda yy: evaluate(yy, cc, 0.0, ARRAY)  # noqa: E731
-        advance = lambda y_, tau: method(f_att, y_, tau)  # noqa: E731
+        advance = lambda y_, tau: method(f_att, y_, tau, None, N_DYNAMIC)  # noqa: E731
         margin = lambda yy: evaluate(yy, cc, 1.0, ARRAY, full=True)[1].separation_margin  # noqa: E731
         tau, y_sep = _locate_events(advance, margin, y0, h_ci, g0, margin_new[ci], y1)
         rows = lo + ci
         self._separate(rows, self.t[rows] + j * h_ci + tau, y_sep)
         rest = h_ci - tau
-        y_free = method(f_free, y_sep, np.maximum(rest, 0.0))
+        y_free = method(f_free, y_sep, np.maximum(rest, 0.0), None, N_DYNAMIC)
         y_out = tuple(a.copy() for a in y_new)
         for a, yf, ys_ in zip(y_out, y_free, y_sep, strict=True):
             a[ci] = np.where(rest > 0.0, yf, ys_)
