@@ -456,7 +456,8 @@ def simulate_batch(
     fields are final, the braking fields (braking_distance, peak_trolley_decel, settle_time)
     are NaN, and the run-wide extrema and integrals cover release to separation.
     ``progress(k)`` is called with the number of configurations that finished in a step.
-    Configurations with different ``solver.method``/``geometry``/``separation`` run in groups.
+    Configurations with different ``solver.method``/``geometry``/``separation``, and leaking or
+    not, run in separate groups.
     """
     if until not in UNTIL:
         raise ValueError(f"until = {until!r}: must be one of {' | '.join(UNTIL)}")
@@ -466,9 +467,10 @@ def simulate_batch(
     if n == 0:
         return _assemble(params_list, out)
     dts = np.array([p.solver.dt if dt is None else float(dt) for p in params_list])
-    groups: dict[tuple[str, str, str], list[int]] = {}
+    # Leak-free configurations run apart: one leaking member makes a group evaluate the leak for all.
+    groups: dict[tuple[str, str, str, bool], list[int]] = {}
     for i, p in enumerate(params_list):
-        groups.setdefault((p.solver.method, p.solver.geometry, p.solver.separation), []).append(i)
+        groups.setdefault((p.solver.method, p.solver.geometry, p.solver.separation, p.cylinder.piston_gap > 0.0), []).append(i)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for idx in groups.values():
             ids = np.asarray(idx)
