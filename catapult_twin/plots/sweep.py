@@ -20,16 +20,18 @@ def _title(sweep: Sweep) -> str:
 
 
 def plot_sweep(sweep: Sweep, path: str | Path, dpi: int = 100) -> Path:
-    """PNG of the sweep: one key -> line plots; two keys -> heat maps (NaN cells blank)."""
+    """PNG of the sweep: one key -> line plots; two keys -> heat maps (NaN cells blank).
+
+    Shown: launch speed (or, with a target speed, the charge pressure solved for) and peak g.
+    """
     plt = pyplot()
     path = Path(path)
     res = sweep.result
-    extra = sweep.charge_pressure_gauge is not None
-    panels = len(SHOWN) + (1 if extra else 0)
-    fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels, 4.2))
     quantities = [(getattr(res, f), label) for f, label in SHOWN]
-    if extra:
-        quantities.append((sweep.charge_pressure_gauge / 1e6, "charge pressure, MPa (gauge)"))
+    if sweep.charge_pressure_gauge is not None:
+        # the launch speed is the target everywhere: show the pressure that achieves it instead
+        quantities[0] = (sweep.charge_pressure_gauge / 1e6, "charge pressure, MPa (gauge)")
+    fig, axes = plt.subplots(1, len(quantities), figsize=(5.2 * len(quantities), 4.2))
     if len(sweep.axes) == 1:
         x = sweep.axes[0]
         for ax, (values, label) in zip(axes, quantities, strict=True):
