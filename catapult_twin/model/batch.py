@@ -8,6 +8,10 @@ function (then the rest of the substep in the free phase), the settling rule of 
 and running extrema over the same samples. It therefore agrees with ``simulate()`` to
 rounding (numpy's and ``math``'s elementary functions may differ in the last bit).
 
+The batch runs the fault-free physics (no ``PhysicsFaults``: fault injection belongs to the
+node's scalar stepper). RK4 stages are built for the dynamic entries only (``N_DYNAMIC``),
+as in the scalar stepper.
+
 Configurations leave the active set as they settle, reach ``solver.t_max`` or (with
 ``until="separation"``) separate; the arrays are compacted when enough have left, so the
 cost per step falls with time.
@@ -25,7 +29,7 @@ from .backend import ARRAY
 from .coefficients import Coefficients, coefficients, stack
 from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 from .design import LOWEST_PRESSURE, with_pressure
-from .dynamics import evaluate
+from .dynamics import N_DYNAMIC, evaluate
 from .geometry import cable
 from .integrators import METHODS
 from .params import CatapultParams
@@ -34,6 +38,18 @@ from .stepper import EVENT_MAX_ITER, EVENT_TIME_TOL
 
 #: ``until`` options of ``simulate_batch``.
 UNTIL = ("settled", "separation")
+
+#: Most configurations stepped at once, per group; more wait in a queue and are admitted as
+#: others finish. This bounds memory for very large sweeps. Smaller pools were measured slower
+#: (bench_batch, 4,000 configs: 2,048 gave 340 launches/s to settling against 455 with one
+#: pool): admitted late, configurations stretch the run's tail, where steps cost per call.
+POOL = 16384
+
+#: Most configurations evaluated as one array in a step (larger active sets are stepped in
+#: blocks, bounding the temporaries). Smaller blocks were measured slower (10,000 configs to
+#: settling: 589 launches/s in one block, 463 in blocks of 2,048, 380 of 1,024): numpy's
+#: per-call overhead outweighs any cache gain.
+BLOCK = 16384
 
 #: Compact the active arrays when at least this fraction of them has finished (finished
 #: configurations are carried along, frozen, until then: compaction costs about one step).
@@ -93,6 +109,13 @@ def _take(c: Coefficients, idx) -> Coefficients:
     return Coefficients(**{n: (v[idx] if isinstance(v, np.ndarray) else v) for n, v in ((n, getattr(c, n)) for n in _COEFF_FIELDS)})
 
 
+def _scatter(a: np.ndarray, idx: np.ndarray, b) -> np.ndarray:
+    """A copy of ``a`` with ``a[idx] = b``."""
+    out = np.array(a, dtype=float, copy=True)
+    out[idx] = b
+    return out
+
+
 def _locate_events(advance, margin, y, h, g0, g1, y1):
     """Illinois root of the event function on (0, h], elementwise: ``stepper.locate_event``.
 
@@ -130,7 +153,7 @@ class _Run:
 
     # Per-configuration local arrays, compacted together with the state.
     _LOCAL = (
-        "ids", "dt", "steps", "n", "t", "att", "live", "window",
+        "ids", "dt", "steps", "k", "n", "t", "att", "live", "window", "settled_now",
         "sep_t", "sep_s", "sep_v", "sep_p", "end_stop",
         "launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after",
     )  # fmt: skip
@@ -165,7 +188,8 @@ class _Run:
         charge = np.array([p.charge_pressure for p in params])
         temp0 = np.array([p.environment.temperature for p in params])
         self.y = (zero, zero, charge, temp0, zero, zero, zero, zero, zero, zero)
-        self.k = 0  # steps taken (all configurations start together)
+        self.k = np.zeros(n_cfg, dtype=np.int64)  # steps taken
+        self.settled_now = np.zeros(n_cfg, dtype=bool)
         self._index()
 
         rates, d = evaluate(self.y, self.c, self.att, ARRAY, full=True)
@@ -194,72 +218,116 @@ class _Run:
         self.tension = np.maximum(self.tension, d.tension)
         self.min_temperature = np.minimum(self.min_temperature, d.T)
 
+    def finished_at_release(self) -> np.ndarray:
+        """Local indices done before the first step (t_max of zero steps, or stopping at separation at release)."""
+        return np.nonzero(self.live & ((self.steps <= 0) | ((self.att == 0.0) & self.until_separation)))[0]
+
     def compact(self) -> None:
         """Drop finished configurations from every local array."""
-        keep = np.nonzero(self.live)[0]
+        self._reindex(np.nonzero(self.live)[0])
+
+    def admit(self, other: _Run) -> None:
+        """Add the configurations of ``other`` (freshly released) to this active set."""
         for name in self._LOCAL:
-            setattr(self, name, getattr(self, name)[keep])
-        self.y = tuple(a[keep] for a in self.y)
-        self.rates = tuple(a[keep] for a in self.rates)
-        self.c = _take(self.c, keep)
+            setattr(self, name, np.concatenate([getattr(self, name), getattr(other, name)]))
+        self.y = tuple(np.concatenate(ab) for ab in zip(self.y, other.y, strict=True))
+        self.rates = tuple(np.concatenate(ab) for ab in zip(self.rates, other.rates, strict=True))
+        merged = {}
+        for name in _COEFF_FIELDS:
+            a, b = getattr(self.c, name), getattr(other.c, name)
+            merged[name] = np.concatenate([a, b]) if isinstance(a, np.ndarray) else (a or b if name == "has_leak" else a)
+        self.c = Coefficients(**merged)
+        self._reindex(np.argsort(-self.n, kind="stable"))  # most substeps first again
+
+    def _reindex(self, idx: np.ndarray) -> None:
+        for name in self._LOCAL:
+            setattr(self, name, getattr(self, name)[idx])
+        self.y = tuple(a[idx] for a in self.y)
+        self.rates = tuple(a[idx] for a in self.rates)
+        self.c = _take(self.c, idx)
         self._index()
 
     def _index(self) -> None:
-        """Substep counts of the (sorted) active set: prefix lengths and their coefficients."""
-        n_max = int(self.n.max()) if len(self.n) else 0
-        self.counts = [int(np.count_nonzero(self.n > j)) for j in range(n_max)]
-        self._prefix = [None] + [_take(self.c, slice(0, cnt)) for cnt in self.counts[1:]]
+        """Blocks of the (sorted) active set, and per block the prefix taking each substep."""
+        size = len(self.n)
+        self.blocks = []
+        for lo in range(0, size, BLOCK):
+            hi = min(lo + BLOCK, size)
+            n_max = int(self.n[lo:hi].max())
+            counts = [int(np.count_nonzero(self.n[lo:hi] > j)) for j in range(n_max)]
+            prefix = [_take(self.c, slice(lo, lo + cnt)) for cnt in counts]
+            self.blocks.append((lo, hi, counts, prefix))
 
     # --- one step -----------------------------------------------------------------------
     def step(self) -> np.ndarray:
         """Advance every live configuration by its dt; return the local indices that finished.
 
-        The configurations are sorted by substep count, descending, so those still taking
-        substep ``j`` are the prefix ``[:counts[j]]`` (views, no copies); each configuration's
-        final sample comes from its own last substep.
+        The active set is stepped in blocks of at most BLOCK configurations, whose arrays stay
+        in the CPU cache through the ~100 array operations of one evaluation.
         """
-        c, method, att = self.c, self.method, self.att
-        h = self.dt / self.n
-        cur_y, cur_r = self.y, self.rates
+        parts = [self._advance(lo, hi, counts, prefix) for lo, hi, counts, prefix in self.blocks]
+        if len(parts) == 1:
+            self.y, self.rates, d = parts[0]
+        else:
+            self.y = tuple(np.concatenate(col) for col in zip(*(p[0] for p in parts), strict=True))
+            self.rates = tuple(np.concatenate(col) for col in zip(*(p[1] for p in parts), strict=True))
+            d = {k: np.concatenate([p[2][k] for p in parts]) for k in _SAMPLE}
+        self.t = self.t + self.dt
+        self.k = self.k + 1
+        return self._after_step(d)
+
+    def _advance(self, lo: int, hi: int, counts: list[int], prefix: list[Coefficients]):
+        """One step of the block ``[lo:hi]``: its new state, rates (FSAL) and sample values.
+
+        The block is sorted by substep count, descending, so those still taking substep ``j``
+        are the prefix ``[:counts[j]]`` (views, no copies); each configuration's final sample
+        comes from its own last substep.
+        """
+        method = self.method
+        h = self.dt[lo:hi] / self.n[lo:hi]
+        att, live = self.att[lo:hi], self.live[lo:hi]  # views: a separation updates att in place
+        cur_y = tuple(a[lo:hi] for a in self.y)
+        cur_r = tuple(a[lo:hi] for a in self.rates)
         cur_d = None
         tails: list[tuple] = []  # (y, rates, d) of the configurations whose last substep was j - 1
-        prev = len(h)
-        for j, cnt in enumerate(self.counts):
+        prev = hi - lo
+        for j, cnt in enumerate(counts):
+            cs, hs, atts = prefix[j], h[:cnt], att[:cnt]
             if j == 0:
-                ys, k1, cs, hs, atts = cur_y, cur_r, c, h, att
+                ys, k1 = cur_y, cur_r
             else:
                 ys = tuple(a[:cnt] for a in cur_y)
                 # f at the substep's start is the previous substep's end: the scalar recomputes
                 # the same value, reusing it saves an evaluation.
                 k1 = tuple(a[:cnt] for a in cur_r)
-                cs, hs, atts = self._prefix[j], h[:cnt], att[:cnt]
                 if cnt < prev:
                     tails.append((
                         tuple(a[cnt:prev] for a in cur_y),
                         tuple(a[cnt:prev] for a in cur_r),
-                        {k: getattr(cur_d, k)[cnt:prev] for k in _SAMPLE},
+                        {k: v[cnt:prev] for k, v in cur_d.items()},
                     ))
-            y_new = method(lambda yy, cs=cs, atts=atts: evaluate(yy, cs, atts, ARRAY), ys, hs, k1)
-            r_new, d_new = evaluate(y_new, cs, atts, ARRAY, full=True)
-            cross = (atts == 1.0) & (d_new.separation_margin <= 0.0) & self.live[:cnt]
+            y_new = method(lambda yy, cs=cs, atts=atts: evaluate(yy, cs, atts, ARRAY), ys, hs, k1, N_DYNAMIC)
+            r_new, derived = evaluate(y_new, cs, atts, ARRAY, full=True)
+            d_new = {k: getattr(derived, k) for k in _SAMPLE}
+            cross = (atts == 1.0) & (derived.separation_margin <= 0.0) & live[:cnt]
             if cross.any():
-                y_new = self._cross(j, np.nonzero(cross)[0], ys, cs, hs, y_new, d_new.separation_margin)
-                r_new, d_new = evaluate(y_new, cs, self.att[:cnt], ARRAY, full=True)
+                ci = np.nonzero(cross)[0]
+                y_new = self._cross(j, lo, ci, ys, cs, hs, y_new, derived.separation_margin)
+                # only the separated rows changed: re-evaluate those, free phase
+                r_ci, d_ci = evaluate(tuple(a[ci] for a in y_new), _take(cs, ci), 0.0, ARRAY, full=True)
+                r_new = tuple(_scatter(a, ci, b) for a, b in zip(r_new, r_ci, strict=True))
+                d_new = {k: _scatter(v, ci, getattr(d_ci, k)) for k, v in d_new.items()}
             cur_y, cur_r, cur_d, prev = y_new, r_new, d_new, cnt
-        if tails:
-            tails.reverse()
-            self.y = tuple(np.concatenate([a, *(tl[0][i] for tl in tails)]) for i, a in enumerate(cur_y))
-            self.rates = tuple(np.concatenate([a, *(tl[1][i] for tl in tails)]) for i, a in enumerate(cur_r))
-            d = {k: np.concatenate([getattr(cur_d, k), *(tl[2][k] for tl in tails)]) for k in _SAMPLE}
-        else:
-            self.y, self.rates = cur_y, cur_r
-            d = {k: getattr(cur_d, k) for k in _SAMPLE}
-        self.t = self.t + self.dt
-        self.k += 1
-        return self._after_step(d)
+        if not tails:
+            return cur_y, cur_r, cur_d
+        tails.reverse()
+        y = tuple(np.concatenate([a, *(tl[0][i] for tl in tails)]) for i, a in enumerate(cur_y))
+        rates = tuple(np.concatenate([a, *(tl[1][i] for tl in tails)]) for i, a in enumerate(cur_r))
+        d = {k: np.concatenate([v, *(tl[2][k] for tl in tails)]) for k, v in cur_d.items()}
+        return y, rates, d
 
-    def _cross(self, j, ci, ys, cs, hs, y_new, margin_new):
-        """Locate separation inside substep ``j`` for the rows ``ci`` (prefix = local index); free phase after."""
+    def _cross(self, j, lo, ci, ys, cs, hs, y_new, margin_new):
+        """Locate separation inside substep ``j`` for the block rows ``ci`` (local index lo + ci); free phase after."""
         method = self.method
         cc = _take(cs, ci)
         y0 = tuple(a[ci] for a in ys)
@@ -268,12 +336,13 @@ class _Run:
         y1 = tuple(a[ci] for a in y_new)
         f_att = lambda yy: evaluate(yy, cc, 1.0, ARRAY)  # noqa: E731
         f_free = lambda yy: evaluate(yy, cc, 0.0, ARRAY)  # noqa: E731
-        advance = lambda y_, tau: method(f_att, y_, tau)  # noqa: E731
+        advance = lambda y_, tau: method(f_att, y_, tau, None, N_DYNAMIC)  # noqa: E731
         margin = lambda yy: evaluate(yy, cc, 1.0, ARRAY, full=True)[1].separation_margin  # noqa: E731
         tau, y_sep = _locate_events(advance, margin, y0, h_ci, g0, margin_new[ci], y1)
-        self._separate(ci, self.t[ci] + j * h_ci + tau, y_sep)
+        rows = lo + ci
+        self._separate(rows, self.t[rows] + j * h_ci + tau, y_sep)
         rest = h_ci - tau
-        y_free = method(f_free, y_sep, np.maximum(rest, 0.0))
+        y_free = method(f_free, y_sep, np.maximum(rest, 0.0), None, N_DYNAMIC)
         y_out = tuple(a.copy() for a in y_new)
         for a, yf, ys_ in zip(y_out, y_free, y_sep, strict=True):
             a[ci] = np.where(rest > 0.0, yf, ys_)
@@ -391,7 +460,8 @@ def simulate_batch(
     fields are final, the braking fields (braking_distance, peak_trolley_decel, settle_time)
     are NaN, and the run-wide extrema and integrals cover release to separation.
     ``progress(k)`` is called with the number of configurations that finished in a step.
-    Configurations with different ``solver.method``/``geometry``/``separation`` run in groups.
+    Configurations with different ``solver.method``/``geometry``/``separation``, and leaking or
+    not, run in separate groups.
     """
     if until not in UNTIL:
         raise ValueError(f"until = {until!r}: must be one of {' | '.join(UNTIL)}")
@@ -401,33 +471,48 @@ def simulate_batch(
     if n == 0:
         return _assemble(params_list, out)
     dts = np.array([p.solver.dt if dt is None else float(dt) for p in params_list])
-    groups: dict[tuple[str, str, str], list[int]] = {}
+    # Leak-free configurations run apart: one leaking member makes a group evaluate the leak for all.
+    groups: dict[tuple[str, str, str, bool], list[int]] = {}
     for i, p in enumerate(params_list):
-        groups.setdefault((p.solver.method, p.solver.geometry, p.solver.separation), []).append(i)
+        groups.setdefault((p.solver.method, p.solver.geometry, p.solver.separation, p.cylinder.piston_gap > 0.0), []).append(i)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for idx in groups.values():
             ids = np.asarray(idx)
-            run = _Run([params_list[i] for i in idx], ids, dts[ids], until)
-            _drive(run, out, progress)
+            _drive([params_list[i] for i in idx], ids, dts[ids], until, out, progress)
     return _assemble(params_list, out, to_separation=until == "separation")
 
 
-def _drive(run: _Run, out: _Outputs, progress) -> None:
-    """Step a group until every configuration has finished, compacting as they leave."""
-    run.settled_now = np.zeros(len(run.t), dtype=bool)
-    done = np.nonzero(run.live & ((run.steps <= 0) | ((run.att == 0.0) & run.until_separation)))[0]
-    while True:
-        if done.size:
-            out.collect(run, done)
-            run.live[done] = False
+def _drive(params: Sequence[CatapultParams], ids: np.ndarray, dts: np.ndarray, until: str, out: _Outputs, progress) -> None:
+    """Run one group through an active set of at most POOL configurations, refilled as they finish."""
+    queue = 0
+
+    def fresh(count: int) -> _Run:
+        nonlocal queue
+        sl = slice(queue, queue + count)
+        queue += count
+        return _Run(params[sl], ids[sl], dts[sl], until)
+
+    def finish(r: _Run, idx: np.ndarray) -> None:
+        if idx.size:
+            out.collect(r, idx)
+            r.live[idx] = False
             if progress is not None:
-                progress(int(done.size))
-            n_live = int(run.live.sum())
+                progress(int(idx.size))
+
+    run = fresh(min(POOL, len(params)))
+    finish(run, run.finished_at_release())
+    while True:
+        n_live = int(run.live.sum())
+        if n_live == 0 or len(run.live) - n_live >= COMPACT_FRACTION * len(run.live):
+            run.compact()
+            while queue < len(params) and (n_live == 0 or POOL - n_live >= COMPACT_FRACTION * POOL):
+                new = fresh(min(POOL - n_live, len(params) - queue))
+                finish(new, new.finished_at_release())
+                run.admit(new)
+                n_live = int(run.live.sum())
             if n_live == 0:
                 return
-            if len(run.live) - n_live >= COMPACT_FRACTION * len(run.live):
-                run.compact()
-        done = run.step()
+        finish(run, run.step())
 
 
 # --- inverse design -----------------------------------------------------------------------
