@@ -40,6 +40,7 @@ from std_srvs.srv import Trigger
 
 from . import observers as plugins
 from .charging import Charge, charge_for
+from .faults import FAULT_KEYS, LOCK_RELEASE_TIMEOUT, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
 from .model import CatapultParams, LaunchResult, LaunchStepper, Sample, config
 from .model.config import ConfigError
 from .ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
@@ -49,6 +50,7 @@ from .ros_params import (
     NODE_KEYS,
     SAFE_ONLY,
     check_plugin_value,
+    fault_descriptor,
     node_descriptor,
     physics_descriptor,
     plugin_descriptor,
@@ -132,6 +134,12 @@ class CatapultNode(Node):
         self._last_result: LaunchResult | None = None
         self._faults: list[str] = []
         self._end_stop_reported = False
+        self._charge_timeout_s = math.inf  # node-clock s after arm by which ARMED must be reached
+        self._lock_stuck_since: int | None = None  # release accepted, locks holding (fault.lock_release_fails)
+        self._fault_cause: str | None = None  # the fault.* key whose effect put the machine in FAULT
+        self._launch_params: CatapultParams = self._params
+        self._launch_faults = self._fault_cfg
+        self._cable_break_reported = False
         self._pubs = {}
         for topic in TOPICS:
             self._pubs[topic.key] = self.create_publisher(_msg_type(topic.type_name), topic.name, topic.qos)
@@ -174,6 +182,8 @@ class CatapultNode(Node):
             for spec in module.PARAMETERS:
                 self._plugin_specs[spec.name] = spec
                 self.declare_parameter(spec.name, spec.default, plugin_descriptor(spec))
+        for fk in FAULT_KEYS:
+            self.declare_parameter(fk.name, fk.default, fault_descriptor(fk))
         self._flat = {name: self.get_parameter(name).value for name in config.SCHEMA}
         try:
             self._params: CatapultParams = config.build(self._flat)
@@ -181,8 +191,12 @@ class CatapultNode(Node):
                 key.check(self.get_parameter(key.name).value)
             for spec in self._plugin_specs.values():
                 check_plugin_value(spec, self.get_parameter(spec.name).value)
-        except ConfigError as exc:
+            self._fault_cfg = FaultConfig.from_values({fk.name: self.get_parameter(fk.name).value for fk in FAULT_KEYS})
+        except (ConfigError, FaultError) as exc:
             raise StartupError(str(exc)) from None
+        cfg = self._fault_cfg
+        self._sensor_setting = (cfg.pressure_sensor, cfg.pressure_noise_std, cfg.seed)
+        self._sensor = PressureSensor(*self._sensor_setting)
         self._read_node_keys()
         self._time_scale = float(self.get_parameter("time_scale").value)
         if self._time_scale != 1.0 and self.get_parameter("use_sim_time").value:
@@ -235,7 +249,9 @@ class CatapultNode(Node):
                     NODE_KEY[p.name].check(p.value)
                 elif p.name in self._plugin_specs:
                     check_plugin_value(self._plugin_specs[p.name], p.value)
-            except ConfigError as exc:
+                elif p.name.startswith("fault."):
+                    check_fault(p.name, p.value)
+            except (ConfigError, FaultError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         if physics:
             try:
@@ -267,6 +283,8 @@ class CatapultNode(Node):
         self._read_node_keys()
         if self._physics_dt != old_dt:
             self._schedule = self._new_schedule()
+        if any(name.startswith("fault.") for name in names):
+            self._apply_faults()
         changed = {name: self.get_parameter(name).value for name in names if name in self._plugin_specs}
         if changed:
             for obs in self._observers:
@@ -274,6 +292,28 @@ class CatapultNode(Node):
                 if reconfigure is not None:
                     self._call(obs, "reconfigure", reconfigure, changed)
         self.get_logger().info("parameters set: " + ", ".join(f"{p.name}={p.value!r}" for p in parameters))
+
+    def _apply_faults(self) -> None:
+        """Take the ``fault.*`` parameters into use; tell the observers of each newly switched on."""
+        old = dict(self._fault_cfg.active())
+        cfg = FaultConfig.from_values({fk.name: self.get_parameter(fk.name).value for fk in FAULT_KEYS})
+        self._fault_cfg = cfg
+        sensor = (cfg.pressure_sensor, cfg.pressure_noise_std, cfg.seed)
+        if sensor != self._sensor_setting:  # the noise restarts from the seed only when the sensor changes
+            self._sensor.configure(*sensor)
+            self._sensor_setting = sensor
+        now = self.now_ns()
+        for name, text in cfg.active():
+            if old.get(name) != text:
+                self.get_logger().warn(f"fault injected: {name}: {text}")
+                self._notify("on_fault", name, f"injected: {text}", now)
+
+    def launch_params(self) -> CatapultParams:
+        """The physics of the next launch: the parameters with the worn seal of fault.piston_gap."""
+        gap = self._fault_cfg.piston_gap
+        if gap > self._params.cylinder.piston_gap:
+            return config.build({**self._flat, "cylinder.piston_gap": gap})
+        return self._params
 
     # --- clock --------------------------------------------------------------------------
     def _setup_clock(self) -> None:
@@ -360,7 +400,8 @@ class CatapultNode(Node):
         elif command == "arm" and self._sm.allowed("arm"):
             result = self._arm(now)
         elif self._sm.allowed(command):
-            result = self._sm.command(command, detail=f"from {source}")
+            guard = self._clear_fault_guard if command == "clear_fault" else None
+            result = self._sm.command(command, guard=guard, detail=f"from {source}")
             if result.accepted:
                 self._after_command(command, now)
         else:
@@ -373,6 +414,23 @@ class CatapultNode(Node):
         self._notify("on_command", command, source, result, now)
         return result
 
+    def _clear_fault_guard(self) -> str | None:
+        """Why FAULT cannot be left yet: the injected fault that caused it is still switched on."""
+        cause, cfg = self._fault_cause, self._fault_cfg
+        still = {
+            "fault.valve_stuck_closed": cfg.valve_stuck_closed,
+            "fault.lock_release_fails": cfg.lock_release_fails,
+            "fault.cable_break_at": cfg.cable_break_at > 0.0,
+            "fault.uav_hang_up": cfg.uav_hang_up,
+        }.get(cause, False)
+        if cause == "fault.compressor_flow_factor":
+            nominal = charge_for(self._params, self._free_air_flow).duration
+            flow = self._free_air_flow * cfg.compressor_flow_factor
+            still = flow <= 0.0 or charge_for(self._params, flow).duration >= charge_timeout(nominal)
+        if still:
+            return f"the cause is still present ({cause} = {self.get_parameter(cause).value!r}); set it back to its default first"
+        return None
+
     def _arm(self, now: int) -> CommandResult:
         prediction, reason = self.predict()
         self._publish_prediction(prediction, reason, now)
@@ -381,10 +439,16 @@ class CatapultNode(Node):
         self._launch_number += 1
         self._last_result = None
         self._launch_open = True
-        self._notify("on_arm", self._params, prediction, self._launch_number, now)
-        self._charge = charge_for(self._params, self._free_air_flow, start_pressure=self._pressure)
+        self._notify("on_arm", self._launch_params, prediction, self._launch_number, now)
+        faults = self._launch_faults = self._fault_cfg
+        for name, text in faults.active():  # into this launch's log and to the ground station
+            self._notify("on_fault", name, f"active: {text}", now)
+        nominal = charge_for(self._params, self._free_air_flow, start_pressure=self._pressure)
+        self._charge_timeout_s = charge_timeout(nominal.duration)
+        flow = self._free_air_flow * faults.compressor_flow_factor
+        self._charge = charge_for(self._params, flow, start_pressure=self._pressure) if flow > 0.0 else None
         self._charge_start_ns = now
-        return self._sm.command("arm", detail=f"launch {self._launch_number}, charge {self._charge.duration:.1f} s")
+        return self._sm.command("arm", detail=f"launch {self._launch_number}, charge {nominal.duration:.1f} s")
 
     def _after_command(self, command: str, now: int) -> None:
         if command == "release":
@@ -408,6 +472,9 @@ class CatapultNode(Node):
         self._pressure = self._params.environment.ambient_pressure
         self._temperature = self._params.environment.temperature
         self._faults = []
+        self._fault_cause = None
+        self._lock_stuck_since = None
+        self._charge_timeout_s = math.inf
 
     def predict(self) -> tuple[LaunchResult, str | None]:
         """The offline prediction of the armed launch, and the reason to refuse it (None: fine).
@@ -415,7 +482,7 @@ class CatapultNode(Node):
         Steps a LaunchStepper only to separation (~450 steps, ~10 ms) — everything the
         arm checks need is known by then — so the service answers without stalling the loop.
         """
-        p = self._params
+        p = self._launch_params = self.launch_params()
         stepper = LaunchStepper(p, self._physics_dt)
         limit = round(p.solver.t_max / self._physics_dt)
         for _ in range(limit):
@@ -441,12 +508,17 @@ class CatapultNode(Node):
 
     def _release(self, now: int) -> None:
         self._charge = None
-        self._stepper = LaunchStepper(self._params, self._physics_dt)
-        self._schedule.start(now)
         self._separation_sent = False
         self._first_motion_sent = False
         self._end_stop_reported = False
+        self._cable_break_reported = False
         self._notify("on_release", now)
+        if self._launch_faults.lock_release_fails:  # accepted, but the locks hold: no physics runs
+            self._stepper = None
+            self._lock_stuck_since = now
+            return
+        self._stepper = LaunchStepper(self._launch_params, self._physics_dt, faults=self._launch_faults.physics())
+        self._schedule.start(now)
 
     # --- state --------------------------------------------------------------------------
     def _on_transition(self, t: Transition) -> None:
@@ -464,6 +536,8 @@ class CatapultNode(Node):
         self._end_launch("fault", self._stepper.result() if self._stepper is not None else None, now)
         self._schedule.stop()
         self._charge = None
+        self._lock_stuck_since = None
+        self._charge_timeout_s = math.inf
 
     # --- the twin thread ----------------------------------------------------------------
     def start(self) -> None:
@@ -562,14 +636,28 @@ class CatapultNode(Node):
 
     def _tick(self) -> None:
         state = self._sm.state
-        if state == CHARGING and self._charge is not None:
+        if state == CHARGING:
             now = self.now_ns()
             elapsed = (now - self._charge_start_ns) * 1e-9
-            self._pressure = self._charge.pressure(elapsed)
-            if self._charge.done(elapsed):
-                self._pressure = self._charge.target_pressure
-                self._charge = None
-                self._sm.event("charged", f"{self._params.receiver.charge_pressure_gauge:g} Pa gauge")
+            if self._charge is not None:
+                self._pressure = self._charge.pressure(elapsed)
+                if self._charge.done(elapsed) and not self._launch_faults.valve_stuck_closed:
+                    self._pressure = self._charge.target_pressure
+                    self._charge = None
+                    self._sm.event("charged", f"{self._params.receiver.charge_pressure_gauge:g} Pa gauge")
+                    return
+            if elapsed >= self._charge_timeout_s:
+                self._charge_timed_out(elapsed, now)
+        elif state == LAUNCHING and self._lock_stuck_since is not None:
+            now = self.now_ns()
+            if (now - self._lock_stuck_since) * 1e-9 >= LOCK_RELEASE_TIMEOUT:
+                self._lock_stuck_since = None
+                self._fault_cause = "fault.lock_release_fails"
+                self._fault(
+                    "lock_release_fails",
+                    f"trolley locks did not release: no trolley motion within {LOCK_RELEASE_TIMEOUT:g} s of release",
+                    now,
+                )
         elif state in (LAUNCHING, BRAKING) and self._stepper is not None:
             self._run_due_steps()
         if "clock" in self._pubs:
@@ -577,6 +665,21 @@ class CatapultNode(Node):
             if now - self._last_clock_ns >= CLOCK_PERIOD * 1e9 * self._time_scale * 0.9:
                 self._last_clock_ns = now
                 self._publish("clock", ClockMsg(clock=_stamp(now)), now)
+
+    def _charge_timed_out(self, elapsed: float, now: int) -> None:
+        gauge = self._pressure - self._params.environment.ambient_pressure
+        faults = self._launch_faults
+        if faults.valve_stuck_closed:
+            self._fault_cause = "fault.valve_stuck_closed"
+            why = "receiver valve stuck closed (fault.valve_stuck_closed): the cylinder did not pressurise"
+        else:
+            self._fault_cause = "fault.compressor_flow_factor"
+            why = f"compressor at {faults.compressor_flow_factor * 100:.0f} % flow (fault.compressor_flow_factor)"
+        self._fault(
+            "charge_timeout",
+            f"ARMED not reached within {self._charge_timeout_s:.2f} s of arm ({why}); receiver at {gauge:.0f} Pa gauge after {elapsed:.2f} s",
+            now,
+        )
 
     def _run_due_steps(self) -> None:
         schedule, stepper = self._schedule, self._stepper
@@ -599,6 +702,16 @@ class CatapultNode(Node):
                 self._end_stop_reported = True
                 es = stepper.end_stop
                 self._fault("end_stop", f"piston left its stroke at t = {es.t:.4f} s (x_p = {es.x_p:.3f} m, v_p = {es.v_p:.2f} m/s)", stamp)
+                return
+            if stepper.cable_break is not None and not self._cable_break_reported:
+                self._cable_break_reported = True
+                brk = stepper.cable_break
+                self._fault_cause = "fault.cable_break_at"
+                self._fault(
+                    "cable_break",
+                    f"cable parted at {brk.s:.3f} m of trolley travel (t = {brk.t:.4f} s, v = {brk.v:.2f} m/s): no launch",
+                    self._schedule.stamp_ns(brk.t),
+                )
                 return
             if stepper.separation is not None and not self._separation_sent:
                 self._separated()
@@ -623,6 +736,14 @@ class CatapultNode(Node):
         stepper = self._stepper
         result = stepper.result()
         self._last_result = result
+        if stepper.separation is None and self._launch_faults.uav_hang_up:
+            self._fault_cause = "fault.uav_hang_up"
+            self._fault(
+                "uav_hang_up",
+                f"the UAV did not leave the trolley: no takeoff; both stopped at {stepper.sample.d.s:.3f} m travel, t = {stepper.t:.3f} s",
+                stamp,
+            )
+            return
         if stepper.separation is None:
             self._fault("no_separation", f"the UAV did not leave the trolley within solver.t_max = {self._params.solver.t_max:g} s", stamp)
             return
@@ -671,9 +792,11 @@ class CatapultNode(Node):
         else:
             js.position = js.velocity = js.effort = [0.0, 0.0]
         self._publish("joint_states", js, stamp_ns)
-        fp.header.stamp = stamp
-        fp.fluid_pressure = float(self._pressure)
-        self._publish("pressure", fp, stamp_ns)
+        shown = self._sensor.read(float(self._pressure))
+        if shown is not None:  # dropout: no message at all
+            fp.header.stamp = stamp
+            fp.fluid_pressure = float(shown)
+            self._publish("pressure", fp, stamp_ns)
         tm.header.stamp = stamp
         tm.temperature = float(self._temperature - KELVIN)
         self._publish("temperature", tm, stamp_ns)
@@ -774,7 +897,17 @@ class CatapultNode(Node):
                 KeyValue(key="internal_errors", value=str(self._internal_errors)),
             ],
         )
-        msg = DiagnosticArray(status=[state, cfg, loop])
+        active = self._fault_cfg.active()
+        in_fault = st == FAULT
+        faults = DiagnosticStatus(
+            name=f"{name}: faults",
+            hardware_id=self.get_name(),
+            level=DiagnosticStatus.ERROR if in_fault else (DiagnosticStatus.WARN if active else DiagnosticStatus.OK),
+            message="; ".join([*self._faults, *(text for _, text in active)]) if (in_fault or active) else "no faults",
+            values=[KeyValue(key=k, value=text) for k, text in active]
+            + [KeyValue(key="cause", value=self._fault_cause or "none")],
+        )
+        msg = DiagnosticArray(status=[state, cfg, loop, faults])
         for obs in self._observers:
             entries = self._call(obs, "diagnostics", obs.diagnostics) or []
             msg.status += [_entry(e, self.get_name()) for e in entries]

@@ -120,6 +120,21 @@ def node_descriptor(key: NodeKey) -> ParameterDescriptor:
     return desc
 
 
+def fault_descriptor(key) -> ParameterDescriptor:
+    """Descriptor of a ``fault.*`` key (faults.FAULT_KEYS): settable in any state."""
+    text = key.description
+    if key.choices:
+        text += f"; one of {' | '.join(key.choices)}"
+    desc = ParameterDescriptor(name=key.name, description=f"{text}; settable {ANY_STATE}")
+    if isinstance(key.default, bool):
+        return desc
+    if isinstance(key.default, int):
+        desc.integer_range = [IntegerRange(from_value=int(key.lo), to_value=int(key.hi), step=1)]
+    elif isinstance(key.default, float):
+        desc.floating_point_range = [FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)]
+    return desc
+
+
 def plugin_descriptor(spec) -> ParameterDescriptor:
     """Descriptor of a plug-in's ParamSpec (observers.ParamSpec)."""
     text = spec.description
@@ -169,7 +184,25 @@ def markdown_tables() -> str:
     ]
     for k in NODE_KEYS:
         lines.append(f"| `{k.name}` | {k.unit} | {k.default!r} | {k.range_text()} | {k.settable} | {k.doc} |")
+    from .faults import FAULT_KEYS
     from .observers import PLUGINS, load_plugins
+
+    lines += [
+        "",
+        "Fault injection (`fault.*`; msg_docs/faults.md tells what each does):",
+        "",
+        "| name | default | range | when settable | meaning (unit) |",
+        "|---|---|---|---|---|",
+    ]
+    for fk in FAULT_KEYS:
+        if fk.choices:
+            allowed = "one of " + " \\| ".join(fk.choices)
+        elif isinstance(fk.default, bool):
+            allowed = "true \\| false"
+        else:
+            allowed = f"[{fk.lo:g}, {fk.hi:g}]"
+        default = str(fk.default).lower() if isinstance(fk.default, bool) else f"`{fk.default!r}`"
+        lines.append(f"| `{fk.name}` | {default} | {allowed} | {ANY_STATE} | {cell(fk.description)} |")
 
     lines += [
         "",
