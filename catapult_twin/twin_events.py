@@ -1,7 +1,7 @@
 """What the twin tells its I/O modules, and how they ask it to act. ROS-free.
 
 The node owns timing, the state machine and the ROS interfaces; the MAVLink link and
-the MCAP launch log are *observers*: the node calls these methods (in its executor
+the MCAP launch log are *observers*: the node calls these methods (from its one twin
 thread, never concurrently) and they must return quickly. Times are the node clock in
 integer nanoseconds (``stamp_ns``), the same clock the ROS messages are stamped with.
 """
