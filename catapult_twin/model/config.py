@@ -83,6 +83,7 @@ class Key:
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(self.name, value, f"must be a number in {self.range_text()}")
+        given = value  # an int key's error shows the value as given (int(1e300) would print 300 digits)
         if self.type is int:
             if isinstance(value, float) and not value.is_integer():
                 raise ConfigError(self.name, value, f"must be a whole number in {self.range_text()}")
@@ -91,10 +92,11 @@ class Key:
             value = float(value)
             if not math.isfinite(value):
                 raise ConfigError(self.name, value, f"must be a finite number in {self.range_text()}")
+            given = value
         below = value <= self.lo if self.lo_open else value < self.lo
         above = value >= self.hi if self.hi_open else value > self.hi
         if below or above:
-            raise ConfigError(self.name, value, f"out of range, allowed {self.range_text()}")
+            raise ConfigError(self.name, given, f"out of range, allowed {self.range_text()}")
         return value
 
 
