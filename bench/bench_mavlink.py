@@ -2,14 +2,17 @@
 
 Issue 4's goal: < 5 ms median, < 20 ms p99 over 50 launches at time_scale 1.
 
-Mode ``observer`` (default): the MAVLink link driven by a real-time stepper loop in this
+Arrival = the kernel's receive stamp of the datagram at the ground station's socket
+(SO_TIMESTAMPNS; CLOCK_REALTIME like the node clock at time_scale 1), so the figure does
+not include the listener process's own scheduling; the time it had parsed the packet is
+shown too. The ground station is a pymavlink process (test/mavlink_gcs.py).
+
+Mode ``observer``: the MAVLink link driven by a real-time stepper loop in this
 process, as the node drives it — a 1 ms tick that runs every physics step due on the
 wall clock (CLOCK_REALTIME, which is the node clock at time_scale 1), stamps samples at
 release + t and calls ``on_separation`` with the separation instant located inside its
-step; ``poll()`` every 10 ms. The ground station is a pymavlink process (test/mavlink_gcs.py)
-that stamps each packet with ``time.time_ns()`` on arrival. Latency = arrival - separation
-instant, split into detection (the step holding the separation runs after its end, up to
-one tick) and send -> arrival.
+step; ``poll()`` every 10 ms. Latency is split into detection (the step holding the
+separation runs after that step's end: up to one tick, plus scheduling) and send -> arrival.
 
 Mode ``node``: the real node process (``python -m catapult_twin sim`` at time_scale 1)
 with its MAVLink link to the ground-station process; each launch is commanded over
@@ -19,7 +22,9 @@ clock, which at time_scale 1 is CLOCK_REALTIME like the GCS's arrival stamps). T
 50 launches short, ``solver.t_max`` is 1 s (the launch ends 1 s after release instead of
 at settling) and the compressor is fast; neither changes the path to separation.
 
-    .venv/bin/python bench/bench_mavlink.py [--launches 50] [--mode observer|node|both] [--root DIR]
+Default: both modes (node mode only where ``catapult_twin.node`` exists).
+
+    .venv/bin/python bench/bench_mavlink.py [--launches 50] [--mode observer|node|both] [--node-arg K:=V]
 """
 
 from __future__ import annotations
@@ -106,12 +111,12 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
     finally:
         link.close()
         gcs.stop()
-    arrivals = {}
+    arrivals, parsed = {}, {}
     by_boot = {(s - boot) // 1_000_000: n for n, s in sep_stamps.items()}
     for r in gcs.of("NAMED_VALUE_FLOAT"):
         n = by_boot.get(r["time_boot_ms"])
         if n is not None and n not in arrivals:
-            arrivals[n] = r["_t_ns"]
+            arrivals[n], parsed[n] = r["_t_kernel_ns"], r["_t_ns"]
     got = sorted(arrivals)
     if len(got) != launches:
         print(f"warning: {launches - len(got)} LAUNCH_SPD packets missing", file=sys.stderr)
@@ -119,12 +124,14 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
         "total": np.array([(arrivals[n] - sep_stamps[n]) * 1e-6 for n in got]),
         "detection": np.array([(send_stamps[n] - sep_stamps[n]) * 1e-6 for n in got]),
         "transport": np.array([(arrivals[n] - send_stamps[n]) * 1e-6 for n in got]),
+        "parsed": np.array([(parsed[n] - sep_stamps[n]) * 1e-6 for n in got]),
     }
 
 
-def run_node(launches: int, root: str) -> dict[str, np.ndarray]:
+def run_node(launches: int, root: str, extra_args: list[str]) -> dict[str, np.ndarray]:
     import signal
     import subprocess
+    import tempfile
 
     from conftest import ros_environment
 
@@ -141,11 +148,11 @@ def run_node(launches: int, root: str) -> dict[str, np.ndarray]:
     port = free_udp_port()
     gcs = Gcs(f"udpin:127.0.0.1:{port}")
     gcs.wait_ready()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "catapult_twin", "sim", "--ros-args", "-p", f"mavlink.url:=udpout:127.0.0.1:{port}",
-         "-p", "compressor.free_air_flow:=10.0", "-p", "solver.t_max:=1.0", "-p", "time_scale:=1.0"],
-        cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
+    logs = tempfile.TemporaryDirectory(prefix="bench_mavlink_logs_")  # the MCAP launch logs go here, not to ~/.ros
+    argv = [sys.executable, "-m", "catapult_twin", "sim", "--ros-args", "-p", f"mavlink.url:=udpout:127.0.0.1:{port}",
+            "-p", "compressor.free_air_flow:=10.0", "-p", "solver.t_max:=1.0", "-p", "time_scale:=1.0",
+            "-p", f"log.directory:={logs.name}", *extra_args]
+    proc = subprocess.Popen(argv, cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node("bench_mavlink")
     reports: list[int] = []
@@ -161,10 +168,10 @@ def run_node(launches: int, root: str) -> dict[str, np.ndarray]:
         while not until():
             if time.monotonic() > deadline or proc.poll() is not None:
                 raise RuntimeError(f"node bench: no {what} (node exit status {proc.poll()})")
-            gcs.drain(wait=0.002)
+            gcs.drain(wait=0.01)  # blocks on the queue: the bench must not steal the node's CPU
             rclpy.spin_once(node, timeout_sec=0.0)
 
-    sep_ns, arrive_ns = [], []
+    sep_ns, arrive_ns, parsed_ns = [], [], []
     try:
         wait(lambda: gcs.of("HEARTBEAT"), "heartbeat", 60.0)
         wait(lambda: reset.service_is_ready(), "reset service", 60.0)
@@ -177,7 +184,8 @@ def run_node(launches: int, root: str) -> dict[str, np.ndarray]:
             gcs.command_long(1, 1, mav2.MAV_CMD_NAV_TAKEOFF)
             wait(lambda n=n_nvf: len(gcs.of("NAMED_VALUE_FLOAT")) > n, "LAUNCH_SPD")
             wait(lambda n=n_rep: len(reports) > n, "launch report")
-            arrive_ns.append(gcs.of("NAMED_VALUE_FLOAT")[-1]["_t_ns"])
+            arrive_ns.append(gcs.of("NAMED_VALUE_FLOAT")[-1]["_t_kernel_ns"])
+            parsed_ns.append(gcs.of("NAMED_VALUE_FLOAT")[-1]["_t_ns"])
             sep_ns.append(reports[-1])
             future = reset.call_async(Trigger.Request())
             wait(lambda f=future: f.done(), "reset")
@@ -190,22 +198,29 @@ def run_node(launches: int, root: str) -> dict[str, np.ndarray]:
         except subprocess.TimeoutExpired:
             proc.kill()
         gcs.stop()
-    total = (np.array(arrive_ns) - np.array(sep_ns)) * 1e-6
-    return {"total": total, "detection": np.array([]), "transport": np.array([])}
+        logs.cleanup()
+    sep = np.array(sep_ns)
+    return {
+        "total": (np.array(arrive_ns) - sep) * 1e-6,
+        "detection": np.array([]),
+        "transport": np.array([]),
+        "parsed": (np.array(parsed_ns) - sep) * 1e-6,
+    }
 
 
 def table(results: dict[str, np.ndarray], title: str) -> str:
-    lines = [title, f"{'latency (ms)':<40} {'n':>4} {'median':>8} {'p99':>8} {'max':>8}"]
+    lines = [title, f"{'latency (ms)':<42} {'n':>4} {'median':>8} {'p99':>8} {'max':>8}"]
     names = {
-        "total": "separation -> LAUNCH_SPD at GCS",
+        "total": "separation -> LAUNCH_SPD at GCS socket",
         "detection": "  separation -> on_separation (step)",
-        "transport": "  on_separation -> arrival (send+UDP)",
+        "transport": "  on_separation -> at GCS socket",
+        "parsed": "separation -> parsed by the GCS process",
     }
     for key, label in names.items():
         a = results[key]
         if a.size:
-            lines.append(f"{label:<40} {a.size:>4} {np.median(a):>8.3f} {np.percentile(a, 99):>8.3f} {a.max():>8.3f}")
-    lines.append("goal: median < 5 ms, p99 < 20 ms")
+            lines.append(f"{label:<42} {a.size:>4} {np.median(a):>8.3f} {np.percentile(a, 99):>8.3f} {a.max():>8.3f}")
+    lines.append("goal: median < 5 ms, p99 < 20 ms (first row). 'At GCS socket' = kernel receive stamp (SO_TIMESTAMPNS)")
     return "\n".join(lines)
 
 
@@ -214,6 +229,7 @@ def main(argv=None) -> int:
     ap.add_argument("--launches", type=int, default=50)
     ap.add_argument("--mode", choices=("observer", "node", "both"), default="both")
     ap.add_argument("--root", default=ROOT, help="package tree the node process runs from (default: this worktree)")
+    ap.add_argument("--node-arg", action="append", default=[], help="extra node parameter, e.g. --node-arg log.enabled:=false")
     args = ap.parse_args(argv)
     if args.mode in ("observer", "both"):
         res = run_observer(args.launches)
@@ -224,8 +240,10 @@ def main(argv=None) -> int:
         except ImportError:
             print("node mode skipped: catapult_twin.node is not on this branch")
             return 0
-        res = run_node(args.launches, args.root)
-        print(table(res, f"MAVLink takeoff-event latency, real node process over UDP loopback, {args.launches} launches, time_scale 1"))
+        extra = [x for a in args.node_arg for x in ("-p", a)]
+        res = run_node(args.launches, args.root, extra)
+        note = f" ({', '.join(args.node_arg)})" if args.node_arg else ""
+        print(table(res, f"MAVLink takeoff-event latency, real node process over UDP loopback{note}, {args.launches} launches, time_scale 1"))
     return 0
 
 

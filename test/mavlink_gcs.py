@@ -16,6 +16,8 @@ from typing import Any
 #: Our ground station's ids (MAVLink: 255 is the usual GCS system id, 190 = MAV_COMP_ID_MISSIONPLANNER).
 GCS_SYSTEM = 255
 GCS_COMPONENT = 190
+#: Linux SO_TIMESTAMPNS (= SCM_TIMESTAMPNS; asm-generic/socket.h), missing from Python 3.11's socket module.
+SO_TIMESTAMPNS = getattr(__import__("socket"), "SO_TIMESTAMPNS", 35)
 
 
 def _child(url: str, key: bytes | None, heartbeat: bool, out_q, cmd_q) -> None:  # runs in the child
@@ -32,6 +34,12 @@ def _child(url: str, key: bytes | None, heartbeat: bool, out_q, cmd_q) -> None: 
             time.sleep(0.05)
     if key is not None:
         conn.setup_signing(key, sign_outgoing=True)
+    kernel_stamps = url.startswith("udpin:")
+    if kernel_stamps:
+        import socket
+
+        conn.port.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        conn.port.setblocking(False)
     out_q.put({"type": "_READY"})
     next_hb = 0.0
     while True:
@@ -57,6 +65,10 @@ def _child(url: str, key: bytes | None, heartbeat: bool, out_q, cmd_q) -> None: 
         if heartbeat and now >= next_hb:
             conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             next_hb = now + 1.0
+        if kernel_stamps:
+            for msg, t_ns, t_kernel in _recv_udp_stamped(conn):
+                _put(out_q, msg, t_ns, t_kernel)
+            continue
         try:
             msg = conn.recv_msg()
         except Exception as exc:  # a tcp peer going away
@@ -66,15 +78,44 @@ def _child(url: str, key: bytes | None, heartbeat: bool, out_q, cmd_q) -> None: 
         if msg is None:
             conn.select(0.001)
             continue
-        t_ns = time.time_ns()
-        if msg.get_type() == "BAD_DATA":
-            continue
-        rec = msg.to_dict()
-        rec["type"] = msg.get_type()
-        rec["_t_ns"] = t_ns
-        rec["_signed"] = bool(msg.get_signed())
-        rec["_src"] = (msg.get_srcSystem(), msg.get_srcComponent())
-        out_q.put(rec)
+        _put(out_q, msg, time.time_ns(), None)
+
+
+def _put(out_q, msg, t_ns: int, t_kernel: int | None) -> None:
+    if msg.get_type() == "BAD_DATA":
+        return
+    rec = msg.to_dict()
+    rec["type"] = msg.get_type()
+    rec["_t_ns"] = t_ns  #: wall clock when this process had parsed it
+    rec["_t_kernel_ns"] = t_kernel  #: kernel receive time of the datagram (SO_TIMESTAMPNS), UDP in only
+    rec["_signed"] = bool(msg.get_signed())
+    rec["_src"] = (msg.get_srcSystem(), msg.get_srcComponent())
+    out_q.put(rec)
+
+
+def _recv_udp_stamped(conn):
+    """Datagrams of a mavutil ``udpin`` connection with their kernel arrival stamps, parsed by pymavlink."""
+    import select
+    import socket
+    import struct
+
+    sock = conn.port
+    ready, _, _ = select.select([sock], [], [], 0.001)
+    if not ready:
+        return []
+    try:
+        data, ancdata, _, addr = sock.recvmsg(65536, 256)
+    except BlockingIOError:
+        return []
+    t_ns = time.time_ns()
+    t_kernel = None
+    for level, kind, payload in ancdata:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+            sec, nsec = struct.unpack("qq", payload[:16])
+            t_kernel = sec * 1_000_000_000 + nsec
+    conn.clients.add(addr)  # what mavudp.recv() does, so replies go back to the sender
+    conn.clients_last_alive[addr] = time.time()
+    return [(m, t_ns, t_kernel) for m in conn.mav.parse_buffer(data) or []]
 
 
 class Gcs:
