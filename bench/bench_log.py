@@ -3,7 +3,7 @@
     .venv/bin/python bench/bench_log.py [--launches N] [--domain D]
 
 Side by side in one run:
-- a launch stepped at 1 kHz with the node's topic set published at 50 Hz, observers off
+- a launch stepped at 1 kHz with the node's topic set published at 200 Hz, observers off
   (baseline: physics + building the messages) and with the launch log on; the difference is
   the plug-in's CPU (all threads, including the closing worker), per launch and relative to
   the baseline;
@@ -11,7 +11,8 @@ Side by side in one run:
 - replay at rate 1 into a real subscriber (private ROS domain, localhost): reception time
   error against the recorded stamps (p50/p99/max), the replay's own publish lateness, and
   the host's time.sleep wake-up overshoot as the floor any replay on this machine sees.
-The node itself is not run here (see the report of issue 5 for the node measurement).
+- the real node (when ``catapult_twin.node`` is on the branch): its process CPU from release
+  to LAUNCHED with ``log.enabled`` false and true, interleaved (test/node_process.py).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from catapult_twin.observers import ObserverContext  # noqa: E402
 
 #: Node clock at release, ns.
 T0 = 1_765_000_000_000_000_000
-PUBLISH_EVERY = 20  # steps: 50 Hz topics at a 1 kHz physics step
+PUBLISH_EVERY = 5  # steps: 200 Hz topics (the node's default publish_rate) at a 1 kHz physics step
 
 
 def node_topics():
@@ -132,13 +133,25 @@ def one_launch(log, params) -> tuple[float, int]:
     return time.process_time() - t_cpu, n
 
 
-def sleep_overshoot_ms(samples: int = 500) -> np.ndarray:
-    out = []
-    for _ in range(samples):
-        t = time.perf_counter()
-        time.sleep(0.001)
-        out.append((time.perf_counter() - t - 0.001) * 1e3)
-    return np.array(out)
+class SleepProbe:
+    """time.sleep(1 ms) wake-up overshoot, sampled on a thread while something else runs, ms."""
+
+    def __init__(self):
+        self.samples: list[float] = []
+        self._run = True
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _loop(self):
+        while self._run:
+            t = time.perf_counter()
+            time.sleep(0.001)
+            self.samples.append((time.perf_counter() - t - 0.001) * 1e3)
+
+    def stop(self) -> np.ndarray:
+        self._run = False
+        self._thread.join(timeout=2)
+        return np.array(self.samples)
 
 
 def replay_timing(path: Path, domain: int) -> dict[str, float]:
@@ -178,7 +191,9 @@ def replay_timing(path: Path, domain: int) -> dict[str, float]:
     th = threading.Thread(target=spin, daemon=True)
     th.start()
     cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), "--wait-for-subscribers", "15", "--delay", "0.5"]
+    probe = SleepProbe()  # the host's own wake-up delays over the same seconds
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    host = probe.stop()
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline and len(got) < len(expected):
         time.sleep(0.05)
@@ -206,13 +221,60 @@ def replay_timing(path: Path, domain: int) -> dict[str, float]:
     recv = np.array([p[1] for p in pairs], dtype=float)
     err = (recv - recv[0]) - (log_ns - log_ns[0])
     err = np.abs(err - np.median(err)) / 1e6
-    return {"n": len(pairs), "of": len(expected), "p50": float(np.percentile(err, 50)), "p99": float(np.percentile(err, 99)), "max": float(err.max())}
+    return {
+        "n": len(pairs),
+        "of": len(expected),
+        "p50": float(np.percentile(err, 50)),
+        "p99": float(np.percentile(err, 99)),
+        "max": float(err.max()),
+        "host": host,
+    }
+
+
+def node_launch_cpu(domain: int, log_on: bool, log_dir: Path) -> tuple[float, float]:
+    """(node CPU over one launch from release to LAUNCHED, s; that launch's wall time, s) of the real node."""
+    import psutil
+    from node_process import NodeProcess, RosClient
+    from std_msgs.msg import String
+
+    args = ["-p", f"log.enabled:={'true' if log_on else 'false'}", "-p", f"log.directory:={log_dir}", "-p", "compressor.free_air_flow:=10.0"]
+    with NodeProcess(domain, args) as twin, RosClient(domain, name="bench_client") as ros:
+        ros.subscribe_latched("/catapult/state", String)
+        ros.wait_for_service("/catapult/arm")
+        ros.wait_for_state("/catapult/state", "SAFE", 30)
+        assert ros.trigger("/catapult/arm").success
+        ros.wait_for_state("/catapult/state", "ARMED", 30)
+        proc = psutil.Process(twin.pid)
+        c0, w0 = sum(proc.cpu_times()[:2]), time.monotonic()
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 60)
+        c1, w1 = sum(proc.cpu_times()[:2]), time.monotonic()
+    return c1 - c0, w1 - w0
+
+
+def node_section(domain: int, runs: int) -> None:
+    try:
+        import catapult_twin.node  # noqa: F401
+    except ImportError:
+        print("node: catapult_twin.node is not on this branch: node CPU not measured")
+        return
+    on, off = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(runs):  # interleaved
+            off.append(node_launch_cpu(domain, False, Path(tmp) / f"off{i}"))
+            on.append(node_launch_cpu(domain, True, Path(tmp) / f"on{i}"))
+    cpu_off = statistics.median(c / w for c, w in off)
+    cpu_on = statistics.median(c / w for c, w in on)
+    print(f"{'node, release to LAUNCHED':34}{'CPU, % of a core':>20}{'launch wall, s':>16}{'vs log off':>14}")
+    print(f"{'log.enabled false':34}{cpu_off * 100:20.1f}{statistics.median(w for _, w in off):16.2f}{'':>14}")
+    print(f"{'log.enabled true':34}{cpu_on * 100:20.1f}{statistics.median(w for _, w in on):16.2f}{(cpu_on - cpu_off) / cpu_off * 100:13.1f}%")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--launches", type=int, default=3)
-    ap.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "47")) + 6)
+    ap.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "41")) + 6)
+    ap.add_argument("--node-runs", type=int, default=3, help="launches of the real node per setting (0: skip)")
     args = ap.parse_args()
     params = load(None)
     ctx = ObserverContext("catapult", "/", T0, time.time_ns, lambda c, s: None, None)
@@ -229,17 +291,19 @@ def main() -> int:
             (f,) = Path(f"{tmp}/run{i}").glob("*.mcap")
             sizes.append(f.stat().st_size)
         b, w = statistics.median(base), statistics.median(logged)
-        print(f"launch: {steps} physics steps (1 kHz), {len(node_topics()[0])} node topics at 50 Hz, median of {args.launches}")
+        print(f"launch: {steps} physics steps (1 kHz), {len(node_topics()[0])} node topics at {1000 // PUBLISH_EVERY} Hz, median of {args.launches}")
         print(f"{'':34}{'CPU per launch, s':>20}{'per step, us':>16}{'vs baseline':>14}")
         print(f"{'physics + messages (log off)':34}{b:20.3f}{b / steps * 1e6:16.1f}{'':>14}")
         print(f"{'physics + messages + launch log':34}{w:20.3f}{w / steps * 1e6:16.1f}{(w - b) / b * 100:13.1f}%")
         print(f"{'launch log alone':34}{w - b:20.3f}{(w - b) / steps * 1e6:16.1f}")
         print(f"bytes per launch: {statistics.median(sizes):,.0f} ({statistics.median(sizes) / steps:.0f} B per physics step)")
-        sl = sleep_overshoot_ms()
         timing = replay_timing(f, args.domain)
+        sl = timing["host"]
         print(f"{'replay at rate 1':34}{'p50, ms':>10}{'p99, ms':>10}{'max, ms':>10}")
         print(f"{'reception error (' + str(timing['n']) + ' msgs)':34}{timing['p50']:10.3f}{timing['p99']:10.3f}{timing['max']:10.3f}")
-        print(f"{'host: time.sleep(1 ms) overshoot':34}{np.percentile(sl, 50):10.3f}{np.percentile(sl, 99):10.3f}{sl.max():10.3f}")
+        print(f"{'host: sleep(1 ms) overshoot, same s':34}{np.percentile(sl, 50):10.3f}{np.percentile(sl, 99):10.3f}{sl.max():10.3f}")
+        if args.node_runs > 0:
+            node_section(args.domain + 1, args.node_runs)
         print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     return 0
 

@@ -43,7 +43,11 @@ from .twin_events import DiagnosticEntry, TwinObserver
 
 #: ROS parameters of the plug-in (msg_docs/parameters.md).
 PARAMETERS = (
-    ParamSpec("log.directory", "~/.ros/catapult_twin/launches", "directory of the launch logs, one MCAP file per launch (~ expanded)"),
+    ParamSpec(
+        "log.directory",
+        "~/.ros/catapult_twin/launches",
+        "directory of the launch logs, one MCAP file per launch (~/.ros follows ROS_HOME; ~ expanded)",
+    ),
     ParamSpec("log.enabled", True, "record every launch (arm to settled/abort) to an MCAP file"),
     ParamSpec("log.max_files", 0, "keep at most this many launch files, removing the oldest; 0 = keep all", lo=0, hi=1_000_000),
 )
@@ -99,8 +103,12 @@ class _LaunchFile:
     def __init__(self, final: Path, node: str, stamp_ns: int):
         self.final = final
         self.part = final.with_name(final.name[: -len(log_files.SUFFIX)] + log_files.PART_SUFFIX)
-        self.stream = open(self.part, "xb")
+        # Locked before it appears as .part (created under another name, then renamed), so the
+        # salvage of a starting node (log_salvage) can tell a live recording from a dead one.
+        fresh = self.part.with_name(self.part.name + ".new")
+        self.stream = open(fresh, "xb")
         fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
+        os.rename(fresh, self.part)
         self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
@@ -240,12 +248,13 @@ class LaunchLog(TwinObserver):
                 pass
 
     def diagnostics(self) -> list[DiagnosticEntry]:
+        lf = self._file  # one read: the hooks may swap it meanwhile
         with self._lock:
             values = {
                 "directory": str(self.settings.directory),
                 "enabled": str(self.settings.enabled).lower(),
                 "max_files": str(self.settings.max_files),
-                "recording": self._file.part.name if self._file else "",
+                "recording": lf.part.name if lf is not None else "",
                 "last_file": self._last_file,
                 "files_written": str(self._files_written),
                 "failures": str(self._failures),
@@ -356,7 +365,7 @@ class LaunchLog(TwinObserver):
             self.physics_topic,
             physics_channel.TYPE_NAME,
             physics_channel.schema_text(),
-            {"offered_qos_profiles": "", physics_channel.LOG_ONLY_KEY: "true"},
+            {"offered_qos_profiles": "", "topic_type_hash": "", physics_channel.LOG_ONLY_KEY: "true"},
         )
         lf.topics[self.physics_topic] = _Topic(self.physics_topic, physics_channel.TYPE_NAME, "", False)
         for t in self._topics.values():
@@ -373,9 +382,7 @@ class LaunchLog(TwinObserver):
         if lf is None:
             return
         try:
-            values = physics_channel.sample_values(sample)
-            data = lf.physics.encode(stamp_ns, values, physics_channel.PHASES.get(sample.phase, 255))
-            lf.write(self.physics_topic, data, stamp_ns, stamp_ns)
+            lf.write(self.physics_topic, lf.physics.encode_sample(sample, stamp_ns), stamp_ns, stamp_ns)
         except OSError as exc:
             self._fail("writing the physics channel", exc)
         except Exception as exc:
@@ -551,7 +558,15 @@ def settings_from(values: dict[str, Any]) -> LogSettings:
     max_files = int(merged["log.max_files"])
     if max_files < 0:
         raise ValueError(f"log.max_files = {max_files}: must be >= 0 (0 keeps all)")
-    return LogSettings(Path(os.path.expanduser(str(merged["log.directory"]))), bool(merged["log.enabled"]), max_files)
+    return LogSettings(expand_directory(str(merged["log.directory"])), bool(merged["log.enabled"]), max_files)
+
+
+def expand_directory(text: str) -> Path:
+    """``log.directory`` as a path: a leading ``~/.ros`` follows ROS_HOME (the ROS 2 convention), then ``~``."""
+    ros_home = os.environ.get("ROS_HOME")
+    if ros_home and (text == "~/.ros" or text.startswith("~/.ros/")):
+        text = ros_home + text[len("~/.ros") :]
+    return Path(os.path.expanduser(text))
 
 
 def create(values: dict[str, Any], context: ObserverContext) -> LaunchLog:

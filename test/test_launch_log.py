@@ -101,9 +101,10 @@ def test_physics_channel_has_every_step_exactly(full_launch):
         assert t == ns
         assert d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec == ns
         assert d.header.frame_id == "catapult"
-        assert d.t == sample.t and d.s == sample.d.s and d.v == sample.d.v and d.a == sample.d.a
-        assert d.p == sample.d.p and d.temperature == sample.d.T and d.beta == sample.d.beta
-        assert d.a_p == sample.d.a_p and d.uav_accel == sample.d.uav_accel and d.gas_work == sample.gas_work
+        for name, _unit, _doc in physics_channel.FIELDS:
+            want = {"t": sample.t, "temperature": sample.d.T, "leaked_air_mass": sample.leaked, "gas_work": sample.gas_work}
+            expected = want[name] if name in want else getattr(sample.d, name)
+            assert getattr(d, name) == expected, name
         assert d.phase == {"attached": 0, "free": 1, "settled": 2}[sample.phase]
 
 
@@ -418,7 +419,7 @@ def test_bad_input_never_raises_out_of_a_hook(tmp_path):
     assert len(finished(tmp_path)) == 1
 
 
-def test_parameters_contract():
+def test_parameters_contract(monkeypatch):
     names = {p.name: p for p in launch_log.PARAMETERS}
     assert names["log.directory"].default == "~/.ros/catapult_twin/launches"
     assert names["log.enabled"].default is True
@@ -426,7 +427,14 @@ def test_parameters_contract():
     assert "catapult_twin.launch_log" in __import__("catapult_twin.observers", fromlist=["PLUGINS"]).PLUGINS
     with pytest.raises(ValueError, match=r"log\.max_files = -1"):
         launch_log.settings_from({"log.max_files": -1})
+    monkeypatch.delenv("ROS_HOME", raising=False)
     assert launch_log.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
+
+
+def test_ros_home_moves_the_default_directory(monkeypatch, tmp_path):
+    monkeypatch.setenv("ROS_HOME", str(tmp_path))
+    assert launch_log.settings_from({}).directory == tmp_path / "catapult_twin" / "launches"
+    assert launch_log.settings_from({"log.directory": "~/other"}).directory == Path(os.path.expanduser("~/other"))
 
 
 def test_file_is_a_valid_indexed_mcap(full_launch):
@@ -477,14 +485,77 @@ EXACT_CDR_CASES = [
 
 
 @pytest.mark.parametrize(("type_name", "make"), EXACT_CDR_CASES, ids=[c[0] for c in EXACT_CDR_CASES])
-def test_exact_cdr_has_the_length_rosbags_serializes(type_name, make):
+def test_exact_cdr_is_what_rosbags_serializes(type_name, make):
     import importlib
 
-    from catapult_twin.cdr import serialize_exact
+    from rclpy.serialization import deserialize_message
+
+    from catapult_twin.cdr import rclpy_exact, serialize_exact
 
     module = importlib.import_module(f"{type_name.split('/')[0]}.msg")
     msg = make(module)
     data = serialize_exact(msg)
     decoded = TYPESTORE.deserialize_cdr(data, type_name)
-    assert len(data) == len(TYPESTORE.serialize_cdr(decoded, type_name))
     assert plain(decoded) == plain(msg)
+    assert data == bytes(TYPESTORE.serialize_cdr(decoded, type_name))  # byte for byte, zero padding
+    assert len(rclpy_exact(msg)) == len(data)  # the rclpy path cuts at the same length
+    assert plain(deserialize_message(data, type(msg))) == plain(msg)  # and rclpy reads it back
+
+
+def test_generated_packers_match_rclpy_on_random_values():
+    """The node's message types with random contents: packer == rosbags bytes, rclpy reads it back."""
+    import random
+
+    import diagnostic_msgs.msg as dm
+    import geometry_msgs.msg as gm
+    import sensor_msgs.msg as sm
+    from rclpy.serialization import deserialize_message
+
+    from catapult_twin.cdr import serialize_exact
+
+    rng = random.Random(5)
+
+    def text():
+        return "".join(rng.choice("abcé_/ 0") for _ in range(rng.randrange(0, 12)))
+
+    def stamp(msg):
+        msg.header.stamp.sec = rng.randrange(-(2**31), 2**31)
+        msg.header.stamp.nanosec = rng.randrange(0, 10**9)
+        msg.header.frame_id = text()
+        return msg
+
+    for _ in range(200):
+        n = rng.randrange(0, 5)
+        js = stamp(sm.JointState(name=[text() for _ in range(n)], position=[rng.uniform(-1e3, 1e3) for _ in range(n)]))
+        js.velocity = [rng.gauss(0, 1) for _ in range(rng.randrange(0, 3))]
+        acc = stamp(gm.AccelStamped())
+        acc.accel.linear.x, acc.accel.angular.z = rng.uniform(-1e4, 1e4), rng.uniform(-1, 1)
+        fp = stamp(sm.FluidPressure(fluid_pressure=rng.uniform(0, 3e6), variance=rng.random()))
+        wr = stamp(gm.WrenchStamped())
+        wr.wrench.force.y = rng.uniform(-10, 10)
+        tmp = stamp(sm.Temperature(temperature=rng.uniform(-50, 50)))
+        diag = stamp(dm.DiagnosticArray())
+        diag.status = [
+            dm.DiagnosticStatus(level=bytes([rng.randrange(4)]), name=text(), message=text(), hardware_id=text(),
+                                values=[dm.KeyValue(key=text(), value=text()) for _ in range(rng.randrange(3))])
+            for _ in range(rng.randrange(3))
+        ]
+        for msg in (js, acc, fp, wr, tmp, diag):
+            cls = type(msg)
+            type_name = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+            data = serialize_exact(msg)
+            assert plain(deserialize_message(data, cls)) == plain(msg), type_name
+            assert data == bytes(TYPESTORE.serialize_cdr(TYPESTORE.deserialize_cdr(data, type_name), type_name)), type_name
+
+
+def test_every_plugin_parameter_is_on_the_parameters_page():
+    from catapult_twin.observers import load_plugins
+
+    text = (ROOT / "msg_docs" / "parameters.md").read_text()
+    rows = {line.split("|")[1].strip().strip("`"): line for line in text.splitlines() if line.startswith("| `")}
+    for module in load_plugins():
+        for spec in module.PARAMETERS:
+            assert spec.name in rows, f"{spec.name} not in msg_docs/parameters.md"
+    for spec in launch_log.PARAMETERS:
+        default = str(spec.default).lower() if isinstance(spec.default, bool) else str(spec.default)
+        assert default in rows[spec.name], spec.name
