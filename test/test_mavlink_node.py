@@ -38,12 +38,16 @@ def _wait(gcs: Gcs, ros: RosClient, until, what: str, timeout: float = 20.0) -> 
 
 
 @pytest.fixture
-def rig(ros_domain):
+def rig(ros_domain, tmp_path):
     port = free_udp_port()
     gcs = Gcs(f"udpin:127.0.0.1:{port}")
     try:
         gcs.wait_ready()
-        args = ["-p", f"mavlink.url:=udpout:127.0.0.1:{port}", "-p", f"compressor.free_air_flow:={FAST_COMPRESSOR}"]
+        args = [
+            "-p", f"mavlink.url:=udpout:127.0.0.1:{port}",
+            "-p", f"compressor.free_air_flow:={FAST_COMPRESSOR}",
+            "-p", f"log.directory:={tmp_path / 'launches'}",  # the MCAP log of this launch stays in the test's dir
+        ]
         with NodeProcess(ros_domain, args) as twin, RosClient(ros_domain, "mavlink_e2e") as ros:
             yield twin, ros, gcs
             assert twin.alive(), f"the node died: {twin.stderr()[-3000:]}"
