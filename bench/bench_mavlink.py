@@ -76,6 +76,16 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
     link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{port}"}, ctx)
     params = CatapultParams()
     sep_stamps, send_stamps = {}, {}
+    cpu = {"s": 0.0, "calls": 0}  # thread CPU time spent inside the link's hooks
+    tcpu = time.thread_time
+
+    def timed(fn, *a):
+        t0 = tcpu()
+        fn(*a)
+        cpu["s"] += tcpu() - t0
+        cpu["calls"] += 1
+
+    launch_wall = 0.0  # wall s spent in the launches' stepping loops
     try:
         _pump(link, gcs, 0.3)
         for n in range(launches):
@@ -84,6 +94,7 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
             release = time.time_ns()
             link.on_release(release)
             steps, peak, next_poll = 0, 0.0, release
+            loop_start = time.monotonic()
             while stepper.separation is None or stepper.t < stepper.separation.t + 0.05:
                 now = time.time_ns()
                 due = int((now - release) * 1e-9 / stepper.dt) - steps
@@ -93,19 +104,20 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
                     stamp = release + round(sample.t * 1e9)
                     if sample.attached:
                         peak = max(peak, sample.d.a)
-                    link.on_sample(sample, stamp)
+                    timed(link.on_sample, sample, stamp)
                     if stepper.separation is not None and n not in sep_stamps:
                         sep = stepper.separation
                         sep_stamps[n] = release + round(sep.t * 1e9)
                         send_stamps[n] = time.time_ns()
                         link.on_separation(sep, peak / GRAVITY, sep_stamps[n])
                 if now >= next_poll:
-                    link.poll(now)
+                    timed(link.poll, now)
                     gcs.drain()
                     next_poll = now + int(POLL_S * 1e9)
                 # sleep to the next 1 ms tick
                 time.sleep(max(0.0, TICK_S - (time.time_ns() - now) * 1e-9))
             link.on_state("SAFE", "BRAKING", "bench", time.time_ns())
+            launch_wall += time.monotonic() - loop_start
             _pump(link, gcs, 0.05)
         _pump(link, gcs, 0.3)
     finally:
@@ -125,6 +137,8 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
         "detection": np.array([(send_stamps[n] - sep_stamps[n]) * 1e-6 for n in got]),
         "transport": np.array([(arrivals[n] - send_stamps[n]) * 1e-6 for n in got]),
         "parsed": np.array([(parsed[n] - sep_stamps[n]) * 1e-6 for n in got]),
+        "link_cpu": f"{100.0 * cpu['s'] / launch_wall:.2f} % of one core during the launches "
+        f"({cpu['calls']} on_sample/poll calls, {1e6 * cpu['s'] / max(1, cpu['calls']):.1f} us each)",
     }
 
 
@@ -162,6 +176,15 @@ def run_node(launches: int, root: str, extra_args: list[str]) -> dict[str, np.nd
         lambda m: reports.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec), qos,
     )
     reset = node.create_client(Trigger, "/catapult/reset")
+    loop_status: dict[str, str] = {}
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name.endswith(": loop"):
+                loop_status.clear()
+                loop_status.update({kv.key: kv.value for kv in st.values})
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 
     def wait(until, what, timeout=30.0):
         deadline = time.monotonic() + timeout
@@ -189,6 +212,8 @@ def run_node(launches: int, root: str, extra_args: list[str]) -> dict[str, np.nd
             sep_ns.append(reports[-1])
             future = reset.call_async(Trigger.Request())
             wait(lambda f=future: f.done(), "reset")
+        n_diag = dict(loop_status)
+        wait(lambda: loop_status and loop_status != n_diag, "a last /diagnostics", 5.0)
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -205,6 +230,7 @@ def run_node(launches: int, root: str, extra_args: list[str]) -> dict[str, np.nd
         "detection": np.array([]),
         "transport": np.array([]),
         "parsed": (np.array(parsed_ns) - sep) * 1e-6,
+        "node_loop": {k: v for k, v in loop_status.items() if k.startswith("lateness") or k in ("overruns", "lost_steps")},
     }
 
 
@@ -217,9 +243,14 @@ def table(results: dict[str, np.ndarray], title: str) -> str:
         "parsed": "separation -> parsed by the GCS process",
     }
     for key, label in names.items():
-        a = results[key]
+        a = results.get(key, np.array([]))
         if a.size:
             lines.append(f"{label:<42} {a.size:>4} {np.median(a):>8.3f} {np.percentile(a, 99):>8.3f} {a.max():>8.3f}")
+    if results.get("link_cpu"):
+        lines.append(f"link CPU (on_sample at 1 kHz + poll at 100 Hz, thread time): {results['link_cpu']}")
+    if results.get("node_loop"):
+        lines.append("node's own physics-step lateness over the run (/diagnostics loop): "
+                     + ", ".join(f"{k} {v}" for k, v in results["node_loop"].items()))
     lines.append("goal: median < 5 ms, p99 < 20 ms (first row). 'At GCS socket' = kernel receive stamp (SO_TIMESTAMPNS)")
     return "\n".join(lines)
 
