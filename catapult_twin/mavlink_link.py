@@ -497,7 +497,9 @@ class MavlinkLink(TwinObserver):
 
     def on_sample(self, sample: Sample, stamp_ns: int) -> None:
         self._last_sample = sample
-        if not self._hud_active:
+        if not self._hud_active or (self._separation is None and not sample.attached):
+            # The step holding the separation comes before on_separation: its sample is the
+            # trolley alone, not the UAV. Wait for the launch speed (the HUD stays due).
             return
         try:
             due, self._next_hud_ns = _schedule(self._next_hud_ns, stamp_ns, self._hud_period_ns)

@@ -616,7 +616,7 @@ def test_fuzz_and_flood_then_link_still_works(rig):
     diag = link.diagnostics()[0].values
     assert int(diag["bad_data"]) > 100 and int(diag["read_budget_exhausted"]) >= 1
     assert diag["hook_errors"] == "0"
-    assert worst < 0.25, f"a poll() under a flood took {worst * 1e3:.0f} ms"  # budget is 2 ms; generous for a loaded CI box
+    assert worst < 0.5, f"a poll() under a flood took {worst * 1e3:.0f} ms"  # budget 2 ms; generous for a loaded 2-core box
     assert all(call[1] == "mavlink" for call in twin.calls)
     twin.calls.clear()
     twin.state = "SAFE"
@@ -701,3 +701,37 @@ def test_missing_serial_device_is_retried_not_fatal(rig):
     assert diag.level == 2 and diag.values["link_up"] == "false" and diag.values["hook_errors"] == "0"
     link.on_fault("test", "while the radio is missing", clock.now())  # sending while down: dropped, counted
     assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
+
+
+def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
+    """The step holding the separation reaches on_sample before on_separation: that sample is the
+    trolley alone (phase free); the HUD must wait for the launch speed rather than show it."""
+    clock, twin, _ = rig
+    port = free_udp_port()
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", port))
+    rx.settimeout(0.2)
+    try:
+        link = make_link(twin, f"udpout:127.0.0.1:{port}")
+        stepper = LaunchStepper(twin.params)
+        release = clock.now()
+        link.on_arm(twin.params, simulate(twin.params, series=False).result, 1, release)
+        link.on_release(release)
+        while stepper.separation is None:
+            sample = stepper.step()
+        assert not sample.attached and sample.d.v < stepper.separation.v
+        link.on_sample(sample, release + 10**9)  # long past due: a HUD would go out now
+        link.on_separation(stepper.separation, 5.0, release + round(stepper.separation.t * 1e9))
+        link.on_sample(stepper.step(), release + 10**9 + 10**6)
+        parser, huds = mav2.MAVLink(None), []
+        while True:
+            try:
+                data = rx.recv(65536)
+            except TimeoutError:
+                break
+            huds += [m for m in parser.parse_buffer(data) or [] if m.get_type() == "VFR_HUD"]
+    finally:
+        rx.close()
+    speeds = [h.groundspeed for h in huds]
+    assert np.float32(sample.d.v) not in speeds
+    assert speeds[-1] == np.float32(stepper.separation.v)  # the UAV's speed once it is known

@@ -87,7 +87,12 @@ def test_launch_commanded_over_mavlink_matches_launch_speed_topic(rig):
     assert value["name"] == "LAUNCH_SPD"
     assert np.float32(value["value"]) == np.float32(launch_speed)
     text = f"Launch: takeoff at {launch_speed:.2f} m/s, peak "
-    assert any(r["text"].startswith(text) and r["severity"] == mav2.MAV_SEVERITY_NOTICE for r in gcs.of("STATUSTEXT"))
+    # Sent right after LAUNCH_SPD, then EXTENDED_SYS_STATE IN_AIR: wait for them, they may still be in flight.
+    _wait(gcs, ros, lambda: any(r["text"].startswith(text) for r in gcs.of("STATUSTEXT")), f"STATUSTEXT {text!r}...")
+    assert all(r["severity"] == mav2.MAV_SEVERITY_NOTICE for r in gcs.of("STATUSTEXT") if r["text"].startswith(text))
+    _wait(
+        gcs, ros, lambda: any(r["landed_state"] == mav2.MAV_LANDED_STATE_IN_AIR for r in gcs.of("EXTENDED_SYS_STATE")), "landed_state IN_AIR"
+    )
     seq = [r["landed_state"] for r in gcs.of("EXTENDED_SYS_STATE")]
     changes = [s for i, s in enumerate(seq) if i == 0 or s != seq[i - 1]]
     assert changes == [mav2.MAV_LANDED_STATE_ON_GROUND, mav2.MAV_LANDED_STATE_TAKEOFF, mav2.MAV_LANDED_STATE_IN_AIR]
