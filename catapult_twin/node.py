@@ -31,6 +31,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -211,6 +212,26 @@ class CatapultNode(Node):
         self._physics_dt = float(self.get_parameter("physics_dt").value)
         self._max_accel_g = float(self.get_parameter("uav.max_accel_g").value)
         self._min_launch_speed = float(self.get_parameter("uav.min_launch_speed").value)
+
+    def set_parameters_atomically(self, parameter_list):
+        """As rclpy's, but a refusal for a wrong type names the parameter and its value.
+
+        rclpy checks the declared type before our callback and answers only "Wrong parameter
+        type, expected 'Type.DOUBLE' got 'Type.STRING'"; the operator must see which one.
+        Undeclared names are refused naming them (rclpy's message lists none).
+        """
+        undeclared = [p.name for p in parameter_list if not self.has_parameter(p.name)]
+        if undeclared:  # rclpy's own exception lists [] here; the operator needs the names
+            raise ParameterNotDeclaredException([f"{name} (not a parameter of this node)" for name in undeclared])
+        result = super().set_parameters_atomically(parameter_list)
+        if not result.successful and result.reason.startswith("Wrong parameter type"):
+            wrong = [
+                f"{p.name} = {p.value!r}"
+                for p in parameter_list
+                if self.has_parameter(p.name) and p.type_ != self.get_parameter(p.name).type_
+            ]
+            result.reason = f"{', '.join(wrong)}: {result.reason}" if wrong else result.reason
+        return result
 
     def _validate_parameters(self, parameters) -> SetParametersResult:
         """on-set callback: refuse the whole set if any value is wrong or not settable now."""
