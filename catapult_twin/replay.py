@@ -208,8 +208,9 @@ def _run(argv, args, chosen: list[ChannelInfo], events) -> int:
             clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1))
         if args.wait_for_subscribers > 0:
             deadline = time.monotonic() + args.wait_for_subscribers
+            waited = [*publishers.values(), *([clock_pub] if clock_pub is not None else [])]
             while time.monotonic() < deadline and not stopping:
-                if all(p.get_subscription_count() > 0 for p in publishers.values()):
+                if all(p.get_subscription_count() > 0 for p in waited):
                     break
                 time.sleep(0.01)
         if args.delay > 0:

@@ -248,12 +248,15 @@ def test_clock_is_published_from_the_log(short_launch, ros_domain):
     from rosgraph_msgs.msg import Clock
 
     path, _ = short_launch
-    sub = Subscriber([("/clock", "rosgraph_msgs/msg/Clock", QoSProfile(depth=1000))])
-    proc = start_replay(path, ros_domain, "--rate", "4", "--start-offset", str(OFFSET), "--clock", "100", "--wait-for-subscribers", "15", "--delay", "0.3")
+    topics = [("/clock", "rosgraph_msgs/msg/Clock", QoSProfile(depth=1000)), ("/catapult/joint_states", "sensor_msgs/msg/JointState", QoSProfile(depth=1000))]
+    sub = Subscriber(topics)
+    proc = start_replay(
+        path, ros_domain, "--rate", "4", "--start-offset", str(OFFSET), "--clock", "100", "--topics", "/catapult/joint_states", "--wait-for-subscribers", "15", "--delay", "0.5"
+    )
     try:
         proc.wait(timeout=40)
         assert proc.returncode == 0, proc.stderr.read()
-        got = sub.wait_for(lambda r: len(r) >= 100, 10, "/clock messages")
+        got = sub.wait_for(lambda r: sum(t == "/clock" for t, _, _ in r) >= 100, 10, "/clock messages")
     finally:
         stop(proc)
         sub.close()
