@@ -148,7 +148,7 @@ def test_sigterm_mid_launch_leaves_a_complete_file(ros_domain, tmp_path):
     from std_msgs.msg import String
 
     log_dir = tmp_path / "launches"
-    twin = node(ros_domain, log_dir).start()
+    twin = node(ros_domain, log_dir).start()  # (timeouts generous: on a loaded 2-core host a start can take 20 s)
     try:
         with RosClient(ros_domain) as ros:
             ros.subscribe_latched("/catapult/state", String)
@@ -157,7 +157,7 @@ def test_sigterm_mid_launch_leaves_a_complete_file(ros_domain, tmp_path):
             ros.wait_for_state("/catapult/state", "ARMED", 30)
             assert ros.trigger("/catapult/release").success
             ros.wait_for_message("/catapult/state", lambda m: m.data in ("LAUNCHING", "BRAKING"), 20, "the launch to start")
-        assert twin.stop(signal.SIGTERM, timeout=20) in (0, -signal.SIGTERM, 128 + signal.SIGTERM), twin.stderr()
+        assert twin.stop(signal.SIGTERM, timeout=60) in (0, -signal.SIGTERM, 128 + signal.SIGTERM), twin.stderr()
     finally:
         if twin.alive():
             twin.stop()

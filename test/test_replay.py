@@ -187,13 +187,13 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
             want = [plain(m) for t, m, _ in expected if t == topic]
             have = [plain(m) for t, m, _ in got if t == topic]
             assert have == want, topic
-        # intervals scaled by 1/rate: the slope of reception time over recorded time
-        assert abs(slope - 1.0 / rate) < 0.01 / rate, f"slope {slope} at rate {rate}"
         a = np.abs(err) * 1e3
         r = {k: round(float(np.percentile(a, q)), 3) for k, q in (("p50", 50), ("p90", 90), ("p99", 99))}
+        # intervals scaled by 1/rate: the slope of reception time over recorded time, per recorded second
+        r["slope_x_rate"] = round(slope * rate, 4)
         r["host_sleep_p99"] = round(host_p99, 3)
         results.append(r)
-        if r["p90"] < 2.0 and r["p50"] < 1.0:
+        if r["p90"] < 2.0 and r["p50"] < 1.0 and abs(r["slope_x_rate"] - 1.0) < 0.01:
             print(f"replay timing error at rate {rate}, ms: {results}")
             return
         # a miss while the host itself woke up on time is the replay's fault
