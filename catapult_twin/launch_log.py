@@ -478,6 +478,7 @@ class LaunchLog(TwinObserver):
                     self._message = f"salvaged {len(done)} unfinished launch file(s): {', '.join(p.name for p in done)}"
 
     def _close_file(self, lf: _LaunchFile) -> None:
+        started = time.monotonic()
         lf.writer.finish()
         lf.stream.flush()
         os.fsync(lf.stream.fileno())
@@ -491,6 +492,15 @@ class LaunchLog(TwinObserver):
             if self._file is None:
                 self._level = OK
                 self._message = f"wrote {lf.final.name}" + (f", removed {removed} old" if removed else "")
+        logger = getattr(self.context, "logger", None)
+        if logger is not None:
+            try:
+                logger.info(
+                    f"launch log: wrote {lf.final} ({lf.final.stat().st_size} bytes, {sum(lf.counts.values())} messages, "
+                    f"finished in {time.monotonic() - started:.3f} s)"
+                )
+            except Exception:
+                pass
 
     def _rotate(self, directory: Path) -> int:
         keep = self.settings.max_files
