@@ -7,7 +7,9 @@ and CDR decoder). SIGTERM in the middle of a launch must leave a complete file.
 
 from __future__ import annotations
 
+import os
 import signal
+import subprocess
 from itertools import pairwise
 from pathlib import Path
 
@@ -45,7 +47,8 @@ def msg_type(module: str, name: str):
 
 def node(domain: int, log_dir: Path, *extra: str) -> NodeProcess:
     args = ["-p", f"log.directory:={log_dir}", "-p", f"compressor.free_air_flow:={FAST_COMPRESSOR}", *extra]
-    return NodeProcess(domain, args, env={"ROS_HOME": str(log_dir.parent / "ros_home")})
+    env = {"ROS_HOME": str(log_dir.parent / "ros_home"), "PYTHONFAULTHANDLER": "1"}  # stacks on SIGABRT if it hangs
+    return NodeProcess(domain, args, env=env)
 
 
 def decoded(path: Path) -> dict[str, list]:
@@ -157,10 +160,16 @@ def test_sigterm_mid_launch_leaves_a_complete_file(ros_domain, tmp_path):
             ros.wait_for_state("/catapult/state", "ARMED", 30)
             assert ros.trigger("/catapult/release").success
             ros.wait_for_message("/catapult/state", lambda m: m.data in ("LAUNCHING", "BRAKING"), 20, "the launch to start")
-        assert twin.stop(signal.SIGTERM, timeout=60) in (0, -signal.SIGTERM, 128 + signal.SIGTERM), twin.stderr()
+        os.kill(twin.pid, signal.SIGTERM)
+        try:
+            twin.proc.wait(timeout=60)  # generous: a loaded 2-core host can take 20 s to start a node
+        except subprocess.TimeoutExpired:
+            os.kill(twin.pid, signal.SIGABRT)  # PYTHONFAULTHANDLER: the node's threads' stacks go to its stderr
+            twin.proc.wait(timeout=10)
+            raise AssertionError(f"the node did not exit within 60 s of SIGTERM; its stacks:\n{twin.stderr()[-15000:]}") from None
+        assert twin.stop(signal.SIGTERM, timeout=60) in (0, -signal.SIGTERM, 128 + signal.SIGTERM), twin.stderr()  # already ended: its status
     finally:
-        if twin.alive():
-            twin.stop()
+        twin.stop()  # SIGINT + kill if still running; closes its output files either way
     assert not [p for p in log_dir.iterdir() if p.name.endswith(".part")], list(log_dir.iterdir())
     (path,) = finished(log_dir)
     content = decoded(path)  # a complete file: rosbags needs its summary and footer
