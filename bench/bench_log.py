@@ -242,7 +242,8 @@ def node_launch_cpu(domain: int, log_on: bool, log_dir: Path) -> tuple[float, fl
         ros.subscribe_latched("/catapult/state", String)
         ros.wait_for_service("/catapult/arm")
         ros.wait_for_state("/catapult/state", "SAFE", 30)
-        assert ros.trigger("/catapult/arm").success
+        answer = ros.trigger("/catapult/arm")
+        assert answer.success, answer.message
         ros.wait_for_state("/catapult/state", "ARMED", 30)
         proc = psutil.Process(twin.pid)
         c0, w0 = sum(proc.cpu_times()[:2]), time.monotonic()
