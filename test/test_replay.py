@@ -187,13 +187,13 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
             want = [plain(m) for t, m, _ in expected if t == topic]
             have = [plain(m) for t, m, _ in got if t == topic]
             assert have == want, topic
-        # intervals scaled by 1/rate: the slope of reception time over recorded time
-        assert abs(slope - 1.0 / rate) < 0.01 / rate, f"slope {slope} at rate {rate}"
         a = np.abs(err) * 1e3
         r = {k: round(float(np.percentile(a, q)), 3) for k, q in (("p50", 50), ("p90", 90), ("p99", 99))}
+        # intervals scaled by 1/rate: the slope of reception time over recorded time, per recorded second
+        r["slope_x_rate"] = round(slope * rate, 4)
         r["host_sleep_p99"] = round(host_p99, 3)
         results.append(r)
-        if r["p90"] < 2.0 and r["p50"] < 1.0:
+        if r["p90"] < 2.0 and r["p50"] < 1.0 and abs(r["slope_x_rate"] - 1.0) < 0.01:
             print(f"replay timing error at rate {rate}, ms: {results}")
             return
         # a miss while the host itself woke up on time is the replay's fault
@@ -248,12 +248,15 @@ def test_clock_is_published_from_the_log(short_launch, ros_domain):
     from rosgraph_msgs.msg import Clock
 
     path, _ = short_launch
-    sub = Subscriber([("/clock", "rosgraph_msgs/msg/Clock", QoSProfile(depth=1000))])
-    proc = start_replay(path, ros_domain, "--rate", "4", "--start-offset", str(OFFSET), "--clock", "100", "--wait-for-subscribers", "15", "--delay", "0.3")
+    topics = [("/clock", "rosgraph_msgs/msg/Clock", QoSProfile(depth=1000)), ("/catapult/joint_states", "sensor_msgs/msg/JointState", QoSProfile(depth=1000))]
+    sub = Subscriber(topics)
+    proc = start_replay(
+        path, ros_domain, "--rate", "4", "--start-offset", str(OFFSET), "--clock", "100", "--topics", "/catapult/joint_states", "--wait-for-subscribers", "15", "--delay", "0.5"
+    )
     try:
         proc.wait(timeout=40)
         assert proc.returncode == 0, proc.stderr.read()
-        got = sub.wait_for(lambda r: len(r) >= 100, 10, "/clock messages")
+        got = sub.wait_for(lambda r: sum(t == "/clock" for t, _, _ in r) >= 100, 10, "/clock messages")
     finally:
         stop(proc)
         sub.close()
