@@ -295,9 +295,13 @@ def mavlink_garbage(rng: random.Random, n: int) -> list[bytes]:
     return out
 
 
-#: Overruns (a twin-thread run > 20 ms late) a launch under garbage may have beyond twice a
-#: quiet launch's: host scheduling noise, not the link (the link's read budget bounds its work).
-OVERRUN_ALLOWANCE = 8
+#: Overruns (a twin-thread run > 20 ms late) a launch under garbage may have beyond three
+#: times its control launch's. On a shared 2-core host the quiet node itself overruns
+#: 0-14 times per 250 kg launch (main's node as well: measured 22 in 6 launches), so the
+#: diagnostics' "any overrun" threshold cannot be held here; what the garbage must not do is
+#: lose steps or add overruns well beyond that noise (the link's read budget, 2 ms per
+#: 10 ms poll, bounds its work in the twin thread).
+OVERRUN_ALLOWANCE = 20
 
 
 def _launch_under(ros, logs, send) -> dict[str, str]:
@@ -357,7 +361,7 @@ def test_mavlink_garbage_and_a_flood_do_not_break_the_loop(ros_domain, tmp_path)
             print(f"loop per launch (overruns, lost steps): {counts}")
             for phase in ("paced", "flood"):
                 assert counts[phase]["lost_steps"] == 0, counts  # the loop never fell 250 ms behind
-                assert counts[phase]["overruns"] <= OVERRUN_ALLOWANCE + 2 * counts["control"]["overruns"], counts
+                assert counts[phase]["overruns"] <= OVERRUN_ALLOWANCE + 3 * counts["control"]["overruns"], counts
             link = [s for s in ros.messages["/diagnostics"][-1][1].status if s.message.startswith("udpin:")]
             assert link and int(values(link[0])["bad_data"]) > 0, "the garbage never reached the link"
             assert int(values(link[0])["hook_errors"]) == 0
