@@ -269,6 +269,7 @@ def node_section(domain: int, runs: int) -> None:
     print(f"{'node, release to LAUNCHED':34}{'CPU, % of a core':>20}{'launch wall, s':>16}{'vs log off':>14}")
     print(f"{'log.enabled false':34}{cpu_off * 100:20.1f}{statistics.median(w for _, w in off):16.2f}{'':>14}")
     print(f"{'log.enabled true':34}{cpu_on * 100:20.1f}{statistics.median(w for _, w in on):16.2f}{(cpu_on - cpu_off) / cpu_off * 100:13.1f}%")
+    print(f"  runs, % of a core: off {[round(c / w * 100, 1) for c, w in off]}, on {[round(c / w * 100, 1) for c, w in on]}")
 
 
 def main() -> int:
