@@ -9,6 +9,7 @@ prints one line naming key, value and range and exits with status 2.
 
 from __future__ import annotations
 
+import gc
 import sys
 
 USAGE = """usage: sim [--ros-args ...]
@@ -64,6 +65,11 @@ def main(argv: list[str] | None = None) -> int:
         node = CatapultNode()
         executor = _executor(rclpy.get_default_context())
         executor.add_node(node)
+        # A full GC pass over the ~80,000 objects of rclpy, numpy and the plug-ins takes about
+        # 20 ms here and would land inside the 1 kHz physics loop; freeze what exists at start
+        # so the collector only ever walks what the launches allocate.
+        gc.collect()
+        gc.freeze()
         node.start()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
