@@ -118,8 +118,10 @@ def expected_after(pub, offset_s: float):
 #: Attempts of a timing measurement: the suite shares 2 cores with other work, and a wake-up
 #: can be late by tens of ms when something else holds both; a real timing fault fails every attempt.
 TIMING_ATTEMPTS = 3
-#: The host counts as quiet during an attempt when its own 1 ms sleeps overshoot less than this (p99), ms.
-QUIET_HOST_P99_MS = 2.0
+#: The host counts as quiet during an attempt when none of its own 1 ms sleeps overshot by more
+#: than this, ms. A p99 misses the single stalls of tens of ms seen here, which are what push a
+#: replay's p90 over 2 ms; the max does not.
+QUIET_HOST_MAX_MS = 10.0
 
 
 class SleepProbe:
@@ -137,11 +139,13 @@ class SleepProbe:
             time.sleep(0.001)
             self.samples.append((time.perf_counter() - t - 0.001) * 1e3)
 
-    def stop(self) -> float:
-        """p99 of the overshoot, ms."""
+    def stop(self) -> tuple[float, float]:
+        """p99 and max of the overshoot, ms."""
         self.running = False
         self.thread.join(timeout=2)
-        return float(np.percentile(self.samples, 99)) if self.samples else 0.0
+        if not self.samples:
+            return 0.0, 0.0
+        return float(np.percentile(self.samples, 99)), float(np.max(self.samples))
 
 
 def replay_once(path, domain, rate, expected):
@@ -180,7 +184,7 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
     for _ in range(TIMING_ATTEMPTS):
         probe = SleepProbe()
         got, err, slope = replay_once(path, ros_domain, rate, expected)
-        host_p99 = probe.stop()
+        host_p99, host_max = probe.stop()
         assert len(got) == len(expected)
         # per topic, the same messages in the same order (DDS orders per writer only)
         for topic, _type, _qos in TOPICS:
@@ -192,15 +196,17 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
         # intervals scaled by 1/rate: the slope of reception time over recorded time, per recorded second
         r["slope_x_rate"] = round(slope * rate, 4)
         r["host_sleep_p99"] = round(host_p99, 3)
+        r["host_sleep_max"] = round(host_max, 3)
         results.append(r)
         if r["p90"] < 2.0 and r["p50"] < 1.0 and abs(r["slope_x_rate"] - 1.0) < 0.01:
             print(f"replay timing error at rate {rate}, ms: {results}")
             return
-        # a miss while the host itself woke up on time is the replay's fault
-        assert host_p99 > QUIET_HOST_P99_MS, f"timing error at rate {rate} on a quiet host: {results} ms"
+    # A miss while the host itself never stalled is the replay's fault.
+    quiet_misses = [r for r in results if r["host_sleep_max"] <= QUIET_HOST_MAX_MS]
+    assert not quiet_misses, f"timing error at rate {rate} on a quiet host: {quiet_misses} ms"
     # p90 and the median, not the max: on 2 shared cores the host stalls any process now and then;
     # bench/bench_log.py reports the p99 next to the host's own wake-up delays.
-    pytest.skip(f"host too loaded to time replay to 2 ms (every attempt had host sleep p99 > {QUIET_HOST_P99_MS} ms): {results}")
+    pytest.skip(f"host too loaded to time replay to 2 ms (every attempt saw a host stall > {QUIET_HOST_MAX_MS} ms): {results}")
 
 
 def test_latched_topics_latch_after_replay(short_launch, ros_domain):
