@@ -92,6 +92,20 @@ NODE_KEYS: tuple[NodeKey, ...] = (
 NODE_KEY = {k.name: k for k in NODE_KEYS}
 
 
+def _with_range(desc: ParameterDescriptor, kind: type, lo, hi) -> ParameterDescriptor:
+    """``desc`` with the ROS integer/floating-point range [lo, hi] for a number of type ``kind``.
+
+    bool is no number here (it is an int subclass); no range when a bound is missing.
+    """
+    if lo is None or hi is None or kind is bool:
+        return desc
+    if kind is int:
+        desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    elif kind is float:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return desc
+
+
 def physics_descriptor(key: Key) -> ParameterDescriptor:
     """Descriptor of a physics key: description with unit and range, and the ROS range."""
     unit = "" if key.unit == "-" else f" [{key.unit}]"
@@ -99,11 +113,7 @@ def physics_descriptor(key: Key) -> ParameterDescriptor:
         name=key.name,
         description=f"{key.doc}{unit}; allowed {key.range_text()}; settable in SAFE only",
     )
-    if key.type is float and key.lo is not None and key.hi is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)]
-    elif key.type is int and key.lo is not None and key.hi is not None:
-        desc.integer_range = [IntegerRange(from_value=int(key.lo), to_value=int(key.hi), step=1)]
-    return desc
+    return _with_range(desc, key.type, key.lo, key.hi)
 
 
 def node_descriptor(key: NodeKey) -> ParameterDescriptor:
@@ -113,11 +123,7 @@ def node_descriptor(key: NodeKey) -> ParameterDescriptor:
         description=f"{key.doc} [{key.unit}]; allowed {key.range_text()}; settable {key.settable}",
         read_only=key.settable == AT_START,
     )
-    if key.type is int:
-        desc.integer_range = [IntegerRange(from_value=int(key.lo), to_value=int(key.hi), step=1)]
-    else:
-        desc.floating_point_range = [FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)]
-    return desc
+    return _with_range(desc, int if key.type is int else float, key.lo, key.hi)
 
 
 def fault_descriptor(key) -> ParameterDescriptor:
@@ -126,13 +132,7 @@ def fault_descriptor(key) -> ParameterDescriptor:
     if key.choices:
         text += f"; one of {' | '.join(key.choices)}"
     desc = ParameterDescriptor(name=key.name, description=f"{text}; settable {ANY_STATE}")
-    if isinstance(key.default, bool):
-        return desc
-    if isinstance(key.default, int):
-        desc.integer_range = [IntegerRange(from_value=int(key.lo), to_value=int(key.hi), step=1)]
-    elif isinstance(key.default, float):
-        desc.floating_point_range = [FloatingPointRange(from_value=float(key.lo), to_value=float(key.hi), step=0.0)]
-    return desc
+    return _with_range(desc, type(key.default), key.lo, key.hi)
 
 
 def plugin_descriptor(spec) -> ParameterDescriptor:
@@ -145,12 +145,7 @@ def plugin_descriptor(spec) -> ParameterDescriptor:
         description=f"{text}; settable {AT_START if spec.read_only else ANY_STATE}",
         read_only=spec.read_only,
     )
-    if spec.lo is not None and spec.hi is not None and not isinstance(spec.default, bool):
-        if isinstance(spec.default, int):
-            desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
-        elif isinstance(spec.default, float):
-            desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
-    return desc
+    return _with_range(desc, type(spec.default), spec.lo, spec.hi)
 
 
 def check_plugin_value(spec, value: Any) -> None:
