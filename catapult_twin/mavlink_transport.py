@@ -239,7 +239,21 @@ def _tcp_socket() -> socket.socket:
     return sock
 
 
-class TcpClient(Transport):
+class _StreamTransport(Transport):
+    """TCP, either side: one ``_Stream`` to the peer once connected or accepted."""
+
+    _stream: _Stream | None = None
+
+    @property
+    def connected(self) -> bool:
+        return self._stream is not None and not self._stream.closed
+
+    def write(self, buf: bytes) -> None:
+        if not self.connected or not self._stream.write(buf):
+            self.send_drops += 1
+
+
+class TcpClient(_StreamTransport):
     """``tcp:HOST:PORT``: connect without blocking; ``failed`` once refused or dropped."""
 
     def __init__(self, endpoint: Endpoint):
@@ -256,10 +270,6 @@ class TcpClient(Transport):
         if code not in (0, errno.EINPROGRESS, errno.EALREADY, errno.EWOULDBLOCK):
             self._sock.close()
             raise ConnectionRefusedError(code, os.strerror(code))
-
-    @property
-    def connected(self) -> bool:
-        return self._stream is not None and not self._stream.closed
 
     @property
     def failed(self) -> bool:
@@ -301,10 +311,6 @@ class TcpClient(Transport):
             self.last_error = self._stream.error
         return data
 
-    def write(self, buf: bytes) -> None:
-        if not self.connected or not self._stream.write(buf):
-            self.send_drops += 1
-
     def close(self) -> None:
         if self._stream is not None:
             self._stream.fail("closed")
@@ -312,7 +318,7 @@ class TcpClient(Transport):
             self._fail("closed")
 
 
-class TcpServer(Transport):
+class TcpServer(_StreamTransport):
     """``tcpin:HOST:PORT``: listen; one ground station at a time, a newer connection replaces the older."""
 
     def __init__(self, endpoint: Endpoint):
@@ -329,10 +335,6 @@ class TcpServer(Transport):
         self._listen = sock
         self._stream: _Stream | None = None
         self.accepts = 0  #: ground-station connections accepted
-
-    @property
-    def connected(self) -> bool:
-        return self._stream is not None and not self._stream.closed
 
     def service(self) -> None:
         while True:
@@ -358,10 +360,6 @@ class TcpServer(Transport):
         if not self.connected:
             return None
         return self._stream.read()
-
-    def write(self, buf: bytes) -> None:
-        if not self.connected or not self._stream.write(buf):
-            self.send_drops += 1
 
     def close(self) -> None:
         if self._stream is not None:
