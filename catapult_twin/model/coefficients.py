@@ -54,11 +54,6 @@ class Coefficients:
     geometry: str  #: exact | paper (uniform over a batch)
     separation: str  #: contact | paper (uniform over a batch)
 
-    @property
-    def size(self) -> int:
-        """Number of configurations (1 for floats)."""
-        return int(np.size(self.uav_mass))
-
 
 def _substeps(p: CatapultParams, dt: float) -> int:
     """RK4 substeps so that lambda h of the friction sign's stiffness stays in RK4's stable range.

@@ -133,7 +133,6 @@ class LaunchStepper:
     def _separate(self, t: float, y: tuple) -> None:
         self.separation = Separation(t=t, s=y[0], v=y[1], p=y[2])
         self.phase = FREE
-        self._peaks.separation_s = y[0]
 
     def step(self) -> Sample:
         """Advance by dt, s; return the sample at the new time."""
@@ -225,7 +224,6 @@ class _Peaks:
         self.piston_accel = 0.0
         self.tension = -math.inf
         self.min_temperature = math.inf
-        self.separation_s: float | None = None
         self.max_s_after = -math.inf
 
     def add(self, sample: Sample) -> None:
