@@ -36,7 +36,6 @@ from typing import Any
 import yaml
 
 from . import __version__, log_files, msg_definitions, physics_channel, qos_yaml
-from .cdr import serialize_exact
 from .mcap_writer import McapWriter
 from .observers import ObserverContext, ParamSpec
 from .twin_events import DiagnosticEntry, TwinObserver
@@ -64,12 +63,6 @@ ROS_DISTRO = "jazzy"
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR = 0, 1, 2
-
-
-def ros_type_name(msg: Any) -> str:
-    """``pkg/msg/Name`` of an rclpy message instance."""
-    cls = type(msg)
-    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
 
 
 @dataclass(frozen=True)
@@ -295,19 +288,16 @@ class LaunchLog(TwinObserver):
         lf.topics[t.name] = t
         return True
 
-    def on_publish(self, topic: str, msg: Any, stamp_ns: int) -> None:
+    def on_publish(self, topic: str, data: bytes, stamp_ns: int) -> None:
         t = self._topics.get(topic)
         lf = self._file
         if lf is None and (t is None or not t.latched):
             return
         try:
-            if t is None:  # published without on_advertise: default QoS, as rclpy's depth-10 profile
-                from rclpy.qos import QoSProfile
-
-                self.on_advertise(topic, ros_type_name(msg), QoSProfile(depth=qos_yaml.DEFAULT_DEPTH))
-                t = self._topics[topic]
-                lf = self._file
-            data = serialize_exact(msg)  # now: the node may reuse the message object
+            if t is None:  # the type of a topic never advertised is unknown: it cannot be logged
+                raise LookupError(f"{topic} was published without on_advertise")
+            if not isinstance(data, bytes):
+                raise TypeError(f"CDR bytes expected, got {type(data).__name__}")
             if t.latched:
                 t.latched_msgs.append((stamp_ns, data))
             if lf is not None and (topic in lf.channels):

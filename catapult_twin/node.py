@@ -1,13 +1,18 @@
 """The ``catapult`` ROS 2 node: the physics core in real time, a launch controller around it.
 
 Timing (issue 3 "Timing"): the twin runs in its own thread, the *twin thread*, not in rclpy
-timers (a 1 kHz rclpy timer costs ~22 % of a core on its own and drifts). The thread wakes
-at the next step's due time (at most every ``PHYSICS_TICK`` s while launching), reads the
-node clock (ROS time, so ``use_sim_time`` is honoured; or the node's own scaled clock when
-``time_scale != 1``) and runs every physics step due since release (``StepSchedule``).
-Telemetry goes out at ``publish_rate``, observers are polled at 100 Hz and /diagnostics at
-1 Hz from the same thread. Samples are stamped at their physics time: release stamp +
-sample time.
+timers (a 1 kHz rclpy timer costs ~22 % of a core on its own and drifts). While launching
+the thread wakes every ``loop_period`` wall seconds (2 ms by default: each wake-up from
+sleep costs 60-90 µs of CPU on this kind of host, so waking at 1 kHz costs 6-9 % of a core
+before any work), reads the node clock (ROS time, so ``use_sim_time`` is honoured; or the
+node's own scaled clock when ``time_scale != 1``) and runs every physics step due since
+release (``StepSchedule``); it never runs a step before it is due. While launching,
+telemetry goes out on the physics grid: the sample of every step whose time crosses a
+``1 / publish_rate`` boundary, so the stamps are evenly spaced and no wake-up of its own is
+needed; otherwise at ``publish_rate`` of wall time. Observers are polled at 100 Hz and
+/diagnostics at 1 Hz from the same thread (while launching: at the first wake-up after
+they are due). Samples are stamped at their physics time: release stamp + sample time.
+Telemetry is published as CDR bytes written straight from the sample (``telemetry_cdr``).
 
 Threads: the executor thread only answers services and parameter requests; it hands them
 to the twin thread (``_in_twin``) and waits for the answer, so the state machine, the
@@ -29,17 +34,17 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import FluidPressure, JointState, Temperature
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from . import observers as plugins
+from . import telemetry_cdr
+from .cdr import serialize_exact
 from .charging import Charge, charge_for
 from .faults import FAULT_KEYS, LOCK_RELEASE_TIMEOUT, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
 from .model import CatapultParams, LaunchResult, LaunchStepper, Sample, config
@@ -63,10 +68,6 @@ from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
 
 RCLError = _rclpy.RCLError
 
-#: Wall period of the physics runs while launching, s: the thread wakes when the steps of
-#: one period are due (at 1x and 1 ms steps: exactly at each step's due time). Measured:
-#: 2 ms saves ~5 % of a core but triples the median lateness (0.13 -> 0.4-0.7 ms).
-PHYSICS_TICK = 0.001
 #: Wall period of the charge update (and idle wake-up), s: the pressure changes slowly.
 CHARGE_TICK = 0.01
 #: Wall period of /clock when the node is the clock source (time_scale != 1), s.
@@ -107,6 +108,12 @@ def _stamp(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def _next_time(due: float, now: float, period: float) -> float:
+    """The next due time of a periodic job that ran at ``now`` (due at ``due``), s: one period on,
+    or one period from now after a stall (no burst of missed runs)."""
+    return due + period if now - due < period else now + period
+
+
 def _fmt(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)
@@ -120,6 +127,7 @@ class CatapultNode(Node):
         super().__init__("catapult", **kwargs)
         self._sm = StateMachine(on_change=self._on_transition)
         self._observers: list[TwinObserver] = []
+        self._hooked: dict[str, list[TwinObserver]] = {}  # hook -> the observers that implement it
         self._hook_errors: dict[tuple[int, str], int] = {}
         self._declare_parameters()
         self._setup_clock()
@@ -155,7 +163,15 @@ class CatapultNode(Node):
             type_name = CLOCK_TOPIC.type_name if key == "clock" else next(t.type_name for t in TOPICS if t.key == key)
             self._notify("on_advertise", pub.topic_name, type_name, pub.qos_profile)
         self._last_clock_ns = 0
-        self._telemetry_cache = None
+        self._telemetry_layouts = {
+            "joint_states": telemetry_cdr.joint_state("", JOINTS),
+            "pressure": telemetry_cdr.fluid_pressure(FRAME_RECEIVER),
+            "temperature": telemetry_cdr.temperature(FRAME_RECEIVER),
+            "trolley_accel": telemetry_cdr.accel_stamped(FRAME_GUIDES),
+            "piston_accel": telemetry_cdr.accel_stamped(FRAME_GUIDES),
+            "cable_angle": telemetry_cdr.vector3_stamped(FRAME_GUIDES),
+            "uav_aero": telemetry_cdr.wrench_stamped(FRAME_UAV),
+        }
         self._launch_open = False  # between on_arm and on_launch_end
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._wake = threading.Event()
@@ -210,6 +226,7 @@ class CatapultNode(Node):
         self._free_air_flow = float(self.get_parameter("compressor.free_air_flow").value)
         self._publish_rate = float(self.get_parameter("publish_rate").value)
         self._physics_dt = float(self.get_parameter("physics_dt").value)
+        self._loop_period = float(self.get_parameter("loop_period").value)
         self._max_accel_g = float(self.get_parameter("uav.max_accel_g").value)
         self._min_launch_speed = float(self.get_parameter("uav.min_launch_speed").value)
 
@@ -369,6 +386,7 @@ class CatapultNode(Node):
             logger=self.get_logger(),
         )
         self._observers = plugins.create_observers(values, context)
+        self._hooked = plugins.hook_table(self._observers)
 
     def _call(self, obs, hook: str, fn, *args):
         try:
@@ -381,10 +399,11 @@ class CatapultNode(Node):
             return None
 
     def _notify(self, hook: str, *args) -> None:
-        for obs in self._observers:
+        for obs in self._hooked.get(hook, ()):
             self._call(obs, hook, getattr(obs, hook), *args)
 
     def _publish(self, key: str, msg, stamp_ns: int) -> None:
+        """Publish an rclpy message or its CDR bytes; the observers get the bytes."""
         try:
             self._pubs[key].publish(msg)
         except RCLError:
@@ -392,8 +411,9 @@ class CatapultNode(Node):
                 self._running = False
                 return
             raise
-        if self._observers:
-            self._notify("on_publish", self._topic_names[key], msg, stamp_ns)
+        if self._hooked.get("on_publish"):
+            data = msg if isinstance(msg, bytes) else serialize_exact(msg)
+            self._notify("on_publish", self._topic_names[key], data, stamp_ns)
 
     # --- commands -----------------------------------------------------------------------
     def _service_handler(self, command: str):
@@ -618,17 +638,20 @@ class CatapultNode(Node):
                 self._run_jobs()
                 self._tick()
                 now = mono()
+                stepping = self._stepping()
                 if now >= next_pub:
-                    self._publish_telemetry()
-                    period = 1.0 / self._publish_rate
-                    next_pub = next_pub + period if now - next_pub < period else now + period
+                    if not stepping:  # while stepping, telemetry goes out on the physics grid
+                        self._publish_telemetry()
+                    next_pub = _next_time(next_pub, now, 1.0 / self._publish_rate)
                 if now >= next_poll:
                     self._poll()
-                    next_poll = next_poll + POLL_PERIOD if now - next_poll < POLL_PERIOD else now + POLL_PERIOD
+                    next_poll = _next_time(next_poll, now, POLL_PERIOD)
                 if now >= next_diag:
                     self._publish_diagnostics()
-                    next_diag += DIAGNOSTICS_PERIOD if now - next_diag < DIAGNOSTICS_PERIOD else now + DIAGNOSTICS_PERIOD - next_diag
-                deadline = min(next_pub, next_poll, next_diag, mono() + self._tick_wait())
+                    next_diag = _next_time(next_diag, now, DIAGNOSTICS_PERIOD)
+                tick = mono() + self._tick_wait()
+                # Stepping: wake for the physics only; the rest rides on its wake-ups.
+                deadline = tick if self._stepping() else min(next_pub, next_poll, next_diag, tick)
             except Exception as exc:  # a bug must not silently stop the twin: fault and go on
                 self._internal_errors += 1
                 if self._internal_errors <= 3:
@@ -644,13 +667,18 @@ class CatapultNode(Node):
                 self._wake.wait(wait)
             self._wake.clear()
 
+    def _stepping(self) -> bool:
+        """The physics is running (released, not yet settled or faulted)."""
+        return self._stepper is not None and self._schedule.anchor_ns is not None and self._sm.state in (LAUNCHING, BRAKING)
+
     def _tick_wait(self) -> float:
         """Wall seconds until the twin thread must run the physics again."""
-        if self._sm.state in (LAUNCHING, BRAKING) and self._schedule.anchor_ns is not None:
+        if self._stepping():
             s = self._schedule
-            batch = max(1, round(PHYSICS_TICK * self._time_scale / self._physics_dt))
+            period = max(self._loop_period, self._physics_dt / self._time_scale)  # at least one step per wake-up
+            batch = max(1, round(period * self._time_scale / self._physics_dt))
             due = s.step_stamp_ns(s.steps + batch) - self.now_ns()
-            return min(PHYSICS_TICK, max(0.0, due * 1e-9 / self._time_scale))
+            return min(period, max(0.0, due * 1e-9 / self._time_scale))
         if "clock" in self._pubs:
             return CLOCK_PERIOD
         return CHARGE_TICK
@@ -706,6 +734,8 @@ class CatapultNode(Node):
         schedule, stepper = self._schedule, self._stepper
         now = self.now_ns()
         n = schedule.due(now)
+        # telemetry rounds per physics step; +1e-9: k * x lands on an integer despite rounding
+        per_step = self._physics_dt * self._publish_rate / self._time_scale
         for _ in range(n):
             try:
                 sample = stepper.step()
@@ -734,6 +764,10 @@ class CatapultNode(Node):
                     self._schedule.stamp_ns(brk.t),
                 )
                 return
+            k = schedule.steps
+            if math.floor(k * per_step + 1e-9) != math.floor((k - 1) * per_step + 1e-9):
+                self._publish_telemetry()  # on the physics grid: evenly spaced stamps
+                self._first_motion_sent = True
             if stepper.separation is not None and not self._separation_sent:
                 self._separated()
             if stepper.settled or stepper.t >= self._params.solver.t_max - 1e-9:
@@ -786,58 +820,32 @@ class CatapultNode(Node):
             return self._stepper.sample, self._schedule.step_stamp_ns(self._schedule.steps)
         return self._stepper.sample, self.now_ns()  # launched or fault: the final sample, held
 
-    def _telemetry_messages(self) -> tuple:
-        """Message objects for one telemetry round: reused when no observer could keep a reference
-        (constructing rclpy messages costs more than publishing them), fresh otherwise."""
-        if self._observers or self._telemetry_cache is None:
-            msgs = (JointState(), FluidPressure(), Temperature(), AccelStamped(), AccelStamped(), Vector3Stamped(), WrenchStamped())
-            msgs[0].name = list(JOINTS)
-            for m, frame in zip(msgs[1:], (FRAME_RECEIVER, FRAME_RECEIVER, FRAME_GUIDES, FRAME_GUIDES, FRAME_GUIDES, FRAME_UAV), strict=True):
-                m.header.frame_id = frame
-            if self._observers:
-                return msgs
-            self._telemetry_cache = msgs
-        return self._telemetry_cache
-
     def _publish_telemetry(self) -> None:
+        """One telemetry round: the current sample on the seven stream topics (CDR bytes)."""
         sample, stamp_ns = self._current()
-        stamp = _stamp(stamp_ns)
-        js, fp, tm, ta, pa, ca, wr = self._telemetry_messages()
+        enc = self._telemetry_layouts
         d = sample.d if sample is not None else None
-        js.header.stamp = stamp
         if d is not None:
             mass = self._params.uav.mass + self._params.trolley.mass if sample.attached else self._params.trolley.mass
-            js.position = [float(d.s), float(d.x_p)]
-            js.velocity = [float(d.v), float(d.v_p)]
-            js.effort = [float(mass * d.a), float(d.tension)]
+            s, x_p, v, v_p, a, a_p = float(d.s), float(d.x_p), float(d.v), float(d.v_p), float(d.a), float(d.a_p)
+            beta = float(d.beta)
+            js = enc["joint_states"].encode(stamp_ns, s, x_p, v, v_p, mass * a, float(d.tension))
         else:
-            js.position = js.velocity = js.effort = [0.0, 0.0]
+            a = a_p = beta = 0.0
+            js = enc["joint_states"].encode(stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._publish("joint_states", js, stamp_ns)
         shown = self._sensor.read(float(self._pressure))
         if shown is not None:  # dropout: no message at all
-            fp.header.stamp = stamp
-            fp.fluid_pressure = float(shown)
-            self._publish("pressure", fp, stamp_ns)
-        tm.header.stamp = stamp
-        tm.temperature = float(self._temperature - KELVIN)
-        self._publish("temperature", tm, stamp_ns)
-        ta.header.stamp = stamp
-        ta.accel.linear.x = float(d.a) if d else 0.0
-        self._publish("trolley_accel", ta, stamp_ns)
-        pa.header.stamp = stamp
-        pa.accel.linear.x = float(d.a_p) if d else 0.0
-        self._publish("piston_accel", pa, stamp_ns)
-        ca.header.stamp = stamp
-        ca.vector.x = float(d.beta) if d else 0.0
-        ca.vector.y = math.degrees(d.beta) if d else 0.0
-        self._publish("cable_angle", ca, stamp_ns)
-        wr.header.stamp = stamp
-        attached = sample is not None and sample.attached
-        force = wr.wrench.force
-        force.x = float(d.thrust - d.drag) if attached else 0.0
-        force.y = float(d.drag) if attached else 0.0
-        force.z = float(d.lift) if attached else 0.0
-        self._publish("uav_aero", wr, stamp_ns)
+            self._publish("pressure", enc["pressure"].encode(stamp_ns, float(shown), 0.0), stamp_ns)
+        self._publish("temperature", enc["temperature"].encode(stamp_ns, float(self._temperature - KELVIN), 0.0), stamp_ns)
+        self._publish("trolley_accel", enc["trolley_accel"].encode(stamp_ns, a, 0.0, 0.0, 0.0, 0.0, 0.0), stamp_ns)
+        self._publish("piston_accel", enc["piston_accel"].encode(stamp_ns, a_p, 0.0, 0.0, 0.0, 0.0, 0.0), stamp_ns)
+        self._publish("cable_angle", enc["cable_angle"].encode(stamp_ns, beta, math.degrees(beta), 0.0), stamp_ns)
+        if sample is not None and sample.attached:
+            aero = (float(d.thrust - d.drag), float(d.drag), float(d.lift))
+        else:
+            aero = (0.0, 0.0, 0.0)
+        self._publish("uav_aero", enc["uav_aero"].encode(stamp_ns, *aero, 0.0, 0.0, 0.0), stamp_ns)
 
     def _publish_prediction(self, prediction: LaunchResult, reason: str | None, now: int) -> None:
         values = prediction.to_dict()
@@ -946,6 +954,7 @@ class CatapultNode(Node):
         self._end_launch("shutdown", self._stepper.result() if self._stepper else None, now)
         self._notify("close")
         self._observers = []
+        self._hooked = {}
 
 
 def _entry(e: DiagnosticEntry, hardware_id: str) -> DiagnosticStatus:

@@ -57,3 +57,21 @@ def load_plugins() -> list[Any]:
 def create_observers(values: dict[str, Any], context: ObserverContext) -> list[TwinObserver]:
     """One observer per plug-in, from the declared parameters' values."""
     return [module.create(values, context) for module in load_plugins()]
+
+
+#: The hooks of ``TwinObserver`` (methods the node calls).
+HOOKS: tuple[str, ...] = tuple(name for name in vars(TwinObserver) if not name.startswith("_"))
+
+
+def hook_table(observers: list[Any]) -> dict[str, list[Any]]:
+    """For each hook, the observers that implement it: a ``TwinObserver`` subclass that keeps
+    the base class's no-op is left out (the node calls ``on_sample`` 1,000 times a second)."""
+    table: dict[str, list[Any]] = {}
+    for hook in HOOKS:
+        base = getattr(TwinObserver, hook)
+        table[hook] = [
+            obs
+            for obs in observers
+            if callable(getattr(obs, hook, None)) and (getattr(type(obs), hook, None) is not base or hook in vars(obs))
+        ]
+    return table

@@ -79,6 +79,11 @@ NODE_KEYS: tuple[NodeKey, ...] = (
     NodeKey("publish_rate", 200.0, "Hz", "rate of the telemetry topics (wall clock)", 1.0, 1000.0, settable=ANY_STATE),
     NodeKey("physics_dt", 0.001, "s", "fixed physics step of the real-time loop (replaces solver.dt in the node)", 1.0e-4, 0.01),
     NodeKey(
+        "loop_period", 0.002, "s",
+        "wall period of the twin thread while launching: each wake-up runs the steps due (never early); "
+        "shorter lowers step lateness, costs CPU", 1.0e-4, 0.02, settable=ANY_STATE,
+    ),
+    NodeKey(
         "time_scale", 1.0, "-",
         "node-clock seconds per wall second; != 1 makes the node the /clock source", 0.01, 100.0, settable=AT_START,
     ),

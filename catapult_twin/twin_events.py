@@ -48,8 +48,9 @@ class TwinObserver:
     def on_advertise(self, topic: str, type_name: str, qos: Any) -> None:
         """A publisher exists: ``type_name`` like ``sensor_msgs/msg/JointState``, ``qos`` an rclpy QoSProfile."""
 
-    def on_publish(self, topic: str, msg: Any, stamp_ns: int) -> None:
-        """The node published ``msg`` on ``topic`` (fully resolved name) at ``stamp_ns``."""
+    def on_publish(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        """The node published on ``topic`` (fully resolved name) at ``stamp_ns``: ``data`` is the
+        message's CDR bytes (encapsulation header included), exactly what went out."""
 
     def on_state(self, state: str, previous: str, reason: str, stamp_ns: int) -> None:
         """The state machine changed state."""

@@ -51,5 +51,6 @@
       free_air_flow: 0.0025   # m^3/s of free air (150 L/min, the paper's compressor)
     publish_rate: 200.0   # Hz
     physics_dt: 0.001   # s
+    loop_period: 0.002   # s, wall period of the twin thread while launching
     time_scale: 1.0   # - (1.0 = real time)
     realtime_priority: 0   # SCHED_FIFO priority of the twin thread (0 = normal scheduling)

@@ -17,6 +17,7 @@ import sensor_msgs.msg as sm
 import std_msgs.msg as sd
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from catapult_twin.cdr import serialize_exact
 from catapult_twin.model import LaunchStepper
 from catapult_twin.model.config import load
 from catapult_twin.observers import ObserverContext
@@ -78,7 +79,7 @@ def drive(log, params=None, max_steps: int | None = None, publish_every: int = 1
     out = Published()
 
     def publish(topic, type_name, msg, ns):
-        log.on_publish(topic, msg, ns)
+        log.on_publish(topic, serialize_exact(msg), ns)  # the node hands the observers CDR bytes
         out.messages.append((topic, type_name, msg, ns))
 
     for topic, type_name, qos in TOPICS:

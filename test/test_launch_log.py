@@ -410,7 +410,8 @@ def test_disabled_writes_nothing(tmp_path):
 def test_bad_input_never_raises_out_of_a_hook(tmp_path):
     log = make_log(tmp_path)
     drive(log, max_steps=10, end=False)
-    log.on_publish("/weird", object(), 5)  # not a ROS message
+    log.on_publish("/weird", b"\x00\x01\x00\x00", 5)  # never advertised: type unknown
+    log.on_publish("/catapult/state", object(), 5)  # not CDR bytes
     log.on_sample(None, 6)
     log.on_advertise("/x", "no_such_pkg/msg/Nothing", None)
     assert log.diagnostics()[0].level == 1  # WARN, the file goes on

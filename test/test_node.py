@@ -107,6 +107,18 @@ def test_full_launch_through_services(ros_domain, tmp_path):
         assert list(moving[0].name) == ["trolley", "piston"]
         stamps = [stamp_ns(m.header.stamp) for _, m in logs["joint_states"]]
         assert all(b >= a for a, b in itertools.pairwise(stamps)), "joint_states stamps go back"
+        # while the physics runs, telemetry goes out on its grid: every time_scale / publish_rate
+        # = 25 ms of physics (not at wall-clock instants), after the first moving sample; the
+        # held final sample (LAUNCHED, stamped now) is the settled one, repeated
+        final = logs["joint_states"][-1][1]
+        running = [
+            stamp_ns(m.header.stamp)
+            for _, m in logs["joint_states"]
+            if m.velocity[0] > 0.0 and (list(m.position), list(m.velocity)) != (list(final.position), list(final.velocity))
+        ]
+        assert len(running) > 100, f"only {len(running)} joint_states while the physics ran"
+        off_grid = [b - a for a, b in itertools.pairwise(running[1:]) if (b - a) % 25_000_000]
+        assert not off_grid, f"joint_states stamps not 25 ms of physics apart: {off_grid[:5]} ns"
         peak_v = max(m.velocity[0] for _, m in logs["joint_states"])
         assert peak_v <= speed * 1.05 and peak_v > 0.8 * speed
         # the report is stamped at separation: first moving sample + (separation_time - its physics time)
