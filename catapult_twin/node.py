@@ -362,7 +362,12 @@ class CatapultNode(Node):
     def now_ns(self) -> int:
         """The twin's clock, ns: the node clock (ROS time), or the node's own scaled clock."""
         if self._time_scale == 1.0:
-            return self.get_clock().now().nanoseconds
+            clock = self.get_clock()
+            if clock.ros_time_is_active:  # use_sim_time: /clock
+                return clock.now().nanoseconds
+            # ROS time without /clock is the system clock (rcutils: CLOCK_REALTIME), read
+            # here without building an rclpy Time (a few µs, several times per wake-up)
+            return time.time_ns()
         return self._clock_base_ns + int((time.monotonic_ns() - self._mono_base_ns) * self._time_scale)
 
     def _new_schedule(self) -> StepSchedule:
@@ -402,10 +407,11 @@ class CatapultNode(Node):
         for obs in self._hooked.get(hook, ()):
             self._call(obs, hook, getattr(obs, hook), *args)
 
-    def _publish(self, key: str, msg, stamp_ns: int) -> None:
+    def _publish(self, key: str, msg, stamp_ns: int, to_dds: bool = True) -> None:
         """Publish an rclpy message or its CDR bytes; the observers get the bytes."""
         try:
-            self._pubs[key].publish(msg)
+            if to_dds:
+                self._pubs[key].publish(msg)
         except RCLError:
             if not self.context.ok():  # SIGINT/SIGTERM shut the context down under us: stopping
                 self._running = False
@@ -607,6 +613,8 @@ class CatapultNode(Node):
             raise TimeoutError(f"twin thread busy for {timeout:g} s") from None
 
     def _run_jobs(self) -> None:
+        if self._jobs.empty():  # the usual case, 500-1000 times a second: no exception raised
+            return
         while True:
             try:
                 fn, args, future = self._jobs.get_nowait()
@@ -651,7 +659,8 @@ class CatapultNode(Node):
                     next_diag = _next_time(next_diag, now, DIAGNOSTICS_PERIOD)
                 tick = mono() + self._tick_wait()
                 # Stepping: wake for the physics only; the rest rides on its wake-ups.
-                deadline = tick if self._stepping() else min(next_pub, next_poll, next_diag, tick)
+                stepping = self._stepping()
+                deadline = tick if stepping else min(next_pub, next_poll, next_diag, tick)
             except Exception as exc:  # a bug must not silently stop the twin: fault and go on
                 self._internal_errors += 1
                 if self._internal_errors <= 3:
@@ -662,8 +671,13 @@ class CatapultNode(Node):
                 except Exception:
                     pass
                 deadline = mono() + POLL_PERIOD
+                stepping = False
             wait = deadline - mono()
-            if wait > 0.0:
+            if wait <= 0.0:
+                pass
+            elif stepping:  # ~13 µs less CPU than Event.wait; a job (service call) waits <= loop_period
+                time.sleep(wait)
+            else:
                 self._wake.wait(wait)
             self._wake.clear()
 
@@ -823,29 +837,34 @@ class CatapultNode(Node):
     def _publish_telemetry(self) -> None:
         """One telemetry round: the current sample on the seven stream topics (CDR bytes)."""
         sample, stamp_ns = self._current()
-        enc = self._telemetry_layouts
         d = sample.d if sample is not None else None
+        stream = self._stream
         if d is not None:
             mass = self._params.uav.mass + self._params.trolley.mass if sample.attached else self._params.trolley.mass
-            s, x_p, v, v_p, a, a_p = float(d.s), float(d.x_p), float(d.v), float(d.v_p), float(d.a), float(d.a_p)
-            beta = float(d.beta)
-            js = enc["joint_states"].encode(stamp_ns, s, x_p, v, v_p, mass * a, float(d.tension))
+            a, a_p, beta = float(d.a), float(d.a_p), float(d.beta)
+            stream("joint_states", stamp_ns, float(d.s), float(d.x_p), float(d.v), float(d.v_p), mass * a, float(d.tension))
         else:
             a = a_p = beta = 0.0
-            js = enc["joint_states"].encode(stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        self._publish("joint_states", js, stamp_ns)
+            stream("joint_states", stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         shown = self._sensor.read(float(self._pressure))
         if shown is not None:  # dropout: no message at all
-            self._publish("pressure", enc["pressure"].encode(stamp_ns, float(shown), 0.0), stamp_ns)
-        self._publish("temperature", enc["temperature"].encode(stamp_ns, float(self._temperature - KELVIN), 0.0), stamp_ns)
-        self._publish("trolley_accel", enc["trolley_accel"].encode(stamp_ns, a, 0.0, 0.0, 0.0, 0.0, 0.0), stamp_ns)
-        self._publish("piston_accel", enc["piston_accel"].encode(stamp_ns, a_p, 0.0, 0.0, 0.0, 0.0, 0.0), stamp_ns)
-        self._publish("cable_angle", enc["cable_angle"].encode(stamp_ns, beta, math.degrees(beta), 0.0), stamp_ns)
+            stream("pressure", stamp_ns, float(shown), 0.0)
+        stream("temperature", stamp_ns, float(self._temperature - KELVIN), 0.0)
+        stream("trolley_accel", stamp_ns, a, 0.0, 0.0, 0.0, 0.0, 0.0)
+        stream("piston_accel", stamp_ns, a_p, 0.0, 0.0, 0.0, 0.0, 0.0)
+        stream("cable_angle", stamp_ns, beta, math.degrees(beta), 0.0)
         if sample is not None and sample.attached:
-            aero = (float(d.thrust - d.drag), float(d.drag), float(d.lift))
+            stream("uav_aero", stamp_ns, float(d.thrust - d.drag), float(d.drag), float(d.lift), 0.0, 0.0, 0.0)
         else:
-            aero = (0.0, 0.0, 0.0)
-        self._publish("uav_aero", enc["uav_aero"].encode(stamp_ns, *aero, 0.0, 0.0, 0.0), stamp_ns)
+            stream("uav_aero", stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _stream(self, key: str, stamp_ns: int, *values: float) -> None:
+        """Publish one telemetry message from its float fields; nothing is built for a topic
+        nobody listens to (no subscriber matched, no observer logging it)."""
+        listeners = self._pubs[key].get_subscription_count()
+        if listeners or self._hooked.get("on_publish"):
+            data = self._telemetry_layouts[key].encode(stamp_ns, *values)
+            self._publish(key, data, stamp_ns, to_dds=listeners > 0)
 
     def _publish_prediction(self, prediction: LaunchResult, reason: str | None, now: int) -> None:
         values = prediction.to_dict()

@@ -102,6 +102,9 @@ def test_live_launch_to_mcap_decodes_to_what_subscribers_received(live_launch):
         got = [plain(m) for _, m in live[topic] if lo <= stamp_of(plain(m)) <= hi]
         # while the file was open, the file has exactly what the live subscriber received
         assert got == logged, f"{topic}: {len(got)} received live, {len(logged)} logged"
+    # topics nobody subscribed to (the node then sends nothing to DDS) are logged all the same
+    for topic in ("/catapult/uav_aero", "/catapult/cable_angle", "/catapult/piston_accel", "/catapult/temperature"):
+        assert len(content.get(topic, [])) == len(content["/catapult/joint_states"]), f"{topic} not logged in full"
     physics = content["/catapult/physics"]
     ts = [m.t for _, m in physics]
     steps = [round((b - a) * 1e6) for a, b in pairwise(ts)]
