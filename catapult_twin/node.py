@@ -10,8 +10,9 @@ release (``StepSchedule``); it never runs a step before it is due. While launchi
 telemetry goes out on the physics grid: the sample of every step whose time crosses a
 ``1 / publish_rate`` boundary, so the stamps are evenly spaced and no wake-up of its own is
 needed; otherwise at ``publish_rate`` of wall time. Observers are polled at 100 Hz and
-/diagnostics at 1 Hz from the same thread (while launching: at the first wake-up after
-they are due). Samples are stamped at their physics time: release stamp + sample time.
+/diagnostics at 1 Hz from the same thread, at the first wake-up after they are due
+(while launching: the physics wake-ups; otherwise the telemetry ones, which at 200 Hz
+also carry the charge updates: 200 wake-ups a second at rest, not 400). Samples are stamped at their physics time: release stamp + sample time.
 Telemetry is published as CDR bytes written straight from the sample (``telemetry_cdr``).
 
 Threads: the executor thread only answers services and parameter requests; it hands them
@@ -657,10 +658,19 @@ class CatapultNode(Node):
                 if now >= next_diag:
                     self._publish_diagnostics()
                     next_diag = _next_time(next_diag, now, DIAGNOSTICS_PERIOD)
-                tick = mono() + self._tick_wait()
-                # Stepping: wake for the physics only; the rest rides on its wake-ups.
+                tick_wait = self._tick_wait()
+                tick = mono() + tick_wait
                 stepping = self._stepping()
-                deadline = tick if stepping else min(next_pub, next_poll, next_diag, tick)
+                if stepping:  # wake for the physics only; the rest rides on its wake-ups
+                    deadline = tick
+                else:  # what is due more often than telemetry rides on the telemetry wake-ups
+                    pub_period = 1.0 / self._publish_rate
+                    deadline = min(
+                        next_pub,
+                        next_diag,
+                        next_poll if POLL_PERIOD < pub_period else math.inf,
+                        tick if tick_wait < pub_period else math.inf,
+                    )
             except Exception as exc:  # a bug must not silently stop the twin: fault and go on
                 self._internal_errors += 1
                 if self._internal_errors <= 3:
