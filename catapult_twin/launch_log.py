@@ -111,6 +111,7 @@ class _LaunchFile:
         self.end_ns = stamp_ns
         self.chunk_start_ns: int | None = None
         self.physics = physics_channel.Encoder(node)
+        self.closing_meta: dict[str, str] | None = None  #: the catapult_twin metadata, written by the worker
 
     def schema_id(self, type_name: str, text: str) -> int:
         sid = self.schemas.get(type_name)
@@ -417,12 +418,9 @@ class LaunchLog(TwinObserver):
         meta["messages"] = str(sum(lf.counts.values()))
         if result is not None:
             meta.update({f"result.{k}": _fmt(v) for k, v in _result_items(result)})
-        try:
-            lf.writer.add_metadata("catapult_twin", meta)
-            lf.writer.add_metadata("rosbag2", {"serialized_metadata": _bag_metadata(lf)})
-        except OSError:
-            self._file = lf  # so _fail abandons it
-            raise
+        # The metadata records go in on the worker: the rosbag2 YAML alone takes 20-60 ms,
+        # which would stall the node's loop; nothing else writes to this file any more.
+        lf.closing_meta = meta
         self._set(OK, f"finishing {lf.final.name}")
         self._submit(lf)
 
@@ -469,6 +467,9 @@ class LaunchLog(TwinObserver):
 
     def _close_file(self, lf: _LaunchFile) -> None:
         started = time.monotonic()
+        if lf.closing_meta is not None:
+            lf.writer.add_metadata("catapult_twin", lf.closing_meta)
+            lf.writer.add_metadata("rosbag2", {"serialized_metadata": _bag_metadata(lf)})
         lf.writer.finish()
         lf.stream.flush()
         os.fsync(lf.stream.fileno())

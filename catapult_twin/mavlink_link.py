@@ -497,6 +497,9 @@ class MavlinkLink(TwinObserver):
 
     def on_sample(self, sample: Sample, stamp_ns: int) -> None:
         self._last_sample = sample
+        nxt = self._next_hud_ns
+        if nxt is not None and nxt - self._hud_period_ns <= stamp_ns < nxt:
+            return  # between two HUD messages (39 of 40 steps at 25 Hz): nothing to do
         if not self._hud_active or (self._separation is None and not sample.attached):
             # The step holding the separation comes before on_separation: its sample is the
             # trolley alone, not the UAV. Wait for the launch speed (the HUD stays due).
