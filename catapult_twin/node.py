@@ -75,6 +75,10 @@ CHARGE_TICK = 0.01
 CLOCK_PERIOD = 0.001
 #: Wall period of the observers' poll timer, s (twin_events: "about 100 Hz").
 POLL_PERIOD = 0.01
+#: Wall period of the telemetry topics' subscriber counts, s: each count is a call into the
+#: middleware that costs 5-10 µs of CPU here, seven of them 200 times a second otherwise; a
+#: new subscriber gets its first message at most this much later than it could.
+LISTENER_REFRESH = 0.1
 #: Wall period of /diagnostics, s (1 Hz).
 DIAGNOSTICS_PERIOD = 1.0
 #: Catch-up per tick, wall s: more than this many steps due in one tick is an overrun.
@@ -164,6 +168,8 @@ class CatapultNode(Node):
             type_name = CLOCK_TOPIC.type_name if key == "clock" else next(t.type_name for t in TOPICS if t.key == key)
             self._notify("on_advertise", pub.topic_name, type_name, pub.qos_profile)
         self._last_clock_ns = 0
+        self._listeners: dict[str, int] = {}  # telemetry key -> matched subscriptions (refreshed)
+        self._listeners_due = -math.inf  # monotonic s
         self._telemetry_layouts = {
             "joint_states": telemetry_cdr.joint_state("", JOINTS),
             "pressure": telemetry_cdr.fluid_pressure(FRAME_RECEIVER),
@@ -641,36 +647,30 @@ class CatapultNode(Node):
         """The twin thread: jobs, physics, telemetry, polls and diagnostics, each on its schedule."""
         self._set_priority()
         mono = time.monotonic
-        next_pub = next_poll = next_diag = mono()
+        next_pub = self._next_poll = self._next_diag = mono()
         while self._running and self.context.ok():
             try:
+                if self._stepping():
+                    self._run_stepping()  # until the physics ends (or the node stops)
                 self._run_jobs()
                 self._tick()
                 now = mono()
-                stepping = self._stepping()
                 if now >= next_pub:
-                    if not stepping:  # while stepping, telemetry goes out on the physics grid
-                        self._publish_telemetry()
+                    self._publish_telemetry()
                     next_pub = _next_time(next_pub, now, 1.0 / self._publish_rate)
-                if now >= next_poll:
-                    self._poll()
-                    next_poll = _next_time(next_poll, now, POLL_PERIOD)
-                if now >= next_diag:
-                    self._publish_diagnostics()
-                    next_diag = _next_time(next_diag, now, DIAGNOSTICS_PERIOD)
+                self._run_periodic(now)
                 tick_wait = self._tick_wait()
                 tick = mono() + tick_wait
-                stepping = self._stepping()
-                if stepping:  # wake for the physics only; the rest rides on its wake-ups
-                    deadline = tick
-                else:  # what is due more often than telemetry rides on the telemetry wake-ups
-                    pub_period = 1.0 / self._publish_rate
-                    deadline = min(
-                        next_pub,
-                        next_diag,
-                        next_poll if POLL_PERIOD < pub_period else math.inf,
-                        tick if tick_wait < pub_period else math.inf,
-                    )
+                # what is due more often than telemetry rides on the telemetry wake-ups
+                pub_period = 1.0 / self._publish_rate
+                deadline = min(
+                    next_pub,
+                    self._next_diag,
+                    self._next_poll if POLL_PERIOD < pub_period else math.inf,
+                    tick if tick_wait < pub_period else math.inf,
+                )
+                if self._stepping():  # released meanwhile (a job): no waiting
+                    deadline = 0.0
             except Exception as exc:  # a bug must not silently stop the twin: fault and go on
                 self._internal_errors += 1
                 if self._internal_errors <= 3:
@@ -681,15 +681,45 @@ class CatapultNode(Node):
                 except Exception:
                     pass
                 deadline = mono() + POLL_PERIOD
-                stepping = False
             wait = deadline - mono()
-            if wait <= 0.0:
-                pass
-            elif stepping:  # ~13 µs less CPU than Event.wait; a job (service call) waits <= loop_period
-                time.sleep(wait)
-            else:
+            if wait > 0.0:
                 self._wake.wait(wait)
             self._wake.clear()
+
+    def _run_periodic(self, now: float) -> None:
+        """The observers' poll and /diagnostics, when due (``now``: monotonic s)."""
+        if now >= self._next_poll:
+            self._poll()
+            self._next_poll = _next_time(self._next_poll, now, POLL_PERIOD)
+        if now >= self._next_diag:
+            self._publish_diagnostics()
+            self._next_diag = _next_time(self._next_diag, now, DIAGNOSTICS_PERIOD)
+
+    def _run_stepping(self) -> None:
+        """The loop while the physics runs: the due steps (telemetry on their grid), then jobs,
+        polls and diagnostics when due, then sleep to the next ``loop_period`` worth of steps.
+
+        Kept this lean on purpose: it runs 500 times a second and each pass starts with cold
+        caches; time.sleep costs ~13 µs less CPU than Event.wait, and a job (a service call,
+        a parameter) waits at most one loop_period for it.
+        """
+        mono, sleep = time.monotonic, time.sleep
+        clock = "clock" in self._pubs
+        while self._running and self._stepping():
+            self._run_due_steps()
+            if clock:
+                self._publish_clock()
+            if not self._jobs.empty():
+                self._run_jobs()
+            now = mono()
+            if now >= self._next_poll:
+                if not self.context.ok():  # shut down under us (checked at 100 Hz, not every pass)
+                    return
+                self._run_periodic(now)
+            if self._stepping():
+                wait = self._tick_wait()
+                if wait > 0.0:
+                    sleep(wait)
 
     def _stepping(self) -> bool:
         """The physics is running (released, not yet settled or faulted)."""
@@ -734,10 +764,14 @@ class CatapultNode(Node):
         elif state in (LAUNCHING, BRAKING) and self._stepper is not None:
             self._run_due_steps()
         if "clock" in self._pubs:
-            now = self.now_ns()
-            if now - self._last_clock_ns >= CLOCK_PERIOD * 1e9 * self._time_scale * 0.9:
-                self._last_clock_ns = now
-                self._publish("clock", ClockMsg(clock=_stamp(now)), now)
+            self._publish_clock()
+
+    def _publish_clock(self) -> None:
+        """/clock, when a CLOCK_PERIOD of wall time has passed (the node is the clock source)."""
+        now = self.now_ns()
+        if now - self._last_clock_ns >= CLOCK_PERIOD * 1e9 * self._time_scale * 0.9:
+            self._last_clock_ns = now
+            self._publish("clock", ClockMsg(clock=_stamp(now)), now)
 
     def _charge_timed_out(self, elapsed: float, now: int) -> None:
         gauge = self._pressure - self._params.environment.ambient_pressure
@@ -846,6 +880,10 @@ class CatapultNode(Node):
 
     def _publish_telemetry(self) -> None:
         """One telemetry round: the current sample on the seven stream topics (CDR bytes)."""
+        now = time.monotonic()
+        if now >= self._listeners_due:  # matched subscribers change only with discovery
+            self._listeners = {key: self._pubs[key].get_subscription_count() for key in self._telemetry_layouts}
+            self._listeners_due = now + LISTENER_REFRESH
         sample, stamp_ns = self._current()
         d = sample.d if sample is not None else None
         stream = self._stream
@@ -871,7 +909,7 @@ class CatapultNode(Node):
     def _stream(self, key: str, stamp_ns: int, *values: float) -> None:
         """Publish one telemetry message from its float fields; nothing is built for a topic
         nobody listens to (no subscriber matched, no observer logging it)."""
-        listeners = self._pubs[key].get_subscription_count()
+        listeners = self._listeners[key]
         if listeners or self._hooked.get("on_publish"):
             data = self._telemetry_layouts[key].encode(stamp_ns, *values)
             self._publish(key, data, stamp_ns, to_dds=listeners > 0)
