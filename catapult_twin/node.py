@@ -719,7 +719,9 @@ class CatapultNode(Node):
             if self._stepping():
                 wait = self._tick_wait()
                 if wait > 0.0:
+                    target = mono() + wait
                     sleep(wait)
+                    self._schedule.woke(mono() - target, self.now_ns())
 
     def _stepping(self) -> bool:
         """The physics is running (released, not yet settled or faulted)."""
@@ -976,6 +978,7 @@ class CatapultNode(Node):
         )
         s = self._schedule
         p50, p99 = s.lateness_percentiles()
+        _, own_p99 = s.lateness_percentiles(own=True)
         hook_errors = sum(self._hook_errors.values())
         loop = DiagnosticStatus(
             name=f"{name}: loop",
@@ -989,6 +992,9 @@ class CatapultNode(Node):
                 KeyValue(key="lateness_p50_ms", value=_fmt(p50 * 1e3)),
                 KeyValue(key="lateness_p99_ms", value=_fmt(p99 * 1e3)),
                 KeyValue(key="lateness_max_ms", value=_fmt(s.max_lateness * 1e3)),
+                KeyValue(key="own_lateness_p99_ms", value=_fmt(own_p99 * 1e3)),
+                KeyValue(key="wake_stalls", value=str(s.wake_stalls)),
+                KeyValue(key="wake_stall_max_ms", value=_fmt(s.max_wake_stall * 1e3)),
                 KeyValue(key="observer_errors", value=str(hook_errors)),
                 KeyValue(key="internal_errors", value=str(self._internal_errors)),
             ],

@@ -8,6 +8,12 @@ the tick is counted as an *overrun*; when the backlog exceeds ``max_backlog`` st
 excess is *lost*: the anchor moves forward by it, so the twin's physics time slips
 behind the clock by that much (counted, reported in /diagnostics) instead of the
 process falling ever further behind.
+
+A *stalled wake-up* is the thread waking more than ``WAKE_STALL`` after the time it asked
+for: the host froze the virtual machine, or another process or thread held the CPU (or
+the GIL). Steps that fell due before such a wake-up are late through no work of the
+loop's own; the *own lateness* leaves them out, so the loop's share can be told from the
+host's (both are reported).
 """
 
 from __future__ import annotations
@@ -19,6 +25,9 @@ import numpy as np
 
 #: Lateness samples kept for the percentiles (10 s of 1 kHz stepping).
 LATENESS_WINDOW = 10_000
+#: A wake-up this much later than asked for is a stall, wall s: the lateness goal itself
+#: (issue 3: p99 < 2 ms), so a step late by less still counts as the loop's own.
+WAKE_STALL = 0.002
 
 
 class StepSchedule:
@@ -36,12 +45,17 @@ class StepSchedule:
         self.overruns = 0  #: ticks with more steps due than max_per_tick
         self.lost_steps = 0  #: steps given up (anchor moved forward)
         self.lateness = deque(maxlen=LATENESS_WINDOW)  #: wall seconds each step ran after its due time
+        self.own_lateness = deque(maxlen=LATENESS_WINDOW)  #: the same, without the steps a stall delayed
         self.max_lateness = 0.0  #: wall s
+        self.wake_stalls = 0  #: wake-ups more than WAKE_STALL late
+        self.max_wake_stall = 0.0  #: wall s
+        self._stalled_until_ns = -math.inf  # node clock of the last stalled wake-up
 
     def start(self, anchor_ns: int) -> None:
         """A launch starts: t = 0 of the physics is ``anchor_ns``."""
         self.anchor_ns = anchor_ns
         self.steps = 0
+        self._stalled_until_ns = -math.inf
 
     def stop(self) -> None:
         """No launch running."""
@@ -76,14 +90,27 @@ class StepSchedule:
         """Step ``steps + 1`` was run at ``now_ns``: count it and record its lateness."""
         self.steps += 1
         self.total_steps += 1
-        late = (now_ns - self.step_stamp_ns(self.steps)) * 1e-9 / self.clock_per_wall
+        due_ns = self.step_stamp_ns(self.steps)
+        late = (now_ns - due_ns) * 1e-9 / self.clock_per_wall
         self.lateness.append(late)
+        if due_ns > self._stalled_until_ns:
+            self.own_lateness.append(late)
         if late > self.max_lateness:
             self.max_lateness = late
 
-    def lateness_percentiles(self) -> tuple[float, float]:
-        """(p50, p99) of the recent steps' lateness, wall s (nan with no steps yet)."""
-        if not self.lateness:
+    def woke(self, overshoot: float, now_ns: int) -> None:
+        """The thread woke ``overshoot`` wall s after the time it asked for, at ``now_ns``: a stall
+        when over ``WAKE_STALL``; the steps due by then are left out of the own lateness."""
+        if overshoot > WAKE_STALL:
+            self.wake_stalls += 1
+            self.max_wake_stall = max(self.max_wake_stall, overshoot)
+            self._stalled_until_ns = now_ns
+
+    def lateness_percentiles(self, own: bool = False) -> tuple[float, float]:
+        """(p50, p99) of the recent steps' lateness, wall s (nan with no steps yet); ``own``:
+        without the steps a stalled wake-up delayed."""
+        samples = self.own_lateness if own else self.lateness
+        if not samples:
             return math.nan, math.nan
-        p50, p99 = np.percentile(np.fromiter(self.lateness, float), [50.0, 99.0])
+        p50, p99 = np.percentile(np.fromiter(samples, float), [50.0, 99.0])
         return float(p50), float(p99)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import signal
 import time
 
@@ -360,3 +361,43 @@ def test_use_sim_time_steps_follow_clock(ros_domain):
         s_expected = float(np.interp(0.100, series["t"], series["s"]))
         assert last.position[0] == pytest.approx(s_expected, rel=1e-6)
         assert [m.data for _, m in logs["state"]][-1] == "LAUNCHING"
+
+
+def test_a_stalled_process_catches_up_and_reports_the_stall(ros_domain):
+    """SIGSTOP the node three times for 100 ms while it brakes (as a host freeze would): no step
+    is lost (100 ms < the 250 ms backlog), the catch-up is counted as overruns, and the loop
+    status tells the stall from the loop's own lateness."""
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
+        start_client(ros)
+        diags = ros.subscribe("/diagnostics", DiagnosticArray)
+        r = ros.trigger("/catapult/arm")
+        assert r.success, r.message
+        ros.wait_for_state("/catapult/state", "ARMED", 20.0)
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
+        for _ in range(3):  # one of them lands while the thread sleeps (it does ~85 % of the time)
+            ros.spin_for(0.5)
+            os.kill(twin.pid, signal.SIGSTOP)
+            try:
+                time.sleep(0.1)  # the freeze itself: nothing to wait for
+            finally:
+                os.kill(twin.pid, signal.SIGCONT)
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
+        done = time.monotonic()
+
+        def loop_after():
+            for t, m in reversed(diags):
+                if t > done:
+                    for st in m.status:
+                        if st.name.endswith(": loop"):
+                            return {kv.key: kv.value for kv in st.values}
+            return None
+
+        loop = ros.wait_for(loop_after, 5.0, "a /diagnostics loop status after the launch")
+        assert int(loop["lost_steps"]) == 0, loop
+        assert int(loop["overruns"]) >= 1, loop  # 100 ms behind: more than 20 ms of catch-up at once
+        assert int(loop["wake_stalls"]) >= 1, loop
+        assert float(loop["wake_stall_max_ms"]) >= 80.0, loop
+        assert float(loop["lateness_max_ms"]) >= 80.0, loop
+        # the stalled steps are the late ones: without them the p99 can only fall
+        assert float(loop["own_lateness_p99_ms"]) <= float(loop["lateness_p99_ms"]), loop
