@@ -113,6 +113,8 @@ def bench_realtime(domain: int, extra: list[str], loop_period: float) -> dict[st
         "p50": float(loop["lateness_p50_ms"]),
         "p99": float(loop["lateness_p99_ms"]),
         "max": float(loop["lateness_max_ms"]),
+        "own_p99": float(loop["own_lateness_p99_ms"]),
+        "stalls": float(loop["wake_stalls"]),
         "overruns": float(loop["overruns"]),
         "lost": float(loop["lost_steps"]),
         "probe_p50": base["p50_ms"],
@@ -228,6 +230,8 @@ def main() -> int:
     row("step lateness p50", "p50", " ms", digits=3)
     row("step lateness p99", "p99", " ms", "< 2 ms")
     row("step lateness max", "max", " ms", digits=1)
+    row("wake-ups stalled > 2 ms (host freeze, other load)", "stalls", "", digits=0)
+    row("own step lateness p99 (without the steps a stall delayed)", "own_p99", " ms", "< 2 ms")
     row("empty fixed-step loop beside it (host baseline): p50", "probe_p50", " ms", digits=3)
     row("empty fixed-step loop beside it (host baseline): p99", "probe_p99", " ms")
     row("empty fixed-step loop beside it (host baseline): max", "probe_max", " ms", digits=1)
