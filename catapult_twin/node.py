@@ -656,7 +656,8 @@ class CatapultNode(Node):
                 self._tick()
                 now = mono()
                 if now >= next_pub:
-                    self._publish_telemetry()
+                    if not self._stepping():  # released by a job just now: the grid takes over
+                        self._publish_telemetry()
                     next_pub = _next_time(next_pub, now, 1.0 / self._publish_rate)
                 self._run_periodic(now)
                 tick_wait = self._tick_wait()
