@@ -33,6 +33,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "test")]
 import numpy as np  # noqa: E402
 
 from catapult_twin import launch_log  # noqa: E402
+from catapult_twin.cdr import serialize_exact  # noqa: E402
 from catapult_twin.model import LaunchStepper  # noqa: E402
 from catapult_twin.model.config import load  # noqa: E402
 from catapult_twin.observers import ObserverContext  # noqa: E402
@@ -106,7 +107,7 @@ def one_launch(log, params) -> tuple[float, int]:
         for name, type_name, qos in topics:
             log.on_advertise(name, type_name, qos)
         log.on_arm(params, None, 1, T0 - 1_000_000_000)
-        log.on_publish("/catapult/state", extras["state"](data="armed"), T0 - 1_000_000_000)
+        log.on_publish("/catapult/state", serialize_exact(extras["state"](data="armed")), T0 - 1_000_000_000)
         log.on_release(T0)
     stepper = LaunchStepper(params)
     n = 0
@@ -118,16 +119,16 @@ def one_launch(log, params) -> tuple[float, int]:
             log.on_sample(sample, ns)
         if n % PUBLISH_EVERY == 0:
             for topic, msg in make(sample, ns):
-                if hooks:
-                    log.on_publish(topic, msg, ns)
+                if hooks:  # the node hands the observers CDR bytes: the encoding counts as the log's cost
+                    log.on_publish(topic, serialize_exact(msg), ns)
         if n % 1000 == 0:
             diag = extras["diag"]()
             if hooks:
-                log.on_publish("/diagnostics", diag, ns)
+                log.on_publish("/diagnostics", serialize_exact(diag), ns)
     result = stepper.result()
     if hooks:
         log.on_settled(result, ns)
-        log.on_publish("/catapult/launch_speed", extras["speed"](data=result.launch_speed), ns)
+        log.on_publish("/catapult/launch_speed", serialize_exact(extras["speed"](data=result.launch_speed)), ns)
         log.on_launch_end("settled", result, ns)
         log.flush()
     return time.process_time() - t_cpu, n
