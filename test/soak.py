@@ -22,12 +22,30 @@ class LaunchRecord:
     number: int  #: 1-based
     wall_s: float  #: monotonic s at its end
     rss_bytes: int  #: node RSS after it, bytes
-    fds: int  #: node's open file descriptors after it
+    fds: int  #: node's open file descriptors after it, at rest (fds_at_rest)
     report: dict[str, float]  #: its ~/launch_report fields
 
 
-def soak(ros: RosClient, logs: dict[str, list], pid: int, count: int, timeout: float = 30.0, progress=None) -> list[LaunchRecord]:
-    """``count`` launches; a LaunchRecord each. AssertionError (naming the launch) on any refusal or timeout."""
+def fds_at_rest(proc: psutil.Process, samples: int = 5, spacing: float = 0.005) -> int:
+    """The node's open file descriptors at rest: the fewest of ``samples`` counts ``spacing`` s
+    apart. A descriptor open for a moment (the log worker fsyncing the directory, DDS cycling
+    a socket) is left out; a leaked one is in every count."""
+    counts = []
+    for i in range(samples):
+        if i:
+            time.sleep(spacing)  # sampling over a short window, not waiting for a condition
+        counts.append(proc.num_fds())
+    return min(counts)
+
+
+def soak(
+    ros: RosClient, logs: dict[str, list], pid: int, count: int, timeout: float = 30.0, progress=None, settle=None
+) -> list[LaunchRecord]:
+    """``count`` launches; a LaunchRecord each. AssertionError (naming the launch) on any refusal or timeout.
+
+    ``settle(n)``, if given, waits after launch ``n`` for what finishes in the background (the
+    launch log's worker closing the file) so the descriptor count is taken at rest.
+    """
     proc = psutil.Process(pid)
     records = []
     state = f"{NODE}/state"
@@ -43,7 +61,9 @@ def soak(ros: RosClient, logs: dict[str, list], pid: int, count: int, timeout: f
         r = ros.trigger(f"{NODE}/reset")
         assert r.success, f"launch {n}: reset refused: {r.message}"
         ros.wait_for_state(state, "SAFE", timeout)
-        records.append(LaunchRecord(n, time.monotonic(), proc.memory_info().rss, proc.num_fds(), report_values(report)))
+        if settle is not None:
+            settle(n)
+        records.append(LaunchRecord(n, time.monotonic(), proc.memory_info().rss, fds_at_rest(proc), report_values(report)))
         if progress is not None:
             progress(records[-1])
         # keep the client's own logs small over a long soak (they are not what is measured)

@@ -38,7 +38,10 @@ def test_soak_memory_fds_logs_and_results(ros_domain, tmp_path):
     args = ["-p", "log.enabled:=true", "-p", f"log.directory:={log_dir}"]
     with node(ros_domain, tmp_path, *args, time_scale=SOAK_TIME_SCALE) as proc, RosClient(ros_domain) as ros:
         logs = client_logs(ros)
-        records = soak(ros, logs, proc.pid, LAUNCHES)
+        def closed(n: int) -> None:  # the worker has closed launch n's file: its descriptor is gone
+            ros.wait_for(lambda: len(log_files.finished_files(log_dir)) >= n, 30.0, f"launch file {n} closed")
+
+        records = soak(ros, logs, proc.pid, LAUNCHES, settle=closed)
         ros.wait_for(lambda: len(log_files.finished_files(log_dir)) == LAUNCHES, 30.0, f"{LAUNCHES} launch files")
         assert proc.alive(), proc.stderr()
     base, end = records[WARMUP - 1], records[-1]
