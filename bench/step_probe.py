@@ -1,10 +1,10 @@
 """Baseline for the node's step lateness: a fixed-step loop that does no work (prints JSON).
 
-It keeps the node's schedule (steps of ``dt`` due at ``t0 + k dt`` on the monotonic clock,
-a wake-up every ``period`` that runs the steps due by then, never one early) and records
-each step's lateness exactly as ``StepSchedule.ran`` does. Run beside the node during a
-launch, it shows what this host does to any such loop at that moment: the node's
-lateness above it is the node's own.
+It runs the node's own ``StepSchedule`` (steps of ``dt`` due at ``t0 + k dt``, here on the
+monotonic clock; a wake-up every ``period`` that runs the steps due by then, never one
+early) with empty steps, so its lateness is counted by the same code as the node's. Run
+beside the node during a launch, it shows what this host does to any such loop at that
+moment: the node's lateness above it is the node's own.
 
     python bench/step_probe.py SECONDS [--dt 0.001] [--period 0.002]
 """
@@ -13,33 +13,36 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
+import sys
 import threading
 import time
+from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from catapult_twin.step_schedule import StepSchedule
+
+#: Catch-up without a cap: an empty step costs nothing, so every due step runs at once.
+NO_CAP = 10**9
 
 
 def probe(seconds: float, dt: float, period: float) -> dict[str, float]:
     """Lateness of ``seconds / dt`` empty steps, ms: p50, p99, max, and the count."""
     event = threading.Event()
-    mono = time.monotonic
+    now_ns = time.monotonic_ns
+    schedule = StepSchedule(dt, max_per_tick=NO_CAP, max_backlog=NO_CAP)
+    schedule.start(now_ns())
+    n_end = round(seconds / dt)
     batch = max(1, round(period / dt))
-    t0 = mono()
-    n_end = math.floor(seconds / dt)
-    k = 0
-    late = []
-    while k < n_end:
-        now = mono()
-        due = min(n_end, math.floor((now - t0) / dt))
-        while k < due:
-            k += 1
-            late.append(now - (t0 + k * dt))
-        wait = t0 + (k + batch) * dt - mono()
+    while schedule.steps < n_end:
+        now = now_ns()
+        for _ in range(min(schedule.due(now), n_end - schedule.steps)):
+            schedule.ran(now)
+        wait = (schedule.step_stamp_ns(schedule.steps + batch) - now_ns()) * 1e-9
         if wait > 0.0:
             event.wait(min(period, wait))
-    p50, p99 = np.percentile(np.asarray(late) * 1e3, [50.0, 99.0])
-    return {"steps": float(len(late)), "p50_ms": float(p50), "p99_ms": float(p99), "max_ms": float(max(late) * 1e3)}
+    p50, p99 = schedule.lateness_percentiles()
+    return {"steps": float(schedule.steps), "p50_ms": p50 * 1e3, "p99_ms": p99 * 1e3, "max_ms": schedule.max_lateness * 1e3}
 
 
 def main() -> int:
