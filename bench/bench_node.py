@@ -10,7 +10,7 @@
 Baselines in the same run: a column with ``loop_period`` 1 ms (a wake-up per step, as the
 node did before 2 ms became the default), and beside every launch an empty fixed-step loop
 on the same schedule (``step_probe.py``): what this host does to any such loop at that
-moment (a virtual machine here freezes both vCPUs for up to ~100 ms several times a
+moment, in lateness and in the CPU that waking this often costs before any work (a virtual machine here freezes both vCPUs for up to ~100 ms several times a
 minute; no process inside can step through that on time).
 
 Goals from the issue: p99 < 2 ms with zero lost steps, release -> motion < 5 ms median,
@@ -115,11 +115,13 @@ def bench_realtime(domain: int, extra: list[str], loop_period: float) -> dict[st
         "max": float(loop["lateness_max_ms"]),
         "own_p99": float(loop["own_lateness_p99_ms"]),
         "stalls": float(loop["wake_stalls"]),
+        "sleep_cpu": float(loop["sleep_cpu_ms"]) * 1e-3 / wall * 100.0,  # % of one core over the launch
         "overruns": float(loop["overruns"]),
         "lost": float(loop["lost_steps"]),
         "probe_p50": base["p50_ms"],
         "probe_p99": base["p99_ms"],
         "probe_max": base["max_ms"],
+        "probe_cpu": base["cpu_pct"],
     }
 
 
@@ -238,6 +240,8 @@ def main() -> int:
     row("overruns", "overruns", "", digits=0)
     row("lost steps", "lost", "", "0", digits=0)
     row("node CPU during a launch (200 Hz publishing), % of one core", "launch_cpu", " %", "< 15 %", digits=1)
+    row("... of it billed inside the twin thread's sleeps (wake-up path, host freezes)", "sleep_cpu", " %", digits=1)
+    row("empty fixed-step loop beside it (host baseline): CPU, % of one core", "probe_cpu", " %", digits=1)
     row("node CPU idle (SAFE, 200 Hz publishing), % of one core", "idle_cpu", " %", digits=1)
     print(
         f"| largest time_scale with a launch of no overrun/lost step (of {args.scales}; up to 3 tries) | "

@@ -4,7 +4,9 @@ It runs the node's own ``StepSchedule`` (steps of ``dt`` due at ``t0 + k dt``, h
 monotonic clock; a wake-up every ``period`` that runs the steps due by then, never one
 early) with empty steps, so its lateness is counted by the same code as the node's. Run
 beside the node during a launch, it shows what this host does to any such loop at that
-moment: the node's lateness above it is the node's own.
+moment: the node's lateness above it is the node's own. It also prints its own CPU: what
+waking this often costs here before any work is done (the node sleeps the same way, with
+``time.sleep``).
 
     python bench/step_probe.py SECONDS [--dt 0.001] [--period 0.002]
 """
@@ -14,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -27,9 +28,10 @@ NO_CAP = 10**9
 
 
 def probe(seconds: float, dt: float, period: float) -> dict[str, float]:
-    """Lateness of ``seconds / dt`` empty steps, ms: p50, p99, max, and the count."""
-    event = threading.Event()
-    now_ns = time.monotonic_ns
+    """Lateness of ``seconds / dt`` empty steps, ms: p50, p99, max, and the count; the loop's
+    CPU, % of one core, and how many times it woke."""
+    now_ns, sleep = time.monotonic_ns, time.sleep
+    cpu0, wall0, wakes = time.process_time(), time.monotonic(), 0
     schedule = StepSchedule(dt, max_per_tick=NO_CAP, max_backlog=NO_CAP)
     schedule.start(now_ns())
     n_end = round(seconds / dt)
@@ -40,9 +42,18 @@ def probe(seconds: float, dt: float, period: float) -> dict[str, float]:
             schedule.ran(now)
         wait = (schedule.step_stamp_ns(schedule.steps + batch) - now_ns()) * 1e-9
         if wait > 0.0:
-            event.wait(min(period, wait))
+            sleep(min(period, wait))
+            wakes += 1
+    cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0) * 100.0
     p50, p99 = schedule.lateness_percentiles()
-    return {"steps": float(schedule.steps), "p50_ms": p50 * 1e3, "p99_ms": p99 * 1e3, "max_ms": schedule.max_lateness * 1e3}
+    return {
+        "steps": float(schedule.steps),
+        "p50_ms": p50 * 1e3,
+        "p99_ms": p99 * 1e3,
+        "max_ms": schedule.max_lateness * 1e3,
+        "cpu_pct": cpu,
+        "wakes": float(wakes),
+    }
 
 
 def main() -> int:

@@ -704,7 +704,7 @@ class CatapultNode(Node):
         caches; time.sleep costs ~13 µs less CPU than Event.wait, and a job (a service call,
         a parameter) waits at most one loop_period for it.
         """
-        mono, sleep = time.monotonic, time.sleep
+        mono, sleep, thread_cpu = time.monotonic, time.sleep, time.thread_time
         clock = "clock" in self._pubs
         while self._running and self._stepping():
             self._run_due_steps()
@@ -720,9 +720,9 @@ class CatapultNode(Node):
             if self._stepping():
                 wait = self._tick_wait()
                 if wait > 0.0:
-                    target = mono() + wait
+                    cpu, target = thread_cpu(), mono() + wait
                     sleep(wait)
-                    self._schedule.woke(mono() - target, self.now_ns())
+                    self._schedule.woke(mono() - target, self.now_ns(), thread_cpu() - cpu)
 
     def _stepping(self) -> bool:
         """The physics is running (released, not yet settled or faulted)."""
@@ -996,6 +996,7 @@ class CatapultNode(Node):
                 KeyValue(key="own_lateness_p99_ms", value=_fmt(own_p99 * 1e3)),
                 KeyValue(key="wake_stalls", value=str(s.wake_stalls)),
                 KeyValue(key="wake_stall_max_ms", value=_fmt(s.max_wake_stall * 1e3)),
+                KeyValue(key="sleep_cpu_ms", value=_fmt(s.sleep_cpu * 1e3)),
                 KeyValue(key="observer_errors", value=str(hook_errors)),
                 KeyValue(key="internal_errors", value=str(self._internal_errors)),
             ],

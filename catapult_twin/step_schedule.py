@@ -13,7 +13,9 @@ A *stalled wake-up* is the thread waking more than ``WAKE_STALL`` after the time
 for: the host froze the virtual machine, or another process or thread held the CPU (or
 the GIL). Steps that fell due before such a wake-up are late through no work of the
 loop's own; the *own lateness* leaves them out, so the loop's share can be told from the
-host's (both are reported).
+host's (both are reported). The thread CPU billed inside the loop's sleeps is summed too:
+on a virtual machine the wake-up path, and host freezes that hit while the thread was being
+woken, are billed to the sleeping thread, so this is CPU the loop's own work did not use.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class StepSchedule:
         self.max_lateness = 0.0  #: wall s
         self.wake_stalls = 0  #: wake-ups more than WAKE_STALL late
         self.max_wake_stall = 0.0  #: wall s
+        self.sleep_cpu = 0.0  #: thread CPU s billed inside the loop's sleeps (wake-up path, host)
         self._stalled_until_ns = -math.inf  # node clock of the last stalled wake-up
 
     def start(self, anchor_ns: int) -> None:
@@ -98,9 +101,11 @@ class StepSchedule:
         if late > self.max_lateness:
             self.max_lateness = late
 
-    def woke(self, overshoot: float, now_ns: int) -> None:
+    def woke(self, overshoot: float, now_ns: int, sleep_cpu: float = 0.0) -> None:
         """The thread woke ``overshoot`` wall s after the time it asked for, at ``now_ns``: a stall
-        when over ``WAKE_STALL``; the steps due by then are left out of the own lateness."""
+        when over ``WAKE_STALL``; the steps due by then are left out of the own lateness.
+        ``sleep_cpu``: thread CPU s billed during that sleep."""
+        self.sleep_cpu += sleep_cpu
         if overshoot > WAKE_STALL:
             self.wake_stalls += 1
             self.max_wake_stall = max(self.max_wake_stall, overshoot)

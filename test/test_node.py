@@ -14,6 +14,7 @@ import signal
 import time
 
 import numpy as np
+import psutil
 import pytest
 from conftest import free_udp_port
 from diagnostic_msgs.msg import DiagnosticArray
@@ -394,6 +395,7 @@ def test_a_stalled_process_catches_up_and_reports_the_stall(ros_domain):
             return None
 
         loop = ros.wait_for(loop_after, 5.0, "a /diagnostics loop status after the launch")
+        cpu = psutil.Process(twin.pid).cpu_times()
         assert int(loop["lost_steps"]) == 0, loop
         assert int(loop["overruns"]) >= 1, loop  # 100 ms behind: more than 20 ms of catch-up at once
         assert int(loop["wake_stalls"]) >= 1, loop
@@ -401,3 +403,6 @@ def test_a_stalled_process_catches_up_and_reports_the_stall(ros_domain):
         assert float(loop["lateness_max_ms"]) >= 80.0, loop
         # the stalled steps are the late ones: without them the p99 can only fall
         assert float(loop["own_lateness_p99_ms"]) <= float(loop["lateness_p99_ms"]), loop
+        # CPU billed inside the twin thread's sleeps: some for ~3 500 wake-ups, never more
+        # than the whole process has used (a stopped process is billed nothing)
+        assert 0.0 < float(loop["sleep_cpu_ms"]) < (cpu.user + cpu.system) * 1e3, (loop, cpu)

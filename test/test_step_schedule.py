@@ -73,3 +73,13 @@ def test_a_backlog_beyond_max_backlog_is_lost_not_run():
     assert run_due(s, 400 * MS) == 20  # 400 due: 20 now, 250 kept, 130 given up
     assert s.lost_steps == 130 and s.overruns == 1
     assert s.anchor_ns == 130 * MS  # the twin's time slipped by the lost steps
+
+
+def test_cpu_billed_inside_sleeps_is_summed_over_wake_ups():
+    s = StepSchedule(0.001, max_per_tick=20, max_backlog=250)
+    s.start(0)
+    s.woke(0.0, 2 * MS, sleep_cpu=40e-6)  # an ordinary wake-up path
+    s.woke(0.050, 52 * MS, sleep_cpu=0.030)  # a host freeze billed to the sleeping thread
+    s.woke(0.0, 54 * MS)  # no figure given: nothing added
+    assert s.sleep_cpu == pytest.approx(0.03004)
+    assert s.wake_stalls == 1
