@@ -47,6 +47,7 @@ from . import observers as plugins
 from . import telemetry_cdr
 from .cdr import serialize_exact
 from .charging import Charge, charge_for
+from .cpu_latency import CpuLatencyRequest
 from .faults import FAULT_KEYS, LOCK_RELEASE_TIMEOUT, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
 from .model import CatapultParams, LaunchResult, LaunchStepper, Sample, config
 from .model.config import ConfigError
@@ -186,6 +187,12 @@ class CatapultNode(Node):
         self._thread: threading.Thread | None = None
         self._params_pending = False  # validated, not yet applied: arm waits (retry later)
         self._internal_errors = 0
+        self._cpu_latency = CpuLatencyRequest(int(self.get_parameter("cpu_latency_limit_us").value))
+        if self._cpu_latency.limit_us >= 0 and not self._cpu_latency.available:
+            self.get_logger().info(
+                f"cpu_latency_limit_us = {self._cpu_latency.limit_us} not applied ({self._cpu_latency.status}); "
+                "wake-ups while launching cost more CPU (msg_docs/parameters.md)"
+            )
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_state()
@@ -697,8 +704,17 @@ class CatapultNode(Node):
             self._next_diag = _next_time(self._next_diag, now, DIAGNOSTICS_PERIOD)
 
     def _run_stepping(self) -> None:
-        """The loop while the physics runs: the due steps (telemetry on their grid), then jobs,
-        polls and diagnostics when due, then sleep to the next ``loop_period`` worth of steps.
+        """While the physics runs: the stepping loop, with the CPU latency request held (cheap
+        wake-ups, ``cpu_latency.py`` says why) until it ends (settled, fault or stop)."""
+        self._cpu_latency.hold()
+        try:
+            self._run_stepping_loop()
+        finally:
+            self._cpu_latency.drop()
+
+    def _run_stepping_loop(self) -> None:
+        """The due steps (telemetry on their grid), then jobs, polls and diagnostics when due,
+        then sleep to the next ``loop_period`` worth of steps.
 
         Kept this lean on purpose: it runs 500 times a second and each pass starts with cold
         caches; time.sleep costs ~13 µs less CPU than Event.wait, and a job (a service call,
@@ -997,6 +1013,7 @@ class CatapultNode(Node):
                 KeyValue(key="wake_stalls", value=str(s.wake_stalls)),
                 KeyValue(key="wake_stall_max_ms", value=_fmt(s.max_wake_stall * 1e3)),
                 KeyValue(key="sleep_cpu_ms", value=_fmt(s.sleep_cpu * 1e3)),
+                KeyValue(key="cpu_latency", value=self._cpu_latency.status),
                 KeyValue(key="observer_errors", value=str(hook_errors)),
                 KeyValue(key="internal_errors", value=str(self._internal_errors)),
             ],
@@ -1030,6 +1047,7 @@ class CatapultNode(Node):
         self._notify("close")
         self._observers = []
         self._hooked = {}
+        self._cpu_latency.close()
 
 
 def _entry(e: DiagnosticEntry, hardware_id: str) -> DiagnosticStatus:

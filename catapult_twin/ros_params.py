@@ -18,6 +18,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from .charging import PAPER_FREE_AIR_FLOW
+from .cpu_latency import MAX_LIMIT_US
 from .model import config
 from .model.config import ConfigError, Key
 
@@ -92,6 +93,12 @@ NODE_KEYS: tuple[NodeKey, ...] = (
     NodeKey(
         "realtime_priority", 0, "-",
         "SCHED_FIFO priority of the twin thread (1-99, needs CAP_SYS_NICE; 0 = normal scheduling)", 0, 99, settable=AT_START,
+    ),
+    NodeKey(
+        "cpu_latency_limit_us", 0, "µs",
+        "CPU wake-up latency asked of the kernel (PM QoS, /dev/cpu_dma_latency) while the physics runs; "
+        "0 keeps CPUs out of idle states so wake-ups are cheap (costs power), -1 = never ask",
+        -1, MAX_LIMIT_US, settable=AT_START,
     ),
 )
 NODE_KEY = {k.name: k for k in NODE_KEYS}

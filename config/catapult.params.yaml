@@ -54,3 +54,4 @@
     loop_period: 0.002   # s, wall period of the twin thread while launching
     time_scale: 1.0   # - (1.0 = real time)
     realtime_priority: 0   # SCHED_FIFO priority of the twin thread (0 = normal scheduling)
+    cpu_latency_limit_us: 0   # µs, CPU wake-up latency asked of the kernel while launching (-1 = never ask)

@@ -22,7 +22,9 @@ from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, String
+from test_cpu_latency import deep_idle_entries
 
+from catapult_twin.cpu_latency import DEVICE
 from catapult_twin.model import LaunchResult, config, simulate
 
 pytestmark = [pytest.mark.ros]
@@ -406,3 +408,48 @@ def test_a_stalled_process_catches_up_and_reports_the_stall(ros_domain):
         # CPU billed inside the twin thread's sleeps: some for ~3 500 wake-ups, never more
         # than the whole process has used (a stopped process is billed nothing)
         assert 0.0 < float(loop["sleep_cpu_ms"]) < (cpu.user + cpu.system) * 1e3, (loop, cpu)
+
+
+def test_cpu_latency_request_is_held_while_the_physics_runs_only(ros_domain):
+    """cpu_latency_limit_us: held from release to settling, reported on /diagnostics; where
+    this machine lets the node write /dev/cpu_dma_latency, the kernel keeps every CPU out of
+    deep idle states meanwhile (test_cpu_latency.py has the kernel side alone)."""
+    permitted = os.access(DEVICE, os.W_OK)
+    watch_idle = permitted and deep_idle_entries() is not None
+
+    def loop_value(ros, diags, after: float, what: str) -> str:
+        def find():
+            for t, m in reversed(diags):
+                if t > after:
+                    for st in m.status:
+                        if st.name.endswith(": loop"):
+                            return next(kv.value for kv in st.values if kv.key == "cpu_latency")
+            return None
+
+        return ros.wait_for(find, 5.0, f"a /diagnostics loop status {what}")
+
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), RosClient(ros_domain) as ros:
+        start_client(ros)
+        diags = ros.subscribe("/diagnostics", DiagnosticArray)
+        r = ros.trigger("/catapult/arm")
+        assert r.success, r.message
+        ros.wait_for_state("/catapult/state", "ARMED", 20.0)
+        armed = loop_value(ros, diags, time.monotonic(), "while ARMED")
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
+        idle_before = deep_idle_entries() if watch_idle else None
+        braking = loop_value(ros, diags, time.monotonic(), "while BRAKING")
+        idle_after = deep_idle_entries() if watch_idle else None
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
+        launched = loop_value(ros, diags, time.monotonic(), "after the launch")
+    if permitted:
+        assert (armed, braking, launched) == ("ready: 0 µs while the physics runs", "held: 0 µs", armed)
+        if watch_idle:  # ~1 s of braking between the two counts, the request held throughout
+            assert idle_after == idle_before, "a CPU entered a deep idle state while the node held 0 µs"
+    else:
+        assert armed == braking == launched and armed.startswith(f"unavailable: {DEVICE}: "), (armed, braking)
+
+    with NodeProcess(ros_domain, ["-p", "cpu_latency_limit_us:=-1", *QUIET]), RosClient(ros_domain) as ros:
+        start_client(ros)
+        diags = ros.subscribe("/diagnostics", DiagnosticArray)
+        assert loop_value(ros, diags, time.monotonic(), "with -1") == "off (cpu_latency_limit_us = -1)"

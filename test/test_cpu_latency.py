@@ -1,0 +1,102 @@
+"""The PM QoS CPU latency request (cpu_latency.py): what it writes, how it fails, and (where
+this process may write /dev/cpu_dma_latency) that the kernel keeps CPUs out of deep idle."""
+
+from __future__ import annotations
+
+import os
+import struct
+import time
+from pathlib import Path
+
+import pytest
+
+from catapult_twin.cpu_latency import DEVICE, NO_LIMIT_US, CpuLatencyRequest
+
+
+def written(path: Path) -> list[int]:
+    raw = path.read_bytes()
+    return list(struct.unpack(f"={len(raw) // 4}i", raw))
+
+
+def test_open_unconstrained_then_hold_and_drop_write_the_limit(tmp_path):
+    dev = tmp_path / "cpu_dma_latency"
+    dev.touch()
+    req = CpuLatencyRequest(0, dev)
+    assert req.available and not req.held
+    assert req.status == "ready: 0 µs while the physics runs"
+    req.hold()
+    req.hold()  # already held: nothing more written
+    assert req.held and req.status == "held: 0 µs"
+    req.drop()
+    req.drop()
+    assert not req.held
+    req.hold()
+    req.close()
+    assert not req.available and not req.held
+    # PM_QOS_CPU_LATENCY_DEFAULT_VALUE is 2000 s = 2e9 µs: "no constraint"
+    assert NO_LIMIT_US == 2000 * 1_000_000
+    assert written(dev) == [NO_LIMIT_US, 0, NO_LIMIT_US, 0]
+
+
+def test_a_limit_of_minus_one_never_opens_the_device(tmp_path):
+    dev = tmp_path / "cpu_dma_latency"  # does not exist: opening it would fail
+    req = CpuLatencyRequest(-1, dev)
+    req.hold()
+    assert not req.available and not req.held
+    assert req.status == "off (cpu_latency_limit_us = -1)"
+    assert not dev.exists()
+
+
+def test_no_device_or_no_permission_leaves_it_unavailable_with_the_reason(tmp_path):
+    missing = tmp_path / "no" / "cpu_dma_latency"
+    req = CpuLatencyRequest(0, missing)
+    req.hold()
+    req.drop()
+    assert not req.available and not req.held
+    assert req.status == f"unavailable: {missing}: No such file or directory"
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_a_failed_write_leaves_it_unavailable():
+    req = CpuLatencyRequest(0, "/dev/full")  # every write: ENOSPC
+    assert not req.available
+    assert req.status == "unavailable: /dev/full: No space left on device"
+
+
+def deep_idle_entries() -> int | None:
+    """Entries into cpuidle states that take time to leave (exit latency > 0 µs), all CPUs."""
+    total, seen = 0, False
+    for state in Path("/sys/devices/system/cpu").glob("cpu[0-9]*/cpuidle/state[0-9]*"):
+        try:
+            if int((state / "latency").read_text()) > 0:
+                total += int((state / "usage").read_text())
+                seen = True
+        except (OSError, ValueError):
+            continue
+    return total if seen else None
+
+
+def wait_for_deep_idle(timeout: float) -> bool:
+    before, deadline = deep_idle_entries(), time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        time.sleep(0.05)  # idle on purpose: the CPUs may now enter their idle states
+        if deep_idle_entries() > before:
+            return True
+    return False
+
+
+@pytest.mark.skipif(not os.access(DEVICE, os.W_OK) or deep_idle_entries() is None, reason="needs a writable /dev/cpu_dma_latency and cpuidle states")
+def test_the_kernel_keeps_cpus_out_of_deep_idle_while_held():
+    if not wait_for_deep_idle(2.0):
+        pytest.skip("no CPU entered a deep idle state in 2 s: another PM QoS request already forbids it")
+    req = CpuLatencyRequest(0)
+    try:
+        req.hold()
+        time.sleep(0.05)  # a CPU that was already in a deep state leaves it at its next wake-up
+        before = deep_idle_entries()
+        time.sleep(0.5)
+        assert deep_idle_entries() == before, "a CPU entered a deep idle state while 0 µs was held"
+        req.drop()
+        assert wait_for_deep_idle(2.0), "CPUs never idled deeply again after the request was dropped"
+    finally:
+        req.close()
