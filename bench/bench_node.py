@@ -7,8 +7,9 @@
 - CPU of the node (psutil on its PID) during a 50 kg launch at 200 Hz publishing, and idle;
 - the largest ``time_scale`` that runs a whole launch with no overrun and no lost step.
 
-Baselines in the same run: a column with ``loop_period`` 1 ms (a wake-up per step, as the
-node did before 2 ms became the default), and beside every launch an empty fixed-step loop
+Baselines in the same run: columns with ``cpu_latency_limit_us`` -1 (no PM QoS request:
+idle CPUs halt between wake-ups, as before it became the default) and with ``loop_period``
+1 ms (a wake-up per step, as before 2 ms became the default), and beside every launch an empty fixed-step loop
 on the same schedule (``step_probe.py``): what this host does to any such loop at that
 moment, in lateness and in the CPU that waking this often costs before any work (a virtual machine here freezes both vCPUs for up to ~100 ms several times a
 minute; no process inside can step through that on time).
@@ -192,10 +193,13 @@ def main() -> int:
     scales = [float(s) for s in args.scales.split(",")]
     logs = tempfile.TemporaryDirectory(prefix="bench_node_logs_")
     plugins_on = ["-p", f"log.directory:={logs.name}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
-    variants = [  # (column, ROS arguments, loop_period s); the 1 ms column is the baseline (the old wake rate)
+    no_qos = ["-p", "cpu_latency_limit_us:=-1"]
+    variants = [  # (column, ROS arguments, loop_period s); the baselines: no CPU latency request, and 1 ms
+        ("alone, 2 ms, no CPU latency request", [*QUIET, *no_qos], 0.002),
+        ("alone, 2 ms (default)", QUIET, 0.002),
         ("alone, loop_period 1 ms", QUIET, 0.001),
-        ("alone, loop_period 2 ms (default)", QUIET, 0.002),
-        ("MAVLink + MCAP on, 2 ms", plugins_on, 0.002),
+        ("MAVLink + MCAP on, 2 ms, no CPU latency request", [*plugins_on, *no_qos], 0.002),
+        ("MAVLink + MCAP on, 2 ms (default)", plugins_on, 0.002),
     ]
     if args.rt_priority > 0:
         variants.append((f"alone, SCHED_FIFO {args.rt_priority}", [*QUIET, "-p", f"realtime_priority:={args.rt_priority}"], 0.002))

@@ -5,8 +5,9 @@ idle state: on a virtual machine the vCPU halts, the host runs something else or
 core sleep, and the next wake-up pays the exit and finds the caches cold. Measured on the
 project's VM (Firecracker, ``haltpoll`` cpuidle, guest halt polling off): a physics step
 right after a 2 ms sleep took 60 µs instead of 19 µs, an empty 2 ms sleep cost 39 µs of
-CPU instead of 15 µs, and the node used 12-19 % of a core during a launch instead of
-10-12 % (``bench/bench_node.py`` has the column without the request).
+CPU instead of 15 µs, and during a launch the node used 16.0 % of a core (17.9 % with
+MAVLink and the MCAP log on) instead of 10.3 % (12.4 %), medians of 5 launches of
+``bench/bench_node.py``, which has the columns without the request.
 
 A limit of 0 µs keeps every CPU out of idle states that take time to leave (they poll
 instead), system-wide, for as long as the request is held; the kernel applies the lowest

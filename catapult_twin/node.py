@@ -3,8 +3,9 @@
 Timing (issue 3 "Timing"): the twin runs in its own thread, the *twin thread*, not in rclpy
 timers (a 1 kHz rclpy timer costs ~22 % of a core on its own and drifts). While launching
 the thread wakes every ``loop_period`` wall seconds (2 ms by default: each wake-up from
-sleep costs 60-90 µs of CPU on this kind of host, so waking at 1 kHz costs 6-9 % of a core
-before any work), reads the node clock (ROS time, so ``use_sim_time`` is honoured; or the
+sleep costs CPU, most on a virtual machine, whose idle vCPUs halt; from release until the
+physics ends the node therefore asks the kernel to keep CPUs out of idle states,
+``cpu_latency.py``), reads the node clock (ROS time, so ``use_sim_time`` is honoured; or the
 node's own scaled clock when ``time_scale != 1``) and runs every physics step due since
 release (``StepSchedule``); it never runs a step before it is due. While launching,
 telemetry goes out on the physics grid: the sample of every step whose time crosses a
