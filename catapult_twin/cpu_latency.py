@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import struct
+import threading
 from pathlib import Path
 
 #: The PM QoS CPU latency device (Documentation/power/pm_qos_interface.rst).
@@ -39,7 +40,9 @@ class CpuLatencyRequest:
     """One PM QoS request: opened at start (no constraint yet), ``hold()`` / ``drop()`` the limit.
 
     ``limit_us`` < 0: never ask (``status`` says so). Every failure leaves the request
-    unavailable with the reason in ``status``; hold and drop are then no-ops.
+    unavailable with the reason in ``status``; hold and drop are then no-ops. The twin thread
+    holds and drops it while the node's shutdown closes it, so the file is used under a lock
+    (a write after the close could otherwise land in a file that reused the descriptor).
     """
 
     def __init__(self, limit_us: int, device: Path | str = DEVICE):
@@ -47,6 +50,7 @@ class CpuLatencyRequest:
         self.device = Path(device)
         self.held = False
         self._fd: int | None = None
+        self._lock = threading.Lock()
         if self.limit_us < 0:
             self.status = "off (cpu_latency_limit_us = -1)"
             return
@@ -64,18 +68,19 @@ class CpuLatencyRequest:
         return self._fd is not None
 
     def _unavailable(self, exc: OSError) -> None:
-        self.close()
+        self._close()
         self.status = f"unavailable: {self.device}: {exc.strerror or exc}"
 
     def _write(self, value_us: int) -> bool:
-        if self._fd is None:
-            return False
-        try:
-            os.write(self._fd, _S32.pack(value_us))
-        except OSError as exc:
-            self._unavailable(exc)
-            return False
-        return True
+        with self._lock:
+            if self._fd is None:
+                return False
+            try:
+                os.write(self._fd, _S32.pack(value_us))
+            except OSError as exc:
+                self._unavailable(exc)
+                return False
+            return True
 
     def hold(self) -> None:
         """Ask for ``limit_us`` from now on (no-op when off, unavailable or already held)."""
@@ -92,6 +97,12 @@ class CpuLatencyRequest:
 
     def close(self) -> None:
         """Drop the request for good (closing the file removes it in the kernel)."""
+        with self._lock:
+            if self._fd is not None:
+                self.status = "closed"
+            self._close()
+
+    def _close(self) -> None:
         self.held = False
         if self._fd is not None:
             fd, self._fd = self._fd, None

@@ -32,7 +32,8 @@ def test_open_unconstrained_then_hold_and_drop_write_the_limit(tmp_path):
     assert not req.held
     req.hold()
     req.close()
-    assert not req.available and not req.held
+    req.hold()  # closed: nothing more written
+    assert not req.available and not req.held and req.status == "closed"
     # PM_QOS_CPU_LATENCY_DEFAULT_VALUE is 2000 s = 2e9 µs: "no constraint"
     assert NO_LIMIT_US == 2000 * 1_000_000
     assert written(dev) == [NO_LIMIT_US, 0, NO_LIMIT_US, 0]
