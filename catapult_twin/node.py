@@ -37,6 +37,7 @@ from typing import Any
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -52,7 +53,7 @@ from .cpu_latency import CpuLatencyRequest
 from .faults import FAULT_KEYS, LOCK_RELEASE_TIMEOUT, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
 from .model import CatapultParams, LaunchResult, LaunchStepper, Sample, config
 from .model.config import ConfigError
-from .ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
+from .ros_interfaces import CLOCK_TOPIC, SERVICES, STREAM, TOPICS
 from .ros_params import (
     AT_START,
     NODE_KEY,
@@ -78,8 +79,10 @@ CLOCK_PERIOD = 0.001
 #: Wall period of the observers' poll timer, s (twin_events: "about 100 Hz").
 POLL_PERIOD = 0.01
 #: Wall period of the telemetry topics' subscriber counts, s: each count is a call into the
-#: middleware that costs 5-10 µs of CPU here, seven of them 200 times a second otherwise; a
-#: new subscriber gets its first message at most this much later than it could.
+#: middleware that costs 5-10 µs of CPU here, seven of them 200 times a second otherwise.
+#: A subscriber matching or leaving (the publishers' matched event) forces a recount at the
+#: next telemetry round, so a new subscriber gets its first message one round after it
+#: matched; this period is the fallback.
 LISTENER_REFRESH = 0.1
 #: Wall period of /diagnostics, s (1 Hz).
 DIAGNOSTICS_PERIOD = 1.0
@@ -158,7 +161,9 @@ class CatapultNode(Node):
         self._cable_break_reported = False
         self._pubs = {}
         for topic in TOPICS:
-            self._pubs[topic.key] = self.create_publisher(_msg_type(topic.type_name), topic.name, topic.qos)
+            # a stream learns of a subscriber joining or leaving at once, not at the next LISTENER_REFRESH
+            events = PublisherEventCallbacks(matched=self._on_matched) if topic.qos is STREAM else None
+            self._pubs[topic.key] = self.create_publisher(_msg_type(topic.type_name), topic.name, topic.qos, event_callbacks=events)
         if self._time_scale != 1.0:
             self._pubs["clock"] = self.create_publisher(ClockMsg, CLOCK_TOPIC.name, CLOCK_TOPIC.qos)
         self._topic_names = {key: pub.topic_name for key, pub in self._pubs.items()}
@@ -890,6 +895,10 @@ class CatapultNode(Node):
         self._sm.event("settled", f"{reason} at t = {stepper.t:.3f} s")
 
     # --- telemetry ----------------------------------------------------------------------
+    def _on_matched(self, info) -> None:
+        """A subscriber matched or left a stream topic (executor thread): recount at the next round."""
+        self._listeners_due = -math.inf
+
     def _current(self) -> tuple[Sample | None, int]:
         """The sample to publish and its stamp (None at rest before release)."""
         if self._stepper is None:

@@ -81,6 +81,8 @@ def live_launch(tmp_path_factory):
         live["/catapult/launch_speed"] = ros.subscribe_latched("/catapult/launch_speed", msg_type(*COMPARED[-1][1:]))
         ros.wait_for_service("/catapult/arm")
         ros.wait_for_state("/catapult/state", "SAFE", 20)
+        for topic, _mod, _name in COMPARED[:-1]:  # the node sends to us: the file opens at arm
+            ros.wait_for(lambda topic=topic: live[topic], 20, f"a first message on {topic}")
         assert ros.trigger("/catapult/arm").success
         ros.wait_for_state("/catapult/state", "ARMED", 30)
         assert ros.trigger("/catapult/release").success

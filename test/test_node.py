@@ -453,3 +453,29 @@ def test_cpu_latency_request_is_held_while_the_physics_runs_only(ros_domain):
         start_client(ros)
         diags = ros.subscribe("/diagnostics", DiagnosticArray)
         assert loop_value(ros, diags, time.monotonic(), "with -1") == "off (cpu_latency_limit_us = -1)"
+
+
+def test_a_new_subscriber_gets_telemetry_within_a_round_of_subscribing(ros_domain):
+    """Topics nobody listens to are not sent; a subscriber that joins is counted at once (the
+    publisher's matched event), not at the next 0.1 s recount: its first message comes one
+    telemetry round (5 ms at 200 Hz) after discovery, not up to 100 ms later."""
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+    from sensor_msgs.msg import Temperature
+
+    streams = [
+        ("joint_states", JointState), ("pressure", FluidPressure), ("temperature", Temperature),
+        ("trolley_accel", AccelStamped), ("piston_accel", AccelStamped), ("cable_angle", Vector3Stamped),
+        ("uav_aero", WrenchStamped),
+    ]  # fmt: skip
+    with NodeProcess(ros_domain, QUIET), RosClient(ros_domain) as ros:
+        ros.subscribe_latched("/catapult/state", String)
+        ros.wait_for_state("/catapult/state", "SAFE", START_TIMEOUT)
+        ros.spin_for(0.5)  # the node's endpoints are all known here: only the node has to learn of ours
+        delays = []
+        for name, msg_type in streams:
+            t0 = time.monotonic()
+            log = ros.subscribe(f"/catapult/{name}", msg_type)
+            first = ros.wait_for(lambda log=log: log[0][0] if log else None, 5.0, f"a first message on /catapult/{name}")
+            delays.append((first - t0) * 1e3)
+    # discovery plus one round is ~5 ms here; a recount every 0.1 s alone gave ~100 ms each
+    assert np.median(delays) < 40.0, f"subscribe -> first message, ms: {[round(d, 1) for d in delays]}"
