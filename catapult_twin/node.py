@@ -177,6 +177,8 @@ class CatapultNode(Node):
         self._last_clock_ns = 0
         self._listeners: dict[str, int] = {}  # telemetry key -> matched subscriptions (refreshed)
         self._listeners_due = -math.inf  # monotonic s
+        self._matched_events = 0  # matched events seen (executor thread), and counted (twin thread)
+        self._matched_counted = 0
         self._telemetry_layouts = {
             "joint_states": telemetry_cdr.joint_state("", JOINTS),
             "pressure": telemetry_cdr.fluid_pressure(FRAME_RECEIVER),
@@ -896,8 +898,10 @@ class CatapultNode(Node):
 
     # --- telemetry ----------------------------------------------------------------------
     def _on_matched(self, info) -> None:
-        """A subscriber matched or left a stream topic (executor thread): recount at the next round."""
-        self._listeners_due = -math.inf
+        """A subscriber matched or left a stream topic (executor thread): recount at the next round.
+        A counter, not a reset of the due time: a recount under way in the twin thread would
+        overwrite that, and one event during it must still bring another recount."""
+        self._matched_events += 1
 
     def _current(self) -> tuple[Sample | None, int]:
         """The sample to publish and its stamp (None at rest before release)."""
@@ -910,7 +914,8 @@ class CatapultNode(Node):
     def _publish_telemetry(self) -> None:
         """One telemetry round: the current sample on the seven stream topics (CDR bytes)."""
         now = time.monotonic()
-        if now >= self._listeners_due:  # matched subscribers change only with discovery
+        if now >= self._listeners_due or self._matched_events != self._matched_counted:  # they change only with discovery
+            self._matched_counted = self._matched_events  # read before counting
             self._listeners = {key: self._pubs[key].get_subscription_count() for key in self._telemetry_layouts}
             self._listeners_due = now + LISTENER_REFRESH
         sample, stamp_ns = self._current()
