@@ -916,7 +916,13 @@ class CatapultNode(Node):
         now = time.monotonic()
         if now >= self._listeners_due or self._matched_events != self._matched_counted:  # they change only with discovery
             self._matched_counted = self._matched_events  # read before counting
-            self._listeners = {key: self._pubs[key].get_subscription_count() for key in self._telemetry_layouts}
+            try:
+                self._listeners = {key: self._pubs[key].get_subscription_count() for key in self._telemetry_layouts}
+            except RCLError:
+                if not self.context.ok():  # SIGINT/SIGTERM shut the context down under us: stopping
+                    self._running = False
+                    return
+                raise
             self._listeners_due = now + LISTENER_REFRESH
         sample, stamp_ns = self._current()
         d = sample.d if sample is not None else None

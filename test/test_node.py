@@ -479,3 +479,51 @@ def test_a_new_subscriber_gets_telemetry_within_a_round_of_subscribing(ros_domai
             delays.append((first - t0) * 1e3)
     # discovery plus one round is ~5 ms here; a recount every 0.1 s alone gave ~100 ms each
     assert np.median(delays) < 40.0, f"subscribe -> first message, ms: {[round(d, 1) for d in delays]}"
+
+
+def test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exact(ros_domain):
+    """SIGSTOP the node for 0.4 s while it launches: more than the 250 ms backlog, so the steps
+    beyond it are given up and counted (lost_steps), the twin's time slips by exactly that much
+    (one jump of the stamps), and every step that ran is still exactly dt: the launch speed is
+    the offline model's."""
+    offline_speed = offline().launch_speed
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
+        logs = start_client(ros)
+        diags = ros.subscribe("/diagnostics", DiagnosticArray)
+        r = ros.trigger("/catapult/arm")
+        assert r.success, r.message
+        ros.wait_for_state("/catapult/state", "ARMED", 20.0)
+        assert ros.trigger("/catapult/release").success
+        ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
+        ros.spin_for(0.3)
+        os.kill(twin.pid, signal.SIGSTOP)
+        try:
+            time.sleep(0.4)  # the freeze itself: nothing to wait for
+        finally:
+            os.kill(twin.pid, signal.SIGCONT)
+        ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
+        done = time.monotonic()
+
+        def loop_after():
+            for t, m in reversed(diags):
+                if t > done:
+                    for st in m.status:
+                        if st.name.endswith(": loop"):
+                            return {kv.key: kv.value for kv in st.values}
+            return None
+
+        loop = ros.wait_for(loop_after, 5.0, "a /diagnostics loop status after the launch")
+        ros.wait_for(lambda: logs["launch_speed"], 5.0, "the launch speed")
+    lost = int(loop["lost_steps"])
+    assert 50 <= lost <= 400, loop  # ~0.4 s - 0.25 s backlog - the 20 ms catch-up, give or take the host
+    assert logs["launch_speed"][-1][1].data == pytest.approx(offline_speed, rel=LAUNCH_SPEED_TOL)
+    # the stamps on the physics grid (after the first-motion sample, before the settled one,
+    # which is then held): 5 ms apart, but for the one jump of the lost steps
+    msgs = [m for _, m in logs["joint_states"]]
+    first = next(i for i, m in enumerate(msgs) if m.velocity[0] > 0.0)
+    final = (msgs[-1].position[0], msgs[-1].velocity[0])
+    settled = next(i for i, m in enumerate(msgs) if (m.position[0], m.velocity[0]) == final)
+    stamps = [stamp_ns(m.header.stamp) for m in msgs[first + 1 : settled]]
+    gaps_ms = [(b - a) / 1e6 for a, b in itertools.pairwise(stamps)]
+    assert all(g >= 5.0 - 1e-6 and abs(g - round(g)) < 1e-6 for g in gaps_ms), sorted(set(gaps_ms))
+    assert sum(g - 5.0 for g in gaps_ms) == pytest.approx(lost, abs=1e-6), (lost, [g for g in gaps_ms if g != 5.0])

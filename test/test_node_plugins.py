@@ -141,6 +141,16 @@ def test_plugin_contract(ros_domain, tmp_path):
         ros.wait_for(
             lambda: any(s.name == "fake plug-in" for _, m in diags for s in m.status), 5.0, "the plug-in's status in /diagnostics"
         )
+        launched_at = next(t for t, m in state if m.data == "LAUNCHED")
+
+        def loop_after_launch():
+            for t, m in reversed(diags):
+                loop = next(({kv.key: kv.value for kv in s.values} for s in m.status if s.name.endswith(": loop")), None)
+                if t > launched_at and loop is not None:
+                    return loop
+            return None
+
+        lost = int(ros.wait_for(loop_after_launch, 5.0, "a loop status after the launch")["lost_steps"])
         # a second launch aborted while charging (slow compressor) ends with on_launch_end("aborted")
         assert ros.trigger("/catapult/reset").success
         ros.wait_for_state("/catapult/state", "SAFE", 10.0)
@@ -181,9 +191,15 @@ def test_plugin_contract(ros_domain, tmp_path):
     settle_end = offline.separation_time + offline.settle_time + 0.1  # the settle window (spec §8)
     assert ts[-1] == pytest.approx(settle_end, abs=2 * dt)
     release = next(e for e in events if e["hook"] == "on_release")["stamp"]
-    assert max(abs(stamp - release - t * 1e9) for t, stamp, _ in samples) < 1e3, "stamps are not release + t"
+    # stamp = release + t, plus dt for every step given up before it: a host freeze of more
+    # than 250 ms wall moves the anchor by the lost steps (counted on /diagnostics)
+    shifts = [(stamp - release - t * 1e9) / (dt * 1e9) for t, stamp, _ in samples]
+    assert max(abs(k - round(k)) for k in shifts) < 1e-3, "stamps are not release + t (+ whole lost steps)"
+    shifts = [round(k) for k in shifts]
+    assert shifts[0] >= 0 and shifts == sorted(shifts) and shifts[-1] == lost, (lost, sorted(set(shifts)))
     sep = next(e for e in events if e["hook"] == "on_separation")
-    assert sep["stamp"] - release == pytest.approx(sep["t"] * 1e9, abs=1e3)
+    sep_shift = next(k for (t, _, _), k in zip(samples, shifts) if t >= sep["t"])
+    assert sep["stamp"] - release - sep_shift * dt * 1e9 == pytest.approx(sep["t"] * 1e9, abs=1e3)
     assert sep["v"] == pytest.approx(offline.launch_speed, rel=0.005)
     assert sep["peak_g"] == pytest.approx(offline.peak_launch_accel_g, rel=0.01)
     settled = next(e for e in events if e["hook"] == "on_settled")
