@@ -688,6 +688,8 @@ class CatapultNode(Node):
                 if self._stepping():  # released meanwhile (a job): no waiting
                     deadline = 0.0
             except Exception as exc:  # a bug must not silently stop the twin: fault and go on
+                if isinstance(exc, RCLError) and not self.context.ok():
+                    break  # SIGINT/SIGTERM shut the context down under a middleware call: stopping
                 self._internal_errors += 1
                 if self._internal_errors <= 3:
                     self.get_logger().error(f"twin thread error: {exc!r}\n{traceback.format_exc()}")
