@@ -21,6 +21,11 @@ Interfaces: msg_docs/topics.md, services.md, parameters.md, state_machine.md.
 """
 
 EXIT_USAGE = 2
+#: Longest executor wait, s. A wait without a timeout can miss a shutdown that lands while
+#: the executor rebuilds its wait set (seen once in a full test run: SIGTERM mid-launch, and
+#: the main thread waited on; rclpy has such races, e.g. ros2/rclpy#968); with this bound the
+#: node notices within 0.25 s, for four extra wake-ups a second (~0.1 ms of CPU each here).
+SPIN_TIMEOUT = 0.25
 
 #: Executor: rclpy 7.1.6's experimental EventsExecutor never fires timers here and spins a
 #: core at 100 % (measured); the node has no timers (its twin thread does the timing), so
@@ -71,7 +76,9 @@ def main(argv: list[str] | None = None) -> int:
         gc.collect()
         gc.freeze()
         node.start()
-        executor.spin()
+        context = rclpy.get_default_context()
+        while context.ok():  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as exc:
