@@ -62,6 +62,38 @@ def start_client(ros: RosClient, ns: str = "/catapult") -> dict[str, list]:
     return logs
 
 
+def loop_status(ros: RosClient, diags: list, after: float, what: str) -> dict[str, str]:
+    """The values of the node's ``loop`` status on the first /diagnostics received after
+    ``after`` (monotonic s), waited for with a deadline."""
+
+    def find():
+        for t, m in reversed(diags):
+            if t > after:
+                for st in m.status:
+                    if st.name.endswith(": loop"):
+                        return {kv.key: kv.value for kv in st.values}
+        return None
+
+    return ros.wait_for(find, 5.0, f"a /diagnostics loop status {what}")
+
+
+def release_and_stall(twin: NodeProcess, ros: RosClient, stops: int, seconds: float) -> None:
+    """arm, release, then SIGSTOP the node ``stops`` times for ``seconds`` while it brakes (as a
+    host freeze would), 0.5 s apart."""
+    r = ros.trigger("/catapult/arm")
+    assert r.success, r.message
+    ros.wait_for_state("/catapult/state", "ARMED", 20.0)
+    assert ros.trigger("/catapult/release").success
+    ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
+    for _ in range(stops):
+        ros.spin_for(0.5)
+        os.kill(twin.pid, signal.SIGSTOP)
+        try:
+            time.sleep(seconds)  # the freeze itself: nothing to wait for
+        finally:
+            os.kill(twin.pid, signal.SIGCONT)
+
+
 def launch(ros: RosClient, ns: str = "/catapult", timeout: float = 30.0) -> None:
     """arm -> ARMED -> release -> LAUNCHED through the services."""
     r = ros.trigger(f"{ns}/arm")
@@ -373,30 +405,9 @@ def test_a_stalled_process_catches_up_and_reports_the_stall(ros_domain):
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
         start_client(ros)
         diags = ros.subscribe("/diagnostics", DiagnosticArray)
-        r = ros.trigger("/catapult/arm")
-        assert r.success, r.message
-        ros.wait_for_state("/catapult/state", "ARMED", 20.0)
-        assert ros.trigger("/catapult/release").success
-        ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
-        for _ in range(3):  # one of them lands while the thread sleeps (it does ~85 % of the time)
-            ros.spin_for(0.5)
-            os.kill(twin.pid, signal.SIGSTOP)
-            try:
-                time.sleep(0.1)  # the freeze itself: nothing to wait for
-            finally:
-                os.kill(twin.pid, signal.SIGCONT)
+        release_and_stall(twin, ros, stops=3, seconds=0.1)  # one lands while the thread sleeps (it does ~85 % of the time)
         ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
-        done = time.monotonic()
-
-        def loop_after():
-            for t, m in reversed(diags):
-                if t > done:
-                    for st in m.status:
-                        if st.name.endswith(": loop"):
-                            return {kv.key: kv.value for kv in st.values}
-            return None
-
-        loop = ros.wait_for(loop_after, 5.0, "a /diagnostics loop status after the launch")
+        loop = loop_status(ros, diags, time.monotonic(), "after the launch")
         cpu = psutil.Process(twin.pid).cpu_times()
         assert int(loop["lost_steps"]) == 0, loop
         assert int(loop["overruns"]) >= 1, loop  # 100 ms behind: more than 20 ms of catch-up at once
@@ -418,15 +429,7 @@ def test_cpu_latency_request_is_held_while_the_physics_runs_only(ros_domain):
     watch_idle = permitted and deep_idle_entries() is not None
 
     def loop_value(ros, diags, after: float, what: str) -> str:
-        def find():
-            for t, m in reversed(diags):
-                if t > after:
-                    for st in m.status:
-                        if st.name.endswith(": loop"):
-                            return next(kv.value for kv in st.values if kv.key == "cpu_latency")
-            return None
-
-        return ros.wait_for(find, 5.0, f"a /diagnostics loop status {what}")
+        return loop_status(ros, diags, after, what)["cpu_latency"]
 
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), RosClient(ros_domain) as ros:
         start_client(ros)
@@ -490,29 +493,9 @@ def test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exac
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
         diags = ros.subscribe("/diagnostics", DiagnosticArray)
-        r = ros.trigger("/catapult/arm")
-        assert r.success, r.message
-        ros.wait_for_state("/catapult/state", "ARMED", 20.0)
-        assert ros.trigger("/catapult/release").success
-        ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
-        ros.spin_for(0.3)
-        os.kill(twin.pid, signal.SIGSTOP)
-        try:
-            time.sleep(0.4)  # the freeze itself: nothing to wait for
-        finally:
-            os.kill(twin.pid, signal.SIGCONT)
+        release_and_stall(twin, ros, stops=1, seconds=0.4)
         ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
-        done = time.monotonic()
-
-        def loop_after():
-            for t, m in reversed(diags):
-                if t > done:
-                    for st in m.status:
-                        if st.name.endswith(": loop"):
-                            return {kv.key: kv.value for kv in st.values}
-            return None
-
-        loop = ros.wait_for(loop_after, 5.0, "a /diagnostics loop status after the launch")
+        loop = loop_status(ros, diags, time.monotonic(), "after the launch")
         ros.wait_for(lambda: logs["launch_speed"], 5.0, "the launch speed")
     lost = int(loop["lost_steps"])
     assert 50 <= lost <= 400, loop  # ~0.4 s - 0.25 s backlog - the 20 ms catch-up, give or take the host
