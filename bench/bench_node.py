@@ -52,22 +52,6 @@ HEAVY = [  # the paper's 250 kg case (config/paper_250kg.yaml): settles 1.3 s af
 ]
 
 
-def loop_status(ros: RosClient, after: float, timeout: float = 5.0) -> dict[str, str]:
-    """Values of the node's "<node>: loop" status from a /diagnostics received after ``after`` (monotonic)."""
-    diags = ros.messages["/diagnostics"]
-
-    def find():
-        for t, m in reversed(diags):
-            if t < after:
-                return None
-            for s in m.status:
-                if s.name.endswith(": loop"):
-                    return {kv.key: kv.value for kv in s.values}
-        return None
-
-    return ros.wait_for(find, timeout, "a /diagnostics loop status after the launch")
-
-
 def connect(ros: RosClient) -> None:
     ros.subscribe_latched("/catapult/state", String)
     ros.subscribe("/diagnostics", DiagnosticArray)
@@ -104,7 +88,7 @@ def bench_realtime(domain: int, extra: list[str], loop_period: float) -> dict[st
         ros.wait_for_state("/catapult/state", "LAUNCHED", 60.0)
         cpu = proc.cpu_percent()
         wall = time.monotonic() - t0
-        loop = loop_status(ros, after=time.monotonic(), timeout=3.0)
+        loop = ros.loop_status(time.monotonic(), timeout=3.0)
         base = json.loads(probe.communicate(timeout=30.0)[0])
     return {
         "idle_cpu": idle,
@@ -166,7 +150,7 @@ def bench_time_scale(domain: int, scales: list[float], extra: list[str], tries: 
                 assert ros.trigger("/catapult/release").success
                 ros.wait_for_state("/catapult/state", "LAUNCHED", 120.0)
                 wall = time.monotonic() - t0
-                loop = loop_status(ros, after=time.monotonic(), timeout=3.0)
+                loop = ros.loop_status(time.monotonic(), timeout=3.0)
                 after = {k: float(loop[k]) for k in before}
                 cell = {
                     "overruns": after["overruns"] - before["overruns"],

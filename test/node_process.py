@@ -191,6 +191,22 @@ class RosClient:
 
         return self.wait_for(find, timeout, what or f"a matching message on {topic}")
 
+    def loop_status(self, after: float, what: str = "after the launch", timeout: float = 5.0) -> dict[str, str]:
+        """The values of the node's ``loop`` status on the latest /diagnostics received after
+        ``after`` (monotonic s; subscribe to /diagnostics first), waited for with a deadline."""
+        log = self.messages["/diagnostics"]
+
+        def find():
+            for t, m in reversed(log):
+                if t <= after:
+                    return None
+                for st in m.status:
+                    if st.name.endswith(": loop"):
+                        return {kv.key: kv.value for kv in st.values}
+            return None
+
+        return self.wait_for(find, timeout, f"a /diagnostics loop status {what}")
+
     def wait_for_state(self, topic: str, state: str, timeout: float) -> None:
         """Until the last message on the (latched) state topic is ``state``."""
         log = self.messages[topic]

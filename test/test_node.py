@@ -62,21 +62,6 @@ def start_client(ros: RosClient, ns: str = "/catapult") -> dict[str, list]:
     return logs
 
 
-def loop_status(ros: RosClient, diags: list, after: float, what: str) -> dict[str, str]:
-    """The values of the node's ``loop`` status on the first /diagnostics received after
-    ``after`` (monotonic s), waited for with a deadline."""
-
-    def find():
-        for t, m in reversed(diags):
-            if t > after:
-                for st in m.status:
-                    if st.name.endswith(": loop"):
-                        return {kv.key: kv.value for kv in st.values}
-        return None
-
-    return ros.wait_for(find, 5.0, f"a /diagnostics loop status {what}")
-
-
 def release_and_stall(twin: NodeProcess, ros: RosClient, stops: int, seconds: float) -> None:
     """arm, release, then SIGSTOP the node ``stops`` times for ``seconds`` while it brakes (as a
     host freeze would), 0.5 s apart."""
@@ -404,10 +389,10 @@ def test_a_stalled_process_catches_up_and_reports_the_stall(ros_domain):
     status tells the stall from the loop's own lateness."""
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
         start_client(ros)
-        diags = ros.subscribe("/diagnostics", DiagnosticArray)
+        ros.subscribe("/diagnostics", DiagnosticArray)
         release_and_stall(twin, ros, stops=3, seconds=0.1)  # one lands while the thread sleeps (it does ~85 % of the time)
         ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
-        loop = loop_status(ros, diags, time.monotonic(), "after the launch")
+        loop = ros.loop_status(time.monotonic())
         cpu = psutil.Process(twin.pid).cpu_times()
         assert int(loop["lost_steps"]) == 0, loop
         assert int(loop["overruns"]) >= 1, loop  # 100 ms behind: more than 20 ms of catch-up at once
@@ -428,23 +413,20 @@ def test_cpu_latency_request_is_held_while_the_physics_runs_only(ros_domain):
     permitted = os.access(DEVICE, os.W_OK)
     watch_idle = permitted and deep_idle_entries() is not None
 
-    def loop_value(ros, diags, after: float, what: str) -> str:
-        return loop_status(ros, diags, after, what)["cpu_latency"]
-
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), RosClient(ros_domain) as ros:
         start_client(ros)
-        diags = ros.subscribe("/diagnostics", DiagnosticArray)
+        ros.subscribe("/diagnostics", DiagnosticArray)
         r = ros.trigger("/catapult/arm")
         assert r.success, r.message
         ros.wait_for_state("/catapult/state", "ARMED", 20.0)
-        armed = loop_value(ros, diags, time.monotonic(), "while ARMED")
+        armed = ros.loop_status(time.monotonic(), "while ARMED")["cpu_latency"]
         assert ros.trigger("/catapult/release").success
         ros.wait_for_state("/catapult/state", "BRAKING", 10.0)
         idle_before = deep_idle_entries() if watch_idle else None
-        braking = loop_value(ros, diags, time.monotonic(), "while BRAKING")
+        braking = ros.loop_status(time.monotonic(), "while BRAKING")["cpu_latency"]
         idle_after = deep_idle_entries() if watch_idle else None
         ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
-        launched = loop_value(ros, diags, time.monotonic(), "after the launch")
+        launched = ros.loop_status(time.monotonic(), "after the launch")["cpu_latency"]
     if permitted:
         assert (armed, braking, launched) == ("ready: 0 µs while the physics runs", "held: 0 µs", armed)
         if watch_idle:  # ~1 s of braking between the two counts, the request held throughout
@@ -454,8 +436,8 @@ def test_cpu_latency_request_is_held_while_the_physics_runs_only(ros_domain):
 
     with NodeProcess(ros_domain, ["-p", "cpu_latency_limit_us:=-1", *QUIET]), RosClient(ros_domain) as ros:
         start_client(ros)
-        diags = ros.subscribe("/diagnostics", DiagnosticArray)
-        assert loop_value(ros, diags, time.monotonic(), "with -1") == "off (cpu_latency_limit_us = -1)"
+        ros.subscribe("/diagnostics", DiagnosticArray)
+        assert ros.loop_status(time.monotonic(), "with -1")["cpu_latency"] == "off (cpu_latency_limit_us = -1)"
 
 
 def test_a_new_subscriber_gets_telemetry_within_a_round_of_subscribing(ros_domain):
@@ -492,10 +474,10 @@ def test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exac
     offline_speed = offline().launch_speed
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
-        diags = ros.subscribe("/diagnostics", DiagnosticArray)
+        ros.subscribe("/diagnostics", DiagnosticArray)
         release_and_stall(twin, ros, stops=1, seconds=0.4)
         ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
-        loop = loop_status(ros, diags, time.monotonic(), "after the launch")
+        loop = ros.loop_status(time.monotonic())
         ros.wait_for(lambda: logs["launch_speed"], 5.0, "the launch speed")
     lost = int(loop["lost_steps"])
     assert 50 <= lost <= 400, loop  # ~0.4 s - 0.25 s backlog - the 20 ms catch-up, give or take the host

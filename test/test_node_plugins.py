@@ -142,15 +142,7 @@ def test_plugin_contract(ros_domain, tmp_path):
             lambda: any(s.name == "fake plug-in" for _, m in diags for s in m.status), 5.0, "the plug-in's status in /diagnostics"
         )
         launched_at = next(t for t, m in state if m.data == "LAUNCHED")
-
-        def loop_after_launch():
-            for t, m in reversed(diags):
-                loop = next(({kv.key: kv.value for kv in s.values} for s in m.status if s.name.endswith(": loop")), None)
-                if t > launched_at and loop is not None:
-                    return loop
-            return None
-
-        lost = int(ros.wait_for(loop_after_launch, 5.0, "a loop status after the launch")["lost_steps"])
+        lost = int(ros.loop_status(launched_at)["lost_steps"])
         # a second launch aborted while charging (slow compressor) ends with on_launch_end("aborted")
         assert ros.trigger("/catapult/reset").success
         ros.wait_for_state("/catapult/state", "SAFE", 10.0)
