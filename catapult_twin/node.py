@@ -670,15 +670,15 @@ class CatapultNode(Node):
                 self._run_jobs()
                 self._tick()
                 now = mono()
+                pub_period = 1.0 / self._publish_rate
                 if now >= next_pub:
                     if not self._stepping():  # released by a job just now: the grid takes over
                         self._publish_telemetry()
-                    next_pub = _next_time(next_pub, now, 1.0 / self._publish_rate)
+                    next_pub = _next_time(next_pub, now, pub_period)
                 self._run_periodic(now)
                 tick_wait = self._tick_wait()
                 tick = mono() + tick_wait
                 # what is due more often than telemetry rides on the telemetry wake-ups
-                pub_period = 1.0 / self._publish_rate
                 deadline = min(
                     next_pub,
                     self._next_diag,
@@ -918,13 +918,8 @@ class CatapultNode(Node):
         now = time.monotonic()
         if now >= self._listeners_due or self._matched_events != self._matched_counted:  # they change only with discovery
             self._matched_counted = self._matched_events  # read before counting
-            try:
-                self._listeners = {key: self._pubs[key].get_subscription_count() for key in self._telemetry_layouts}
-            except RCLError:
-                if not self.context.ok():  # SIGINT/SIGTERM shut the context down under us: stopping
-                    self._running = False
-                    return
-                raise
+            # (at shutdown this raises RCLError: the twin thread's loop then stops quietly)
+            self._listeners = {key: self._pubs[key].get_subscription_count() for key in self._telemetry_layouts}
             self._listeners_due = now + LISTENER_REFRESH
         sample, stamp_ns = self._current()
         d = sample.d if sample is not None else None
