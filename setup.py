@@ -26,9 +26,9 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "catapult-twin = catapult_twin.cli:main",
-            "sim = catapult_twin.node_main:main",
-            "replay = catapult_twin.replay:main",
+            "catapult-twin = catapult_twin.cli.app:main",
+            "sim = catapult_twin.node.main:main",
+            "replay = catapult_twin.log.replay:main",
         ],
     },
 )

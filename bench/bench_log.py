@@ -32,11 +32,11 @@ sys.path[:0] = [str(ROOT), str(ROOT / "test")]
 
 import numpy as np  # noqa: E402
 
-from catapult_twin import launch_log  # noqa: E402
-from catapult_twin.cdr import serialize_exact  # noqa: E402
+from catapult_twin.log import launch_log  # noqa: E402
+from catapult_twin.log.cdr import serialize_exact  # noqa: E402
 from catapult_twin.model import LaunchStepper  # noqa: E402
 from catapult_twin.model.config import load  # noqa: E402
-from catapult_twin.observers import ObserverContext  # noqa: E402
+from catapult_twin.plugin_api.observers import ObserverContext  # noqa: E402
 
 #: Node clock at release, ns.
 T0 = 1_765_000_000_000_000_000
@@ -162,8 +162,8 @@ def replay_timing(path: Path, domain: int) -> dict[str, float]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile
 
-    from catapult_twin.launch_reader import read
-    from catapult_twin.replay import message_class
+    from catapult_twin.log.reader import read
+    from catapult_twin.log.replay import message_class
 
     log = read(path)
     chosen = [c for c in log.channels.values() if not c.log_only]

@@ -42,11 +42,11 @@ sys.path[:0] = [ROOT, os.path.join(ROOT, "test")]
 from conftest import free_udp_port  # noqa: E402
 from mavlink_gcs import Gcs  # noqa: E402
 
-from catapult_twin import mavlink_link  # noqa: E402
+from catapult_twin.mavlink import link as mavlink_link  # noqa: E402
 from catapult_twin.model import CatapultParams, LaunchStepper  # noqa: E402
 from catapult_twin.model.constants import GRAVITY  # noqa: E402
-from catapult_twin.observers import ObserverContext  # noqa: E402
-from catapult_twin.twin_events import CommandResult  # noqa: E402
+from catapult_twin.plugin_api.events import CommandResult  # noqa: E402
+from catapult_twin.plugin_api.observers import ObserverContext  # noqa: E402
 
 TICK_S = 0.001  #: the node's physics timer period
 POLL_S = 0.01  #: the node's observer poll period

@@ -22,8 +22,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from catapult_twin.model import config
-from catapult_twin.reproduce import reproduce
-from catapult_twin.sweep import parse_axis, run_sweep, write_csv
+from catapult_twin.studies.reproduce import reproduce
+from catapult_twin.studies.sweep import parse_axis, run_sweep, write_csv
 
 
 def timed(fn):

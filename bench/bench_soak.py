@@ -36,7 +36,7 @@ from fault_node import client_logs, node, offline, values, wait_status  # noqa: 
 from node_process import RosClient  # noqa: E402
 from soak import soak  # noqa: E402
 
-from catapult_twin import log_files  # noqa: E402
+from catapult_twin.log import files as log_files  # noqa: E402
 
 WARMUP = 50
 

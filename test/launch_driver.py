@@ -17,10 +17,10 @@ import sensor_msgs.msg as sm
 import std_msgs.msg as sd
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from catapult_twin.cdr import serialize_exact
+from catapult_twin.log.cdr import serialize_exact
 from catapult_twin.model import LaunchStepper
 from catapult_twin.model.config import load
-from catapult_twin.observers import ObserverContext
+from catapult_twin.plugin_api.observers import ObserverContext
 
 #: Node clock at lock release in the tests, ns (a plausible epoch time).
 T0_NS = 1_765_000_000_000_000_000

@@ -8,7 +8,7 @@ import statistics
 
 import pytest
 
-from catapult_twin.faults import FAULT_KEYS, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
+from catapult_twin.node.faults import FAULT_KEYS, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
 
 
 def test_defaults_are_no_fault():

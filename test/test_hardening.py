@@ -23,11 +23,11 @@ from conftest import free_udp_port
 from fault_node import NODE, client_logs, node, offline, values, wait_status
 from node_process import REPO, RosClient
 
-from catapult_twin import log_files
-from catapult_twin.faults import FAULT_KEYS
-from catapult_twin.launch_reader import read
+from catapult_twin.log import files as log_files
+from catapult_twin.log.reader import read
 from catapult_twin.model import config
-from catapult_twin.ros_params import AT_START, NODE_KEYS
+from catapult_twin.node.faults import FAULT_KEYS
+from catapult_twin.node.ros_params import AT_START, NODE_KEYS
 
 pytestmark = [pytest.mark.ros]
 

@@ -24,7 +24,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 import catapult_twin
-from catapult_twin import launch_log, log_files, physics_channel
+from catapult_twin.log import files as log_files
+from catapult_twin.log import launch_log, physics_channel
 from catapult_twin.model.config import SCHEMA, load, to_flat
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -267,7 +268,7 @@ KILL_SCRIPT = textwrap.dedent(
     import os, signal, sys
     sys.path[:0] = [{root!r}, {test!r}]
     from launch_driver import context, drive
-    from catapult_twin import launch_log
+    from catapult_twin.log import launch_log
     log = launch_log.create({{"log.directory": sys.argv[1]}}, context())
     drive(log, max_steps=int(sys.argv[2]), end=False)
     print("written", flush=True)
@@ -330,7 +331,7 @@ DISK_FULL_SCRIPT = textwrap.dedent(
     import resource, signal, sys
     sys.path[:0] = [{root!r}, {test!r}]
     from launch_driver import context, drive
-    from catapult_twin import launch_log
+    from catapult_twin.log import launch_log
     log = launch_log.create({{"log.directory": sys.argv[1]}}, context())
     drive(log, max_steps=100)          # small launch: fits
     assert log.flush()
@@ -425,7 +426,7 @@ def test_parameters_contract(monkeypatch):
     assert names["log.directory"].default == "~/.ros/catapult_twin/launches"
     assert names["log.enabled"].default is True
     assert names["log.max_files"].default == 0 and names["log.max_files"].lo == 0
-    assert "catapult_twin.launch_log" in __import__("catapult_twin.observers", fromlist=["PLUGINS"]).PLUGINS
+    assert "catapult_twin.log.launch_log" in __import__("catapult_twin.plugin_api.observers", fromlist=["PLUGINS"]).PLUGINS
     with pytest.raises(ValueError, match=r"log\.max_files = -1"):
         launch_log.settings_from({"log.max_files": -1})
     monkeypatch.delenv("ROS_HOME", raising=False)
@@ -491,7 +492,7 @@ def test_exact_cdr_is_what_rosbags_serializes(type_name, make):
 
     from rclpy.serialization import deserialize_message
 
-    from catapult_twin.cdr import rclpy_exact, serialize_exact
+    from catapult_twin.log.cdr import rclpy_exact, serialize_exact
 
     module = importlib.import_module(f"{type_name.split('/')[0]}.msg")
     msg = make(module)
@@ -512,7 +513,7 @@ def test_generated_packers_match_rclpy_on_random_values():
     import sensor_msgs.msg as sm
     from rclpy.serialization import deserialize_message
 
-    from catapult_twin.cdr import serialize_exact
+    from catapult_twin.log.cdr import serialize_exact
 
     rng = random.Random(5)
 
@@ -550,7 +551,7 @@ def test_generated_packers_match_rclpy_on_random_values():
 
 
 def test_every_plugin_parameter_is_on_the_parameters_page():
-    from catapult_twin.observers import load_plugins
+    from catapult_twin.plugin_api.observers import load_plugins
 
     text = (ROOT / "msg_docs" / "parameters.md").read_text()
     rows = {line.split("|")[1].strip().strip("`"): line for line in text.splitlines() if line.startswith("| `")}

@@ -23,7 +23,7 @@ from node_process import NodeProcess, RosClient  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
-from catapult_twin.launch_reader import read  # noqa: E402
+from catapult_twin.log.reader import read  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

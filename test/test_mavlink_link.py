@@ -24,11 +24,12 @@ from conftest import free_tcp_port, free_udp_port
 from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM, Gcs
 from pymavlink.dialects.v20 import common as mav2
 
-from catapult_twin import mavlink_link, observers
+from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
 from catapult_twin.model.constants import GRAVITY
-from catapult_twin.observers import ObserverContext
-from catapult_twin.twin_events import CommandResult
+from catapult_twin.plugin_api import observers
+from catapult_twin.plugin_api.events import CommandResult
+from catapult_twin.plugin_api.observers import ObserverContext
 
 SYS, COMP = 1, 1
 DEADLINE_S = 10.0
@@ -212,7 +213,7 @@ def start_gcs(started: list, url: str, **kw) -> Gcs:
 
 # --- plug-in contract -----------------------------------------------------------------------
 def test_plugin_is_registered_with_its_parameters():
-    assert "catapult_twin.mavlink_link" in observers.PLUGINS
+    assert "catapult_twin.mavlink.link" in observers.PLUGINS
     specs = {s.name: s for s in mavlink_link.PARAMETERS}
     assert specs["mavlink.enabled"].default is True
     assert specs["mavlink.url"].default == "udpout:127.0.0.1:14550"

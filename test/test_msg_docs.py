@@ -11,9 +11,9 @@ from node_process import NodeProcess, RosClient
 from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 
 from catapult_twin.model import RESULT_FIELDS, config
-from catapult_twin.ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
-from catapult_twin.ros_params import NODE_KEYS
-from catapult_twin.state_machine import STATES
+from catapult_twin.node.ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
+from catapult_twin.node.ros_params import NODE_KEYS
+from catapult_twin.node.state_machine import STATES
 
 DOCS = Path(__file__).resolve().parents[1] / "msg_docs"
 #: Parameters every rclpy node has; documented by ROS itself.

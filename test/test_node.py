@@ -24,8 +24,8 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, String
 from test_cpu_latency import deep_idle_entries
 
-from catapult_twin.cpu_latency import DEVICE
 from catapult_twin.model import LaunchResult, config, simulate
+from catapult_twin.node.cpu_latency import DEVICE
 
 pytestmark = [pytest.mark.ros]
 

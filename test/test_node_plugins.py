@@ -18,7 +18,7 @@ from node_process import PYTHON, NodeProcess, RosClient
 from std_msgs.msg import String
 
 from catapult_twin.model import config, simulate
-from catapult_twin.ros_interfaces import TOPICS
+from catapult_twin.node.ros_interfaces import TOPICS
 
 pytestmark = [pytest.mark.ros]
 
@@ -27,8 +27,8 @@ FAKE = textwrap.dedent(
     """A fake plug-in: logs every TwinObserver hook to fake.path; releases when ARMED."""
     import json
 
-    from catapult_twin.observers import ParamSpec
-    from catapult_twin.twin_events import DiagnosticEntry, TwinObserver
+    from catapult_twin.plugin_api.observers import ParamSpec
+    from catapult_twin.plugin_api.events import DiagnosticEntry, TwinObserver
 
     PARAMETERS = (
         ParamSpec("fake.path", "", "log file of the fake plug-in (path)"),
@@ -106,8 +106,8 @@ FAKE = textwrap.dedent(
 )
 
 BOOT = (
-    "import sys, catapult_twin.observers as o; o.PLUGINS.append('fake_twin_plugin'); "
-    "from catapult_twin.node_main import main; sys.exit(main(sys.argv[1:]))"
+    "import sys, catapult_twin.plugin_api.observers as o; o.PLUGINS.append('fake_twin_plugin'); "
+    "from catapult_twin.node.main import main; sys.exit(main(sys.argv[1:]))"
 )
 
 

@@ -23,8 +23,8 @@ from mcap.writer import CompressionType, Writer
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from catapult_twin import launch_log
-from catapult_twin.replay import message_class
+from catapult_twin.log import launch_log
+from catapult_twin.log.replay import message_class
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Start offset that skips the arm phase (arm is 2 s before release in the driver), s.

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from launch_driver import context, drive
 
-from catapult_twin import launch_log, report
+from catapult_twin.log import launch_log
+from catapult_twin.studies import report
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -17,8 +17,8 @@ from fault_node import client_logs, node, offline
 from node_process import RosClient
 from soak import soak
 
-from catapult_twin import log_files
-from catapult_twin.launch_reader import read
+from catapult_twin.log import files as log_files
+from catapult_twin.log.reader import read
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

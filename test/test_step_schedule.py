@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from catapult_twin.step_schedule import WAKE_STALL, StepSchedule
+from catapult_twin.node.step_schedule import WAKE_STALL, StepSchedule
 
 MS = 1_000_000  # ns
 

@@ -13,7 +13,7 @@ from catapult_twin.model import config, simulate
 from catapult_twin.model.config import ConfigError
 from catapult_twin.model.design import design_pressure
 from catapult_twin.model.results import RESULT_FIELDS
-from catapult_twin.sweep import parse_axis
+from catapult_twin.studies.sweep import parse_axis
 
 PRESET_250 = str(config.config_dir() / "paper_250kg.yaml")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -35,10 +35,14 @@ from typing import Any
 
 import yaml
 
-from . import __version__, log_files, msg_definitions, physics_channel, qos_yaml
+from .. import __version__
+from . import files as log_files
+from . import msg_definitions
+from . import physics_channel
+from . import qos_yaml
 from .mcap_writer import McapWriter
-from .observers import ObserverContext, ParamSpec
-from .twin_events import DiagnosticEntry, TwinObserver
+from ..plugin_api.observers import ObserverContext, ParamSpec
+from ..plugin_api.events import DiagnosticEntry, TwinObserver
 
 #: ROS parameters of the plug-in (msg_docs/parameters.md).
 PARAMETERS = (
@@ -322,7 +326,7 @@ class LaunchLog(TwinObserver):
             self._fail("opening a launch file", exc)
 
     def _open(self, params, prediction, launch_number: int, stamp_ns: int) -> None:
-        from .model.config import to_flat
+        from ..model.config import to_flat
 
         directory = self.settings.directory
         directory.mkdir(parents=True, exist_ok=True)
@@ -456,7 +460,7 @@ class LaunchLog(TwinObserver):
 
     def _salvage(self) -> None:
         """Complete the .part files a killed run of this node left (worker thread)."""
-        from .log_salvage import salvage_directory
+        from .salvage import salvage_directory
 
         done = salvage_directory(self.settings.directory, self.context.node_name)
         if done:

@@ -18,10 +18,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .twin_events import CommandRequest, TwinObserver
+from .events import CommandRequest, TwinObserver
 
 #: Modules of the plug-ins the node loads, in order.
-PLUGINS: list[str] = ["catapult_twin.mavlink_link", "catapult_twin.launch_log"]
+PLUGINS: list[str] = ["catapult_twin.mavlink.link", "catapult_twin.log.launch_log"]
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import os
 import struct
 from pathlib import Path
 
-from . import log_files
+from . import files as log_files
 from .mcap_writer import McapWriter
 
 #: Chunk size of salvaged files, bytes (as the launch log writes them).
@@ -67,7 +67,7 @@ def read_records(data: bytes):
 
 def salvage(part: Path) -> Path | None:
     """Complete ``<name>.mcap`` from ``part``; None if it holds nothing readable (left in place)."""
-    from . import __version__
+    from .. import __version__
     from .launch_log import bag_metadata
 
     data = part.read_bytes()

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sweep import Sweep
-from . import pyplot
+from .pyplot import pyplot
+from .sweep import Sweep
 
 #: The two quantities a sweep plot shows: (LaunchResult field, label with unit).
 SHOWN = (("launch_speed", "launch speed, m/s"), ("peak_launch_accel_g", "peak UAV acceleration, g"))

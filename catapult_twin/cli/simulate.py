@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from . import add_config_arguments, load_params
+from .common import add_config_arguments, load_params
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..model import simulate
-    from ..prints import result_table
+    from .prints import result_table
 
     params = load_params(args)
     run_ = simulate(params, series=False)

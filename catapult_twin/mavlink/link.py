@@ -30,11 +30,11 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav2
 
-from . import __version__
-from .mavlink_transport import Endpoint, Transport, monotonic, open_transport, parse_url
-from .model import CatapultParams, LaunchResult, Sample, Separation
-from .observers import ObserverContext, ParamSpec
-from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
+from .. import __version__
+from ..model import CatapultParams, LaunchResult, Sample, Separation
+from ..plugin_api.events import CommandResult, DiagnosticEntry, TwinObserver
+from ..plugin_api.observers import ObserverContext, ParamSpec
+from .transport import Endpoint, Transport, monotonic, open_transport, parse_url
 
 # --- parameters --------------------------------------------------------------------------
 PARAMETERS: tuple[ParamSpec, ...] = (

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .model.results import UNITS, LaunchResult
+from ..model.results import UNITS, LaunchResult
 
 #: Display scale for some fields: (factor, unit shown).
 _DISPLAY = {"pressure_at_separation": (1e-6, "MPa abs"), "leaked_air_mass": (1e3, "g"), "engine_power": (1e-3, "kW")}

@@ -14,10 +14,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..reproduce import reproduce
+    from ..studies.reproduce import reproduce
 
     if not 20 <= args.dpi <= 600:
-        from ..cli import UsageError
+        from .app import UsageError
 
         raise UsageError(f"catapult-twin reproduce: --dpi {args.dpi}: must be in [20, 600]")
     start = time.perf_counter()

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .model import CatapultParams, LaunchResult, Sample, Separation
+from ..model import CatapultParams, LaunchResult, Sample, Separation
 
 #: Commands the state machine takes, from ROS services or from a ground station.
 COMMANDS = ("arm", "release", "abort", "reset", "clear_fault")

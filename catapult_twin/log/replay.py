@@ -25,7 +25,7 @@ import signal
 import sys
 import time
 
-from .launch_reader import BadLogFileError, ChannelInfo, LaunchLogFile, read
+from .reader import BadLogFileError, ChannelInfo, LaunchLogFile, read
 
 EXIT_USAGE = 2
 #: The last part of a wait is a busy spin (time.sleep wakes up to ~0.1 ms late); short, so a

@@ -11,17 +11,17 @@ import argparse
 import importlib
 import sys
 
-from . import __version__
+from .. import __version__
 
 #: subcommand -> (module, one-line help)
 COMMANDS = {
-    "simulate": ("catapult_twin.commands.simulate", "run one launch offline and print its LaunchResult"),
-    "design": ("catapult_twin.commands.design", "find the charge pressure for a target launch speed"),
-    "reproduce": ("catapult_twin.commands.reproduce", "reproduce the paper's Figures 6-12 (PNG) and its claims table"),
-    "sweep": ("catapult_twin.commands.sweep", "grid over one or two parameters: CSV of every LaunchResult field and a PNG"),
-    "sim": ("catapult_twin.node_main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
-    "replay": ("catapult_twin.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
-    "report": ("catapult_twin.commands.report", "figure and summary of a launch log, or a table of a directory of them"),
+    "simulate": ("catapult_twin.cli.simulate", "run one launch offline and print its LaunchResult"),
+    "design": ("catapult_twin.cli.design", "find the charge pressure for a target launch speed"),
+    "reproduce": ("catapult_twin.cli.reproduce", "reproduce the paper's Figures 6-12 (PNG) and its claims table"),
+    "sweep": ("catapult_twin.cli.sweep", "grid over one or two parameters: CSV of every LaunchResult field and a PNG"),
+    "sim": ("catapult_twin.node.main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
+    "replay": ("catapult_twin.log.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
+    "report": ("catapult_twin.cli.report", "figure and summary of a launch log, or a table of a directory of them"),
 }
 
 #: Subcommands that take their own argv (ROS arguments pass through untouched).
@@ -55,8 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in PASSTHROUGH:
         return importlib.import_module(COMMANDS[argv[0]][0]).main(argv[1:]) or 0
-    from .model.config import ConfigError
-    from .model.design import DesignError
+    from ..model.config import ConfigError
+    from ..model.design import DesignError
 
     try:
         args = _parser().parse_args(argv)

@@ -18,9 +18,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..cli import UsageError
-    from ..launch_reader import BadLogFileError
-    from ..report import directory_table, report_file
+    from ..log.reader import BadLogFileError
+    from ..studies.report import directory_table, report_file
+    from .app import UsageError
 
     path = Path(args.path)
     try:

@@ -6,7 +6,7 @@ ranges are inclusive, so an open bound ("(0, 100] m") is declared as the closed 
 and the open end is refused by ``config.build`` in the node's validation callback,
 with the key, the value and the allowed range in the reason.
 
-``python -m catapult_twin.ros_params`` prints the parameter tables of msg_docs/parameters.md.
+``python -m catapult_twin.node.ros_params`` prints the parameter tables of msg_docs/parameters.md.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
+from ..model import config
+from ..model.config import ConfigError, Key
 from .charging import PAPER_FREE_AIR_FLOW
 from .cpu_latency import MAX_LIMIT_US
-from .model import config
-from .model.config import ConfigError, Key
 
 #: When a parameter may be set.
 SAFE_ONLY = "SAFE only"
@@ -191,8 +191,8 @@ def markdown_tables() -> str:
     ]
     for k in NODE_KEYS:
         lines.append(f"| `{k.name}` | {k.unit} | {k.default!r} | {k.range_text()} | {k.settable} | {k.doc} |")
+    from ..plugin_api.observers import PLUGINS, load_plugins
     from .faults import FAULT_KEYS
-    from .observers import PLUGINS, load_plugins
 
     lines += [
         "",

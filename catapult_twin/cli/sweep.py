@@ -30,9 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..cli import UsageError
     from ..model.config import load, parse_assignment
-    from ..sweep import parse_axis, run_sweep, write_csv
+    from ..studies.sweep import parse_axis, run_sweep, write_csv
+    from .app import UsageError
 
     specs = [item for item in args.items if "=" in item]
     configs = [item for item in args.items if "=" not in item]
@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     csv_path = write_csv(sweep, out / "sweep.csv")
     print(csv_path)
     if not args.no_plot:
-        from ..plots.sweep import plot_sweep
+        from ..studies.sweep_plot import plot_sweep
 
         print(plot_sweep(sweep, out / "sweep.png"))
     print(f"sweep: {total} points in {elapsed:.1f} s ({total / elapsed:.0f} launches/s)", file=sys.stderr)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .model import CatapultParams
+from ..model import CatapultParams
 
 #: The paper's compressor: 150 L/min of free air, m^3/s.
 PAPER_FREE_AIR_FLOW = 150.0e-3 / 60.0

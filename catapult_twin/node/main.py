@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sim: error: unexpected arguments {' '.join(extra)} (ROS arguments go after --ros-args)", file=sys.stderr)
         return EXIT_USAGE
 
-    from .node import CatapultNode, StartupError
+    from .twin_node import CatapultNode, StartupError
 
     rclpy.init(args=args)
     node = None

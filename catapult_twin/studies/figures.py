@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..reproduce import (
+from .paper import (
     ELEVATIONS,
     GAPS,
     HEIGHT_RATIOS,
@@ -19,7 +19,7 @@ from ..reproduce import (
     VOLUMES,
     Study,
 )
-from . import pyplot
+from .pyplot import pyplot
 
 #: Line colours per UAV mass, kg.
 COLOURS = {50.0: "tab:blue", 250.0: "tab:red"}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from . import add_config_arguments, load_params
+from .common import add_config_arguments, load_params
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import CatapultParams
-from .model.batch import BatchResult, design_batch, simulate_batch
-from .model.config import SCHEMA, ConfigError, build
-from .model.results import RESULT_FIELDS, UNITS
+from ..model import CatapultParams
+from ..model.batch import BatchResult, design_batch, simulate_batch
+from ..model.config import SCHEMA, ConfigError, build
+from ..model.results import RESULT_FIELDS, UNITS
 
 #: Most points along one axis, and in a whole grid (memory and time stay reasonable).
 MAX_AXIS_POINTS = 1000

@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import log_files, physics_channel
-from .launch_reader import BadLogFileError, LaunchLogFile, read
-from .model.results import RESULT_FIELDS, UNITS
+from ..log import files as log_files
+from ..log import physics_channel
+from ..log.reader import BadLogFileError, LaunchLogFile, read
+from ..model.results import RESULT_FIELDS, UNITS
 
 #: Figure size (inches) and resolution (dots per inch): 1800 x 1500 px.
 FIGSIZE = (12.0, 10.0)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 
-from .model import ATTACHED, FREE, SETTLED
+from ..model import ATTACHED, FREE, SETTLED
 from .msg_definitions import full_text_from, msg_text
 
 #: Schema (type) name, rosbag2 style.
@@ -116,7 +116,7 @@ class Encoder:
 
 
 def _derived_in_order() -> bool:
-    from .model.dynamics import Derived
+    from ..model.dynamics import Derived
 
     names = tuple(n if n != "T" else "temperature" for n in Derived._fields)
     return names == tuple(f[0] for f in FIELDS[1 : 1 + len(names)]) and len(names) + 3 == len(FIELDS)

@@ -13,7 +13,7 @@ import random
 from dataclasses import dataclass, fields
 from typing import Any
 
-from .model.results import PhysicsFaults
+from ..model.results import PhysicsFaults
 
 #: Pressure sensor modes: only what is published changes, never the physics.
 SENSOR_MODES = ("ok", "dropout", "stuck", "noisy")

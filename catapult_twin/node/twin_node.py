@@ -45,14 +45,15 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from . import observers as plugins
+from ..log.cdr import serialize_exact
+from ..model import CatapultParams, LaunchResult, LaunchStepper, Sample, config
+from ..model.config import ConfigError
+from ..plugin_api import observers as plugins
+from ..plugin_api.events import CommandResult, DiagnosticEntry, TwinObserver
 from . import telemetry_cdr
-from .cdr import serialize_exact
 from .charging import Charge, charge_for
 from .cpu_latency import CpuLatencyRequest
 from .faults import FAULT_KEYS, LOCK_RELEASE_TIMEOUT, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
-from .model import CatapultParams, LaunchResult, LaunchStepper, Sample, config
-from .model.config import ConfigError
 from .ros_interfaces import CLOCK_TOPIC, SERVICES, STREAM, TOPICS
 from .ros_params import (
     AT_START,
@@ -68,7 +69,6 @@ from .ros_params import (
 )
 from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING, SAFE, StateMachine, Transition
 from .step_schedule import StepSchedule
-from .twin_events import CommandResult, DiagnosticEntry, TwinObserver
 
 RCLError = _rclpy.RCLError
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .twin_events import COMMANDS, CommandResult
+from ..plugin_api.events import COMMANDS, CommandResult
 
 SAFE = "SAFE"
 CHARGING = "CHARGING"

@@ -2,8 +2,8 @@
 
 ``study()`` computes every figure's data with the model at the paper's parameters (spec §9,
 ``config/paper_50kg.yaml`` and ``config/paper_250kg.yaml``, charge pressure by inverse design
-for 17.5 m/s); ``claims(study)`` turns it into one verdict per claim; ``reproduce(out)`` writes
-the PNGs (``plots.figures``) and ``claims.md``. Parameter studies run through the batch API.
+for 17.5 m/s); ``claims(study)`` turns it into one verdict per claim. ``studies.reproduce``
+writes the PNGs (``studies.figures``) and ``claims.md``. Parameter studies run through the batch API.
 """
 
 from __future__ import annotations
@@ -12,15 +12,14 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
-from .model import CatapultParams, Run, config, simulate
-from .model.batch import design_batch, simulate_batch
-from .model.constants import GRAVITY as GRAVITY_SI
-from .model.design import design_pressure, with_pressure
-from .model.geometry import piston_travel
+from ..model import CatapultParams, Run, config, simulate
+from ..model.batch import design_batch, simulate_batch
+from ..model.constants import GRAVITY as GRAVITY_SI
+from ..model.design import design_pressure, with_pressure
+from ..model.geometry import piston_travel
 
 #: The paper's target launch speed, m/s (its §4: 17-18 m/s; spec §10 claim 1).
 TARGET_SPEED = 17.5
@@ -364,29 +363,3 @@ def claims_markdown(items: list[Claim]) -> str:
         cells = [str(c.number), c.paper, c.model, f"**{c.verdict}**", c.why or "—"]
         lines.append("| " + " | ".join(x.replace("|", "/") for x in cells) + " |")
     return "\n".join(lines) + "\n"
-
-
-@dataclass(frozen=True)
-class Reproduction:
-    """What ``reproduce`` wrote."""
-
-    figures: list[Path]
-    claims_path: Path
-    claims: list[Claim]
-    study: Study
-
-
-def reproduce(out_dir: str | Path, progress: Callable[[str], None] | None = None, dpi: int = 100) -> Reproduction:
-    """Compute the study and write Figures 6-12 as PNG and ``claims.md`` into ``out_dir``."""
-    from .plots.figures import write_figures
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    st = study(progress)
-    if progress:
-        progress("writing figures")
-    figures = write_figures(st, out, dpi=dpi)
-    items = claims(st)
-    path = out / "claims.md"
-    path.write_text(claims_markdown(items))
-    return Reproduction(figures, path, items, st)
