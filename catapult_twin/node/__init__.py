@@ -2,4 +2,15 @@
 
 Imports ``plugin_api``, ``log`` (CDR encoding), ``model`` and rclpy; plug-ins (``mavlink``, ``log``)
 are loaded by name at start (``plugin_api.observers.PLUGINS``), never imported here.
+
+- ``main``: the ``sim`` entry point: rclpy init, the executor, signals, shutdown.
+- ``twin_node``: ``CatapultNode`` (construction, observer hooks, close) from the mixins below; the threads and timing.
+- ``parameters``: declaring, validating (in the twin thread) and applying parameters and faults; ``StartupError``.
+- ``commands``: service handlers, ``request``, arm (with ``predict``) / release / vent / abort, entering FAULT.
+- ``twin_loop``: the twin thread: clock, jobs, the idle and stepping loops, due steps, separation, settling.
+- ``telemetry``: ``_publish``, the seven telemetry streams, /clock, the prediction and the launch report.
+- ``diagnostics``: the /diagnostics message (state, config, loop, faults, observers' entries).
+- ``timing``: the twin thread's periods and budgets, and the ROS time helpers.
+- ``state_machine``, ``step_schedule``, ``charging``, ``faults``, ``cpu_latency``: the controller's parts, ROS-free.
+- ``ros_interfaces``, ``ros_params``, ``telemetry_cdr``: topic / service / parameter definitions, CDR layouts.
 """

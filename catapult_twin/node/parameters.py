@@ -1,0 +1,212 @@
+"""Parameters of the node: declared at start, validated in the twin thread, then applied.
+
+Also the ``fault.*`` parameters taken into use, and the physics of the next launch
+(``launch_params``: the parameters with the worn seal of ``fault.piston_gap``). The keys and
+their descriptors live in ``ros_params.py``, ``model.config`` and ``faults.py``.
+"""
+
+from __future__ import annotations
+
+import traceback
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import ParameterNotDeclaredException
+
+from ..model import CatapultParams, config
+from ..model.config import ConfigError
+from ..plugin_api import observers as plugins
+from .faults import FAULT_KEYS, FaultConfig, FaultError, PressureSensor, check_fault
+from .ros_params import (
+    AT_START,
+    NODE_KEY,
+    NODE_KEYS,
+    SAFE_ONLY,
+    check_plugin_value,
+    fault_descriptor,
+    node_descriptor,
+    physics_descriptor,
+    plugin_descriptor,
+    preset_values,
+)
+from .state_machine import SAFE
+
+
+class StartupError(Exception):
+    """The node cannot start with this configuration (message names key, value and range)."""
+
+
+class ParametersMixin:
+    """Declaring, validating and applying the parameters (a part of ``CatapultNode``).
+
+    Sets ``_params``, ``_flat``, ``_plugin_specs``, ``_fault_cfg``, ``_sensor``, ``_time_scale`` and the
+    node keys (``_physics_dt``, ``_publish_rate``, ...). Relies on the node for ``_sm``,
+    ``_observers``, ``_schedule``, ``_pressure``, ``_temperature``, ``_params_pending`` and on
+    ``_in_twin``, ``_new_schedule``, ``_notify``, ``_call``, ``now_ns`` and rclpy's ``Node``.
+    """
+
+    # --- parameters ---------------------------------------------------------------------
+    def _declare_parameters(self) -> None:
+        preset = preset_values()
+        for key in config.SCHEMA.values():
+            self.declare_parameter(key.name, preset[key.name], physics_descriptor(key))
+        for key in NODE_KEYS:
+            self.declare_parameter(key.name, key.default, node_descriptor(key))
+        self._plugin_specs = {}
+        for module in plugins.load_plugins():
+            for spec in module.PARAMETERS:
+                self._plugin_specs[spec.name] = spec
+                self.declare_parameter(spec.name, spec.default, plugin_descriptor(spec))
+        for fk in FAULT_KEYS:
+            self.declare_parameter(fk.name, fk.default, fault_descriptor(fk))
+        self._flat = {name: self.get_parameter(name).value for name in config.SCHEMA}
+        try:
+            self._params: CatapultParams = config.build(self._flat)
+            for key in NODE_KEYS:
+                key.check(self.get_parameter(key.name).value)
+            for spec in self._plugin_specs.values():
+                check_plugin_value(spec, self.get_parameter(spec.name).value)
+            self._fault_cfg = FaultConfig.from_values({fk.name: self.get_parameter(fk.name).value for fk in FAULT_KEYS})
+        except (ConfigError, FaultError) as exc:
+            raise StartupError(str(exc)) from None
+        cfg = self._fault_cfg
+        self._sensor_setting = (cfg.pressure_sensor, cfg.pressure_noise_std, cfg.seed)
+        self._sensor = PressureSensor(*self._sensor_setting)
+        self._read_node_keys()
+        self._time_scale = float(self.get_parameter("time_scale").value)
+        if self._time_scale != 1.0 and self.get_parameter("use_sim_time").value:
+            raise StartupError(
+                f"time_scale = {self._time_scale:g} makes this node the /clock source; it cannot also follow "
+                "/clock (use_sim_time = true): use time_scale = 1.0 with use_sim_time"
+            )
+
+    def _read_node_keys(self) -> None:
+        self._free_air_flow = float(self.get_parameter("compressor.free_air_flow").value)
+        self._publish_rate = float(self.get_parameter("publish_rate").value)
+        self._physics_dt = float(self.get_parameter("physics_dt").value)
+        self._loop_period = float(self.get_parameter("loop_period").value)
+        self._max_accel_g = float(self.get_parameter("uav.max_accel_g").value)
+        self._min_launch_speed = float(self.get_parameter("uav.min_launch_speed").value)
+
+    def set_parameters_atomically(self, parameter_list):
+        """As rclpy's, but a refusal for a wrong type names the parameter and its value.
+
+        rclpy checks the declared type before our callback and answers only "Wrong parameter
+        type, expected 'Type.DOUBLE' got 'Type.STRING'"; the operator must see which one.
+        Undeclared names are refused naming them (rclpy's message lists none).
+        """
+        undeclared = [p.name for p in parameter_list if not self.has_parameter(p.name)]
+        if undeclared:  # rclpy's own exception lists [] here; the operator needs the names
+            raise ParameterNotDeclaredException([f"{name} (not a parameter of this node)" for name in undeclared])
+        result = super().set_parameters_atomically(parameter_list)
+        if not result.successful and result.reason.startswith("Wrong parameter type"):
+            wrong = [
+                f"{p.name} = {p.value!r}"
+                for p in parameter_list
+                if self.has_parameter(p.name) and p.type_ != self.get_parameter(p.name).type_
+            ]
+            result.reason = f"{', '.join(wrong)}: {result.reason}" if wrong else result.reason
+        return result
+
+    def _validate_parameters(self, parameters) -> SetParametersResult:
+        """on-set callback: refuse the whole set if any value is wrong or not settable now."""
+        try:
+            return self._in_twin(self._validate_in_twin, parameters)
+        except TimeoutError:
+            return SetParametersResult(successful=False, reason="the twin thread did not answer; try again")
+        except Exception as exc:  # never take the executor down with a parameter request
+            self.get_logger().error(f"parameter validation failed: {exc!r}\n{traceback.format_exc()}")
+            return SetParametersResult(successful=False, reason=f"validation failed inside the twin: {exc!r}")
+
+    def _validate_in_twin(self, parameters) -> SetParametersResult:
+        """Validate (nothing applied here); on success hold arm until the post-set applies them."""
+        result = self._check_parameters(parameters)
+        if result.successful:
+            self._params_pending = True
+        return result
+
+    def _check_parameters(self, parameters) -> SetParametersResult:
+        physics = {}
+        for p in parameters:
+            settable = SAFE_ONLY if p.name in config.SCHEMA else None
+            if p.name in NODE_KEY:
+                settable = NODE_KEY[p.name].settable
+            if settable == SAFE_ONLY and self._sm.state != SAFE:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"{p.name} can be set only in SAFE (state is {self._sm.state}); abort or reset first",
+                )
+            if settable == AT_START:
+                return SetParametersResult(successful=False, reason=f"{p.name} is read at start only")
+            try:
+                if p.name in config.SCHEMA:
+                    physics[p.name] = config.SCHEMA[p.name].check(p.value)
+                elif p.name in NODE_KEY:
+                    NODE_KEY[p.name].check(p.value)
+                elif p.name in self._plugin_specs:
+                    check_plugin_value(self._plugin_specs[p.name], p.value)
+                elif p.name.startswith("fault."):
+                    check_fault(p.name, p.value)
+            except (ConfigError, FaultError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if physics:
+            try:
+                config.build({**self._flat, **physics})  # cross-checks on the whole new set
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters) -> None:
+        """Post-set callback: the values passed validation and are stored; take them into use."""
+        try:
+            self._in_twin(self._apply_in_twin, parameters)
+        except TimeoutError:
+            self.get_logger().error("the twin thread did not apply the parameters in time; they apply when it runs")
+        except Exception as exc:
+            self.get_logger().error(f"applying parameters failed: {exc!r}\n{traceback.format_exc()}")
+
+    def _apply_in_twin(self, parameters) -> None:
+        self._params_pending = False
+        names = {p.name for p in parameters}
+        physics = {p.name: p.value for p in parameters if p.name in config.SCHEMA}
+        if physics:
+            self._flat.update(physics)
+            self._params = config.build(self._flat)
+            if self._sm.state == SAFE:
+                self._pressure = self._params.environment.ambient_pressure
+                self._temperature = self._params.environment.temperature
+        old_dt = self._physics_dt
+        self._read_node_keys()
+        if self._physics_dt != old_dt:
+            self._schedule = self._new_schedule()
+        if any(name.startswith("fault.") for name in names):
+            self._apply_faults()
+        changed = {name: self.get_parameter(name).value for name in names if name in self._plugin_specs}
+        if changed:
+            for obs in self._observers:
+                reconfigure = getattr(obs, "reconfigure", None)
+                if reconfigure is not None:
+                    self._call(obs, "reconfigure", reconfigure, changed)
+        self.get_logger().info("parameters set: " + ", ".join(f"{p.name}={p.value!r}" for p in parameters))
+
+    def _apply_faults(self) -> None:
+        """Take the ``fault.*`` parameters into use; tell the observers of each newly switched on."""
+        old = dict(self._fault_cfg.active())
+        cfg = FaultConfig.from_values({fk.name: self.get_parameter(fk.name).value for fk in FAULT_KEYS})
+        self._fault_cfg = cfg
+        sensor = (cfg.pressure_sensor, cfg.pressure_noise_std, cfg.seed)
+        if sensor != self._sensor_setting:  # the noise restarts from the seed only when the sensor changes
+            self._sensor.configure(*sensor)
+            self._sensor_setting = sensor
+        now = self.now_ns()
+        for name, text in cfg.active():
+            if old.get(name) != text:
+                self.get_logger().warn(f"fault injected: {name}: {text}")
+                self._notify("on_fault", name, f"injected: {text}", now)
+
+    def launch_params(self) -> CatapultParams:
+        """The physics of the next launch: the parameters with the worn seal of fault.piston_gap."""
+        gap = self._fault_cfg.piston_gap
+        if gap > self._params.cylinder.piston_gap:
+            return config.build({**self._flat, "cylinder.piston_gap": gap})
+        return self._params
+
