@@ -57,7 +57,7 @@ __all__ = ["CatapultNode", "StartupError"]
 
 
 class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin, DiagnosticsMixin, Node):
-    """The twin. Created by ``node_main.main``; all callbacks run in one executor thread."""
+    """The twin. Created by ``node.main.main``; all callbacks run in one executor thread."""
 
     def __init__(self, **kwargs):
         super().__init__("catapult", **kwargs)
