@@ -1,6 +1,6 @@
 """Non-blocking byte transports for the MAVLink link, from a pymavlink connection string.
 
-The link (``mavlink_link.py``) must never block the node's executor, so every transport
+The link (``link.py``) must never block the node's executor, so every transport
 here reads without waiting, writes without waiting (dropping and counting what does not
 fit) and never raises out of ``read``/``write``/``service``. Opening may fail (port in
 use, serial device missing); the caller retries with backoff.
