@@ -152,10 +152,10 @@ def test_small_pool_refills_and_agrees(monkeypatch):
     """With an active set smaller than the batch, configurations queue and are admitted as others
     finish (different start times inside one array), and a step runs in blocks: results still
     match the scalar runs."""
-    from catapult_twin.model import batch as batch_module
+    from catapult_twin.model import batch_run, batch_set
 
-    monkeypatch.setattr(batch_module, "POOL", 5)
-    monkeypatch.setattr(batch_module, "BLOCK", 2)
+    monkeypatch.setattr(batch_run, "POOL", 5)
+    monkeypatch.setattr(batch_set, "BLOCK", 2)
     params = [
         _cfg(HEAVY, solver__t_max=t, receiver__charge_pressure_gauge=g)
         for t, g in ((0.3, 2.9e6), (0.8, 2.0e6), (0.5, 2.9e6), (1.2, 1.5e6), (0.7, 2.5e6), (0.9, 2.9e6), (0.6, 1.0e6), (0.8, 2.2e6))

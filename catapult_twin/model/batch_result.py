@@ -1,0 +1,139 @@
+"""The results of a batch: ``BatchResult`` (one array per LaunchResult field) and its assembly
+from the raw per-configuration values the active set leaves behind (``stepper.launch_result``
+elementwise)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .backend import ARRAY
+from .constants import GRAVITY
+from .geometry import cable
+from .params import CatapultParams
+from .results import RESULT_FIELDS, LaunchResult
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """LaunchResults of a batch: one array per LaunchResult field (spec §12), SI, index = config.
+
+    NaN where the scalar LaunchResult has NaN (never separated, never settled).
+    """
+
+    launch_speed: np.ndarray  #: m/s
+    separation_time: np.ndarray  #: s
+    separation_travel: np.ndarray  #: m
+    braking_distance: np.ndarray  #: m
+    settle_time: np.ndarray  #: s
+    peak_launch_accel_g: np.ndarray  #: -
+    peak_trolley_decel: np.ndarray  #: m/s^2
+    peak_piston_accel: np.ndarray  #: m/s^2
+    peak_cable_tension: np.ndarray  #: N
+    pressure_at_separation: np.ndarray  #: Pa absolute
+    min_temperature: np.ndarray  #: K
+    leaked_air_mass: np.ndarray  #: kg
+    gas_work: np.ndarray  #: J
+    energy_balance_rel: np.ndarray  #: -
+    propeller_diameter: np.ndarray  #: m
+    engine_power: np.ndarray  #: W
+    settled: np.ndarray  #: bool: the trolley settled (spec §8) before solver.t_max
+    separated: np.ndarray  #: bool: the UAV left the trolley
+    end_stop_time: np.ndarray  #: s, first time the piston left its stroke (NaN: never)
+
+    def __len__(self) -> int:
+        return len(self.launch_speed)
+
+    def result(self, i: int) -> LaunchResult:
+        """The LaunchResult of configuration ``i``."""
+        return LaunchResult(**{name: float(getattr(self, name)[i]) for name in RESULT_FIELDS})
+
+    def results(self) -> list[LaunchResult]:
+        """Every configuration's LaunchResult, in order."""
+        return [self.result(i) for i in range(len(self))]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The LaunchResult fields as a dict of arrays (for tables and CSV)."""
+        return {name: getattr(self, name) for name in RESULT_FIELDS}
+
+
+class Outputs:
+    """Raw per-configuration values collected as configurations finish (global index)."""
+
+    def __init__(self, n: int):
+        nan = np.full(n, np.nan)
+        self.values = {
+            name: nan.copy()
+            for name in (
+                "sep_t", "sep_s", "sep_v", "sep_p", "end_stop", "settle_start",
+                "launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after",
+            )
+        }  # fmt: skip
+        self.y = [nan.copy() for _ in range(10)]
+        self.settled = np.zeros(n, dtype=bool)
+
+    def collect(self, run, idx: np.ndarray) -> None:
+        """Copy the finished local configurations ``idx`` of ``run`` (a ``batch_set.ActiveSet``) out."""
+        gid = run.ids[idx]
+        for name in self.values:
+            if name == "settle_start":
+                self.values[name][gid] = np.where(run.settled_now[idx], run.window[idx], np.nan)
+            else:
+                self.values[name][gid] = getattr(run, name)[idx]
+        for a, b in zip(self.y, run.y, strict=True):
+            a[gid] = b[idx]
+        self.settled[gid] = run.settled_now[idx]
+
+
+def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool = False) -> BatchResult:
+    """The BatchResult from the raw values: ``stepper.launch_result`` elementwise.
+
+    ``to_separation``: the runs stopped at separation, so the braking fields are NaN.
+    """
+    v = o.values
+    uav = np.array([p.uav.mass for p in params])
+    m = np.array([p.trolley.mass for p in params])
+    mp = np.array([p.cylinder.piston_mass for p in params])
+    leaked, w_gas, w_thrust, w_fric, w_drag, w_grav = o.y[4:10]
+    v_end = o.y[1]
+    sep = ~np.isnan(v["sep_v"])
+    ke = np.where(sep, 0.5 * uav * v["sep_v"] ** 2 + 0.5 * m * v_end**2, 0.5 * (uav + m) * v_end**2)
+    if np.any(mp > 0.0):
+        sin_b = np.empty(len(params))
+        for geometry in {p.solver.geometry for p in params}:
+            rows = np.array([p.solver.geometry == geometry for p in params])
+            r = np.array([params[i].pulley_radius for i in np.nonzero(rows)[0]])
+            h = np.array([params[i].trolley.attach_height for i in np.nonzero(rows)[0]])
+            x = np.array([params[i].trolley.start_distance for i in np.nonzero(rows)[0]]) - o.y[0][rows]
+            sin_b[rows] = cable(x, r, h, geometry, ARRAY).sin_beta
+        ke = np.where(mp > 0.0, ke + 0.5 * mp * (v_end * sin_b) ** 2, ke)
+    residual = w_gas + w_thrust - ke - w_fric - w_drag - w_grav
+    with np.errstate(invalid="ignore", divide="ignore"):
+        balance = np.where(w_gas != 0.0, residual / np.where(w_gas != 0.0, w_gas, 1.0), np.nan)
+    nan = np.nan
+    return BatchResult(
+        launch_speed=np.where(sep, v["sep_v"], nan),
+        separation_time=np.where(sep, v["sep_t"], nan),
+        separation_travel=np.where(sep, v["sep_s"], nan),
+        braking_distance=np.where(sep & (not to_separation), np.maximum(v["max_s_after"], v["sep_s"]) - v["sep_s"], nan),
+        settle_time=np.where(sep & o.settled, v["settle_start"] - v["sep_t"], nan),
+        peak_launch_accel_g=v["launch_accel"] / GRAVITY,
+        peak_trolley_decel=np.where(sep & (not to_separation), v["trolley_decel"], nan),
+        peak_piston_accel=v["piston_accel"],
+        peak_cable_tension=v["tension"],
+        pressure_at_separation=np.where(sep, v["sep_p"], nan),
+        min_temperature=v["min_temperature"],
+        leaked_air_mass=leaked,
+        gas_work=w_gas,
+        energy_balance_rel=balance,
+        propeller_diameter=np.array([p.propeller_diameter for p in params]),
+        engine_power=np.array([p.engine_power for p in params]),
+        settled=o.settled.copy(),
+        separated=sep,
+        end_stop_time=v["end_stop"],
+    )
+
+
+__all__ = ["BatchResult", "Outputs", "assemble"]
