@@ -25,7 +25,7 @@ from rosbags.typesys import Stores, get_typestore
 
 import catapult_twin
 from catapult_twin.log import files as log_files
-from catapult_twin.log import launch_log, physics_channel
+from catapult_twin.log import launch_file, launch_log, physics_channel, settings
 from catapult_twin.model.config import SCHEMA, load, to_flat
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -287,7 +287,7 @@ def test_sigkill_mid_launch_leaves_readable_chunks(tmp_path):
     assert len(parts) == 1 and not finished(tmp_path), list(tmp_path.iterdir())
     got = stream_messages(parts[0].read_bytes(), "/catapult/physics")
     # at most the last chunk (CHUNK_SECONDS of node time, ~250 physics steps) is lost
-    lost_limit = int(launch_log.CHUNK_SECONDS * 1000) + 50
+    lost_limit = int(launch_file.CHUNK_SECONDS * 1000) + 50
     assert steps - lost_limit <= got <= steps, got
     # the next start of the node salvages it into a complete file with those messages
     log = make_log(tmp_path)
@@ -422,21 +422,23 @@ def test_bad_input_never_raises_out_of_a_hook(tmp_path):
 
 
 def test_parameters_contract(monkeypatch):
-    names = {p.name: p for p in launch_log.PARAMETERS}
+    # the plug-in module the node loads by name gives the loader what it needs
+    assert launch_log.PARAMETERS is settings.PARAMETERS and callable(launch_log.create)
+    names = {p.name: p for p in settings.PARAMETERS}
     assert names["log.directory"].default == "~/.ros/catapult_twin/launches"
     assert names["log.enabled"].default is True
     assert names["log.max_files"].default == 0 and names["log.max_files"].lo == 0
     assert "catapult_twin.log.launch_log" in __import__("catapult_twin.plugin_api.observers", fromlist=["PLUGINS"]).PLUGINS
     with pytest.raises(ValueError, match=r"log\.max_files = -1"):
-        launch_log.settings_from({"log.max_files": -1})
+        settings.settings_from({"log.max_files": -1})
     monkeypatch.delenv("ROS_HOME", raising=False)
-    assert launch_log.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
+    assert settings.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
 
 
 def test_ros_home_moves_the_default_directory(monkeypatch, tmp_path):
     monkeypatch.setenv("ROS_HOME", str(tmp_path))
-    assert launch_log.settings_from({}).directory == tmp_path / "catapult_twin" / "launches"
-    assert launch_log.settings_from({"log.directory": "~/other"}).directory == Path(os.path.expanduser("~/other"))
+    assert settings.settings_from({}).directory == tmp_path / "catapult_twin" / "launches"
+    assert settings.settings_from({"log.directory": "~/other"}).directory == Path(os.path.expanduser("~/other"))
 
 
 def test_file_is_a_valid_indexed_mcap(full_launch):
@@ -468,7 +470,7 @@ def test_file_is_a_valid_indexed_mcap(full_launch):
     assert stats.message_end_time == max(m.log_time for _s, _c, m in messages)
     biggest = max(len(m.data) for _s, _c, m in messages)
     for ci in summary.chunk_indexes:
-        assert ci.compression == "" and ci.uncompressed_size <= launch_log.CHUNK_BYTES + biggest + 31
+        assert ci.compression == "" and ci.uncompressed_size <= launch_file.CHUNK_BYTES + biggest + 31
 
 
 EXACT_CDR_CASES = [
@@ -558,6 +560,6 @@ def test_every_plugin_parameter_is_on_the_parameters_page():
     for module in load_plugins():
         for spec in module.PARAMETERS:
             assert spec.name in rows, f"{spec.name} not in msg_docs/parameters.md"
-    for spec in launch_log.PARAMETERS:
+    for spec in settings.PARAMETERS:
         default = str(spec.default).lower() if isinstance(spec.default, bool) else str(spec.default)
         assert default in rows[spec.name], spec.name

@@ -10,191 +10,53 @@ the log-only full-rate physics channel ``<node>/physics`` (``physics_channel.py`
 Metadata records ``rosbag2`` (bag metadata version 9, what rosbag2's reader expects) and
 ``catapult_twin`` (parameters, package version, LaunchResult).
 
-Crash safety: messages go into chunks of at most ``CHUNK_BYTES`` or ``CHUNK_SECONDS`` of
-node time, each written to the file (the page cache) when full, so after a SIGKILL every
-chunk but the last partial one is readable from ``<name>.mcap.part``. The file is fsynced
-and renamed to ``<name>.mcap`` when finished, so a finished name is always complete.
-A write error (disk full, unwritable directory) ends this launch's file — what was written
-stays — and shows as an ERROR in ``diagnostics()``; no hook ever raises, the launch goes on.
-Closing (summary, fsync, rename, rotation) runs on a worker thread so the node's
-executor is never held up by the disk.
+Crash safety (``launch_file.py``): messages go into chunks of at most ``CHUNK_BYTES`` or
+``CHUNK_SECONDS`` of node time, each written to the file (the page cache) when full, so after
+a SIGKILL every chunk but the last partial one is readable from ``<name>.mcap.part``
+(``salvage.py`` completes it). The file is fsynced and renamed to ``<name>.mcap`` when
+finished, so a finished name is always complete. A write error (disk full, unwritable
+directory) ends this launch's file — what was written stays — and shows as an ERROR in
+``diagnostics()``; no hook ever raises, the launch goes on. Closing (summary, fsync, rename,
+rotation) runs on a worker thread so the node's executor is never held up by the disk.
+
+This module is the plug-in the node loads by name (``PARAMETERS`` and ``create``, the
+contract of ``plugin_api.observers``); the parameters live in ``settings.py``, the file being
+written in ``launch_file.py``, the ``rosbag2`` record in ``bag_metadata.py``.
 """
 
 from __future__ import annotations
 
 import collections
 import datetime as _dt
-import fcntl
-import os
 import queue
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from .. import __version__
+from ..plugin_api.events import DiagnosticEntry, TwinObserver
+from ..plugin_api.observers import ObserverContext
 from . import files as log_files
 from . import msg_definitions
 from . import physics_channel
 from . import qos_yaml
-from .mcap_writer import McapWriter
-from ..plugin_api.observers import ObserverContext, ParamSpec
-from ..plugin_api.events import DiagnosticEntry, TwinObserver
+from .launch_file import LaunchFile, LoggedTopic
+from .salvage import salvage_directory
+from .settings import PARAMETERS, LogSettings, settings_from
 
-#: ROS parameters of the plug-in (msg_docs/parameters.md).
-PARAMETERS = (
-    ParamSpec(
-        "log.directory",
-        "~/.ros/catapult_twin/launches",
-        "directory of the launch logs, one MCAP file per launch (~/.ros follows ROS_HOME; ~ expanded)",
-    ),
-    ParamSpec("log.enabled", True, "record every launch (arm to settled/abort) to an MCAP file"),
-    ParamSpec("log.max_files", 0, "keep at most this many launch files, removing the oldest; 0 = keep all", lo=0, hi=1_000_000),
-)
+__all__ = ["PARAMETERS", "LaunchLog", "LogSettings", "create", "settings_from"]
 
-#: Largest chunk, bytes (uncompressed): bounds what a SIGKILL can lose (~0.25 s of a 1 kHz launch).
-CHUNK_BYTES = 64 * 1024
-#: Longest a chunk stays open, node-clock seconds, so slow topics are on disk soon too.
-CHUNK_SECONDS = 0.25
 #: How long close() waits for files still being finished, s.
 CLOSE_TIMEOUT = 20.0
-#: rosbag2 bag metadata version the ``rosbag2`` record declares (Jazzy: 9, QoS policies as strings).
-BAG_METADATA_VERSION = 9
-ROS_DISTRO = "jazzy"
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR = 0, 1, 2
 
 
-@dataclass(frozen=True)
-class LogSettings:
-    """The plug-in's parameters."""
-
-    directory: Path  #: where launch files go (expanded)
-    enabled: bool = True
-    max_files: int = 0  #: 0 = keep all
-
-
-@dataclass
-class _Topic:
-    """A publisher of the node, as the log knows it."""
-
-    name: str
-    type_name: str
-    qos_yaml: str
-    latched: bool  #: transient_local: the last messages are re-logged at the start of each file
-    latched_msgs: collections.deque = field(default_factory=lambda: collections.deque(maxlen=1))
-
-
 def _fmt(value: Any) -> str:
     """Metadata value text: floats exact (repr), the rest str()."""
     return repr(value) if isinstance(value, float) else str(value)
-
-
-class _LaunchFile:
-    """One MCAP file being written (executor thread only)."""
-
-    def __init__(self, final: Path, node: str, stamp_ns: int):
-        self.final = final
-        self.part = final.with_name(final.name[: -len(log_files.SUFFIX)] + log_files.PART_SUFFIX)
-        # Locked before it appears as .part (created under another name, then renamed), so the
-        # salvage of a starting node (log_salvage) can tell a live recording from a dead one.
-        fresh = self.part.with_name(self.part.name + ".new")
-        self.stream = open(fresh, "xb")
-        fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
-        os.rename(fresh, self.part)
-        self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
-        self.schemas: dict[str, int] = {}
-        self.channels: dict[str, int] = {}
-        self.topics: dict[str, _Topic] = {}
-        self.counts: dict[str, int] = collections.Counter()
-        self.start_ns: int | None = None
-        self.end_ns = stamp_ns
-        self.chunk_start_ns: int | None = None
-        self.physics = physics_channel.Encoder(node)
-        self.closing_meta: dict[str, str] | None = None  #: the catapult_twin metadata, written by the worker
-
-    def schema_id(self, type_name: str, text: str) -> int:
-        sid = self.schemas.get(type_name)
-        if sid is None:
-            sid = self.schemas[type_name] = self.writer.register_schema(type_name, "ros2msg", text.encode("utf-8"))
-        return sid
-
-    def add_channel(self, topic: str, type_name: str, text: str, metadata: dict[str, str]) -> int:
-        cid = self.writer.register_channel(topic, "cdr", self.schema_id(type_name, text), metadata)
-        self.channels[topic] = cid
-        return cid
-
-    def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int) -> None:
-        cid = self.channels[topic]
-        self.counts[topic] += 1
-        self.writer.add_message(cid, log_ns, data, publish_ns, self.counts[topic])
-        if self.start_ns is None or log_ns < self.start_ns:
-            self.start_ns = log_ns
-        self.end_ns = max(self.end_ns, log_ns)
-        if self.chunk_start_ns is None:
-            self.chunk_start_ns = log_ns
-        elif log_ns - self.chunk_start_ns >= CHUNK_SECONDS * 1e9:
-            self.writer.flush()  # ends the chunk: on disk (page cache) from now on
-            self.chunk_start_ns = None
-
-    def abandon(self) -> None:
-        """Stop writing after an error; what is on disk stays in ``<name>.mcap.part``."""
-        try:
-            self.stream.close()
-        except OSError:
-            pass
-
-
-def _bag_metadata(lf: _LaunchFile) -> str:
-    """The ``serialized_metadata`` of the ``rosbag2`` record for a file being written."""
-    topics = [
-        (name, t.type_name, t.qos_yaml, lf.counts.get(name, 0)) for name, t in lf.topics.items() if name in lf.channels
-    ]
-    return bag_metadata(lf.final.name, topics, lf.start_ns or lf.end_ns, lf.end_ns)
-
-
-def bag_metadata(file_name: str, topics: list[tuple[str, str, str, int]], start_ns: int, end_ns: int) -> str:
-    """rosbag2_storage's BagMetadata YAML, version 9: ``topics`` as (name, type, qos YAML, count)."""
-    total = sum(t[3] for t in topics)
-    duration = max(0, end_ns - start_ns) if total else 0
-    meta = {
-        "version": BAG_METADATA_VERSION,
-        "storage_identifier": "mcap",
-        "duration": {"nanoseconds": duration},
-        "starting_time": {"nanoseconds_since_epoch": start_ns},
-        "message_count": total,
-        "topics_with_message_count": [
-            {
-                "topic_metadata": {
-                    "name": name,
-                    "type": type_name,
-                    "serialization_format": "cdr",
-                    "offered_qos_profiles": qos_yaml.parse(qos),
-                    "type_description_hash": msg_definitions.type_hash(type_name),
-                },
-                "message_count": count,
-            }
-            for name, type_name, qos, count in topics
-        ],
-        "compression_format": "",
-        "compression_mode": "",
-        "relative_file_paths": [file_name],
-        "files": [
-            {
-                "path": file_name,
-                "starting_time": {"nanoseconds_since_epoch": start_ns},
-                "duration": {"nanoseconds": duration},
-                "message_count": total,
-            }
-        ],
-        "custom_data": None,
-        "ros_distro": ROS_DISTRO,
-    }
-    return yaml.safe_dump(meta, sort_keys=False)
 
 
 class LaunchLog(TwinObserver):
@@ -204,8 +66,8 @@ class LaunchLog(TwinObserver):
         self.settings = settings
         self.context = context
         self.physics_topic = _join(context.namespace, context.node_name, "physics")
-        self._topics: dict[str, _Topic] = {}
-        self._file: _LaunchFile | None = None
+        self._topics: dict[str, LoggedTopic] = {}
+        self._file: LaunchFile | None = None
         self._arm: dict[str, str] = {}
         self._faults: list[str] = []
         self._separation: dict[str, str] = {}
@@ -265,7 +127,7 @@ class LaunchLog(TwinObserver):
     def on_advertise(self, topic: str, type_name: str, qos: Any) -> None:
         try:
             latched = int(qos.durability) == 1  # TRANSIENT_LOCAL
-            t = _Topic(topic, type_name, qos_yaml.dump_qos(qos), latched)
+            t = LoggedTopic(topic, type_name, qos_yaml.dump_qos(qos), latched)
             if latched:
                 t.latched_msgs = collections.deque(maxlen=max(1, int(qos.depth)))
             self._topics[topic] = t
@@ -282,7 +144,7 @@ class LaunchLog(TwinObserver):
                 self._level = WARN
             self._message = self._last_error = f"{what}: {exc}"
 
-    def _add_channel(self, lf: _LaunchFile, t: _Topic) -> bool:
+    def _add_channel(self, lf: LaunchFile, t: LoggedTopic) -> bool:
         try:
             text = msg_definitions.full_text(t.type_name)
         except (LookupError, ValueError) as exc:
@@ -333,7 +195,7 @@ class LaunchLog(TwinObserver):
         self._counter = max(self._counter, log_files.highest_counter(directory)) + 1
         now = _dt.datetime.now(_dt.UTC)
         final = directory / log_files.file_name(self.context.node_name, self._counter, now)
-        lf = _LaunchFile(final, self.context.node_name, stamp_ns)
+        lf = LaunchFile(final, self.context.node_name, stamp_ns)
         self._file = lf
         self._faults, self._separation, self._result = [], {}, None
         arm = {
@@ -354,7 +216,7 @@ class LaunchLog(TwinObserver):
         if prediction is not None:
             arm.update({f"prediction.{k}": _fmt(v) for k, v in _result_items(prediction)})
         self._arm = arm
-        lf.writer.add_metadata("rosbag2", {"serialized_metadata": _bag_metadata(lf)})
+        lf.writer.add_metadata("rosbag2", {"serialized_metadata": lf.bag_metadata()})
         lf.writer.add_metadata("catapult_twin/arm", arm)
         lf.add_channel(
             self.physics_topic,
@@ -362,7 +224,7 @@ class LaunchLog(TwinObserver):
             physics_channel.schema_text(),
             {"offered_qos_profiles": "", "topic_type_hash": "", physics_channel.LOG_ONLY_KEY: "true"},
         )
-        lf.topics[self.physics_topic] = _Topic(self.physics_topic, physics_channel.TYPE_NAME, "", False)
+        lf.topics[self.physics_topic] = LoggedTopic(self.physics_topic, physics_channel.TYPE_NAME, "", False)
         for t in self._topics.values():
             self._add_channel(lf, t)
         # Latched topics: their last messages, as a recorder subscribing now would receive them.
@@ -430,7 +292,7 @@ class LaunchLog(TwinObserver):
 
     # --- closing on the worker --------------------------------------------------------
     def _submit(self, job) -> None:
-        """Run ``job`` (a _LaunchFile to finish, or a callable) on the worker thread."""
+        """Run ``job`` (a LaunchFile to finish, or a callable) on the worker thread."""
         if self._worker is None or not self._worker.is_alive():
             self._worker = threading.Thread(target=self._work, name="launch_log_close", daemon=True)
             self._worker.start()
@@ -443,13 +305,13 @@ class LaunchLog(TwinObserver):
                 self._jobs.task_done()
                 return
             try:
-                if isinstance(job, _LaunchFile):
+                if isinstance(job, LaunchFile):
                     self._close_file(job)
                 else:
                     job()
             except Exception as exc:
-                name = job.part.name if isinstance(job, _LaunchFile) else "salvaging unfinished files"
-                if isinstance(job, _LaunchFile):
+                name = job.part.name if isinstance(job, LaunchFile) else "salvaging unfinished files"
+                if isinstance(job, LaunchFile):
                     job.abandon()
                 text = f"{name}: {exc}"
                 with self._lock:
@@ -460,8 +322,6 @@ class LaunchLog(TwinObserver):
 
     def _salvage(self) -> None:
         """Complete the .part files a killed run of this node left (worker thread)."""
-        from .salvage import salvage_directory
-
         done = salvage_directory(self.settings.directory, self.context.node_name)
         if done:
             with self._lock:
@@ -469,17 +329,9 @@ class LaunchLog(TwinObserver):
                 if self._level == OK:
                     self._message = f"salvaged {len(done)} unfinished launch file(s): {', '.join(p.name for p in done)}"
 
-    def _close_file(self, lf: _LaunchFile) -> None:
+    def _close_file(self, lf: LaunchFile) -> None:
         started = time.monotonic()
-        if lf.closing_meta is not None:
-            lf.writer.add_metadata("catapult_twin", lf.closing_meta)
-            lf.writer.add_metadata("rosbag2", {"serialized_metadata": _bag_metadata(lf)})
-        lf.writer.finish()
-        lf.stream.flush()
-        os.fsync(lf.stream.fileno())
-        lf.stream.close()
-        os.replace(lf.part, lf.final)
-        _fsync_dir(lf.final.parent)
+        lf.finish()
         removed = self._rotate(lf.final.parent)
         with self._lock:
             self._files_written += 1
@@ -541,37 +393,6 @@ def _result_items(result) -> list[tuple[str, Any]]:
 def _join(namespace: str, node: str, leaf: str) -> str:
     ns = (namespace or "/").rstrip("/")
     return f"{ns}/{node}/{leaf}"
-
-
-def _fsync_dir(directory: Path) -> None:
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def settings_from(values: dict[str, Any]) -> LogSettings:
-    """LogSettings from the declared parameters' values (defaults for missing ones)."""
-    defaults = {p.name: p.default for p in PARAMETERS}
-    merged = {**defaults, **{k: v for k, v in values.items() if k in defaults}}
-    max_files = int(merged["log.max_files"])
-    if max_files < 0:
-        raise ValueError(f"log.max_files = {max_files}: must be >= 0 (0 keeps all)")
-    return LogSettings(expand_directory(str(merged["log.directory"])), bool(merged["log.enabled"]), max_files)
-
-
-def expand_directory(text: str) -> Path:
-    """``log.directory`` as a path: a leading ``~/.ros`` follows ROS_HOME (the ROS 2 convention), then ``~``."""
-    ros_home = os.environ.get("ROS_HOME")
-    if ros_home and (text == "~/.ros" or text.startswith("~/.ros/")):
-        text = ros_home + text[len("~/.ros") :]
-    return Path(os.path.expanduser(text))
 
 
 def create(values: dict[str, Any], context: ObserverContext) -> LaunchLog:

@@ -20,11 +20,11 @@ import os
 import struct
 from pathlib import Path
 
+from .. import __version__
 from . import files as log_files
+from .bag_metadata import bag_metadata
+from .launch_file import CHUNK_BYTES
 from .mcap_writer import McapWriter
-
-#: Chunk size of salvaged files, bytes (as the launch log writes them).
-CHUNK_BYTES = 64 * 1024
 
 
 def try_lock(path: Path) -> int | None:
@@ -67,9 +67,6 @@ def read_records(data: bytes):
 
 def salvage(part: Path) -> Path | None:
     """Complete ``<name>.mcap`` from ``part``; None if it holds nothing readable (left in place)."""
-    from .. import __version__
-    from .launch_log import bag_metadata
-
     data = part.read_bytes()
     header, schemas, channels, messages, metadata = read_records(data)
     if header is None or header.profile != "ros2":

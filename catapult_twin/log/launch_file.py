@@ -1,0 +1,126 @@
+"""One launch's MCAP file while it is written: chunking, the ``.part`` name and its lock, finishing.
+
+A file is created as ``<name>.mcap.part`` (locked with flock before it gets that name, so a
+salvage never touches a live recording), written in chunks of at most ``CHUNK_BYTES`` or
+``CHUNK_SECONDS`` of node time (each on disk, in the page cache, as soon as it is full, so a
+SIGKILL loses at most the open chunk), and finished by ``finish()``: the closing metadata,
+the summary and footer, fsync, rename to ``<name>.mcap``, fsync of the directory.
+"""
+
+from __future__ import annotations
+
+import collections
+import fcntl
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .. import __version__
+from . import files as log_files
+from . import physics_channel
+from .bag_metadata import bag_metadata
+from .mcap_writer import McapWriter
+
+#: Largest chunk, bytes (uncompressed): bounds what a SIGKILL can lose (~0.25 s of a 1 kHz launch).
+CHUNK_BYTES = 64 * 1024
+#: Longest a chunk stays open, node-clock seconds, so slow topics are on disk soon too.
+CHUNK_SECONDS = 0.25
+
+
+@dataclass
+class LoggedTopic:
+    """A publisher of the node, as the log knows it."""
+
+    name: str
+    type_name: str
+    qos_yaml: str
+    latched: bool  #: transient_local: the last messages are re-logged at the start of each file
+    latched_msgs: collections.deque = field(default_factory=lambda: collections.deque(maxlen=1))
+
+
+class LaunchFile:
+    """One MCAP file being written (the node's twin thread only; ``finish`` on the closing worker)."""
+
+    def __init__(self, final: Path, node: str, stamp_ns: int):
+        self.final = final
+        self.part = final.with_name(final.name[: -len(log_files.SUFFIX)] + log_files.PART_SUFFIX)
+        # Locked before it appears as .part (created under another name, then renamed), so the
+        # salvage of a starting node (log_salvage) can tell a live recording from a dead one.
+        fresh = self.part.with_name(self.part.name + ".new")
+        self.stream = open(fresh, "xb")
+        fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
+        os.rename(fresh, self.part)
+        self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self.topics: dict[str, LoggedTopic] = {}
+        self.counts: dict[str, int] = collections.Counter()
+        self.start_ns: int | None = None
+        self.end_ns = stamp_ns
+        self.chunk_start_ns: int | None = None
+        self.physics = physics_channel.Encoder(node)
+        self.closing_meta: dict[str, str] | None = None  #: the catapult_twin metadata, written by the worker
+
+    def schema_id(self, type_name: str, text: str) -> int:
+        sid = self.schemas.get(type_name)
+        if sid is None:
+            sid = self.schemas[type_name] = self.writer.register_schema(type_name, "ros2msg", text.encode("utf-8"))
+        return sid
+
+    def add_channel(self, topic: str, type_name: str, text: str, metadata: dict[str, str]) -> int:
+        cid = self.writer.register_channel(topic, "cdr", self.schema_id(type_name, text), metadata)
+        self.channels[topic] = cid
+        return cid
+
+    def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int) -> None:
+        cid = self.channels[topic]
+        self.counts[topic] += 1
+        self.writer.add_message(cid, log_ns, data, publish_ns, self.counts[topic])
+        if self.start_ns is None or log_ns < self.start_ns:
+            self.start_ns = log_ns
+        self.end_ns = max(self.end_ns, log_ns)
+        if self.chunk_start_ns is None:
+            self.chunk_start_ns = log_ns
+        elif log_ns - self.chunk_start_ns >= CHUNK_SECONDS * 1e9:
+            self.writer.flush()  # ends the chunk: on disk (page cache) from now on
+            self.chunk_start_ns = None
+
+    def bag_metadata(self) -> str:
+        """The ``serialized_metadata`` of the ``rosbag2`` record for this file as written so far."""
+        topics = [
+            (name, t.type_name, t.qos_yaml, self.counts.get(name, 0)) for name, t in self.topics.items() if name in self.channels
+        ]
+        return bag_metadata(self.final.name, topics, self.start_ns or self.end_ns, self.end_ns)
+
+    def finish(self) -> None:
+        """Closing metadata, summary and footer; fsync; rename to the final name; fsync the directory."""
+        if self.closing_meta is not None:
+            self.writer.add_metadata("catapult_twin", self.closing_meta)
+            self.writer.add_metadata("rosbag2", {"serialized_metadata": self.bag_metadata()})
+        self.writer.finish()
+        self.stream.flush()
+        os.fsync(self.stream.fileno())
+        self.stream.close()
+        os.replace(self.part, self.final)
+        fsync_dir(self.final.parent)
+
+    def abandon(self) -> None:
+        """Stop writing after an error; what is on disk stays in ``<name>.mcap.part``."""
+        try:
+            self.stream.close()
+        except OSError:
+            pass
+
+
+def fsync_dir(directory: Path) -> None:
+    """fsync a directory (a rename in it is then durable); errors ignored (not every file system can)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
