@@ -1,0 +1,40 @@
+"""The test kit for ground-station teams: drive a running twin from Python, pytest and YAML.
+
+- ``TwinClient`` (``twin_client``): one method per command, waits with a timeout, its own rclpy
+  Context and executor thread (thread-safe; the caller never spins).
+- ``domains``: private ROS_DOMAIN_IDs claimed with a lock file, and the localhost-only DDS
+  environment (the repo's test suite uses the same module).
+- ``process``: the twin (``python -m catapult_twin sim``) as a child process, stopped by its PID.
+- ``pytest_plugin``: the ``catapult_twin`` factory fixture (``pytest11`` entry point).
+- ``scenario``, ``scenario_file``, ``junit``: YAML scenario files, their runner and JUnit XML
+  (``catapult-twin scenario``).
+
+Imports: rclpy and the message packages, ``catapult_twin.node.ros_interfaces`` (the node's
+topic and service names, QoS) and ``catapult_twin.model`` (parameter schema, LaunchResult
+fields); never the node implementation (``node.twin_node`` and the rest of ``node``): the
+client talks to the node only over ROS 2 (and MAVLink), as a ground station would.
+Imported lazily: ``import catapult_twin.client`` loads no rclpy (pytest loads the plug-in
+in every run).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = [
+    "CommandResult",
+    "DiagnosticStatus",
+    "ParameterRefusedError",
+    "TwinClient",
+    "TwinError",
+    "TwinFaultError",
+    "TwinTimeoutError",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in __all__:
+        from . import twin_client
+
+        return getattr(twin_client, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
