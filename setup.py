@@ -30,5 +30,7 @@ setup(
             "sim = catapult_twin.node.main:main",
             "replay = catapult_twin.log.replay:main",
         ],
+        # the test kit's fixture (catapult_twin.client.pytest_plugin); off with -p no:catapult_twin
+        "pytest11": ["catapult_twin = catapult_twin.client.pytest_plugin"],
     },
 )

@@ -49,6 +49,8 @@
     # the node's own keys
     compressor:
       free_air_flow: 0.0025   # m^3/s of free air (150 L/min, the paper's compressor)
+    charge:
+      instant: false   # true skips the compressor's time (tests): ARMED at once
     publish_rate: 200.0   # Hz
     physics_dt: 0.001   # s
     loop_period: 0.002   # s, wall period of the twin thread while launching

@@ -10,6 +10,9 @@ Then the air mass grows at ``p0 Q / (R T0)`` and, with ``p V = m R T0``,
 
 so the pressure rises linearly and the charge from p_start to p_charge takes
 ``(p_charge - p_start) V / (p0 Q)`` seconds: 111 s for the paper's 50 kg case at 0.70 MPa gauge.
+
+An *instant* charge (node parameter ``charge.instant``, for tests and scenario runs) is at the
+target pressure from its start: duration 0, whatever the flow.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ class Charge:
     gas_volume: float  #: receiver + dead volume, m^3
     free_air_flow: float  #: compressor delivery of free air, m^3/s
     ambient_pressure: float  #: p0 the flow is rated at, Pa
+    instant: bool = False  #: at the target from the start (``charge.instant``): duration 0
 
     @property
     def rate(self) -> float:
@@ -39,11 +43,15 @@ class Charge:
 
     @property
     def duration(self) -> float:
-        """Time to reach the target, s (0 if already there)."""
+        """Time to reach the target, s (0 if already there or instant)."""
+        if self.instant:
+            return 0.0
         return max(0.0, self.target_pressure - self.start_pressure) / self.rate
 
     def pressure(self, elapsed: float) -> float:
         """Absolute pressure ``elapsed`` seconds after the start, Pa (held at the target once reached)."""
+        if self.instant:
+            return self.target_pressure
         if elapsed <= 0.0:
             return self.start_pressure
         return min(self.target_pressure, self.start_pressure + self.rate * elapsed)
@@ -53,8 +61,9 @@ class Charge:
         return elapsed >= self.duration
 
 
-def charge_for(params: CatapultParams, free_air_flow: float, start_pressure: float | None = None) -> Charge:
-    """The charge to ``params``' charge pressure from ``start_pressure`` (default: vented, ambient)."""
+def charge_for(params: CatapultParams, free_air_flow: float, start_pressure: float | None = None, instant: bool = False) -> Charge:
+    """The charge to ``params``' charge pressure from ``start_pressure`` (default: vented, ambient);
+    ``instant``: at the target at once (``charge.instant``)."""
     p0 = params.environment.ambient_pressure
     volume = params.receiver.volume + params.cylinder.dead_length * params.piston_area
     return Charge(
@@ -63,4 +72,5 @@ def charge_for(params: CatapultParams, free_air_flow: float, start_pressure: flo
         gas_volume=volume,
         free_air_flow=free_air_flow,
         ambient_pressure=p0,
+        instant=instant,
     )

@@ -33,7 +33,7 @@ class NodeKey:
     """A parameter of the node itself (not of the physics)."""
 
     name: str
-    default: float
+    default: float | int | bool  #: its type is the parameter's type
     unit: str
     doc: str
     lo: float
@@ -43,16 +43,22 @@ class NodeKey:
 
     @property
     def type(self) -> type:
-        """float or int, from the default (ROS parameters are typed)."""
+        """float, int or bool, from the default (ROS parameters are typed)."""
         return type(self.default)
 
     def range_text(self) -> str:
         """The allowed values, as a person reads them."""
+        if self.type is bool:
+            return "true | false"
         unit = "" if self.unit == "-" else f" {self.unit}"
         return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]{unit}"
 
     def check(self, value: Any) -> float | int:
         """The value in the key's type, or ConfigError naming the value and the range."""
+        if self.type is bool:
+            if not isinstance(value, bool):
+                raise ConfigError(self.name, value, "must be true or false")
+            return value
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ConfigError(self.name, value, f"must be a finite number in {self.range_text()}")
         if self.type is int and not float(value).is_integer():
@@ -90,6 +96,11 @@ NODE_KEYS: tuple[NodeKey, ...] = (
     ),
     NodeKey("uav.max_accel_g", DEFAULT_MAX_ACCEL_G, "g", "arm refuses a predicted peak launch acceleration above this", 0.0, 100.0, lo_open=True),
     NodeKey("uav.min_launch_speed", DEFAULT_MIN_LAUNCH_SPEED, "m/s", "arm refuses a predicted launch speed below this", 0.0, 200.0),
+    NodeKey(
+        "charge.instant", False, "-",
+        "skip the compressor's time: arm reaches ARMED at once (tests, scenario runs; the charge timeout is then "
+        "its 2 s margin)", 0, 1,
+    ),
     NodeKey(
         "realtime_priority", 0, "-",
         "SCHED_FIFO priority of the twin thread (1-99, needs CAP_SYS_NICE; 0 = normal scheduling)", 0, 99, settable=AT_START,
@@ -135,7 +146,7 @@ def node_descriptor(key: NodeKey) -> ParameterDescriptor:
         description=f"{key.doc} [{key.unit}]; allowed {key.range_text()}; settable {key.settable}",
         read_only=key.settable == AT_START,
     )
-    return _with_range(desc, int if key.type is int else float, key.lo, key.hi)
+    return _with_range(desc, key.type, key.lo, key.hi)
 
 
 def fault_descriptor(key) -> ParameterDescriptor:
@@ -190,7 +201,7 @@ def markdown_tables() -> str:
         "|---|---|---|---|---|---|",
     ]
     for k in NODE_KEYS:
-        lines.append(f"| `{k.name}` | {k.unit} | {k.default!r} | {k.range_text()} | {k.settable} | {k.doc} |")
+        lines.append(f"| `{k.name}` | {k.unit} | {k.default!r} | {cell(k.range_text())} | {k.settable} | {cell(k.doc)} |")
     from ..plugin_api.observers import PLUGINS, load_plugins
     from .faults import FAULT_KEYS
 

@@ -251,6 +251,7 @@ class CatapultNode(Node):
         self._loop_period = float(self.get_parameter("loop_period").value)
         self._max_accel_g = float(self.get_parameter("uav.max_accel_g").value)
         self._min_launch_speed = float(self.get_parameter("uav.min_launch_speed").value)
+        self._charge_instant = bool(self.get_parameter("charge.instant").value)
 
     def set_parameters_atomically(self, parameter_list):
         """As rclpy's, but a refusal for a wrong type names the parameter and its value.
@@ -512,10 +513,10 @@ class CatapultNode(Node):
         faults = self._launch_faults = self._fault_cfg
         for name, text in faults.active():  # into this launch's log and to the ground station
             self._notify("on_fault", name, f"active: {text}", now)
-        nominal = charge_for(self._params, self._free_air_flow, start_pressure=self._pressure)
+        nominal = charge_for(self._params, self._free_air_flow, start_pressure=self._pressure, instant=self._charge_instant)
         self._charge_timeout_s = charge_timeout(nominal.duration)
         flow = self._free_air_flow * faults.compressor_flow_factor
-        self._charge = charge_for(self._params, flow, start_pressure=self._pressure) if flow > 0.0 else None
+        self._charge = charge_for(self._params, flow, self._pressure, self._charge_instant) if flow > 0.0 else None
         self._charge_start_ns = now
         return self._sm.command("arm", detail=f"launch {self._launch_number}, charge {nominal.duration:.1f} s")
 

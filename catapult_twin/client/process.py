@@ -1,0 +1,196 @@
+"""The twin as a child process on a private ROS domain: started, watched, stopped by its PID.
+
+``TwinProcess`` runs ``python -m catapult_twin sim --ros-args --params-file <file>`` with DDS kept
+on localhost (``domains.ros_environment``), its output in files (no pipe can fill up), and
+stops it with SIGINT, then SIGKILL after a timeout. ``problems()`` says what went wrong: a
+non-zero exit, a kill, a Python traceback in its output. Used by the pytest fixture and by
+``catapult-twin scenario --start``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from . import domains
+
+#: ``charge=`` choices: the compressor's real time, or ``charge.instant`` (ARMED at once).
+CHARGE_MODES = ("real", "instant")
+#: What a Python traceback starts with.
+TRACEBACK = "Traceback (most recent call last)"
+#: How long a stopped twin may take to exit after SIGINT before it is killed, s.
+STOP_TIMEOUT = 10.0
+
+
+class TwinStartError(RuntimeError):
+    """The twin did not come up (exited, or no SAFE in time); the message has its stderr's tail."""
+
+
+def _float_keys() -> set[str]:
+    """Dotted keys whose ROS parameter is a double (a whole number must be sent as 80.0)."""
+    from ..model import config
+
+    return {k.name for k in config.SCHEMA.values() if k.type is float} | {
+        "time_scale", "publish_rate", "physics_dt", "loop_period", "compressor.free_air_flow",
+        "uav.max_accel_g", "uav.min_launch_speed", "mavlink.vfr_hud_rate",
+        "fault.piston_gap", "fault.compressor_flow_factor", "fault.pressure_noise_std", "fault.cable_break_at",
+    }  # fmt: skip
+
+
+class TwinProcess:
+    """One twin node as a child process.
+
+    ``params``: dotted ROS parameters (``{"uav.mass": 80.0}``); ``node``: its name (``-r __node:=``);
+    ``domain``: ROS_DOMAIN_ID (default: one claimed with a lock file, released at ``stop``);
+    ``mavlink_url``: the twin's ``mavlink.url`` (None: MAVLink off, so no datagram reaches a real
+    ground station on 14550); ``time_scale``: node seconds per wall second; ``charge``: ``"real"``
+    or ``"instant"`` (``charge.instant``); ``log_dir``: MCAP launch logs there (None: logging off);
+    ``work_dir``: where the params file, stdout.txt, stderr.txt and ROS_HOME go (default: a temp dir).
+    """
+
+    def __init__(
+        self,
+        params: dict[str, Any] | None = None,
+        *,
+        node: str = "catapult",
+        domain: int | None = None,
+        mavlink_url: str | None = None,
+        time_scale: float = 1.0,
+        charge: str = "real",
+        log_dir: str | os.PathLike | None = None,
+        work_dir: str | os.PathLike | None = None,
+        python: str = sys.executable,
+    ):
+        if charge not in CHARGE_MODES:
+            raise ValueError(f"charge={charge!r}: one of {', '.join(CHARGE_MODES)}")
+        self.node = node.lstrip("/")
+        self.node_name = f"/{self.node}"
+        self.mavlink_url = mavlink_url
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        self.work_dir = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="catapult_twin_"))
+        self.work_dir.mkdir(parents=True, exist_ok=True)
+        self._own_domain = domain is None
+        self.domain = domains.claim_domain() if domain is None else domain
+        values: dict[str, Any] = {
+            "time_scale": time_scale,
+            "charge.instant": charge == "instant",
+            "mavlink.enabled": mavlink_url is not None,
+            "log.enabled": log_dir is not None,
+        }
+        if mavlink_url is not None:
+            values["mavlink.url"] = mavlink_url
+        if log_dir is not None:
+            values["log.directory"] = str(Path(log_dir).resolve())
+        values.update(params or {})
+        floats = _float_keys()
+        self.params = {
+            k: float(v) if k in floats and isinstance(v, int) and not isinstance(v, bool) else v for k, v in values.items()
+        }
+        self.params_file = self.work_dir / "twin.params.yaml"
+        self.params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": self.params}}, sort_keys=False))
+        self.stdout_path = self.work_dir / "stdout.txt"
+        self.stderr_path = self.work_dir / "stderr.txt"
+        self.argv = [python, "-m", "catapult_twin", "sim", "--ros-args", "--params-file", str(self.params_file)]
+        self.argv += ["-r", f"__node:={self.node}"]
+        self.env = domains.ros_environment(self.domain)
+        self.env["ROS_HOME"] = str(self.work_dir / "ros_home")
+        self.proc: subprocess.Popen | None = None
+        self.returncode: int | None = None
+        self.killed = False
+
+    @property
+    def pid(self) -> int | None:
+        return self.proc.pid if self.proc is not None else None
+
+    def start(self) -> TwinProcess:
+        """Start the child (returns at once; ``connect`` waits for it)."""
+        with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
+            self.proc = subprocess.Popen(self.argv, cwd=self.work_dir, env=self.env, stdout=out, stderr=err)
+        return self
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def connect(self, timeout: float = 30.0, **client_kw: Any):
+        """A TwinClient of this twin once it is up in SAFE; TwinStartError if it exits or ``timeout`` s pass."""
+        from .twin_client import TwinClient, TwinError
+
+        end = time.monotonic() + timeout
+        client = TwinClient(self.node_name, domain=self.domain, localhost=True, connect_timeout=None, **client_kw)
+        client.process = self
+        try:
+            while True:
+                if not self.alive():
+                    code = self.proc.wait() if self.proc is not None else None
+                    raise TwinStartError(f"the twin {self.node_name} exited with status {code} at start:\n{self.stderr_tail()}")
+                try:
+                    client.wait_ready(min(0.5, max(0.0, end - time.monotonic())))
+                    client.wait_for_state("SAFE", max(0.1, end - time.monotonic()))
+                    return client
+                except TwinError:
+                    if time.monotonic() >= end:
+                        raise TwinStartError(
+                            f"the twin {self.node_name} (domain {self.domain}) was not up in SAFE within {timeout:g} s "
+                            f"(last state seen: {client.state or 'none'}):\n{self.stderr_tail()}"
+                        ) from None
+        except BaseException:
+            client.close()
+            raise
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> int | None:
+        """SIGINT to our PID, wait up to ``timeout`` s, then SIGKILL; the exit status (None if killed)."""
+        try:
+            if self.proc is not None and self.proc.poll() is None:
+                os.kill(self.proc.pid, signal.SIGINT)
+                try:
+                    self.proc.wait(timeout=timeout)
+                except subprocess.TimeoutExpired:
+                    os.kill(self.proc.pid, signal.SIGKILL)
+                    self.proc.wait(timeout=5.0)
+                    self.killed = True
+            if self.proc is not None:
+                self.returncode = None if self.killed else self.proc.returncode
+        finally:
+            if self._own_domain:
+                domains.release_domain(self.domain)
+        return self.returncode
+
+    def stdout(self) -> str:
+        return self.stdout_path.read_text(errors="replace") if self.stdout_path.exists() else ""
+
+    def stderr(self) -> str:
+        return self.stderr_path.read_text(errors="replace") if self.stderr_path.exists() else ""
+
+    def stderr_tail(self, chars: int = 4000) -> str:
+        return self.stderr()[-chars:]
+
+    def problems(self) -> list[str]:
+        """What went wrong so far: an exit (non-zero, or any exit while it should still run), a
+        kill after SIGINT, a Python traceback in its output. Empty when all is well."""
+        found = []
+        if self.killed:
+            found.append(f"the twin {self.node_name} (PID {self.pid}) did not exit within {STOP_TIMEOUT:g} s of SIGINT; killed")
+        elif self.proc is not None and self.proc.poll() is not None:
+            code = self.proc.returncode
+            if code != 0:
+                found.append(f"the twin {self.node_name} (PID {self.pid}) exited with status {code}")
+            elif self.returncode is None:
+                found.append(f"the twin {self.node_name} (PID {self.pid}) exited (status 0) before it was stopped")
+        for name, text in (("stderr", self.stderr()), ("stdout", self.stdout())):
+            if TRACEBACK in text:
+                found.append(f"the twin {self.node_name} printed a traceback on {name}:\n{text[text.index(TRACEBACK):][-4000:]}")
+        return found
+
+    def __enter__(self) -> TwinProcess:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
