@@ -16,6 +16,7 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         (f"share/{PACKAGE}/msg_docs", sorted(glob("msg_docs/*.md"))),
+        (f"share/{PACKAGE}/scenarios", sorted(glob("scenarios/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -13,7 +13,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 #: What the package consists of (copied like a checkout into a workspace's src/).
-SOURCES = ("catapult_twin", "config", "launch", "msg_docs", "resource", "package.xml", "setup.py", "setup.cfg", "README.md")
+SOURCES = ("catapult_twin", "config", "launch", "msg_docs", "scenarios", "resource", "package.xml", "setup.py", "setup.cfg", "README.md")
 
 
 @pytest.mark.slow
@@ -44,6 +44,7 @@ def test_colcon_build_install_layout(tmp_path):
     assert (share / "config" / "catapult.params.yaml").is_file()
     assert (share / "config" / "paper_50kg.yaml").is_file()
     assert (share / "launch" / "sim.launch.py").is_file()
+    assert (share / "scenarios" / "nominal_launch.yaml").is_file(), "the shipped scenarios are share data"
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "catapult_twin").is_file()
 
     probe = (

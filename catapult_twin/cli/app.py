@@ -22,6 +22,7 @@ COMMANDS = {
     "sim": ("catapult_twin.node.main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
     "replay": ("catapult_twin.log.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
     "report": ("catapult_twin.cli.report", "figure and summary of a launch log, or a table of a directory of them"),
+    "scenario": ("catapult_twin.cli.scenario", "run YAML scenario files against a twin (exit 0/1/2; --junit OUT.xml)"),
 }
 
 #: Subcommands that take their own argv (ROS arguments pass through untouched).

@@ -186,7 +186,7 @@ class TwinProcess:
                 found.append(f"the twin {self.node_name} (PID {self.pid}) exited (status 0) before it was stopped")
         for name, text in (("stderr", self.stderr()), ("stdout", self.stdout())):
             if TRACEBACK in text:
-                found.append(f"the twin {self.node_name} printed a traceback on {name}:\n{text[text.index(TRACEBACK):][-4000:]}")
+                found.append(f"the twin {self.node_name} printed a traceback on {name}:\n{text[text.index(TRACEBACK) :][-4000:]}")
         return found
 
     def __enter__(self) -> TwinProcess:

@@ -27,6 +27,17 @@ from typing import Any
 
 from ..model.results import RESULT_FIELDS
 from ..node.ros_interfaces import LATCHED, SERVICES, STREAM
+from .errors import ParameterRefusedError, TwinError, TwinFaultError, TwinTimeoutError
+
+__all__ = [
+    "CommandResult",
+    "DiagnosticStatus",
+    "ParameterRefusedError",
+    "TwinClient",
+    "TwinError",
+    "TwinFaultError",
+    "TwinTimeoutError",
+]
 
 #: The node's states (msg_docs/state_machine.md).
 STATES = ("SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "FAULT")
@@ -42,27 +53,6 @@ FAULT_TEXT_WAIT = 1.5
 _TYPE_DOUBLE = 3
 #: rcl reads the discovery range from the environment at context init: one init at a time.
 _ENV_LOCK = threading.Lock()
-
-
-class TwinError(Exception):
-    """The twin did something other than asked (base of the client's errors)."""
-
-
-class TwinTimeoutError(TwinError, TimeoutError):
-    """A wait ran out: names what was awaited, for how long, and the last state seen."""
-
-    def __init__(self, what: str, timeout: float, last_state: str | None, node: str = ""):
-        self.what, self.timeout, self.last_state = what, timeout, last_state
-        where = f" on {node}" if node else ""
-        super().__init__(f"timed out after {timeout:g} s waiting for {what}{where} (last state seen: {last_state or 'none'})")
-
-
-class TwinFaultError(TwinError):
-    """The twin went to FAULT while something else was awaited (the fault's text attached)."""
-
-
-class ParameterRefusedError(TwinError):
-    """The node refused a parameter set; the message is the node's reason (nothing was applied)."""
 
 
 @dataclass(frozen=True)
