@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -17,12 +18,14 @@ from pathlib import Path
 import pytest
 
 from catapult_twin.client.process import _float_keys
+from catapult_twin.client.scenario import free_udp_port
 from catapult_twin.model import config, simulate
 from catapult_twin.node.charging import charge_for
 from catapult_twin.node.faults import FAULT_KEYS
 from catapult_twin.node.ros_params import NODE_KEYS
 from catapult_twin.plugin_api.observers import load_plugins
 
+REPO = Path(__file__).resolve().parents[1]
 #: A real charge at the paper's 150 L/min takes 111 s of node time: 11 s of wall time at time_scale 10.
 REAL_CHARGE_WALL_S = 111.0 / 10.0
 
@@ -143,3 +146,16 @@ def test_instant_charge_is_at_the_target_at_once():
     assert real.duration > 100.0
     assert instant.duration == 0.0 and instant.done(0.0)
     assert instant.pressure(0.0) == instant.pressure(50.0) == p0 + params.receiver.charge_pressure_gauge
+
+
+@pytest.mark.ros
+def test_the_first_test_of_docs_testing_md_passes(tmp_path):
+    page = (REPO / "docs" / "testing.md").read_text()
+    source = re.search(r"```python\n(.*?)```", page, re.S)[1]
+    body = [line for line in source.splitlines() if line.strip() and not line.startswith(("from ", "import "))]
+    assert len(body) <= 10, f"the first test is {len(body)} lines"
+    # the page's fixed port, swapped for one that is free here
+    run = run_pytest(tmp_path, source.replace("14551", str(free_udp_port())))
+    assert run.returncode == 0 and "1 passed" in run.stdout, run.stdout[-6000:] + run.stderr[-3000:]
+    expected = simulate(config.load(overrides={"uav.mass": 80.0}), series=False).result.launch_speed
+    assert 14.0 < expected < 15.2, "the page's bounds bracket the offline model"
