@@ -159,3 +159,15 @@ def test_the_first_test_of_docs_testing_md_passes(tmp_path):
     assert run.returncode == 0 and "1 passed" in run.stdout, run.stdout[-6000:] + run.stderr[-3000:]
     expected = simulate(config.load(overrides={"uav.mass": 80.0}), series=False).result.launch_speed
     assert 14.0 < expected < 15.2, "the page's bounds bracket the offline model"
+
+
+@pytest.mark.ros
+def test_instant_charge_keeps_the_charge_timeout_margin(catapult_twin):
+    # the suite's own run has the plug-in too: its fixture, in-process
+    twin = catapult_twin(params={"fault.valve_stuck_closed": True}, time_scale=10.0, charge="instant")
+    assert twin.arm().success
+    twin.wait_for_state("FAULT", timeout=10.0)  # 2 s of twin time, 0.2 s of wall time
+    faults = twin.diagnostics(timeout=5.0, fresh=True)["faults"]
+    # faults.md: timeout = 1.5 x nominal duration (0 when instant) + 2 s margin
+    assert "ARMED not reached within 2.00 s of arm" in faults.message, faults.message
+    assert faults.values["cause"] == "fault.valve_stuck_closed"

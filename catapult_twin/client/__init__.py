@@ -10,8 +10,9 @@
   (``catapult-twin scenario``).
 
 Imports: rclpy and the message packages, ``catapult_twin.node.ros_interfaces`` (the node's
-topic and service names, QoS) and ``catapult_twin.model`` (parameter schema, LaunchResult
-fields); never the node implementation (``node.twin_node`` and the rest of ``node``): the
+topic and service names, QoS), ``catapult_twin.model`` (parameter schema, LaunchResult
+fields), PyYAML and pymavlink's v2 dialect (scenario files, the ``mavlink`` steps' ground
+station), pytest (the plug-in only); never the node implementation (``node.twin_node`` and the rest of ``node``): the
 client talks to the node only over ROS 2 (and MAVLink), as a ground station would.
 Imported lazily: ``import catapult_twin.client`` loads no rclpy (pytest loads the plug-in
 in every run).
