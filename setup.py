@@ -16,6 +16,7 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         (f"share/{PACKAGE}/msg_docs", sorted(glob("msg_docs/*.md"))),
+        (f"share/{PACKAGE}/scenarios", sorted(glob("scenarios/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -30,5 +31,7 @@ setup(
             "sim = catapult_twin.node.main:main",
             "replay = catapult_twin.log.replay:main",
         ],
+        # the test kit's fixture (catapult_twin.client.pytest_plugin); off with -p no:catapult_twin
+        "pytest11": ["catapult_twin = catapult_twin.client.pytest_plugin"],
     },
 )

@@ -86,6 +86,7 @@ class ParametersMixin:
         self._loop_period = float(self.get_parameter("loop_period").value)
         self._max_accel_g = float(self.get_parameter("uav.max_accel_g").value)
         self._min_launch_speed = float(self.get_parameter("uav.min_launch_speed").value)
+        self._charge_instant = bool(self.get_parameter("charge.instant").value)
 
     def set_parameters_atomically(self, parameter_list):
         """As rclpy's, but a refusal for a wrong type names the parameter and its value.
