@@ -1,214 +1,57 @@
-"""The MAVLink link plug-in against a real pymavlink ground station in another process.
+"""The MAVLink link plug-in: what it sends and what it does with what it receives.
 
-The link is driven directly, as the node drives it: a fake context (a clock we can move
-ahead, ``request`` answered by a small stand-in state machine that calls the hooks the
-way the node does), and a real ``LaunchStepper`` run producing the samples and the
-separation, so every value on the wire is physical. The ground station is
-``test/mavlink_gcs.py`` (pymavlink ``mavutil``, spawned process) on a free loopback port.
-Expected values are computed here from the stepper and the MAVLink spec, not read back
-from the link.
+The link is driven directly, as the node drives it (test/mavlink_rig.py: a fake context
+whose ``request`` is answered by a small stand-in state machine, and a real
+``LaunchStepper`` run producing the samples and the separation, so every value on the
+wire is physical). It is heard by ``test/mavlink_gcs.py`` (pymavlink ``mavutil`` in a
+spawned process) or by a raw socket decoded here. Expected values are computed here from
+the stepper, the MAVLink spec and msg_docs/mavlink.md, not read back from the link.
+Peers, signing, link health and robustness: test_mavlink_health.py.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
+import dataclasses
 import math
 import random
+import re
 import socket
 import time
+from pathlib import Path
 
+import mavlink_rig
 import numpy as np
 import pytest
-from conftest import free_tcp_port, free_udp_port
+from conftest import free_udp_port
 from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM, Gcs
+from mavlink_rig import (
+    COMP,
+    DEADLINE_S,
+    SYS,
+    FakeClock,
+    FakeTwin,
+    Wire,
+    a_separation,
+    acks,
+    frame,
+    make_link,
+    pump,
+    start_gcs,
+    texts,
+    wait_wire,
+)
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.mavlink import link as mavlink_link
+from catapult_twin.mavlink import messages
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
-from catapult_twin.model.constants import GRAVITY
 from catapult_twin.plugin_api import observers
-from catapult_twin.plugin_api.events import CommandResult
-from catapult_twin.plugin_api.observers import ObserverContext
 
-SYS, COMP = 1, 1
-DEADLINE_S = 10.0
+REPO = Path(__file__).resolve().parents[1]
+DOCS = REPO / "msg_docs" / "mavlink.md"
 
-
-class FakeClock:
-    """Node clock: wall time, plus jumps forward when a launch is simulated faster than real time."""
-
-    def __init__(self):
-        self._base = time.time_ns()
-        self._start = time.perf_counter_ns()
-        self._skip = 0
-        self._last = 0
-
-    def now(self) -> int:
-        t = self._base + (time.perf_counter_ns() - self._start) + self._skip
-        self._last = max(self._last, t)
-        return self._last
-
-    def jump_to(self, stamp_ns: int) -> None:
-        gap = stamp_ns - self.now()
-        if gap > 0:
-            self._skip += gap
-
-
-class Logger:
-    def __init__(self):
-        self.lines: list[tuple[str, str]] = []
-
-    def info(self, text):
-        self.lines.append(("info", text))
-
-    def warn(self, text):
-        self.lines.append(("warn", text))
-
-    def error(self, text):
-        self.lines.append(("error", text))
-
-
-class FakeTwin:
-    """A stand-in for the node's state machine: SAFE -arm-> CHARGING -> ARMED -release-> LAUNCHING ..."""
-
-    def __init__(self, clock: FakeClock, params: CatapultParams | None = None):
-        self.clock = clock
-        self.params = params or CatapultParams()
-        self.state = "SAFE"
-        self.link = None
-        self.calls: list[tuple[str, str]] = []
-        self.busy = False  # refuse arm "for now" (retry_later)
-        self.launches = 0
-        self.launch_speed: float | None = None
-        self.separation_stamp: int | None = None
-        self.peak_g: float | None = None
-
-    def context(self, node_name: str = "catapult") -> ObserverContext:
-        self.boot_ns = self.clock.now()
-        return ObserverContext(node_name, "/", self.boot_ns, self.clock.now, self.request, Logger())
-
-    def _to(self, state: str, reason: str = "") -> None:
-        prev, self.state = self.state, state
-        self.link.on_state(state, prev, reason, self.clock.now())
-
-    def request(self, command: str, source: str) -> CommandResult:
-        self.calls.append((command, source))
-        if command == "arm":
-            if self.busy:
-                result = CommandResult(False, "compressor busy, try again", retry_later=True)
-            elif self.state != "SAFE":
-                result = CommandResult(False, f"arm refused in {self.state}: arm is accepted only in SAFE")
-            else:
-                result = CommandResult(True, "charging")
-        elif command == "release":
-            ok = self.state == "ARMED"
-            result = CommandResult(ok, "released" if ok else f"release refused in {self.state}: release is accepted only in ARMED")
-        elif command == "abort":
-            ok = self.state in ("CHARGING", "ARMED")
-            result = CommandResult(ok, "vented" if ok else f"abort refused in {self.state}: abort is accepted only in CHARGING or ARMED")
-        else:
-            result = CommandResult(False, f"unknown command {command}")
-        self.link.on_command(command, source, result, self.clock.now())
-        if result.accepted:
-            if command == "arm":
-                self.launches += 1
-                self._to("CHARGING")
-                prediction = simulate(self.params, series=False).result
-                self.link.on_arm(self.params, prediction, self.launches, self.clock.now())
-                self._to("ARMED")
-            elif command == "release":
-                self._to("LAUNCHING")
-                self.link.on_release(self.clock.now())
-            elif command == "abort":
-                self._to("SAFE", "aborted")
-                self.link.on_launch_end("aborted", None, self.clock.now())
-        return result
-
-    def fly(self, poll_every_s: float = 0.01) -> list:
-        """The launch after release: a real LaunchStepper, hooks as the node calls them; returns the samples."""
-        assert self.state == "LAUNCHING"
-        stepper = LaunchStepper(self.params)
-        release_ns = self.clock.now()
-        samples, attached_a = [], []
-        next_poll = 0.0
-        while not stepper.settled and stepper.t < self.params.solver.t_max:
-            sample = stepper.step()
-            samples.append(sample)
-            stamp = release_ns + round(sample.t * 1e9)
-            if sample.attached:
-                attached_a.append(sample.d.a)
-            self.link.on_sample(sample, stamp)
-            if stepper.separation is not None and self.launch_speed is None:
-                sep = stepper.separation
-                self.launch_speed = sep.v
-                self.separation_stamp = release_ns + round(sep.t * 1e9)
-                self.peak_g = max(attached_a) / GRAVITY
-                self.link.on_separation(sep, self.peak_g, self.separation_stamp)
-                self._to_at("BRAKING", stamp)
-            if sample.t >= next_poll:
-                self.clock.jump_to(stamp)
-                self.link.poll(stamp)
-                next_poll += poll_every_s
-        self.clock.jump_to(release_ns + round(stepper.t * 1e9))
-        self.link.on_settled(stepper.result(), self.clock.now())
-        self._to("LAUNCHED")
-        self.link.on_launch_end("settled", stepper.result(), self.clock.now())
-        self.release_ns = release_ns
-        return samples
-
-    def _to_at(self, state: str, stamp: int) -> None:
-        prev, self.state = self.state, state
-        self.link.on_state(state, prev, "", stamp)
-
-
-def make_link(twin: FakeTwin, url: str, **values):
-    vals = {"mavlink.url": url, **values}
-    link = mavlink_link.create(vals, twin.context())
-    twin.link = link
-    return link
-
-
-def pump(link, clock: FakeClock, gcs: Gcs | None, until, what: str, timeout: float = DEADLINE_S) -> None:
-    """Poll the link (~200 Hz) and drain the GCS until ``until()`` holds, or fail naming ``what``."""
-    deadline = time.monotonic() + timeout
-    while True:
-        link.poll(clock.now())
-        if gcs is not None:
-            gcs.drain()
-        if until():
-            return
-        if time.monotonic() > deadline:
-            diag = link.diagnostics()[0]
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}; link: {diag.message} {diag.values}")
-        time.sleep(0.005)
-
-
-def acks(gcs: Gcs, command: int) -> list[int]:
-    return [r["result"] for r in gcs.of("COMMAND_ACK") if r["command"] == command]
-
-
-def texts(gcs: Gcs) -> list[tuple[int, str]]:
-    return [(r["severity"], r["text"]) for r in gcs.of("STATUSTEXT")]
-
-
-@pytest.fixture
-def rig():
-    """(clock, twin, started GCS processes list) with cleanup."""
-    clock = FakeClock()
-    twin = FakeTwin(clock)
-    started: list[Gcs] = []
-    yield clock, twin, started
-    if twin.link is not None:
-        twin.link.close()
-    for g in started:
-        g.stop()
-
-
-def start_gcs(started: list, url: str, **kw) -> Gcs:
-    g = Gcs(url, **kw)
-    started.append(g)
-    return g
+rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
 
 
 # --- plug-in contract -----------------------------------------------------------------------
@@ -251,26 +94,51 @@ def test_disabled_opens_nothing():
 
 # --- telemetry --------------------------------------------------------------------------------
 def test_heartbeat_rate_and_content(rig):
-    clock, twin, started = rig
+    """msg_docs "Messages sent": HEARTBEAT and EXTENDED_SYS_STATE 1 Hz on the node clock, the idle VFR_HUD with them.
+
+    Judged by counts on node-clock stamps chosen here (polls 1-30 ms apart, at random), not by
+    arrival times, so a host freeze cannot break it: one message each at the first poll, then one
+    at the first poll of each further second of the node clock. A marker sent last tells when
+    everything before it has arrived (one socket to one socket on loopback keeps the order).
+    """
+    _, twin, started = rig
     port = free_udp_port()
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
     gcs.wait_ready()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 4, "4 heartbeats")
+    rng = random.Random(5)
+    stamps = [twin.boot_ns]
+    while stamps[-1] < twin.boot_ns + 20_500_000_000:  # 21 heartbeats: a period 5 % off gives 20 or 22
+        stamps.append(stamps[-1] + rng.randint(1, 30) * 1_000_000)
+    for stamp in stamps:
+        link.poll(stamp)
+    link.statustext(mav2.MAV_SEVERITY_INFO, "marker")
+    drain_until(gcs, lambda: any(r["text"] == "marker" for r in gcs.of("STATUSTEXT")), "the marker after the heartbeats")
+    want = (stamps[-1] - stamps[0]) // 1_000_000_000 + 1  # at 0, 1, 2, ... 20 s
     hb = gcs.of("HEARTBEAT")
-    intervals = np.diff([r["_t_ns"] for r in hb]) * 1e-9
-    assert np.all(np.abs(intervals - 1.0) < 0.15), f"heartbeat intervals {intervals} s, want 1 s"
+    assert len(hb) == want, f"{len(hb)} heartbeats over {(stamps[-1] - stamps[0]) * 1e-9:.3f} s of node clock, want {want}"
+    assert len(gcs.of("EXTENDED_SYS_STATE")) == want and len(gcs.of("VFR_HUD")) == want
     h = hb[-1]
     assert h["_src"] == (SYS, COMP)
     assert h["type"] == "HEARTBEAT" and h["autopilot"] == mav2.MAV_AUTOPILOT_GENERIC
     assert h["mavlink_version"] == 3
-    assert h["base_mode"] & mav2.MAV_MODE_FLAG_SAFETY_ARMED == 0
-    assert h["system_status"] == mav2.MAV_STATE_STANDBY
-    # The MAV_TYPE field is shadowed by the record's "type" key in to_dict(): check it through the dialect.
-    ess = gcs.of("EXTENDED_SYS_STATE")
-    assert len(ess) >= 3 and all(r["landed_state"] == mav2.MAV_LANDED_STATE_ON_GROUND for r in ess)
+    assert h["base_mode"] == mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # SAFE: custom mode, not armed
+    assert h["custom_mode"] == 0 and h["system_status"] == mav2.MAV_STATE_STANDBY
+    # The MAV_TYPE field is shadowed by the record's "type" key in to_dict(): see test_heartbeat_type_is_fixed_wing.
+    assert all(r["landed_state"] == mav2.MAV_LANDED_STATE_ON_GROUND and r["vtol_state"] == 0 for r in gcs.of("EXTENDED_SYS_STATE"))
+    # msg_docs: VFR_HUD "1 Hz otherwise"; 0 before release, heading 0.
+    assert all(r["throttle"] == 0 and r["groundspeed"] == 0.0 and r["heading"] == 0 for r in gcs.of("VFR_HUD"))
     diag = link.diagnostics()[0]
-    assert diag.values["signing"] == "off" and int(diag.values["sent"]) >= 8
+    assert diag.values["signing"] == "off" and int(diag.values["sent"]) == 3 * want + 1
+
+
+def drain_until(gcs: Gcs, until, what: str, timeout: float = DEADLINE_S) -> None:
+    """Drain the GCS (the link is not polled) until ``until()``, or fail naming ``what``."""
+    deadline = time.monotonic() + timeout
+    while not until():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        gcs.drain(wait=0.02)
 
 
 def test_heartbeat_type_is_fixed_wing(rig):
@@ -336,7 +204,9 @@ def test_full_launch_over_mavlink(rig):
     settle_ns = twin.release_ns + round(samples[-1].t * 1e9)
     huds = [r for r in gcs.of("VFR_HUD") if r["groundspeed"] > 0.0 or r["throttle"] > 0]
     assert len(huds) >= 20.0 * (settle_ns - twin.release_ns) * 1e-9 - 1
-    speeds = {round(float(np.float32(s.d.v)), 4) for s in samples if s.attached}
+    # The first, sent at release with the LAUNCHING heartbeat: at rest, T(0) = T0 (issue 14 #8).
+    assert (huds[0]["groundspeed"], huds[0]["airspeed"], huds[0]["throttle"], huds[0]["alt"]) == (0.0, 0.0, 100, 0.0)
+    speeds = {0.0} | {round(float(np.float32(s.d.v)), 4) for s in samples if s.attached}
     attached = [r for r in huds if r["groundspeed"] < twin.launch_speed - 1e-3]
     assert attached and all(round(r["groundspeed"], 4) in speeds and r["airspeed"] == r["groundspeed"] for r in attached)
     # Throttle = 100 T(v) / T0 with spec §6's propeller: T(v) = T0 max(0, 1 - v / (J0 f D)).
@@ -449,7 +319,7 @@ def test_command_flood_is_rate_limited(rig):
     port = free_udp_port()
     link = make_link(twin, f"udpin:127.0.0.1:{port}")
     frames = b"".join(
-        _frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0))
+        frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0))
         for _ in range(20)
     )
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -476,232 +346,6 @@ def test_command_flood_is_rate_limited(rig):
     assert results[1:4] == [mav2.MAV_RESULT_DENIED] * 3
     assert results[4:] == [mav2.MAV_RESULT_TEMPORARILY_REJECTED] * 16
     assert link.diagnostics()[0].values["commands_rate_limited"] == "16"
-
-
-# --- signing -----------------------------------------------------------------------------------
-def _frame(msg, key: bytes | None = None, timestamp: int | None = None, src=(GCS_SYSTEM, GCS_COMPONENT)) -> bytes:
-    """Pack a message here (not through the link) as a GCS would, signed with ``key`` if given."""
-    m = mav2.MAVLink(io.BytesIO(), srcSystem=src[0], srcComponent=src[1])
-    if key is not None:
-        m.signing.secret_key = key
-        m.signing.sign_outgoing = True
-        m.signing.timestamp = timestamp if timestamp is not None else mavlink_link.signing_timestamp_now()
-    return bytes(msg.pack(m))
-
-
-def test_signing_both_ways(rig, tmp_path):
-    clock, twin, started = rig
-    keyfile = tmp_path / "mavlink.key"
-    keyfile.write_text("catapult twin test passphrase\n")
-    key = hashlib.sha256(b"catapult twin test passphrase").digest()  # MAVProxy's passphrase -> key
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}", **{"mavlink.signing_key_file": str(keyfile)})
-    gcs = start_gcs(started, f"udpout:127.0.0.1:{port}", key=key)  # rejects unsigned input itself
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 2, "signed heartbeats at the keyed GCS")
-    assert all(r["_signed"] for r in gcs.records)
-    diag = link.diagnostics()[0]
-    assert diag.values["signing"] == "on"
-    assert "passphrase" not in str(diag) and key.hex() not in str(diag)  # the secret never shows
-
-    # A good signed command is taken.
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "signed ARM ack")
-    assert acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM) == [mav2.MAV_RESULT_ACCEPTED] and twin.calls == [("arm", "mavlink")]
-
-    # Unsigned and wrongly signed commands are dropped and counted. The forged one carries a
-    # far-future timestamp from the real GCS's ids: it must not lock the real GCS out.
-    abort = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0.0, 0, 0, 0, 0, 0, 0)
-    wrong = hashlib.sha256(b"not the passphrase").digest()
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        tx.sendto(_frame(abort), ("127.0.0.1", port))
-        tx.sendto(_frame(abort, wrong, timestamp=mavlink_link.signing_timestamp_now() + 10**12), ("127.0.0.1", port))
-        pump(
-            link,
-            clock,
-            gcs,
-            lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1"
-            and link.diagnostics()[0].values["signing_rejected_unsigned"] == "1",
-            "rejection counters",
-        )
-    finally:
-        tx.close()
-    assert twin.calls == [("arm", "mavlink")] and twin.state == "ARMED"
-    assert link.diagnostics()[0].level >= 1
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
-    pump(link, clock, gcs, lambda: len(acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM)) == 2, "signed abort ack after the forgery")
-    assert acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM)[-1] == mav2.MAV_RESULT_ACCEPTED and twin.state == "SAFE"
-
-
-def test_replayed_signed_frame_is_rejected(rig, tmp_path):
-    clock, twin, _ = rig
-    keyfile = tmp_path / "k"
-    keyfile.write_text("replay")
-    key = hashlib.sha256(b"replay").digest()
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}", **{"mavlink.signing_key_file": str(keyfile)})
-    frame = _frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0), key)
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        tx.sendto(frame, ("127.0.0.1", port))
-        pump(link, clock, None, lambda: twin.calls, "first (genuine) frame")
-        tx.sendto(frame, ("127.0.0.1", port))
-        pump(link, clock, None, lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1", "replay rejected")
-    finally:
-        tx.close()
-    assert twin.calls == [("arm", "mavlink")]
-
-
-# --- robustness ------------------------------------------------------------------------------
-def _fuzz_datagrams(seed: int, n: int) -> list[bytes]:
-    """Random bytes, truncated and bit-flipped real frames, MAVLink 1 frames, bogus lengths."""
-    rng = random.Random(seed)
-    m = mav2.MAVLink(io.BytesIO(), srcSystem=GCS_SYSTEM, srcComponent=GCS_COMPONENT)
-    templates = [
-        bytes(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0).pack(m)),
-        bytes(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 0).pack(m)),
-        bytes(mav2.MAVLink_heartbeat_message(mav2.MAV_TYPE_GCS, 8, 0, 0, 0, 3).pack(m)),
-        bytes(mav2.MAVLink_statustext_message(6, b"x" * 50, 0, 0).pack(m)),
-    ]
-    out = []
-    for _ in range(n):
-        kind = rng.randrange(6)
-        if kind == 0:
-            out.append(rng.randbytes(rng.randrange(1, 300)))
-        elif kind == 1:  # truncated real frame
-            f = rng.choice(templates)
-            out.append(f[: rng.randrange(1, len(f))])
-        elif kind == 2:  # one byte flipped (CRC must catch it)
-            f = bytearray(rng.choice(templates))
-            i = rng.randrange(len(f))
-            f[i] ^= 1 << rng.randrange(8)
-            out.append(bytes(f))
-        elif kind == 3:  # a start marker with a bogus length, then junk
-            out.append(bytes([0xFD, rng.randrange(256), rng.randrange(256)]) + rng.randbytes(rng.randrange(0, 40)))
-        elif kind == 4:  # MAVLink 1 marker and junk
-            out.append(bytes([0xFE]) + rng.randbytes(rng.randrange(0, 300)))
-        else:  # garbage glued in front of a truncated frame
-            f = rng.choice(templates)
-            out.append(rng.randbytes(rng.randrange(1, 20)) + f[: rng.randrange(1, len(f))])
-    return out
-
-
-def test_fuzz_and_flood_then_link_still_works(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}")
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
-    worst = 0.0
-    try:
-        for batch in range(20):
-            for d in _fuzz_datagrams(seed=batch, n=100):
-                tx.sendto(d, ("127.0.0.1", port))
-            t0 = time.perf_counter()
-            link.poll(clock.now())
-            worst = max(worst, time.perf_counter() - t0)
-        # A flood: far more datagrams than one poll may read.
-        junk = random.Random(99).randbytes(200)
-        for _ in range(20000):
-            try:
-                tx.sendto(junk, ("127.0.0.1", port))
-            except BlockingIOError:
-                break
-        for _ in range(5):
-            t0 = time.perf_counter()
-            link.poll(clock.now())
-            worst = max(worst, time.perf_counter() - t0)
-    finally:
-        tx.close()
-    diag = link.diagnostics()[0].values
-    assert int(diag["bad_data"]) > 100 and int(diag["read_budget_exhausted"]) >= 1
-    assert diag["hook_errors"] == "0"
-    assert worst < 0.5, f"a poll() under a flood took {worst * 1e3:.0f} ms"  # budget 2 ms; generous for a loaded 2-core box
-    assert all(call[1] == "mavlink" for call in twin.calls)
-    twin.calls.clear()
-    twin.state = "SAFE"
-    # Drain what is left of the flood, then a real GCS launches as if nothing happened.
-    pump(link, clock, None, lambda: link._transport.read() is None, "flood drained")
-    gcs = start_gcs(started, f"udpout:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat after the fuzz")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack after the fuzz")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack after the fuzz")
-    twin.fly()
-    pump(link, clock, gcs, lambda: gcs.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD after the fuzz")
-    assert np.float32(gcs.of("NAMED_VALUE_FLOAT")[0]["value"]) == np.float32(twin.launch_speed)
-
-
-def test_udpout_to_nobody_then_gcs_appears(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    deadline = time.monotonic() + 0.3
-    while time.monotonic() < deadline:  # sending into a closed port: ICMP unreachable, nothing breaks
-        link.poll(clock.now())
-        link.on_fault("test", "nobody listens", clock.now())
-        time.sleep(0.01)
-    assert link.diagnostics()[0].values["hook_errors"] == "0"
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat once the GCS listens")
-
-
-def test_tcp_refused_then_listener_appears_and_goes_away(rig):
-    clock, twin, started = rig
-    port = free_tcp_port()
-    link = make_link(twin, f"tcp:127.0.0.1:{port}")
-    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 3, "three refused connects")
-    diag = link.diagnostics()[0]
-    assert diag.level == 2 and "refused" in diag.message.lower() and diag.values["link_up"] == "false"
-    link.on_separation(LaunchStepper(twin.params).separation or _sep(), 5.0, clock.now())  # sending while down: dropped, no error
-    assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
-
-    gcs = start_gcs(started, f"tcpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat over TCP once the listener is up", timeout=15.0)
-    assert link.diagnostics()[0].level == 0 and link.diagnostics()[0].values["link_up"] == "true"
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack over TCP")
-
-    gcs.stop()
-    pump(link, clock, None, lambda: link.diagnostics()[0].values["link_up"] == "false", "link down after the GCS left")
-    gcs2 = start_gcs(started, f"tcpin:127.0.0.1:{port}")
-    gcs2.wait_ready()
-    pump(link, clock, gcs2, lambda: gcs2.of("HEARTBEAT"), "heartbeat after reconnect", timeout=15.0)
-    assert int(link.diagnostics()[0].values["opens"]) >= 2
-
-
-def test_tcpin_serves_a_gcs_and_a_second_one_after_it(rig):
-    clock, twin, started = rig
-    port = free_tcp_port()
-    link = make_link(twin, f"tcpin:127.0.0.1:{port}")
-    for i in range(2):
-        gcs = start_gcs(started, f"tcp:127.0.0.1:{port}")
-        gcs.wait_ready()
-        pump(link, clock, gcs, lambda g=gcs: g.of("HEARTBEAT"), f"heartbeat to TCP client {i}")
-        gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
-        pump(link, clock, gcs, lambda g=gcs: acks(g, mav2.MAV_CMD_NAV_TAKEOFF), f"ack to TCP client {i}")
-        gcs.stop()
-
-
-def _sep():
-    from catapult_twin.model import Separation
-
-    return Separation(t=0.4, s=3.0, v=17.5, p=5e5)
-
-
-def test_missing_serial_device_is_retried_not_fatal(rig):
-    clock, twin, _ = rig
-    link = make_link(twin, "/dev/catapult_twin_no_such_tty,57600")
-    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 2, "two failed opens")
-    diag = link.diagnostics()[0]
-    assert diag.level == 2 and diag.values["link_up"] == "false" and diag.values["hook_errors"] == "0"
-    link.on_fault("test", "while the radio is missing", clock.now())  # sending while down: dropped, counted
-    assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
 
 
 def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
@@ -736,3 +380,162 @@ def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
     speeds = [h.groundspeed for h in huds]
     assert np.float32(sample.d.v) not in speeds
     assert speeds[-1] == np.float32(stepper.separation.v)  # the UAV's speed once it is known
+
+
+# --- issue 14 and 15: documented behaviours, each against its own computation --------------------
+def _udpout_to(wire: Wire, twin: FakeTwin, **values):
+    return make_link(twin, f"udpout:127.0.0.1:{wire.port}", **values)
+
+
+@pytest.mark.parametrize("thrust_ratio, want_throttle", [(0.2, 100), (0.0, 0)])
+def test_release_hud_has_full_throttle_with_the_launching_heartbeat(rig, thrust_ratio, want_throttle):
+    """Issue 14 #8. msg_docs VFR_HUD: throttle = 100 T(v)/T0, "100 at release"; 0 "with thrust off".
+
+    Spec §6: T(v) = T0 max(0, 1 - v/(J0 f D)), so at release (v = 0) T = T0 whenever T0 > 0.
+    """
+    clock, twin, _ = rig
+    base = CatapultParams()
+    twin.params = dataclasses.replace(base, uav=dataclasses.replace(base.uav, static_thrust_ratio=thrust_ratio))
+    assert (twin.params.static_thrust > 0) == (want_throttle == 100)
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        link.poll(clock.now())  # one HUD on the ground first
+        assert twin.request("arm", "mavlink").accepted and twin.request("release", "mavlink").accepted
+        wait_wire(link, clock.now, [wire], lambda: _after_launching(wire.msgs, "VFR_HUD"), "the VFR_HUD after the LAUNCHING heartbeat")
+    finally:
+        wire.close()
+    hud = _after_launching(wire.msgs, "VFR_HUD")[0]
+    assert hud.throttle == want_throttle and hud.airspeed == 0.0 and hud.groundspeed == 0.0 and hud.alt == 0.0 and hud.climb == 0.0
+    # Before release (the 1 Hz HUD on the ground): throttle 0 (msg_docs: "0 before release").
+    before = wire.msgs[: wire.msgs.index(_after_launching(wire.msgs, "HEARTBEAT")[0])]
+    assert [m.throttle for m in before if m.get_type() == "VFR_HUD"] and all(m.throttle == 0 for m in before if m.get_type() == "VFR_HUD")
+
+
+def _after_launching(msgs: list, mtype: str) -> list:
+    """The ``mtype`` messages from the first HEARTBEAT with custom_mode LAUNCHING (3, msg_docs) on."""
+    start = next((i for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT" and m.custom_mode == 3), None)
+    return [] if start is None else [m for m in msgs[start:] if m.get_type() == mtype]
+
+
+def test_time_boot_ms_wraps_at_2_pow_32(rig):
+    """msg_docs "Messages sent": time_boot_ms = ms of the node clock since start, wrapping at 2^32."""
+    clock, twin, _ = rig
+    wire = Wire()
+    try:
+        boot = 1_000_000_000_000  # any start; the separation comes ~49.7 days after it
+        link = twin.link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{wire.port}"}, twin.context(boot_ns=boot))
+        elapsed_ms = 2**32 + 1234
+        stamp = boot + elapsed_ms * 1_000_000 + 999_999  # the fraction of a ms is cut, not rounded
+        link.on_separation(a_separation(), 5.0, stamp)
+        wait_wire(link, clock.now, [wire], lambda: wire.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD")
+    finally:
+        wire.close()
+    assert wire.of("NAMED_VALUE_FLOAT")[0].time_boot_ms == elapsed_ms % 2**32 == 1234
+
+
+def test_autopilot_version_encodes_the_package_version(rig):
+    """msg_docs AUTOPILOT_VERSION: flight_sw_version = major<<24 | minor<<16 | patch<<8 | FIRMWARE_VERSION_TYPE_DEV.
+
+    The version comes from package.xml (what colcon installs), FIRMWARE_VERSION_TYPE_DEV is 0 in common.xml.
+    """
+    clock, twin, _ = rig
+    version = re.search(r"<version>([^<]+)</version>", (REPO / "package.xml").read_text()).group(1)
+    major, minor, patch = (int(x) for x in version.split("."))
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        wait_wire(link, clock.now, [wire], lambda: wire.senders, "the link's first frame (its address)")
+        request = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, 0, 148.0, 0, 0, 0, 0, 0, 0)
+        wire.send(frame(request), next(iter(wire.senders))[1])
+        wait_wire(link, clock.now, [wire], lambda: wire.of("AUTOPILOT_VERSION"), "AUTOPILOT_VERSION")
+    finally:
+        wire.close()
+    av = wire.of("AUTOPILOT_VERSION")[0]
+    sw = av.flight_sw_version
+    assert (sw >> 24, (sw >> 16) & 0xFF, (sw >> 8) & 0xFF, sw & 0xFF) == (major, minor, patch, 0)
+    assert av.capabilities == (mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mav2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
+    assert (av.middleware_sw_version, av.os_sw_version, av.board_version, av.vendor_id, av.product_id, av.uid) == (0, 0, 0, 0, 0, 0)
+
+
+@pytest.mark.parametrize("version, parts", [("2.10.3", (2, 10, 3)), ("1.2.3rc1", (1, 2, 3)), ("4", (4, 0, 0)), ("300.1.2", (255, 1, 2))])
+def test_flight_sw_version_of_other_versions(version, parts):
+    """One byte per part (MAVLink's encoding); a pre-release suffix does not break the AUTOPILOT_VERSION answer."""
+    sw = messages.flight_sw_version(version)
+    assert sw == parts[0] * 2**24 + parts[1] * 2**16 + parts[2] * 2**8 + 0
+
+
+def test_heartbeat_poweroff_at_shutdown(rig):
+    """msg_docs HEARTBEAT: "one with system_status = MAV_STATE_POWEROFF at shutdown", the last frame sent."""
+    clock, twin, _ = rig
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        assert twin.request("arm", "mavlink").accepted  # ARMED: mode and armed flag stay as they are
+        link.poll(clock.now())
+        link.close()
+        twin.link = None
+        deadline = time.monotonic() + DEADLINE_S
+        while not any(m.get_type() == "HEARTBEAT" and m.system_status == 7 for m in wire.msgs) and time.monotonic() < deadline:
+            wire.drain()
+            time.sleep(0.005)
+    finally:
+        wire.close()
+    last = wire.msgs[-1]
+    assert last.get_type() == "HEARTBEAT" and last.system_status == 7, wire.msgs[-3:]  # MAV_STATE_POWEROFF = 7 (common.xml)
+    assert last.custom_mode == 2 and last.base_mode & 128  # ARMED (msg_docs custom_mode table), MAV_MODE_FLAG_SAFETY_ARMED
+    assert [m.system_status for m in wire.of("HEARTBEAT")].count(7) == 1
+
+
+def _doc_mode_table() -> dict[str, tuple[int, str, str]]:
+    """msg_docs/mavlink.md's mode table: state -> (custom_mode, MAVProxy's name, QGroundControl's name)."""
+    text = DOCS.read_text()
+    section = text[text.index("### Mode names in ground stations") :]
+    rows = {}
+    for line in section.splitlines()[1:]:
+        if line.startswith("#"):
+            break
+        cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[1].isdigit():
+            rows[cells[0]] = (int(cells[1]), cells[2], cells[3])
+    return rows
+
+
+def test_mode_names_in_mavproxy_and_qgroundcontrol_as_documented(rig):
+    """Issue 14 #12. msg_docs "Mode names in ground stations": what each twin state shows as, computed the ground stations' way.
+
+    MAVProxy names modes with pymavlink's ``mode_string_v10`` (a fixed-wing custom_mode is read as
+    an ArduPlane mode); QGroundControl's generic firmware plug-in (``FirmwarePlugin::flightMode``)
+    shows a custom mode as ``Custom:0x<hex>``. Each HEARTBEAT is the link's own, off the wire.
+    """
+    clock, twin, _ = rig
+    table = _doc_mode_table()
+    states = ["SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "FAULT"]
+    assert set(table) == {*states, "any other"}, table
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        for state in [*states, "NO_SUCH_STATE"]:
+            link.on_state(state, "SAFE", "", clock.now())
+        wait_wire(link, clock.now, [wire], lambda: len(wire.of("HEARTBEAT")) >= len(states) + 1, "a heartbeat per state")
+    finally:
+        wire.close()
+    by_state = dict(zip([*states, "any other"], wire.of("HEARTBEAT")[: len(states) + 1], strict=True))
+    for state, hb in by_state.items():
+        custom_mode, mavproxy, qgc = table[state]
+        assert hb.custom_mode == custom_mode, state
+        assert mavutil.mode_string_v10(hb) == mavproxy, (state, mavutil.mode_string_v10(hb))
+        assert hb.base_mode & mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and f"Custom:0x{hb.custom_mode:x}" == qgc, state
+
+
+@pytest.mark.parametrize("namespace, want", [("/", "/catapult: mavlink"), ("/pad2", "/pad2/catapult: mavlink"), ("/a/b/", "/a/b/catapult: mavlink")])
+def test_diagnostics_named_with_the_full_node_name(namespace, want):
+    """Issue 14 #11: as the core's "/catapult: state" (rclpy's fully qualified name), enabled or not."""
+    twin = FakeTwin(FakeClock())
+    ctx = twin.context("catapult", namespace)
+    off = mavlink_link.create({"mavlink.enabled": False}, ctx)
+    on = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{free_udp_port()}"}, ctx)
+    try:
+        assert off.diagnostics()[0].name == want and on.diagnostics()[0].name == want
+    finally:
+        on.close()

@@ -2,7 +2,9 @@
 
 A bounded fuzz hits the node's MAVLink port first; then a full launch is commanded over
 MAVLink (ARM_DISARM 1, NAV_TAKEOFF) and LAUNCH_SPD must equal, as float32, what the node
-publishes on ``~/launch_speed``. DDS stays on this host in a private domain.
+publishes on ``~/launch_speed``. A node in a namespace names the plug-ins' /diagnostics
+statuses as the core does, and says MAV_STATE_POWEROFF when stopped. DDS stays on this
+host in a private domain.
 """
 
 from __future__ import annotations
@@ -13,12 +15,11 @@ import numpy as np
 import pytest
 from conftest import free_udp_port
 from mavlink_gcs import Gcs
+from mavlink_rig import fuzz_datagrams
+from node_process import NodeProcess, RosClient  # the node helpers (test/node_process.py)
 from pymavlink.dialects.v20 import common as mav2
 
-pytest.importorskip("catapult_twin.node", reason="the ROS node (issue 3) is not on this branch yet")
-
-from node_process import NodeProcess, RosClient  # the node helpers (test/node_process.py)
-from test_mavlink_link import _fuzz_datagrams
+import catapult_twin.node  # noqa: F401  (a broken node import fails here, not as a skip: issue 15)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -63,7 +64,7 @@ def test_launch_commanded_over_mavlink_matches_launch_speed_topic(rig):
     _wait(gcs, ros, lambda: gcs.of("HEARTBEAT"), "the node's first HEARTBEAT", timeout=30.0)
 
     # Bounded fuzz at the node's port (the GCS sends back to the node's source address).
-    for d in _fuzz_datagrams(seed=7, n=400):
+    for d in fuzz_datagrams(seed=7, n=400):
         gcs.raw(d)
     n_hb = len(gcs.of("HEARTBEAT"))
     _wait(gcs, ros, lambda: len(gcs.of("HEARTBEAT")) >= n_hb + 2, "heartbeats after the fuzz")
@@ -101,3 +102,33 @@ def test_launch_commanded_over_mavlink_matches_launch_speed_topic(rig):
     _wait(gcs, ros, lambda: len(gcs.of("COMMAND_ACK")) >= 3, "refused ARM ack")
     assert gcs.of("COMMAND_ACK")[-1]["result"] in (mav2.MAV_RESULT_DENIED, mav2.MAV_RESULT_TEMPORARILY_REJECTED)
     _wait(gcs, ros, lambda: any("refused" in r["text"] for r in gcs.of("STATUSTEXT")), "refusal STATUSTEXT")
+
+
+def test_plugin_statuses_use_the_full_node_name_and_poweroff_at_shutdown(ros_domain, tmp_path):
+    """Issue 14 #11: in namespace /pad7 the core writes "/pad7/catapult: state"; the MAVLink link and the
+    launch log must name theirs the same way (they wrote "catapult: ..."). msg_docs HEARTBEAT: one with
+    MAV_STATE_POWEROFF (7 in common.xml) when the node is stopped (SIGINT), and the node exits 0."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    port = free_udp_port()
+    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    twin = NodeProcess(ros_domain, ["-r", "__ns:=/pad7", "-p", f"mavlink.url:=udpout:127.0.0.1:{port}", "-p", f"log.directory:={tmp_path}"])
+    try:
+        gcs.wait_ready()
+        twin.start()
+        with RosClient(ros_domain, "mavlink_names") as ros:
+            log = ros.subscribe("/diagnostics", DiagnosticArray)
+            want = {"/pad7/catapult: state", "/pad7/catapult: mavlink", "/pad7/catapult: launch log"}
+            ros.wait_for(lambda: want <= {st.name for _, m in log for st in m.status}, 30.0, f"statuses {sorted(want)}")
+            names = {st.name for _, m in log for st in m.status}
+            assert not [n for n in names if not n.startswith("/pad7/catapult: ")], names
+            _wait(gcs, ros, lambda: gcs.of("HEARTBEAT"), "the node's first HEARTBEAT")
+        assert twin.stop() == 0, twin.stderr()[-3000:]
+        deadline = time.monotonic() + 10.0
+        while not any(r["system_status"] == 7 for r in gcs.of("HEARTBEAT")):
+            assert time.monotonic() < deadline, f"no POWEROFF heartbeat after the stop: {[r['system_status'] for r in gcs.of('HEARTBEAT')]}"
+            gcs.drain(wait=0.05)
+        assert gcs.of("HEARTBEAT")[-1]["system_status"] == 7 and gcs.of("HEARTBEAT")[-1]["custom_mode"] == 0  # SAFE, the last word
+    finally:
+        twin.stop()
+        gcs.stop()

@@ -259,7 +259,7 @@ class LaunchLog(TwinObserver):
                 "salvaged": str(self._salvaged),
                 "last_error": self._last_error,
             }
-            return [DiagnosticEntry(f"{self.context.node_name}: launch log", self._level, self._message, values)]
+            return [DiagnosticEntry(f"{self.context.fully_qualified_name}: launch log", self._level, self._message, values)]
 
     # --- topics -----------------------------------------------------------------------
     def on_advertise(self, topic: str, type_name: str, qos: Any) -> None:

@@ -7,6 +7,8 @@ msg_docs/mavlink.md ("Link health").
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mav2
@@ -18,6 +20,9 @@ RECONNECT_MIN_S = 0.25
 RECONNECT_MAX_S = 4.0
 #: A ground station counts as present while its HEARTBEAT is younger than this, s (QGC/MAVProxy send 1 Hz).
 GCS_TIMEOUT_S = 5.0
+
+#: Frames rejected by signing turn the status WARN for this long, s (then a healthy link is OK again).
+SIGNING_WARN_WINDOW_S = 10.0
 
 #: diagnostic_msgs levels.
 OK, WARN, ERROR = 0, 1, 2
@@ -73,9 +78,40 @@ class GcsPresence:
         return {"gcs": "" if self.ids is None else f"{self.ids[0]}/{self.ids[1]}", "gcs_heartbeat_age_s": age}
 
 
-def link_level(endpoint: Endpoint, transport: Transport | None, link_error: str, retry_in_s: float, rejected: int) -> tuple[int, str]:
+class RecentEvents:
+    """How many events happened in the last ``window_s`` (to the second: whole-second buckets,
+    so a flood of events costs a bounded deque, not one entry per event)."""
+
+    def __init__(self, clock: Callable[[], float], window_s: float):
+        self._clock = clock  #: monotonic s
+        self.window_s = window_s
+        self._buckets: deque[list[int]] = deque()  # [second, events in it], oldest first
+
+    def add(self, n: int = 1) -> None:
+        second = math.floor(self._clock())
+        if self._buckets and self._buckets[-1][0] == second:
+            self._buckets[-1][1] += n
+        else:
+            self._buckets.append([second, n])
+        self._prune()
+
+    def count(self) -> int:
+        """Events within the window (an event is forgotten between ``window_s`` and ``window_s`` + 1 s after it)."""
+        self._prune()
+        return sum(n for _, n in self._buckets)
+
+    def _prune(self) -> None:
+        oldest = self._clock() - self.window_s
+        while self._buckets and self._buckets[0][0] + 1 <= oldest:  # the whole second lies before the window
+            self._buckets.popleft()
+
+
+def link_level(
+    endpoint: Endpoint, transport: Transport | None, link_error: str, retry_in_s: float, recently_rejected: int
+) -> tuple[int, str]:
     """(diagnostic level, message) of the link: ERROR when the endpoint is not open (retrying),
-    WARN while no peer can be reached or when messages were rejected by signing, else OK."""
+    WARN while no peer can be reached or when frames were rejected by signing in the last
+    ``SIGNING_WARN_WINDOW_S``, else OK."""
     t = transport
     if t is None:
         level, message = ERROR, f"{endpoint.url} down: {link_error} (retry in {retry_in_s:.1f} s)"
@@ -83,6 +119,6 @@ def link_level(endpoint: Endpoint, transport: Transport | None, link_error: str,
         level, message = WARN, f"{endpoint.url} open, waiting for a ground station"
     else:
         level, message = OK, f"{endpoint.url} up"
-    if level == OK and rejected:
-        level, message = WARN, f"{message}; {rejected} message(s) rejected by signing"
+    if level == OK and recently_rejected:
+        level, message = WARN, f"{message}; {recently_rejected} message(s) rejected by signing in the last {SIGNING_WARN_WINDOW_S:g} s"
     return level, message

@@ -29,7 +29,7 @@ from ..model import CatapultParams, LaunchResult, Sample, Separation
 from ..plugin_api.events import CommandResult, DiagnosticEntry, TwinObserver
 from ..plugin_api.observers import ObserverContext
 from .commands import CommandHandler
-from .health import Backoff, GcsPresence, link_level
+from .health import SIGNING_WARN_WINDOW_S, Backoff, GcsPresence, RecentEvents, link_level
 from .messages import (
     GROUND_STATES,
     HEARTBEAT_PERIOD_NS,
@@ -122,8 +122,9 @@ class MavlinkLink(TwinObserver):
         self.counts: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self._errors_logged: set[str] = set()
         self._gcs = GcsPresence(clock)
+        self._rejections = RecentEvents(clock, SIGNING_WARN_WINDOW_S)
         self._commands = CommandHandler(mav, settings, context.request, self._send, self.statustext, self.counts, self._hook_error, clock)
-        self._receiver = Receiver(mav, self.counts, self._gcs, self._commands, self._hook_error)
+        self._receiver = Receiver(mav, self.counts, self._gcs, self._commands, self._hook_error, self._rejections)
         self._try_open()
 
     # --- transport ------------------------------------------------------------------------
@@ -131,7 +132,7 @@ class MavlinkLink(TwinObserver):
         if not self._backoff.due():
             return
         try:
-            self._transport = open_transport(self.endpoint, self.settings.system_id, self.settings.component_id)
+            self._transport = open_transport(self.endpoint, self.settings.system_id, self.settings.component_id, self._clock)
         except Exception as exc:  # OSError (refused, in use), ImportError (no pyserial), SerialException
             self._transport = None
             self._schedule_retry(f"{type(exc).__name__}: {exc}")
@@ -204,8 +205,8 @@ class MavlinkLink(TwinObserver):
         for seq, chunk in enumerate(chunks):
             self._send(self._mav.statustext_encode(severity, chunk, self._statustext_id, seq))
 
-    def _hud(self, sample: Sample | None, stamp_ns: int) -> None:
-        speed, throttle, alt, climb = hud_values(self._params, self._separation, self._separation_ns, sample, stamp_ns)
+    def _hud(self, sample: Sample | None, stamp_ns: int, at_release: bool = False) -> None:
+        speed, throttle, alt, climb = hud_values(self._params, self._separation, self._separation_ns, sample, stamp_ns, at_release)
         self._send(self._mav.vfr_hud_encode(speed, speed, 0, throttle, alt, climb))
 
     # --- TwinObserver hooks ----------------------------------------------------------------
@@ -241,7 +242,7 @@ class MavlinkLink(TwinObserver):
             self._takeoff_sent = False
             self._hud_active = True
             self._set_landed(mav2.MAV_LANDED_STATE_TAKEOFF)
-            self._hud(None, stamp_ns)
+            self._hud(None, stamp_ns, at_release=True)  # at rest, full static thrust: throttle 100
             self._next_hud_ns = stamp_ns + self._hud_period_ns
         except Exception as exc:
             self._hook_error("on_release", exc)
@@ -316,8 +317,9 @@ class MavlinkLink(TwinObserver):
     def diagnostics(self) -> list[DiagnosticEntry]:
         t = self._transport
         c = self.counts
-        rejected = c["signing_rejected_unsigned"] + c["signing_rejected_bad_signature"]
-        level, message = link_level(self.endpoint, t, self._link_error, self._backoff.retry_in(), rejected)
+        recent = self._rejections.count()
+        level, message = link_level(self.endpoint, t, self._link_error, self._backoff.retry_in(), recent)
+        peers = t.peer_count if t is not None else None
         values = {
             "url": self.endpoint.url,
             "system_id": str(self.settings.system_id),
@@ -329,9 +331,13 @@ class MavlinkLink(TwinObserver):
             "last_error": self._link_error or (t.last_error if t is not None else ""),
             **self._gcs.values(),
             "send_drops": str(t.send_drops if t is not None else 0),
+            "peers": "" if peers is None else str(peers),
+            "peers_timed_out": str(t.peers_timed_out if t is not None else 0),
+            "peers_evicted": str(t.peers_evicted if t is not None else 0),
             **{k: str(v) for k, v in c.items()},
+            "signing_rejected_recent": str(recent),
         }
-        name = f"{self.context.node_name}: mavlink"
+        name = f"{self.context.fully_qualified_name}: mavlink"
         return [DiagnosticEntry(name=name, level=level, message=message, values=values)]
 
     def close(self) -> None:
@@ -366,7 +372,7 @@ class DisabledLink(TwinObserver):
     """``mavlink.enabled`` false: no socket; diagnostics say so."""
 
     def __init__(self, context: ObserverContext):
-        self._name = f"{context.node_name}: mavlink"
+        self._name = f"{context.fully_qualified_name}: mavlink"
 
     def diagnostics(self) -> list[DiagnosticEntry]:
         return [DiagnosticEntry(self._name, 0, "disabled (mavlink.enabled false)", {"enabled": "false"})]

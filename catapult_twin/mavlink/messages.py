@@ -9,6 +9,7 @@ msg_docs/mavlink.md ("Messages sent").
 from __future__ import annotations
 
 import math
+import re
 
 from pymavlink.dialects.v20 import common as mav2
 
@@ -88,9 +89,12 @@ def boot_ms(stamp_ns: int, boot_ns: int) -> int:
 def flight_sw_version(version: str) -> int:
     """AUTOPILOT_VERSION.flight_sw_version of a package version "MAJOR.MINOR.PATCH".
 
-    major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_DEV (missing parts are 0).
+    major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_DEV, one byte each (the
+    MAVLink encoding): missing parts are 0, a suffix ("1.2.3rc1", "1.2.dev0") is ignored,
+    a part over 255 is 255.
     """
-    major, minor, patch = (int(x) for x in [*version.split("."), "0", "0"][:3])
+    m = re.match(r"(\d+)(?:\.(\d+))?(?:\.(\d+))?", version.strip())
+    major, minor, patch = (min(255, int(g)) if g else 0 for g in (m.groups() if m else ()) or (None, None, None))
     return (major << 24) | (minor << 16) | (patch << 8) | FIRMWARE_VERSION_TYPE_DEV
 
 
@@ -128,15 +132,27 @@ def schedule(next_ns: int | None, stamp_ns: int, period_ns: int) -> tuple[bool, 
     return True, nxt if nxt > stamp_ns else stamp_ns + period_ns
 
 
+def propeller_thrust(params: CatapultParams, v: float) -> float:
+    """Spec §6's propeller: T(v) = T0 max(0, 1 - v / (J0 f D)), N (0 with thrust off)."""
+    v0 = params.zero_thrust_speed
+    return params.static_thrust * max(0.0, 1.0 - v / v0) if v0 > 0 else 0.0
+
+
 def hud_values(
-    params: CatapultParams | None, separation: Separation | None, separation_ns: int, sample: Sample | None, stamp_ns: int
+    params: CatapultParams | None,
+    separation: Separation | None,
+    separation_ns: int,
+    sample: Sample | None,
+    stamp_ns: int,
+    at_release: bool = False,
 ) -> tuple[float, int, float, float]:
     """VFR_HUD's (air/ground speed m/s, throttle %, alt m, climb m/s) of the UAV.
 
     Attached (``sample``): the trolley's speed and the propeller model's thrust T(v) as a
-    percentage of static thrust T0. After ``separation`` (at node-clock ``separation_ns``)
-    the twin does not model the flight: the UAV keeps its launch speed along the guides'
-    direction (thrust at that speed). Neither: all zero.
+    percentage of static thrust T0. ``at_release`` (no sample yet): at rest at the start of
+    the guides, T(0) = T0, so throttle 100. After ``separation`` (at node-clock
+    ``separation_ns``) the twin does not model the flight: the UAV keeps its launch speed
+    along the guides' direction (thrust at that speed). None of these (on the ground): all zero.
     """
     p = params
     sin_phi = math.sin(p.elevation) if p is not None else 0.0
@@ -146,11 +162,13 @@ def hud_values(
         speed = sep.v
         dt = max(0.0, (stamp_ns - separation_ns) * 1e-9)
         alt = (sep.s + sep.v * dt) * sin_phi
-        thrust = t0 * max(0.0, 1.0 - sep.v / p.zero_thrust_speed) if p is not None and p.zero_thrust_speed > 0 else 0.0
+        thrust = propeller_thrust(p, sep.v) if p is not None else 0.0
     elif sample is not None:
         speed = sample.d.v
         alt = sample.d.s * sin_phi
         thrust = sample.d.thrust
+    elif at_release and p is not None:
+        speed, alt, thrust = 0.0, 0.0, propeller_thrust(p, 0.0)
     else:
         return 0.0, 0, 0.0, 0.0
     throttle = round(100.0 * thrust / t0) if t0 > 0.0 else 0

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pymavlink.dialects.v20 import common as mav2
 
 from .commands import HANDLED, CommandHandler
-from .health import GcsPresence
+from .health import GcsPresence, RecentEvents
 from .signing import SIGNATURE_REASON
 from .transport import Transport
 
@@ -34,12 +34,14 @@ class Receiver:
         gcs: GcsPresence,
         commands: CommandHandler,
         hook_error: Callable[[str, Exception], None],
+        rejections: RecentEvents,
     ):
         self._mav = mav
         self._counts = counts
         self._gcs = gcs
         self._commands = commands
         self._hook_error = hook_error
+        self._rejections = rejections  #: frames rejected by signing, recently (the health judges these)
 
     def read(self, t: Transport) -> None:
         """One poll's reading: until nothing waits, ``READ_MAX_CHUNKS`` chunks or ``READ_BUDGET_S``."""
@@ -49,12 +51,13 @@ class Receiver:
             data = t.read()
             if data is None:
                 return
-            self._parse(data, t.endpoint.datagram)
+            self._parse(data, t)
             if time.perf_counter() >= deadline:
                 break
         self._counts["read_budget_exhausted"] += 1
 
-    def _parse(self, data: bytes, datagram: bool) -> None:
+    def _parse(self, data: bytes, t: Transport) -> None:
+        """Parse one chunk and act on its messages."""
         mav = self._mav
         counts = self._counts
         try:
@@ -63,12 +66,16 @@ class Receiver:
             msgs = []
             counts["bad_data"] += 1
             self._reset_parser()
-        if datagram:
+        if t.endpoint.datagram:
             # A UDP datagram holds whole frames: a truncated one must not swallow the next datagram.
             self._reset_parser()
         sig = mav.signing
+        newly_rejected = sig.reject_count - counts["signing_rejected_bad_signature"] - counts["signing_rejected_unsigned"]
+        if newly_rejected > 0:
+            self._rejections.add(newly_rejected)
         counts["signing_rejected_bad_signature"] = sig.badsig_count
         counts["signing_rejected_unsigned"] = sig.reject_count - sig.badsig_count
+        valid = False
         for msg in msgs:
             mtype = msg.get_type()
             if mtype == "BAD_DATA":
@@ -76,6 +83,11 @@ class Receiver:
                     counts["bad_data"] += 1
                 continue
             counts["received"] += 1
+            if not valid:
+                # Only a sender of a valid (with signing on: correctly signed) frame becomes a
+                # peer, before the frame is acted on, so the answer to it reaches the sender.
+                t.admit_sender()
+                valid = True
             try:
                 if mtype == "HEARTBEAT":
                     self._gcs.heard(msg)

@@ -48,6 +48,15 @@ class ObserverContext:
     request: CommandRequest  #: drive the state machine (same as the ROS services)
     logger: Any  #: an rclpy logger (info/warn/error)
 
+    @property
+    def fully_qualified_name(self) -> str:
+        """The node's full name, as rclpy's ``get_fully_qualified_name()``: "/catapult", "/pad2/catapult".
+
+        Plug-ins name their /diagnostics statuses with it, as the core does ("/catapult: state"),
+        so two twins of one name in different namespaces do not collide.
+        """
+        return f"{(self.namespace or '/').rstrip('/')}/{self.node_name}"
+
 
 def load_plugins() -> list[Any]:
     """The plug-in modules."""
