@@ -6,7 +6,7 @@
 - ``Wire``: a raw UDP socket in this process, decoding what the link sends with our own
   parser (and sending hand-packed frames: ``frame``);
 - ``MonoClock``: the link's wall clock moved by hand (reconnects, peers, health windows).
-Shared by test_mavlink_link.py, test_mavlink_health.py and test_mavlink_node.py.
+Shared by the test_mavlink_*.py files.
 """
 
 from __future__ import annotations
@@ -276,6 +276,11 @@ def wait_wire(link, stamp_ns, wires: list[Wire], until, what: str, timeout: floa
             diag = link.diagnostics()[0]
             raise AssertionError(f"timed out after {timeout} s waiting for {what}; link: {diag.message} {diag.values}")
         time.sleep(0.002)
+
+
+def diag_values(link) -> dict[str, str]:
+    """The values of the link's /diagnostics status."""
+    return link.diagnostics()[0].values
 
 
 class NodeSteps:

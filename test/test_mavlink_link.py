@@ -6,7 +6,8 @@ whose ``request`` is answered by a small stand-in state machine, and a real
 wire is physical). It is heard by ``test/mavlink_gcs.py`` (pymavlink ``mavutil`` in a
 spawned process) or by a raw socket decoded here. Expected values are computed here from
 the stepper, the MAVLink spec and msg_docs/mavlink.md, not read back from the link.
-Peers, signing, link health and robustness: test_mavlink_health.py.
+Commands: test_mavlink_commands.py; peers, signing, status: test_mavlink_health.py;
+transports: test_mavlink_transport.py.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import mavlink_rig
 import numpy as np
 import pytest
 from conftest import free_udp_port
-from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM, Gcs
+from mavlink_gcs import Gcs
 from mavlink_rig import (
     COMP,
     DEADLINE_S,
@@ -55,6 +56,8 @@ rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
 
 
 # --- plug-in contract -----------------------------------------------------------------------
+
+
 def test_plugin_is_registered_with_its_parameters():
     assert "catapult_twin.mavlink.link" in observers.PLUGINS
     specs = {s.name: s for s in mavlink_link.PARAMETERS}
@@ -92,7 +95,22 @@ def test_disabled_opens_nothing():
     assert "disabled" in link.diagnostics()[0].message
 
 
+@pytest.mark.parametrize("namespace, want", [("/", "/catapult: mavlink"), ("/pad2", "/pad2/catapult: mavlink"), ("/a/b/", "/a/b/catapult: mavlink")])
+def test_diagnostics_named_with_the_full_node_name(namespace, want):
+    """Issue 14 #11: as the core's "/catapult: state" (rclpy's fully qualified name), enabled or not."""
+    twin = FakeTwin(FakeClock())
+    ctx = twin.context("catapult", namespace)
+    off = mavlink_link.create({"mavlink.enabled": False}, ctx)
+    on = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{free_udp_port()}"}, ctx)
+    try:
+        assert off.diagnostics()[0].name == want and on.diagnostics()[0].name == want
+    finally:
+        on.close()
+
+
 # --- telemetry --------------------------------------------------------------------------------
+
+
 def test_heartbeat_rate_and_content(rig):
     """msg_docs "Messages sent": HEARTBEAT and EXTENDED_SYS_STATE 1 Hz on the node clock, the idle VFR_HUD with them.
 
@@ -217,137 +235,6 @@ def test_full_launch_over_mavlink(rig):
     assert attached[0]["throttle"] >= 90  # full static thrust at release
 
 
-def test_arm_abort_takeoff_acks_in_each_state(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
-    ARM, TKO = mav2.MAV_CMD_COMPONENT_ARM_DISARM, mav2.MAV_CMD_NAV_TAKEOFF
-
-    def send(cmd, p1=0.0, target=SYS):
-        n = len(gcs.of("COMMAND_ACK"))
-        gcs.command_long(target, COMP, cmd, p1)
-        pump(link, clock, gcs, lambda: len(gcs.of("COMMAND_ACK")) > n, f"ack of {cmd}")
-        ack = gcs.of("COMMAND_ACK")[-1]
-        assert ack["command"] == cmd and ack["target_system"] == GCS_SYSTEM and ack["target_component"] == GCS_COMPONENT
-        return ack["result"]
-
-    assert send(TKO) == mav2.MAV_RESULT_DENIED  # release from SAFE
-    pump(link, clock, gcs, lambda: any("Release refused" in t for _, t in texts(gcs)), "refusal text")
-    sev, text = next((s, t) for s, t in texts(gcs) if "Release refused" in t)
-    assert sev <= mav2.MAV_SEVERITY_WARNING and "SAFE" in text  # the reason travels
-    assert send(ARM, 0.0) == mav2.MAV_RESULT_DENIED  # abort from SAFE
-    twin.busy = True
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_TEMPORARILY_REJECTED
-    twin.busy = False
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_ACCEPTED
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_DENIED  # arm when armed
-    assert send(ARM, 0.0) == mav2.MAV_RESULT_ACCEPTED  # abort from ARMED
-    assert twin.state == "SAFE"
-    assert send(ARM, 0.5) == mav2.MAV_RESULT_DENIED  # param1 neither 0 nor 1: refused by the link itself
-    assert send(mav2.MAV_CMD_DO_SET_MODE, 1.0) == mav2.MAV_RESULT_UNSUPPORTED
-    assert twin.calls == [("release", "mavlink"), ("abort", "mavlink"), ("arm", "mavlink"), ("arm", "mavlink"), ("arm", "mavlink"), ("abort", "mavlink")]
-
-    # Another system's command: ignored (no ack, no request); the next command to us is answered.
-    n_acks, n_calls = len(gcs.of("COMMAND_ACK")), len(twin.calls)
-    gcs.command_long(SYS + 41, COMP, ARM, 1.0)
-    assert send(TKO) == mav2.MAV_RESULT_DENIED
-    assert len(gcs.of("COMMAND_ACK")) == n_acks + 1 and twin.calls[n_calls:] == [("release", "mavlink")]
-    assert link.diagnostics()[0].values["commands_other_target"] == "1"
-
-    # A retransmission (confirmation 1) of an answered command is re-acked, not executed twice.
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_ACCEPTED
-    calls = len(twin.calls)
-    n = len(gcs.of("COMMAND_ACK"))
-    gcs.command_long(SYS, COMP, ARM, 1.0, confirmation=1)
-    pump(link, clock, gcs, lambda: len(gcs.of("COMMAND_ACK")) > n, "re-ack")
-    assert gcs.of("COMMAND_ACK")[-1]["result"] == mav2.MAV_RESULT_ACCEPTED and len(twin.calls) == calls
-
-    # Each STATUSTEXT for a command is sent once (the link dedups its own request's on_command echo).
-    arm_texts = [t for _, t in texts(gcs) if t.startswith("Arm")]
-    assert arm_texts.count("Arm: charging") == 2
-
-
-def test_fault_and_long_reason_statustext(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    reason = "receiver overpressure: 3.21 MPa gauge above the rated 3.00 MPa; vented to SAFE, check the regulator"
-    link.on_fault("overpressure", reason, clock.now())
-    want = f"Fault overpressure: {reason}"
-    n_chunks = math.ceil(len(want) / 50)
-    pump(link, clock, gcs, lambda: len(gcs.of("STATUSTEXT")) >= n_chunks, "fault STATUSTEXT chunks")
-    chunks = gcs.of("STATUSTEXT")
-    assert all(c["severity"] <= mav2.MAV_SEVERITY_WARNING for c in chunks)
-    assert len({c["id"] for c in chunks}) == 1 and chunks[0]["id"] != 0
-    assert [c["chunk_seq"] for c in chunks] == list(range(n_chunks))
-    assert "".join(c["text"] for c in chunks) == want
-
-
-def test_ground_station_setup_as_qgroundcontrol_asks(rig):
-    """AUTOPILOT_VERSION on request, one read-only parameter, empty mission lists: QGC's connect sequence completes."""
-    clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
-    gcs.send("param_request_list", SYS, COMP)
-    gcs.send("param_set", SYS, COMP, b"SYSID_THISMAV", 7.0, mav2.MAV_PARAM_TYPE_REAL32)
-    gcs.send("param_request_read", SYS, COMP, b"NO_SUCH_PARAM", -1)
-    gcs.send("mission_request_list", SYS, COMP, mav2.MAV_MISSION_TYPE_FENCE)
-    pump(link, clock, gcs, lambda: gcs.of("AUTOPILOT_VERSION") and len(gcs.of("PARAM_VALUE")) >= 2 and gcs.of("MISSION_COUNT"), "set-up answers")
-    assert acks(gcs, mav2.MAV_CMD_REQUEST_MESSAGE) == [mav2.MAV_RESULT_ACCEPTED]
-    assert gcs.of("AUTOPILOT_VERSION")[0]["capabilities"] & mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    pv = gcs.of("PARAM_VALUE")
-    assert all(r["param_id"] == "SYSID_THISMAV" and r["param_value"] == float(SYS) and r["param_count"] == 1 for r in pv)
-    mc = gcs.of("MISSION_COUNT")[0]
-    assert mc["count"] == 0 and mc["mission_type"] == mav2.MAV_MISSION_TYPE_FENCE and mc["target_system"] == GCS_SYSTEM
-    assert twin.calls == []  # none of this touches the state machine
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 2, "one more heartbeat")
-    assert len(gcs.of("PARAM_VALUE")) == 2  # the unknown parameter got no answer
-
-
-def test_command_flood_is_rate_limited(rig):
-    """A datagram of 20 ARM commands: at most COMMANDS_PER_POLL reach the state machine, the rest are told 'not now'."""
-    clock, twin, _ = rig
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}")
-    frames = b"".join(
-        frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0))
-        for _ in range(20)
-    )
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    tx.bind(("127.0.0.1", 0))
-    tx.settimeout(0.05)
-    results = []
-    try:
-        tx.sendto(frames, ("127.0.0.1", port))
-        parser = mav2.MAVLink(None)
-        deadline = time.monotonic() + DEADLINE_S
-        while len(results) < 20 and time.monotonic() < deadline:
-            link.poll(clock.now())
-            try:
-                data = tx.recv(65536)
-            except TimeoutError:
-                continue
-            for m in parser.parse_buffer(data) or []:
-                if m.get_type() == "COMMAND_ACK":
-                    results.append(m.result)
-    finally:
-        tx.close()
-    assert len(twin.calls) == 4  # COMMANDS_PER_POLL: the first arms, the next three are refused by the twin
-    assert results[0] == mav2.MAV_RESULT_ACCEPTED
-    assert results[1:4] == [mav2.MAV_RESULT_DENIED] * 3
-    assert results[4:] == [mav2.MAV_RESULT_TEMPORARILY_REJECTED] * 16
-    assert link.diagnostics()[0].values["commands_rate_limited"] == "16"
-
-
 def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
     """The step holding the separation reaches on_sample before on_separation: that sample is the
     trolley alone (phase free); the HUD must wait for the launch speed rather than show it."""
@@ -382,7 +269,6 @@ def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
     assert speeds[-1] == np.float32(stepper.separation.v)  # the UAV's speed once it is known
 
 
-# --- issue 14 and 15: documented behaviours, each against its own computation --------------------
 def _udpout_to(wire: Wire, twin: FakeTwin, **values):
     return make_link(twin, f"udpout:127.0.0.1:{wire.port}", **values)
 
@@ -432,37 +318,6 @@ def test_time_boot_ms_wraps_at_2_pow_32(rig):
     finally:
         wire.close()
     assert wire.of("NAMED_VALUE_FLOAT")[0].time_boot_ms == elapsed_ms % 2**32 == 1234
-
-
-def test_autopilot_version_encodes_the_package_version(rig):
-    """msg_docs AUTOPILOT_VERSION: flight_sw_version = major<<24 | minor<<16 | patch<<8 | FIRMWARE_VERSION_TYPE_DEV.
-
-    The version comes from package.xml (what colcon installs), FIRMWARE_VERSION_TYPE_DEV is 0 in common.xml.
-    """
-    clock, twin, _ = rig
-    version = re.search(r"<version>([^<]+)</version>", (REPO / "package.xml").read_text()).group(1)
-    major, minor, patch = (int(x) for x in version.split("."))
-    wire = Wire()
-    try:
-        link = _udpout_to(wire, twin)
-        wait_wire(link, clock.now, [wire], lambda: wire.senders, "the link's first frame (its address)")
-        request = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, 0, 148.0, 0, 0, 0, 0, 0, 0)
-        wire.send(frame(request), next(iter(wire.senders))[1])
-        wait_wire(link, clock.now, [wire], lambda: wire.of("AUTOPILOT_VERSION"), "AUTOPILOT_VERSION")
-    finally:
-        wire.close()
-    av = wire.of("AUTOPILOT_VERSION")[0]
-    sw = av.flight_sw_version
-    assert (sw >> 24, (sw >> 16) & 0xFF, (sw >> 8) & 0xFF, sw & 0xFF) == (major, minor, patch, 0)
-    assert av.capabilities == (mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mav2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
-    assert (av.middleware_sw_version, av.os_sw_version, av.board_version, av.vendor_id, av.product_id, av.uid) == (0, 0, 0, 0, 0, 0)
-
-
-@pytest.mark.parametrize("version, parts", [("2.10.3", (2, 10, 3)), ("1.2.3rc1", (1, 2, 3)), ("4", (4, 0, 0)), ("300.1.2", (255, 1, 2))])
-def test_flight_sw_version_of_other_versions(version, parts):
-    """One byte per part (MAVLink's encoding); a pre-release suffix does not break the AUTOPILOT_VERSION answer."""
-    sw = messages.flight_sw_version(version)
-    assert sw == parts[0] * 2**24 + parts[1] * 2**16 + parts[2] * 2**8 + 0
 
 
 def test_heartbeat_poweroff_at_shutdown(rig):
@@ -528,14 +383,50 @@ def test_mode_names_in_mavproxy_and_qgroundcontrol_as_documented(rig):
         assert hb.base_mode & mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and f"Custom:0x{hb.custom_mode:x}" == qgc, state
 
 
-@pytest.mark.parametrize("namespace, want", [("/", "/catapult: mavlink"), ("/pad2", "/pad2/catapult: mavlink"), ("/a/b/", "/a/b/catapult: mavlink")])
-def test_diagnostics_named_with_the_full_node_name(namespace, want):
-    """Issue 14 #11: as the core's "/catapult: state" (rclpy's fully qualified name), enabled or not."""
-    twin = FakeTwin(FakeClock())
-    ctx = twin.context("catapult", namespace)
-    off = mavlink_link.create({"mavlink.enabled": False}, ctx)
-    on = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{free_udp_port()}"}, ctx)
+def test_fault_and_long_reason_statustext(rig):
+    clock, twin, started = rig
+    port = free_udp_port()
+    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    reason = "receiver overpressure: 3.21 MPa gauge above the rated 3.00 MPa; vented to SAFE, check the regulator"
+    link.on_fault("overpressure", reason, clock.now())
+    want = f"Fault overpressure: {reason}"
+    n_chunks = math.ceil(len(want) / 50)
+    pump(link, clock, gcs, lambda: len(gcs.of("STATUSTEXT")) >= n_chunks, "fault STATUSTEXT chunks")
+    chunks = gcs.of("STATUSTEXT")
+    assert all(c["severity"] <= mav2.MAV_SEVERITY_WARNING for c in chunks)
+    assert len({c["id"] for c in chunks}) == 1 and chunks[0]["id"] != 0
+    assert [c["chunk_seq"] for c in chunks] == list(range(n_chunks))
+    assert "".join(c["text"] for c in chunks) == want
+
+
+def test_autopilot_version_encodes_the_package_version(rig):
+    """msg_docs AUTOPILOT_VERSION: flight_sw_version = major<<24 | minor<<16 | patch<<8 | FIRMWARE_VERSION_TYPE_DEV.
+
+    The version comes from package.xml (what colcon installs), FIRMWARE_VERSION_TYPE_DEV is 0 in common.xml.
+    """
+    clock, twin, _ = rig
+    version = re.search(r"<version>([^<]+)</version>", (REPO / "package.xml").read_text()).group(1)
+    major, minor, patch = (int(x) for x in version.split("."))
+    wire = Wire()
     try:
-        assert off.diagnostics()[0].name == want and on.diagnostics()[0].name == want
+        link = _udpout_to(wire, twin)
+        wait_wire(link, clock.now, [wire], lambda: wire.senders, "the link's first frame (its address)")
+        request = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, 0, 148.0, 0, 0, 0, 0, 0, 0)
+        wire.send(frame(request), next(iter(wire.senders))[1])
+        wait_wire(link, clock.now, [wire], lambda: wire.of("AUTOPILOT_VERSION"), "AUTOPILOT_VERSION")
     finally:
-        on.close()
+        wire.close()
+    av = wire.of("AUTOPILOT_VERSION")[0]
+    sw = av.flight_sw_version
+    assert (sw >> 24, (sw >> 16) & 0xFF, (sw >> 8) & 0xFF, sw & 0xFF) == (major, minor, patch, 0)
+    assert av.capabilities == (mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mav2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
+    assert (av.middleware_sw_version, av.os_sw_version, av.board_version, av.vendor_id, av.product_id, av.uid) == (0, 0, 0, 0, 0, 0)
+
+
+@pytest.mark.parametrize("version, parts", [("2.10.3", (2, 10, 3)), ("1.2.3rc1", (1, 2, 3)), ("4", (4, 0, 0)), ("300.1.2", (255, 1, 2))])
+def test_flight_sw_version_of_other_versions(version, parts):
+    """One byte per part (MAVLink's encoding); a pre-release suffix does not break the AUTOPILOT_VERSION answer."""
+    sw = messages.flight_sw_version(version)
+    assert sw == parts[0] * 2**24 + parts[1] * 2**16 + parts[2] * 2**8 + 0

@@ -1,0 +1,263 @@
+"""The MAVLink link's transports: bad input, floods, endpoints that come and go, reconnect backoff (msg_docs "Link health").
+
+Driven as test_mavlink_link.py drives it (test/mavlink_rig.py). The reconnect backoff is
+judged on the link's clock moved by hand (``MonoClock``), so nothing depends on how fast the
+host runs. Peers, signing and the status: test_mavlink_health.py.
+"""
+
+from __future__ import annotations
+
+import random
+import socket
+import threading
+import time
+
+import mavlink_rig
+import numpy as np
+from conftest import free_tcp_port, free_udp_port
+from mavlink_rig import (
+    COMP,
+    DEADLINE_S,
+    SYS,
+    MonoClock,
+    NodeSteps,
+    a_separation,
+    acks,
+    diag_values,
+    fuzz_datagrams,
+    link_with_clock,
+    make_link,
+    pump,
+    start_gcs,
+    wait_wire,
+)
+from pymavlink.dialects.v20 import common as mav2
+
+from catapult_twin.model import LaunchStepper
+
+rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
+
+
+# --- robustness ------------------------------------------------------------------------------
+
+
+class StallProbe:
+    """The host's own longest stall while it runs (s): a thread sleeping 1 ms, its largest overshoot.
+
+    A freeze of the VM (up to 150 ms here, both vCPUs) delays this thread as much as the link.
+    """
+
+    def __init__(self):
+        self.worst = 0.0
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while self._running:
+            t = time.perf_counter()
+            time.sleep(0.001)
+            self.worst = max(self.worst, time.perf_counter() - t - 0.001)
+
+    def stop(self) -> float:
+        self._running = False
+        self._thread.join(timeout=2.0)
+        return self.worst
+
+
+def test_fuzz_and_flood_then_link_still_works(rig):
+    """msg_docs "Link health": bad input never takes the node down; a poll() reads at most 256 chunks
+    or 2 ms; every datagram is parsed on its own; then a real ground station launches as if nothing happened."""
+    clock, twin, started = rig
+    port = free_udp_port()
+    link = make_link(twin, f"udpin:127.0.0.1:{port}")
+    transport, reads = link._transport, [0]
+    real_read = transport.read
+
+    def counted_read():  # the chunks each poll() takes from the socket
+        reads[0] += 1
+        return real_read()
+
+    transport.read = counted_read
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+    worst, per_poll = 0.0, []
+    probe = StallProbe()
+
+    def timed_poll():
+        nonlocal worst
+        reads[0] = 0
+        t0 = time.perf_counter()
+        link.poll(clock.now())
+        worst = max(worst, time.perf_counter() - t0)
+        per_poll.append(reads[0])
+
+    try:
+        for batch in range(20):
+            for d in fuzz_datagrams(seed=batch, n=100):
+                tx.sendto(d, ("127.0.0.1", port))
+            timed_poll()
+        # A flood: far more datagrams than one poll may read.
+        junk = random.Random(99).randbytes(200)
+        for _ in range(20000):
+            try:
+                tx.sendto(junk, ("127.0.0.1", port))
+            except BlockingIOError:
+                break
+        for _ in range(5):
+            timed_poll()
+    finally:
+        tx.close()
+        host_stall = probe.stop()
+    diag = link.diagnostics()[0].values
+    assert int(diag["bad_data"]) > 100 and int(diag["read_budget_exhausted"]) >= 1
+    assert diag["hook_errors"] == "0"
+    assert max(per_poll) <= 256, per_poll  # READ_MAX_CHUNKS, msg_docs: "at most 256 chunks"
+    # The 2 ms budget on wall time, with room for a loaded 2-core box, beyond the host's own stall
+    # measured meanwhile (a VM freeze stops the link and the probe alike).
+    assert worst - host_stall < 0.5, f"a poll() under a flood took {worst * 1e3:.0f} ms (host stall {host_stall * 1e3:.0f} ms)"
+    assert all(call[1] == "mavlink" for call in twin.calls)
+    twin.calls.clear()
+    twin.state = "SAFE"
+    # Drain what is left of the flood, then a real GCS launches as if nothing happened.
+    pump(link, clock, None, lambda: link._transport.read() is None, "flood drained")
+    gcs = start_gcs(started, f"udpout:127.0.0.1:{port}")
+    gcs.wait_ready()
+    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat after the fuzz")
+    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack after the fuzz")
+    gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
+    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack after the fuzz")
+    twin.fly()
+    pump(link, clock, gcs, lambda: gcs.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD after the fuzz")
+    assert np.float32(gcs.of("NAMED_VALUE_FLOAT")[0]["value"]) == np.float32(twin.launch_speed)
+
+
+def test_udpout_to_nobody_then_gcs_appears(rig):
+    clock, twin, started = rig
+    port = free_udp_port()
+    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    deadline = time.monotonic() + 0.3
+    while time.monotonic() < deadline:  # sending into a closed port: ICMP unreachable, nothing breaks
+        link.poll(clock.now())
+        link.on_fault("test", "nobody listens", clock.now())
+        time.sleep(0.01)
+    assert link.diagnostics()[0].values["hook_errors"] == "0"
+    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat once the GCS listens")
+
+
+def test_tcp_refused_then_listener_appears_and_goes_away(rig):
+    clock, twin, started = rig
+    port = free_tcp_port()
+    link = make_link(twin, f"tcp:127.0.0.1:{port}")
+    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 3, "three refused connects")
+    diag = link.diagnostics()[0]
+    assert diag.level == 2 and "refused" in diag.message.lower() and diag.values["link_up"] == "false"
+    link.on_separation(LaunchStepper(twin.params).separation or a_separation(), 5.0, clock.now())  # sending while down: dropped, no error
+    assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
+
+    gcs = start_gcs(started, f"tcpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat over TCP once the listener is up", timeout=15.0)
+    assert link.diagnostics()[0].level == 0 and link.diagnostics()[0].values["link_up"] == "true"
+    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack over TCP")
+
+    gcs.stop()
+    pump(link, clock, None, lambda: link.diagnostics()[0].values["link_up"] == "false", "link down after the GCS left")
+    gcs2 = start_gcs(started, f"tcpin:127.0.0.1:{port}")
+    gcs2.wait_ready()
+    pump(link, clock, gcs2, lambda: gcs2.of("HEARTBEAT"), "heartbeat after reconnect", timeout=15.0)
+    assert int(link.diagnostics()[0].values["opens"]) >= 2
+
+
+def test_tcpin_serves_a_gcs_and_a_second_one_after_it(rig):
+    clock, twin, started = rig
+    port = free_tcp_port()
+    link = make_link(twin, f"tcpin:127.0.0.1:{port}")
+    for i in range(2):
+        gcs = start_gcs(started, f"tcp:127.0.0.1:{port}")
+        gcs.wait_ready()
+        pump(link, clock, gcs, lambda g=gcs: g.of("HEARTBEAT"), f"heartbeat to TCP client {i}")
+        gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
+        pump(link, clock, gcs, lambda g=gcs: acks(g, mav2.MAV_CMD_NAV_TAKEOFF), f"ack to TCP client {i}")
+        gcs.stop()
+
+
+def test_missing_serial_device_is_retried_not_fatal(rig):
+    clock, twin, _ = rig
+    link = make_link(twin, "/dev/catapult_twin_no_such_tty,57600")
+    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 2, "two failed opens")
+    diag = link.diagnostics()[0]
+    assert diag.level == 2 and diag.values["link_up"] == "false" and diag.values["hook_errors"] == "0"
+    link.on_fault("test", "while the radio is missing", clock.now())  # sending while down: dropped, counted
+    assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
+
+
+
+
+# --- issue 15: the reconnect backoff ------------------------------------------------------------
+
+
+def test_reconnect_backoff_doubles_from_a_quarter_second_to_4_s(rig):
+    """msg_docs "Link health": retried after 0.25 s, doubling with each failure up to 4 s (a missing serial device)."""
+    _, twin, _ = rig
+    mono = MonoClock(1000.0)
+    link = link_with_clock(twin, "/dev/catapult_twin_no_such_tty,57600", mono)
+    steps = NodeSteps(twin.boot_ns, 0.01)
+
+    def failures() -> int:
+        return int(diag_values(link)["open_failures"])
+
+    assert failures() == 1  # the attempt at start
+    for k in range(8):
+        delay = min(0.25 * 2**k, 4.0)  # 0.25, 0.5, 1, 2, 4, 4, 4, 4
+        failed_at = mono.t
+        assert f"retry in {delay:.1f} s" in link.diagnostics()[0].message
+        mono.t = failed_at + delay - 0.001
+        link.poll(steps())
+        assert failures() == k + 1, f"attempt {k + 2} came before {delay} s"
+        mono.t = failed_at + delay
+        link.poll(steps())
+        assert failures() == k + 2, f"attempt {k + 2} not made {delay} s after failure {k + 1}"
+    assert link.diagnostics()[0].level == 2 and diag_values(link)["hook_errors"] == "0"
+
+
+def test_reconnect_backoff_starts_over_after_a_good_connection(rig):
+    """msg_docs "Link health": a connection that comes up resets the delay to 0.25 s."""
+    _, twin, _ = rig
+    port = free_tcp_port()
+    mono = MonoClock(1000.0)
+    link = link_with_clock(twin, f"tcp:127.0.0.1:{port}", mono)
+    steps = NodeSteps(twin.boot_ns, 0.01)
+
+    def advance_until(cond, what):  # every attempt due at once: the refusals themselves take real time
+        def step():
+            mono.t += 10.0
+            return steps()
+
+        wait_wire(link, step, [], cond, what)
+
+    advance_until(lambda: int(diag_values(link)["open_failures"]) >= 4, "four refused connects")  # delay now 4 s
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    listener.bind(("127.0.0.1", port))
+    listener.listen(1)
+    listener.settimeout(DEADLINE_S)
+    try:
+        advance_until(lambda: diag_values(link)["link_up"] == "true", "the link up once the listener is there")
+        conn, _ = listener.accept()
+        conn.close()  # the ground station goes away: the link fails and retries
+        failures = int(diag_values(link)["open_failures"])
+        wait_wire(link, steps, [], lambda: int(diag_values(link)["open_failures"]) > failures, "the link failure seen")
+        failed_at, opens = mono.t, int(diag_values(link)["opens"])
+        mono.t = failed_at + 0.249
+        link.poll(steps())
+        assert int(diag_values(link)["opens"]) == opens, "retried before 0.25 s"
+        mono.t = failed_at + 0.25
+        link.poll(steps())
+        assert int(diag_values(link)["opens"]) == opens + 1, "not retried 0.25 s after a failure that followed a good connection"
+    finally:
+        listener.close()
