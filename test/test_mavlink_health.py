@@ -8,15 +8,23 @@ is a ``MonoClock`` moved by hand, so nothing depends on how fast the host runs.
 from __future__ import annotations
 
 import hashlib
+import io
+import itertools
 import random
+import re
 import socket
+import time
+from pathlib import Path
 
 import mavlink_rig
+import pytest
 from conftest import free_udp_port
 from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM
 from mavlink_rig import (
     COMP,
     SYS,
+    FakeClock,
+    FakeTwin,
     MonoClock,
     NodeSteps,
     Wire,
@@ -29,17 +37,21 @@ from mavlink_rig import (
     start_gcs,
     wait_wire,
 )
+from pymavlink.dialects.v10 import common as mav1
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.mavlink.signing import signing_timestamp_now
+
+DOCS = Path(__file__).resolve().parents[1] / "msg_docs" / "mavlink.md"
 
 rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
 
 
 # --- signing -----------------------------------------------------------------------------------
-
-
 def test_signing_both_ways(rig, tmp_path):
+    """msg_docs "Signing": key = SHA-256 of the stripped passphrase; outgoing signed; unsigned and wrongly signed
+    input dropped and counted; a forged far-future timestamp does not lock the real ground station out."""
     clock, twin, started = rig
     keyfile = tmp_path / "mavlink.key"
     keyfile.write_text("catapult twin test passphrase\n")
@@ -85,6 +97,7 @@ def test_signing_both_ways(rig, tmp_path):
 
 
 def test_replayed_signed_frame_is_rejected(rig, tmp_path):
+    """msg_docs "Signing": a replayed (not newer) timestamp for its stream is rejected."""
     clock, twin, _ = rig
     keyfile = tmp_path / "k"
     keyfile.write_text("replay")
@@ -273,3 +286,133 @@ def test_signing_rejection_warns_for_10_s_then_clears(rig, tmp_path):
         gcs.close()
         stranger.close()
     assert levels == {0.0: (1, "1", "1"), 5.0: (1, "1", "1"), 9.0: (1, "1", "1"), 11.5: (0, "0", "1"), 30.0: (0, "0", "1")}, levels
+
+
+# --- msg_docs "Signing" and "Link health", row by row -------------------------------------------
+def _keyed_udpin(twin, tmp_path, passphrase: str = "rows", mono: MonoClock | None = None):
+    keyfile = tmp_path / "key"
+    keyfile.write_text(passphrase + "\n")
+    link, port = _udpin(twin, mono or MonoClock(), str(keyfile))
+    return link, port, hashlib.sha256(passphrase.encode()).digest()
+
+
+def test_outgoing_frames_signed_on_link_0_with_wall_clock_timestamps(rig, tmp_path):
+    """msg_docs "Signing": every outgoing frame signed (link id 0), timestamps following the wall clock
+    (10 us since 2015-01-01), never going backwards. The signature is checked here with the key."""
+    _, twin, _ = rig
+    link, port, key = _keyed_udpin(twin, tmp_path)
+    steps = NodeSteps(twin.boot_ns, 1.0)
+    gcs = Wire()
+    try:
+        gcs.send(_gcs_heartbeat(key, signing_timestamp_now()), port)
+        wall_before = (time.time() - 1420070400) * 1e5
+        wait_wire(link, steps, [gcs], lambda: len(gcs.msgs) >= 6, "six frames")
+        wall_after = (time.time() - 1420070400) * 1e5
+    finally:
+        gcs.close()
+    stamps = []
+    for m in gcs.msgs:
+        buf = bytes(m.get_msgbuf())
+        assert buf[0] == 0xFD and buf[2] & 0x01, m  # MAVLink 2, incompat flag MAVLINK_IFLAG_SIGNED
+        link_id, ts, sig = buf[-13], int.from_bytes(buf[-12:-6], "little"), buf[-6:]
+        assert link_id == 0 and hashlib.sha256(key + buf[:-6]).digest()[:6] == sig  # MAVLink 2 signature: sha256(key + frame)[:6]
+        stamps.append(ts)
+    assert all(b > a for a, b in itertools.pairwise(stamps)), stamps  # strictly increasing per stream
+    assert wall_before - 60e5 <= stamps[0] and stamps[-1] <= wall_after + 60e5  # the wall clock (a new stream may lag a minute)
+
+
+def test_a_new_signed_stream_more_than_a_minute_old_is_rejected(rig, tmp_path):
+    """msg_docs "Signing": badly signed includes "a new stream more than a minute old"; 30 s old is accepted."""
+    _, twin, _ = rig
+    link, port, key = _keyed_udpin(twin, tmp_path)
+    steps = NodeSteps(twin.boot_ns, 1.0)
+    old, recent = Wire(), Wire()
+    try:
+        now = signing_timestamp_now()
+        old.send(_gcs_heartbeat(key, now - 120 * 100_000, src=(201, 190)), port)
+        wait_wire(link, steps, [old], lambda: diag_values(link)["signing_rejected_bad_signature"] == "1", "the old stream rejected")
+        recent.send(_gcs_heartbeat(key, now - 30 * 100_000, src=(202, 190)), port)
+        wait_wire(link, steps, [recent], lambda: recent.of("HEARTBEAT"), "the 30 s old stream accepted (a peer)")
+        assert diag_values(link)["received"] == "1" and diag_values(link)["gcs"] == "202/190"
+    finally:
+        old.close()
+        recent.close()
+
+
+@pytest.mark.parametrize("signing", [False, True])
+def test_mavlink1_frames_accepted_only_without_signing(rig, tmp_path, signing):
+    """msg_docs: MAVLink 1 frames are accepted on input, not when signing is on (they cannot be signed)."""
+    _, twin, _ = rig
+    if signing:
+        link, port, _ = _keyed_udpin(twin, tmp_path)
+    else:
+        link, port = _udpin(twin, MonoClock())
+    steps = NodeSteps(twin.boot_ns, 1.0)
+    v1 = mav1.MAVLink(io.BytesIO(), srcSystem=GCS_SYSTEM, srcComponent=GCS_COMPONENT)
+    arm = bytes(mav1.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0).pack(v1))
+    assert arm[0] == 0xFE  # a MAVLink 1 frame
+    tx = Wire()
+    try:
+        tx.send(arm, port)
+        wait_wire(link, steps, [tx], lambda: twin.calls or diag_values(link)["signing_rejected_unsigned"] == "1", "the v1 frame handled")
+    finally:
+        tx.close()
+    assert twin.calls == ([] if signing else [("arm", "mavlink")])
+    assert diag_values(link)["signing_rejected_unsigned"] == ("1" if signing else "0")
+
+
+def test_gcs_presence_in_diagnostics(rig):
+    """msg_docs "Messages accepted": HEARTBEAT with type MAV_TYPE_GCS is the ground station's presence
+    (diagnostics gcs = sysid/compid, gcs_heartbeat_age_s on the wall clock); other heartbeats are not."""
+    _, twin, _ = rig
+    mono = MonoClock(1000.0)
+    link, port = _udpin(twin, mono)
+    steps = NodeSteps(twin.boot_ns, 1.0)
+    tx = Wire()
+    try:
+        assert (diag_values(link)["gcs"], diag_values(link)["gcs_heartbeat_age_s"]) == ("", "")
+        tx.send(_gcs_heartbeat(src=(250, 191)), port)
+        wait_wire(link, steps, [], lambda: diag_values(link)["gcs"] == "250/191", "the GCS heard")
+        mono.t = 1003.25
+        uav = mav2.MAVLink_heartbeat_message(mav2.MAV_TYPE_FIXED_WING, mav2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0, 3)
+        tx.send(frame(uav, src=(9, 1)), port)  # another vehicle: not a ground station
+        wait_wire(link, steps, [], lambda: diag_values(link)["received"] == "2", "the other heartbeat read")
+        assert (diag_values(link)["gcs"], diag_values(link)["gcs_heartbeat_age_s"]) == ("250/191", "3.2")
+    finally:
+        tx.close()
+
+
+def _documented_values() -> set[str]:
+    text = DOCS.read_text()
+    section = text[text.index("## Link health") :]
+    paragraph = section[section.index("Values:") : section.index("\n\n", section.index("Values:"))]
+    return set(re.findall(r"`([a-z_]+)`", paragraph))
+
+
+@pytest.mark.parametrize("url", ["udpin", "udpout", "tcp", "serial"])
+def test_diagnostics_values_are_the_documented_ones(rig, url):
+    """msg_docs "Link health" lists the status's values: exactly those, for every form of endpoint."""
+    _, twin, _ = rig
+    urls = {
+        "udpin": f"udpin:127.0.0.1:{free_udp_port()}",
+        "udpout": f"udpout:127.0.0.1:{free_udp_port()}",
+        "tcp": f"tcp:127.0.0.1:{free_udp_port()}",
+        "serial": "/dev/catapult_twin_no_such_tty",
+    }
+    link = link_with_clock(twin, urls[url], MonoClock())
+    values = link.diagnostics()[0].values
+    assert set(values) == _documented_values(), set(values) ^ _documented_values()
+    assert values["peers"] == ("0" if url == "udpin" else "")
+
+
+@pytest.mark.parametrize("namespace, want", [("/", "/catapult: mavlink"), ("/pad2", "/pad2/catapult: mavlink"), ("/a/b/", "/a/b/catapult: mavlink")])
+def test_diagnostics_named_with_the_full_node_name(namespace, want):
+    """Issue 14 #11: as the core's "/catapult: state" (rclpy's fully qualified name), enabled or not."""
+    twin = FakeTwin(FakeClock())
+    ctx = twin.context("catapult", namespace)
+    off = mavlink_link.create({"mavlink.enabled": False}, ctx)
+    on = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{free_udp_port()}"}, ctx)
+    try:
+        assert off.diagnostics()[0].name == want and on.diagnostics()[0].name == want
+    finally:
+        on.close()

@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import random
-import re
 import socket
 import time
 from pathlib import Path
@@ -34,7 +33,6 @@ from mavlink_rig import (
     Wire,
     a_separation,
     acks,
-    frame,
     make_link,
     pump,
     start_gcs,
@@ -45,7 +43,6 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.mavlink import link as mavlink_link
-from catapult_twin.mavlink import messages
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
 from catapult_twin.plugin_api import observers
 
@@ -59,6 +56,7 @@ rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
 
 
 def test_plugin_is_registered_with_its_parameters():
+    """msg_docs "Parameters": the plug-in is loaded by the node, with its documented defaults."""
     assert "catapult_twin.mavlink.link" in observers.PLUGINS
     specs = {s.name: s for s in mavlink_link.PARAMETERS}
     assert specs["mavlink.enabled"].default is True
@@ -81,6 +79,7 @@ def test_plugin_is_registered_with_its_parameters():
     ],
 )
 def test_bad_parameters_are_named(values, fragment):
+    """msg_docs "Parameters": a malformed URL, an id out of range, an unreadable key file stop the start, naming the value."""
     clock = FakeClock()
     twin = FakeTwin(clock)
     with pytest.raises(ValueError, match=None) as err:
@@ -89,23 +88,11 @@ def test_bad_parameters_are_named(values, fragment):
 
 
 def test_disabled_opens_nothing():
+    """msg_docs: `mavlink.enabled` off = no socket, a diagnostics entry says "disabled"."""
     twin = FakeTwin(FakeClock())
     link = mavlink_link.create({"mavlink.enabled": False}, twin.context())
     assert not isinstance(link, mavlink_link.MavlinkLink)
     assert "disabled" in link.diagnostics()[0].message
-
-
-@pytest.mark.parametrize("namespace, want", [("/", "/catapult: mavlink"), ("/pad2", "/pad2/catapult: mavlink"), ("/a/b/", "/a/b/catapult: mavlink")])
-def test_diagnostics_named_with_the_full_node_name(namespace, want):
-    """Issue 14 #11: as the core's "/catapult: state" (rclpy's fully qualified name), enabled or not."""
-    twin = FakeTwin(FakeClock())
-    ctx = twin.context("catapult", namespace)
-    off = mavlink_link.create({"mavlink.enabled": False}, ctx)
-    on = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{free_udp_port()}"}, ctx)
-    try:
-        assert off.diagnostics()[0].name == want and on.diagnostics()[0].name == want
-    finally:
-        on.close()
 
 
 # --- telemetry --------------------------------------------------------------------------------
@@ -207,6 +194,10 @@ def test_full_launch_over_mavlink(rig):
     assert 10.0 < twin.launch_speed < 30.0  # a physical launch: the values on the wire come from the model
     want = f"Launch: takeoff at {twin.launch_speed:.2f} m/s, peak {twin.peak_g:.1f} g"
     assert (mav2.MAV_SEVERITY_NOTICE, want) in texts(gcs) and len(want) <= 50
+    # msg_docs STATUSTEXT "arm accepted (the prediction)": INFO, from an offline run of its own here.
+    predicted = simulate(twin.params, series=False).result
+    want = f"Launch 1: predicted {predicted.launch_speed:.2f} m/s, {predicted.peak_launch_accel_g:.1f} g"
+    assert (mav2.MAV_SEVERITY_INFO, want) in texts(gcs), texts(gcs)
 
     # Landed state: ON_GROUND, then TAKEOFF, then IN_AIR, in that order and never back.
     seq = [r["landed_state"] for r in gcs.of("EXTENDED_SYS_STATE")]
@@ -232,6 +223,7 @@ def test_full_launch_over_mavlink(rig):
     for r in attached:
         want_thr = 100.0 * max(0.0, 1.0 - r["groundspeed"] / p.zero_thrust_speed)
         assert abs(r["throttle"] - want_thr) <= 0.51 + 1e-3
+    assert all(r["heading"] == 0 for r in huds)  # the twin has no geography
     assert attached[0]["throttle"] >= 90  # full static thrust at release
 
 
@@ -395,38 +387,133 @@ def test_fault_and_long_reason_statustext(rig):
     n_chunks = math.ceil(len(want) / 50)
     pump(link, clock, gcs, lambda: len(gcs.of("STATUSTEXT")) >= n_chunks, "fault STATUSTEXT chunks")
     chunks = gcs.of("STATUSTEXT")
-    assert all(c["severity"] <= mav2.MAV_SEVERITY_WARNING for c in chunks)
+    assert all(c["severity"] == mav2.MAV_SEVERITY_CRITICAL for c in chunks)  # msg_docs: a fault is CRITICAL (2)
     assert len({c["id"] for c in chunks}) == 1 and chunks[0]["id"] != 0
     assert [c["chunk_seq"] for c in chunks] == list(range(n_chunks))
     assert "".join(c["text"] for c in chunks) == want
 
 
-def test_autopilot_version_encodes_the_package_version(rig):
-    """msg_docs AUTOPILOT_VERSION: flight_sw_version = major<<24 | minor<<16 | patch<<8 | FIRMWARE_VERSION_TYPE_DEV.
+def drain_wire(wire: Wire, until, what: str, timeout: float = DEADLINE_S) -> None:
+    """Drain ``wire`` (the link is not polled: what arrives was sent at once) until ``until()``."""
+    deadline = time.monotonic() + timeout
+    while not until():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}; got {[m.get_type() for m in wire.msgs]}")
+        wire.drain()
+        time.sleep(0.002)
 
-    The version comes from package.xml (what colcon installs), FIRMWARE_VERSION_TYPE_DEV is 0 in common.xml.
-    """
-    clock, twin, _ = rig
-    version = re.search(r"<version>([^<]+)</version>", (REPO / "package.xml").read_text()).group(1)
-    major, minor, patch = (int(x) for x in version.split("."))
+
+def test_heartbeat_and_landed_state_at_once_on_every_state_change(rig):
+    """msg_docs HEARTBEAT "plus one at once on every state change", its armed flag and system_status per state;
+    EXTENDED_SYS_STATE "at once on every change": TAKEOFF from release, IN_AIR from separation, ON_GROUND again
+    from SAFE/CHARGING/ARMED. No poll runs: all of it must go out from the hook itself."""
+    _, twin, _ = rig
+    armed = {"ARMED", "LAUNCHING", "BRAKING", "LAUNCHED"}
+    status = {"SAFE": 3, "CHARGING": 3, "ARMED": 3, "LAUNCHING": 4, "BRAKING": 4, "LAUNCHED": 4, "FAULT": 5}  # STANDBY, ACTIVE, CRITICAL
+    custom = {"SAFE": 0, "CHARGING": 1, "ARMED": 2, "LAUNCHING": 3, "BRAKING": 4, "LAUNCHED": 5, "FAULT": 6}
+    sequence = ["CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "SAFE", "FAULT"]
+    want = []
+    landed = 1  # ON_GROUND at start
+    for state in sequence:
+        new = {"LAUNCHING": 3, "BRAKING": 2, "LAUNCHED": 2, "SAFE": 1, "CHARGING": 1, "ARMED": 1}.get(state, landed)
+        if new != landed:
+            want.append(("EXTENDED_SYS_STATE", new))
+            landed = new
+        want.append(("HEARTBEAT", custom[state], 128 if state in armed else 0, status[state]))
     wire = Wire()
     try:
         link = _udpout_to(wire, twin)
-        wait_wire(link, clock.now, [wire], lambda: wire.senders, "the link's first frame (its address)")
-        request = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, 0, 148.0, 0, 0, 0, 0, 0, 0)
-        wire.send(frame(request), next(iter(wire.senders))[1])
-        wait_wire(link, clock.now, [wire], lambda: wire.of("AUTOPILOT_VERSION"), "AUTOPILOT_VERSION")
+        for previous, state in zip(["SAFE", *sequence], sequence, strict=False):
+            link.on_state(state, previous, "", twin.clock.now())
+        drain_wire(wire, lambda: len(wire.msgs) >= len(want), f"{len(want)} messages")
     finally:
         wire.close()
-    av = wire.of("AUTOPILOT_VERSION")[0]
-    sw = av.flight_sw_version
-    assert (sw >> 24, (sw >> 16) & 0xFF, (sw >> 8) & 0xFF, sw & 0xFF) == (major, minor, patch, 0)
-    assert av.capabilities == (mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mav2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
-    assert (av.middleware_sw_version, av.os_sw_version, av.board_version, av.vendor_id, av.product_id, av.uid) == (0, 0, 0, 0, 0, 0)
+    got = [
+        ("EXTENDED_SYS_STATE", m.landed_state) if m.get_type() == "EXTENDED_SYS_STATE" else ("HEARTBEAT", m.custom_mode, m.base_mode & 128, m.system_status)
+        for m in wire.msgs
+    ]
+    assert got == want
 
 
-@pytest.mark.parametrize("version, parts", [("2.10.3", (2, 10, 3)), ("1.2.3rc1", (1, 2, 3)), ("4", (4, 0, 0)), ("300.1.2", (255, 1, 2))])
-def test_flight_sw_version_of_other_versions(version, parts):
-    """One byte per part (MAVLink's encoding); a pre-release suffix does not break the AUTOPILOT_VERSION answer."""
-    sw = messages.flight_sw_version(version)
-    assert sw == parts[0] * 2**24 + parts[1] * 2**16 + parts[2] * 2**8 + 0
+@pytest.mark.parametrize("rate", [20.0, 100.0])
+def test_vfr_hud_rate_follows_the_parameter(rig, rate):
+    """msg_docs VFR_HUD: one at release, then ``mavlink.vfr_hud_rate`` on the node clock until settled (one more there)."""
+    _, twin, _ = rig
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin, **{"mavlink.vfr_hud_rate": rate})
+        poll = link.poll
+        link.poll = lambda stamp: (poll(stamp), wire.drain())  # the flight runs faster than real time: read as it goes
+        assert twin.request("arm", "mavlink").accepted and twin.request("release", "mavlink").accepted
+        samples = twin.fly()
+        drain_wire(wire, lambda: any(m.get_type() == "HEARTBEAT" and m.custom_mode == 5 for m in wire.msgs), "the LAUNCHED heartbeat")
+    finally:
+        wire.close()
+    msgs = wire.msgs
+    start = next(i for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT" and m.custom_mode == 3)
+    end = next(i for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT" and m.custom_mode == 5)
+    n = sum(m.get_type() == "VFR_HUD" for m in msgs[start:end])
+    duration = samples[-1].t  # node-clock seconds from release to settling
+    assert abs(n - (duration * rate + 2)) <= 1.5, f"{n} VFR_HUD over {duration:.3f} s at {rate} Hz"
+
+
+def test_statustext_chunks_up_to_200_chars_and_terminates_a_full_last_chunk(rig):
+    """msg_docs STATUSTEXT: <= 50 chars in one, else chunked (id != 0, chunk_seq 0, 1, ...) up to 200 chars.
+
+    MAVLink's chunking: a text ending exactly at a chunk's end is followed by an empty chunk
+    (the receiver's terminator), unless it already fills all chunks.
+    """
+    _, twin, _ = rig
+    wire = Wire()
+    cases = {"a" * 50: [50], "b" * 100: [50, 50, 0], "c" * 120: [50, 50, 20], "d" * 300: [50, 50, 50, 50]}
+    try:
+        link = _udpout_to(wire, twin)
+        for text in cases:
+            link.statustext(mav2.MAV_SEVERITY_INFO, text)
+        drain_wire(wire, lambda: len(wire.of("STATUSTEXT")) >= sum(len(v) for v in cases.values()), "every chunk")
+    finally:
+        wire.close()
+    got = wire.of("STATUSTEXT")
+    for text, lengths in cases.items():
+        mine, got = got[: len(lengths)], got[len(lengths) :]
+        assert [len(m.text) for m in mine] == lengths, text[:1]
+        assert "".join(m.text for m in mine) == text[:200]
+        if len(lengths) == 1:
+            assert mine[0].id == 0 and mine[0].chunk_seq == 0
+        else:
+            assert len({m.id for m in mine}) == 1 and mine[0].id != 0 and [m.chunk_seq for m in mine] == list(range(len(lengths)))
+
+
+def test_vfr_hud_alt_and_climb_on_inclined_guides(rig):
+    """msg_docs VFR_HUD: alt = s sin(elevation) (after separation extrapolated at the launch speed along
+    the guides), climb = speed sin(elevation). Guides at 15 deg, so neither is 0."""
+    _, twin, _ = rig
+    base = CatapultParams()
+    twin.params = dataclasses.replace(base, launcher=dataclasses.replace(base.launcher, elevation_deg=15.0))
+    sin_phi = math.sin(math.radians(15.0))
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        poll = link.poll
+        link.poll = lambda stamp: (poll(stamp), wire.drain())
+        assert twin.request("arm", "mavlink").accepted and twin.request("release", "mavlink").accepted
+        samples = twin.fly()
+        drain_wire(wire, lambda: any(m.get_type() == "HEARTBEAT" and m.custom_mode == 5 for m in wire.msgs), "the LAUNCHED heartbeat")
+    finally:
+        wire.close()
+    huds = _after_launching(wire.msgs, "VFR_HUD")
+    by_speed = {float(np.float32(s.d.v)): s for s in samples if s.attached}
+    attached = [h for h in huds[1:] if h.groundspeed != np.float32(twin.launch_speed)]
+    assert len(attached) > 5
+    for h in attached:
+        s = by_speed[h.groundspeed]
+        assert h.alt == pytest.approx(s.d.s * sin_phi, rel=1e-6) and h.climb == pytest.approx(s.d.v * sin_phi, rel=1e-6)
+    stepper = LaunchStepper(twin.params)
+    while stepper.separation is None:
+        stepper.step()
+    sep = stepper.separation
+    flown = [h for h in huds if h.groundspeed == np.float32(sep.v)]
+    top = (sep.s + sep.v * (samples[-1].t - sep.t)) * sin_phi  # at settling, the last HUD of the launch
+    assert flown and all(h.climb == pytest.approx(sep.v * sin_phi, rel=1e-6) for h in flown)
+    alts = [h.alt for h in flown]
+    assert alts == sorted(alts) and alts[0] >= np.float32(sep.s * sin_phi) * (1 - 1e-6) and alts[-1] == pytest.approx(top, rel=1e-5)

@@ -38,6 +38,19 @@ def _wait(gcs: Gcs, ros: RosClient, until, what: str, timeout: float = 20.0) -> 
         ros.executor.spin_once(timeout_sec=0.0)
 
 
+def _joined_texts(gcs: Gcs) -> list[tuple[int, str]]:
+    """(severity, text) of every STATUSTEXT, chunks (same id != 0, in chunk_seq order) joined."""
+    out, chunks = [], {}
+    for r in gcs.of("STATUSTEXT"):
+        if r["id"] == 0:
+            out.append((r["severity"], r["text"]))
+        else:
+            chunks.setdefault(r["id"], []).append(r)
+    for parts in chunks.values():
+        out.append((parts[0]["severity"], "".join(c["text"] for c in sorted(parts, key=lambda c: c["chunk_seq"]))))
+    return out
+
+
 @pytest.fixture
 def rig(ros_domain, tmp_path):
     port = free_udp_port()
@@ -70,6 +83,12 @@ def test_launch_commanded_over_mavlink_matches_launch_speed_topic(rig):
     _wait(gcs, ros, lambda: len(gcs.of("HEARTBEAT")) >= n_hb + 2, "heartbeats after the fuzz")
     assert twin.alive()
 
+    # msg_docs STATUSTEXT: an injected fault switched on, and at each arm while it is on: CRITICAL. A sensor
+    # fault changes only ~/pressure, so the launch below stays the same (msg_docs/faults.md).
+    assert all(r.successful for r in ros.set_parameters("/catapult", {"fault.pressure_sensor": "noisy"}))
+    injected = "Fault fault.pressure_sensor: injected: pressure sensor noisy"
+    _wait(gcs, ros, lambda: (mav2.MAV_SEVERITY_CRITICAL, injected) in _joined_texts(gcs), repr(injected))
+
     gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
     _wait(gcs, ros, lambda: gcs.of("COMMAND_ACK"), "ARM ack")
     assert gcs.of("COMMAND_ACK")[-1]["result"] == mav2.MAV_RESULT_ACCEPTED, gcs.of("STATUSTEXT")
@@ -77,6 +96,8 @@ def test_launch_commanded_over_mavlink_matches_launch_speed_topic(rig):
     _wait(gcs, ros, lambda: any(r["custom_mode"] == 2 for r in gcs.of("HEARTBEAT")), "ARMED heartbeat", timeout=60.0)
     armed = next(r for r in gcs.of("HEARTBEAT") if r["custom_mode"] == 2)
     assert armed["base_mode"] & mav2.MAV_MODE_FLAG_SAFETY_ARMED
+    active = "Fault fault.pressure_sensor: active: pressure sensor noisy"
+    _wait(gcs, ros, lambda: (mav2.MAV_SEVERITY_CRITICAL, active) in _joined_texts(gcs), repr(active))
 
     gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
     _wait(gcs, ros, lambda: len(gcs.of("COMMAND_ACK")) >= 2, "TAKEOFF ack")

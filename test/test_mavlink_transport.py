@@ -14,6 +14,7 @@ import time
 
 import mavlink_rig
 import numpy as np
+import pytest
 from conftest import free_tcp_port, free_udp_port
 from mavlink_rig import (
     COMP,
@@ -24,6 +25,7 @@ from mavlink_rig import (
     a_separation,
     acks,
     diag_values,
+    frame,
     fuzz_datagrams,
     link_with_clock,
     make_link,
@@ -33,6 +35,8 @@ from mavlink_rig import (
 )
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.mavlink import tcp
+from catapult_twin.mavlink.transport import parse_url
 from catapult_twin.model import LaunchStepper
 
 rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
@@ -134,6 +138,7 @@ def test_fuzz_and_flood_then_link_still_works(rig):
 
 
 def test_udpout_to_nobody_then_gcs_appears(rig):
+    """msg_docs url forms, udpout: sending to nobody breaks nothing; a ground station that starts later is served."""
     clock, twin, started = rig
     port = free_udp_port()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
@@ -149,6 +154,8 @@ def test_udpout_to_nobody_then_gcs_appears(rig):
 
 
 def test_tcp_refused_then_listener_appears_and_goes_away(rig):
+    """msg_docs url forms, tcp: non-blocking, reconnects; "Link health": ERROR while refused (messages dropped,
+    counted dropped_link_down), OK once connected, down again when the server leaves, up after it returns."""
     clock, twin, started = rig
     port = free_tcp_port()
     link = make_link(twin, f"tcp:127.0.0.1:{port}")
@@ -174,6 +181,7 @@ def test_tcp_refused_then_listener_appears_and_goes_away(rig):
 
 
 def test_tcpin_serves_a_gcs_and_a_second_one_after_it(rig):
+    """msg_docs url forms, tcpin: a ground station, then another after it (mavutil's tcpin never accepts a second)."""
     clock, twin, started = rig
     port = free_tcp_port()
     link = make_link(twin, f"tcpin:127.0.0.1:{port}")
@@ -187,6 +195,7 @@ def test_tcpin_serves_a_gcs_and_a_second_one_after_it(rig):
 
 
 def test_missing_serial_device_is_retried_not_fatal(rig):
+    """msg_docs url forms, serial; "Link health": a missing device is ERROR and retried, the twin goes on."""
     clock, twin, _ = rig
     link = make_link(twin, "/dev/catapult_twin_no_such_tty,57600")
     pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 2, "two failed opens")
@@ -261,3 +270,118 @@ def test_reconnect_backoff_starts_over_after_a_good_connection(rig):
         assert int(diag_values(link)["opens"]) == opens + 1, "not retried 0.25 s after a failure that followed a good connection"
     finally:
         listener.close()
+
+
+# --- msg_docs "mavlink.url forms" and "Link health", row by row ---------------------------------
+@pytest.mark.parametrize(
+    "url, kind, host, port, device, baud",
+    [
+        ("udpout:127.0.0.1:14550", "udpout", "127.0.0.1", 14550, "", 0),
+        ("udpin:0.0.0.0:14550", "udpin", "0.0.0.0", 14550, "", 0),
+        ("udp:127.0.0.1:14551", "udp", "127.0.0.1", 14551, "", 0),
+        ("tcp:localhost:5760", "tcp", "localhost", 5760, "", 0),
+        ("tcpin:127.0.0.1:5760", "tcpin", "127.0.0.1", 5760, "", 0),
+        ("/dev/ttyUSB0", "serial", "", 0, "/dev/ttyUSB0", 57600),  # msg_docs: default 57600 baud
+        ("/dev/ttyACM0,115200", "serial", "", 0, "/dev/ttyACM0", 115200),
+    ],
+)
+def test_url_forms(url, kind, host, port, device, baud):
+    e = parse_url(url)
+    assert (e.kind, e.host, e.port, e.device, e.baud) == (kind, host, port, device, baud)
+    assert e.datagram == kind.startswith("udp")
+
+
+def test_a_truncated_datagram_does_not_swallow_the_next(rig):
+    """msg_docs "Link health": every UDP datagram is parsed on its own."""
+    _, twin, _ = rig
+    port = free_udp_port()
+    link = link_with_clock(twin, f"udpin:127.0.0.1:{port}", MonoClock())
+    arm = frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0))
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        tx.sendto(arm[:12], ("127.0.0.1", port))  # a header and a little payload: the parser waits for more
+        tx.sendto(arm, ("127.0.0.1", port))
+        wait_wire(link, NodeSteps(twin.boot_ns, 0.01), [], lambda: twin.calls, "the ARM of the whole datagram")
+    finally:
+        tx.close()
+    assert twin.calls == [("arm", "mavlink")]
+
+
+def _connect(port: int) -> socket.socket:
+    s = socket.create_connection(("127.0.0.1", port), timeout=DEADLINE_S)
+    s.setblocking(False)
+    return s
+
+
+def _recv_some(s: socket.socket) -> bytes | None:
+    """Bytes waiting on ``s``: b"" once the peer closed, None when nothing is there yet."""
+    try:
+        return s.recv(65536)
+    except BlockingIOError:
+        return None
+
+
+def test_tcpin_a_newer_connection_replaces_the_older(rig):
+    """msg_docs: tcpin serves one ground station at a time, a newer connection replaces the older;
+    WARN while no ground station is connected."""
+    _, twin, _ = rig
+    port = free_tcp_port()
+    link = link_with_clock(twin, f"tcpin:127.0.0.1:{port}", MonoClock())
+    steps = NodeSteps(twin.boot_ns, 1.0)  # a heartbeat at each poll
+    link.poll(steps())
+    diag = link.diagnostics()[0]
+    assert diag.level == 1 and "waiting for a ground station" in diag.message
+    first = _connect(port)
+    second = None
+    try:
+        got = bytearray()
+        wait_wire(link, steps, [], lambda: got.extend(_recv_some(first) or b"") or len(got) > 0, "bytes at the first client")
+        assert link.diagnostics()[0].level == 0
+        second = _connect(port)
+        closed, got2 = [], bytearray()
+
+        def first_closed_second_served():
+            data = _recv_some(first)
+            if data == b"":
+                closed.append(True)
+            got2.extend(_recv_some(second) or b"")
+            return closed and got2
+
+        wait_wire(link, steps, [], first_closed_second_served, "the first client closed and the second served")
+        parsed = [m.get_type() for m in mav2.MAVLink(None).parse_buffer(bytes(got2)) or []]
+        assert "HEARTBEAT" in parsed
+    finally:
+        first.close()
+        if second is not None:
+            second.close()
+
+
+def test_tcp_send_queue_holds_whole_frames_up_to_256_kib_then_drops():
+    """msg_docs "Link health": sends never block; TCP queues up to 256 KiB of whole frames, then drops.
+    A peer that never reads: the queue stops at the cap and the reader gets exactly the frames accepted."""
+    ours, peer = socket.socketpair()
+    ours.setblocking(False)
+    peer.setblocking(False)
+    stream = tcp._Stream(ours)
+    mav = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    frames = [bytes(mav2.MAVLink_statustext_message(6, f"{i:08d}".encode() * 6, 0, 0).pack(mav)) for i in range(20_000)]
+    try:
+        accepted = [f for f in frames if stream.write(f)]
+        assert len(accepted) < len(frames), "nothing dropped: the peer's buffers took 1.2 MB"
+        assert len(stream.queue) <= 256 * 1024 < len(stream.queue) + len(frames[0]) * 2  # full up to the cap
+        received = bytearray()
+        deadline = time.monotonic() + DEADLINE_S
+        while True:  # now the peer reads: the queue drains into it
+            stream.flush()
+            data = _recv_some(peer)
+            if data:
+                received += data
+            elif not stream.queue:
+                break
+            assert time.monotonic() < deadline, "the queue did not drain"
+    finally:
+        ours.close()
+        peer.close()
+    msgs = mav2.MAVLink(None).parse_buffer(bytes(received)) or []
+    assert [m.get_type() for m in msgs] == ["STATUSTEXT"] * len(accepted)  # whole frames only, none cut
+    assert [m.text for m in msgs] == [f"{i:08d}" * 6 for i in range(len(accepted))]  # in order: the first ones
