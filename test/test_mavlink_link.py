@@ -1,218 +1,62 @@
-"""The MAVLink link plug-in against a real pymavlink ground station in another process.
+"""The MAVLink link plug-in: what it sends and what it does with what it receives.
 
-The link is driven directly, as the node drives it: a fake context (a clock we can move
-ahead, ``request`` answered by a small stand-in state machine that calls the hooks the
-way the node does), and a real ``LaunchStepper`` run producing the samples and the
-separation, so every value on the wire is physical. The ground station is
-``test/mavlink_gcs.py`` (pymavlink ``mavutil``, spawned process) on a free loopback port.
-Expected values are computed here from the stepper and the MAVLink spec, not read back
-from the link.
+The link is driven directly, as the node drives it (test/mavlink_rig.py: a fake context
+whose ``request`` is answered by a small stand-in state machine, and a real
+``LaunchStepper`` run producing the samples and the separation, so every value on the
+wire is physical). It is heard by ``test/mavlink_gcs.py`` (pymavlink ``mavutil`` in a
+spawned process) or by a raw socket decoded here. Expected values are computed here from
+the stepper, the MAVLink spec and msg_docs/mavlink.md, not read back from the link.
+Commands: test_mavlink_commands.py; peers, signing, status: test_mavlink_health.py;
+transports: test_mavlink_transport.py.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
+import dataclasses
 import math
 import random
 import socket
 import time
+from pathlib import Path
 
+import mavlink_rig
 import numpy as np
 import pytest
-from conftest import free_tcp_port, free_udp_port
-from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM, Gcs
+from conftest import free_udp_port
+from mavlink_gcs import Gcs
+from mavlink_rig import (
+    COMP,
+    DEADLINE_S,
+    SYS,
+    FakeClock,
+    FakeTwin,
+    Wire,
+    a_separation,
+    acks,
+    make_link,
+    pump,
+    start_gcs,
+    texts,
+    wait_wire,
+)
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
-from catapult_twin.model.constants import GRAVITY
 from catapult_twin.plugin_api import observers
-from catapult_twin.plugin_api.events import CommandResult
-from catapult_twin.plugin_api.observers import ObserverContext
 
-SYS, COMP = 1, 1
-DEADLINE_S = 10.0
+REPO = Path(__file__).resolve().parents[1]
+DOCS = REPO / "msg_docs" / "mavlink.md"
 
-
-class FakeClock:
-    """Node clock: wall time, plus jumps forward when a launch is simulated faster than real time."""
-
-    def __init__(self):
-        self._base = time.time_ns()
-        self._start = time.perf_counter_ns()
-        self._skip = 0
-        self._last = 0
-
-    def now(self) -> int:
-        t = self._base + (time.perf_counter_ns() - self._start) + self._skip
-        self._last = max(self._last, t)
-        return self._last
-
-    def jump_to(self, stamp_ns: int) -> None:
-        gap = stamp_ns - self.now()
-        if gap > 0:
-            self._skip += gap
-
-
-class Logger:
-    def __init__(self):
-        self.lines: list[tuple[str, str]] = []
-
-    def info(self, text):
-        self.lines.append(("info", text))
-
-    def warn(self, text):
-        self.lines.append(("warn", text))
-
-    def error(self, text):
-        self.lines.append(("error", text))
-
-
-class FakeTwin:
-    """A stand-in for the node's state machine: SAFE -arm-> CHARGING -> ARMED -release-> LAUNCHING ..."""
-
-    def __init__(self, clock: FakeClock, params: CatapultParams | None = None):
-        self.clock = clock
-        self.params = params or CatapultParams()
-        self.state = "SAFE"
-        self.link = None
-        self.calls: list[tuple[str, str]] = []
-        self.busy = False  # refuse arm "for now" (retry_later)
-        self.launches = 0
-        self.launch_speed: float | None = None
-        self.separation_stamp: int | None = None
-        self.peak_g: float | None = None
-
-    def context(self, node_name: str = "catapult") -> ObserverContext:
-        self.boot_ns = self.clock.now()
-        return ObserverContext(node_name, "/", self.boot_ns, self.clock.now, self.request, Logger())
-
-    def _to(self, state: str, reason: str = "") -> None:
-        prev, self.state = self.state, state
-        self.link.on_state(state, prev, reason, self.clock.now())
-
-    def request(self, command: str, source: str) -> CommandResult:
-        self.calls.append((command, source))
-        if command == "arm":
-            if self.busy:
-                result = CommandResult(False, "compressor busy, try again", retry_later=True)
-            elif self.state != "SAFE":
-                result = CommandResult(False, f"arm refused in {self.state}: arm is accepted only in SAFE")
-            else:
-                result = CommandResult(True, "charging")
-        elif command == "release":
-            ok = self.state == "ARMED"
-            result = CommandResult(ok, "released" if ok else f"release refused in {self.state}: release is accepted only in ARMED")
-        elif command == "abort":
-            ok = self.state in ("CHARGING", "ARMED")
-            result = CommandResult(ok, "vented" if ok else f"abort refused in {self.state}: abort is accepted only in CHARGING or ARMED")
-        else:
-            result = CommandResult(False, f"unknown command {command}")
-        self.link.on_command(command, source, result, self.clock.now())
-        if result.accepted:
-            if command == "arm":
-                self.launches += 1
-                self._to("CHARGING")
-                prediction = simulate(self.params, series=False).result
-                self.link.on_arm(self.params, prediction, self.launches, self.clock.now())
-                self._to("ARMED")
-            elif command == "release":
-                self._to("LAUNCHING")
-                self.link.on_release(self.clock.now())
-            elif command == "abort":
-                self._to("SAFE", "aborted")
-                self.link.on_launch_end("aborted", None, self.clock.now())
-        return result
-
-    def fly(self, poll_every_s: float = 0.01) -> list:
-        """The launch after release: a real LaunchStepper, hooks as the node calls them; returns the samples."""
-        assert self.state == "LAUNCHING"
-        stepper = LaunchStepper(self.params)
-        release_ns = self.clock.now()
-        samples, attached_a = [], []
-        next_poll = 0.0
-        while not stepper.settled and stepper.t < self.params.solver.t_max:
-            sample = stepper.step()
-            samples.append(sample)
-            stamp = release_ns + round(sample.t * 1e9)
-            if sample.attached:
-                attached_a.append(sample.d.a)
-            self.link.on_sample(sample, stamp)
-            if stepper.separation is not None and self.launch_speed is None:
-                sep = stepper.separation
-                self.launch_speed = sep.v
-                self.separation_stamp = release_ns + round(sep.t * 1e9)
-                self.peak_g = max(attached_a) / GRAVITY
-                self.link.on_separation(sep, self.peak_g, self.separation_stamp)
-                self._to_at("BRAKING", stamp)
-            if sample.t >= next_poll:
-                self.clock.jump_to(stamp)
-                self.link.poll(stamp)
-                next_poll += poll_every_s
-        self.clock.jump_to(release_ns + round(stepper.t * 1e9))
-        self.link.on_settled(stepper.result(), self.clock.now())
-        self._to("LAUNCHED")
-        self.link.on_launch_end("settled", stepper.result(), self.clock.now())
-        self.release_ns = release_ns
-        return samples
-
-    def _to_at(self, state: str, stamp: int) -> None:
-        prev, self.state = self.state, state
-        self.link.on_state(state, prev, "", stamp)
-
-
-def make_link(twin: FakeTwin, url: str, **values):
-    vals = {"mavlink.url": url, **values}
-    link = mavlink_link.create(vals, twin.context())
-    twin.link = link
-    return link
-
-
-def pump(link, clock: FakeClock, gcs: Gcs | None, until, what: str, timeout: float = DEADLINE_S) -> None:
-    """Poll the link (~200 Hz) and drain the GCS until ``until()`` holds, or fail naming ``what``."""
-    deadline = time.monotonic() + timeout
-    while True:
-        link.poll(clock.now())
-        if gcs is not None:
-            gcs.drain()
-        if until():
-            return
-        if time.monotonic() > deadline:
-            diag = link.diagnostics()[0]
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}; link: {diag.message} {diag.values}")
-        time.sleep(0.005)
-
-
-def acks(gcs: Gcs, command: int) -> list[int]:
-    return [r["result"] for r in gcs.of("COMMAND_ACK") if r["command"] == command]
-
-
-def texts(gcs: Gcs) -> list[tuple[int, str]]:
-    return [(r["severity"], r["text"]) for r in gcs.of("STATUSTEXT")]
-
-
-@pytest.fixture
-def rig():
-    """(clock, twin, started GCS processes list) with cleanup."""
-    clock = FakeClock()
-    twin = FakeTwin(clock)
-    started: list[Gcs] = []
-    yield clock, twin, started
-    if twin.link is not None:
-        twin.link.close()
-    for g in started:
-        g.stop()
-
-
-def start_gcs(started: list, url: str, **kw) -> Gcs:
-    g = Gcs(url, **kw)
-    started.append(g)
-    return g
+rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
 
 
 # --- plug-in contract -----------------------------------------------------------------------
+
+
 def test_plugin_is_registered_with_its_parameters():
+    """msg_docs "Parameters": the plug-in is loaded by the node, with its documented defaults."""
     assert "catapult_twin.mavlink.link" in observers.PLUGINS
     specs = {s.name: s for s in mavlink_link.PARAMETERS}
     assert specs["mavlink.enabled"].default is True
@@ -235,6 +79,7 @@ def test_plugin_is_registered_with_its_parameters():
     ],
 )
 def test_bad_parameters_are_named(values, fragment):
+    """msg_docs "Parameters": a malformed URL, an id out of range, an unreadable key file stop the start, naming the value."""
     clock = FakeClock()
     twin = FakeTwin(clock)
     with pytest.raises(ValueError, match=None) as err:
@@ -243,6 +88,7 @@ def test_bad_parameters_are_named(values, fragment):
 
 
 def test_disabled_opens_nothing():
+    """msg_docs: `mavlink.enabled` off = no socket, a diagnostics entry says "disabled"."""
     twin = FakeTwin(FakeClock())
     link = mavlink_link.create({"mavlink.enabled": False}, twin.context())
     assert not isinstance(link, mavlink_link.MavlinkLink)
@@ -250,27 +96,54 @@ def test_disabled_opens_nothing():
 
 
 # --- telemetry --------------------------------------------------------------------------------
+
+
 def test_heartbeat_rate_and_content(rig):
-    clock, twin, started = rig
+    """msg_docs "Messages sent": HEARTBEAT and EXTENDED_SYS_STATE 1 Hz on the node clock, the idle VFR_HUD with them.
+
+    Judged by counts on node-clock stamps chosen here (polls 1-30 ms apart, at random), not by
+    arrival times, so a host freeze cannot break it: one message each at the first poll, then one
+    at the first poll of each further second of the node clock. A marker sent last tells when
+    everything before it has arrived (one socket to one socket on loopback keeps the order).
+    """
+    _, twin, started = rig
     port = free_udp_port()
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
     gcs.wait_ready()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 4, "4 heartbeats")
+    rng = random.Random(5)
+    stamps = [twin.boot_ns]
+    while stamps[-1] < twin.boot_ns + 20_500_000_000:  # 21 heartbeats: a period 5 % off gives 20 or 22
+        stamps.append(stamps[-1] + rng.randint(1, 30) * 1_000_000)
+    for stamp in stamps:
+        link.poll(stamp)
+    link.statustext(mav2.MAV_SEVERITY_INFO, "marker")
+    drain_until(gcs, lambda: any(r["text"] == "marker" for r in gcs.of("STATUSTEXT")), "the marker after the heartbeats")
+    want = (stamps[-1] - stamps[0]) // 1_000_000_000 + 1  # at 0, 1, 2, ... 20 s
     hb = gcs.of("HEARTBEAT")
-    intervals = np.diff([r["_t_ns"] for r in hb]) * 1e-9
-    assert np.all(np.abs(intervals - 1.0) < 0.15), f"heartbeat intervals {intervals} s, want 1 s"
+    assert len(hb) == want, f"{len(hb)} heartbeats over {(stamps[-1] - stamps[0]) * 1e-9:.3f} s of node clock, want {want}"
+    assert len(gcs.of("EXTENDED_SYS_STATE")) == want and len(gcs.of("VFR_HUD")) == want
     h = hb[-1]
     assert h["_src"] == (SYS, COMP)
     assert h["type"] == "HEARTBEAT" and h["autopilot"] == mav2.MAV_AUTOPILOT_GENERIC
     assert h["mavlink_version"] == 3
-    assert h["base_mode"] & mav2.MAV_MODE_FLAG_SAFETY_ARMED == 0
-    assert h["system_status"] == mav2.MAV_STATE_STANDBY
-    # The MAV_TYPE field is shadowed by the record's "type" key in to_dict(): check it through the dialect.
-    ess = gcs.of("EXTENDED_SYS_STATE")
-    assert len(ess) >= 3 and all(r["landed_state"] == mav2.MAV_LANDED_STATE_ON_GROUND for r in ess)
+    assert h["base_mode"] == mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # SAFE: custom mode, not armed
+    assert h["custom_mode"] == 0 and h["system_status"] == mav2.MAV_STATE_STANDBY
+    # The MAV_TYPE field is shadowed by the record's "type" key in to_dict(): see test_heartbeat_type_is_fixed_wing.
+    assert all(r["landed_state"] == mav2.MAV_LANDED_STATE_ON_GROUND and r["vtol_state"] == 0 for r in gcs.of("EXTENDED_SYS_STATE"))
+    # msg_docs: VFR_HUD "1 Hz otherwise"; 0 before release, heading 0.
+    assert all(r["throttle"] == 0 and r["groundspeed"] == 0.0 and r["heading"] == 0 for r in gcs.of("VFR_HUD"))
     diag = link.diagnostics()[0]
-    assert diag.values["signing"] == "off" and int(diag.values["sent"]) >= 8
+    assert diag.values["signing"] == "off" and int(diag.values["sent"]) == 3 * want + 1
+
+
+def drain_until(gcs: Gcs, until, what: str, timeout: float = DEADLINE_S) -> None:
+    """Drain the GCS (the link is not polled) until ``until()``, or fail naming ``what``."""
+    deadline = time.monotonic() + timeout
+    while not until():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        gcs.drain(wait=0.02)
 
 
 def test_heartbeat_type_is_fixed_wing(rig):
@@ -321,6 +194,10 @@ def test_full_launch_over_mavlink(rig):
     assert 10.0 < twin.launch_speed < 30.0  # a physical launch: the values on the wire come from the model
     want = f"Launch: takeoff at {twin.launch_speed:.2f} m/s, peak {twin.peak_g:.1f} g"
     assert (mav2.MAV_SEVERITY_NOTICE, want) in texts(gcs) and len(want) <= 50
+    # msg_docs STATUSTEXT "arm accepted (the prediction)": INFO, from an offline run of its own here.
+    predicted = simulate(twin.params, series=False).result
+    want = f"Launch 1: predicted {predicted.launch_speed:.2f} m/s, {predicted.peak_launch_accel_g:.1f} g"
+    assert (mav2.MAV_SEVERITY_INFO, want) in texts(gcs), texts(gcs)
 
     # Landed state: ON_GROUND, then TAKEOFF, then IN_AIR, in that order and never back.
     seq = [r["landed_state"] for r in gcs.of("EXTENDED_SYS_STATE")]
@@ -336,7 +213,9 @@ def test_full_launch_over_mavlink(rig):
     settle_ns = twin.release_ns + round(samples[-1].t * 1e9)
     huds = [r for r in gcs.of("VFR_HUD") if r["groundspeed"] > 0.0 or r["throttle"] > 0]
     assert len(huds) >= 20.0 * (settle_ns - twin.release_ns) * 1e-9 - 1
-    speeds = {round(float(np.float32(s.d.v)), 4) for s in samples if s.attached}
+    # The first, sent at release with the LAUNCHING heartbeat: at rest, T(0) = T0 (issue 14 #8).
+    assert (huds[0]["groundspeed"], huds[0]["airspeed"], huds[0]["throttle"], huds[0]["alt"]) == (0.0, 0.0, 100, 0.0)
+    speeds = {0.0} | {round(float(np.float32(s.d.v)), 4) for s in samples if s.attached}
     attached = [r for r in huds if r["groundspeed"] < twin.launch_speed - 1e-3]
     assert attached and all(round(r["groundspeed"], 4) in speeds and r["airspeed"] == r["groundspeed"] for r in attached)
     # Throttle = 100 T(v) / T0 with spec §6's propeller: T(v) = T0 max(0, 1 - v / (J0 f D)).
@@ -344,364 +223,8 @@ def test_full_launch_over_mavlink(rig):
     for r in attached:
         want_thr = 100.0 * max(0.0, 1.0 - r["groundspeed"] / p.zero_thrust_speed)
         assert abs(r["throttle"] - want_thr) <= 0.51 + 1e-3
+    assert all(r["heading"] == 0 for r in huds)  # the twin has no geography
     assert attached[0]["throttle"] >= 90  # full static thrust at release
-
-
-def test_arm_abort_takeoff_acks_in_each_state(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
-    ARM, TKO = mav2.MAV_CMD_COMPONENT_ARM_DISARM, mav2.MAV_CMD_NAV_TAKEOFF
-
-    def send(cmd, p1=0.0, target=SYS):
-        n = len(gcs.of("COMMAND_ACK"))
-        gcs.command_long(target, COMP, cmd, p1)
-        pump(link, clock, gcs, lambda: len(gcs.of("COMMAND_ACK")) > n, f"ack of {cmd}")
-        ack = gcs.of("COMMAND_ACK")[-1]
-        assert ack["command"] == cmd and ack["target_system"] == GCS_SYSTEM and ack["target_component"] == GCS_COMPONENT
-        return ack["result"]
-
-    assert send(TKO) == mav2.MAV_RESULT_DENIED  # release from SAFE
-    pump(link, clock, gcs, lambda: any("Release refused" in t for _, t in texts(gcs)), "refusal text")
-    sev, text = next((s, t) for s, t in texts(gcs) if "Release refused" in t)
-    assert sev <= mav2.MAV_SEVERITY_WARNING and "SAFE" in text  # the reason travels
-    assert send(ARM, 0.0) == mav2.MAV_RESULT_DENIED  # abort from SAFE
-    twin.busy = True
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_TEMPORARILY_REJECTED
-    twin.busy = False
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_ACCEPTED
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_DENIED  # arm when armed
-    assert send(ARM, 0.0) == mav2.MAV_RESULT_ACCEPTED  # abort from ARMED
-    assert twin.state == "SAFE"
-    assert send(ARM, 0.5) == mav2.MAV_RESULT_DENIED  # param1 neither 0 nor 1: refused by the link itself
-    assert send(mav2.MAV_CMD_DO_SET_MODE, 1.0) == mav2.MAV_RESULT_UNSUPPORTED
-    assert twin.calls == [("release", "mavlink"), ("abort", "mavlink"), ("arm", "mavlink"), ("arm", "mavlink"), ("arm", "mavlink"), ("abort", "mavlink")]
-
-    # Another system's command: ignored (no ack, no request); the next command to us is answered.
-    n_acks, n_calls = len(gcs.of("COMMAND_ACK")), len(twin.calls)
-    gcs.command_long(SYS + 41, COMP, ARM, 1.0)
-    assert send(TKO) == mav2.MAV_RESULT_DENIED
-    assert len(gcs.of("COMMAND_ACK")) == n_acks + 1 and twin.calls[n_calls:] == [("release", "mavlink")]
-    assert link.diagnostics()[0].values["commands_other_target"] == "1"
-
-    # A retransmission (confirmation 1) of an answered command is re-acked, not executed twice.
-    assert send(ARM, 1.0) == mav2.MAV_RESULT_ACCEPTED
-    calls = len(twin.calls)
-    n = len(gcs.of("COMMAND_ACK"))
-    gcs.command_long(SYS, COMP, ARM, 1.0, confirmation=1)
-    pump(link, clock, gcs, lambda: len(gcs.of("COMMAND_ACK")) > n, "re-ack")
-    assert gcs.of("COMMAND_ACK")[-1]["result"] == mav2.MAV_RESULT_ACCEPTED and len(twin.calls) == calls
-
-    # Each STATUSTEXT for a command is sent once (the link dedups its own request's on_command echo).
-    arm_texts = [t for _, t in texts(gcs) if t.startswith("Arm")]
-    assert arm_texts.count("Arm: charging") == 2
-
-
-def test_fault_and_long_reason_statustext(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    reason = "receiver overpressure: 3.21 MPa gauge above the rated 3.00 MPa; vented to SAFE, check the regulator"
-    link.on_fault("overpressure", reason, clock.now())
-    want = f"Fault overpressure: {reason}"
-    n_chunks = math.ceil(len(want) / 50)
-    pump(link, clock, gcs, lambda: len(gcs.of("STATUSTEXT")) >= n_chunks, "fault STATUSTEXT chunks")
-    chunks = gcs.of("STATUSTEXT")
-    assert all(c["severity"] <= mav2.MAV_SEVERITY_WARNING for c in chunks)
-    assert len({c["id"] for c in chunks}) == 1 and chunks[0]["id"] != 0
-    assert [c["chunk_seq"] for c in chunks] == list(range(n_chunks))
-    assert "".join(c["text"] for c in chunks) == want
-
-
-def test_ground_station_setup_as_qgroundcontrol_asks(rig):
-    """AUTOPILOT_VERSION on request, one read-only parameter, empty mission lists: QGC's connect sequence completes."""
-    clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
-    gcs.send("param_request_list", SYS, COMP)
-    gcs.send("param_set", SYS, COMP, b"SYSID_THISMAV", 7.0, mav2.MAV_PARAM_TYPE_REAL32)
-    gcs.send("param_request_read", SYS, COMP, b"NO_SUCH_PARAM", -1)
-    gcs.send("mission_request_list", SYS, COMP, mav2.MAV_MISSION_TYPE_FENCE)
-    pump(link, clock, gcs, lambda: gcs.of("AUTOPILOT_VERSION") and len(gcs.of("PARAM_VALUE")) >= 2 and gcs.of("MISSION_COUNT"), "set-up answers")
-    assert acks(gcs, mav2.MAV_CMD_REQUEST_MESSAGE) == [mav2.MAV_RESULT_ACCEPTED]
-    assert gcs.of("AUTOPILOT_VERSION")[0]["capabilities"] & mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    pv = gcs.of("PARAM_VALUE")
-    assert all(r["param_id"] == "SYSID_THISMAV" and r["param_value"] == float(SYS) and r["param_count"] == 1 for r in pv)
-    mc = gcs.of("MISSION_COUNT")[0]
-    assert mc["count"] == 0 and mc["mission_type"] == mav2.MAV_MISSION_TYPE_FENCE and mc["target_system"] == GCS_SYSTEM
-    assert twin.calls == []  # none of this touches the state machine
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 2, "one more heartbeat")
-    assert len(gcs.of("PARAM_VALUE")) == 2  # the unknown parameter got no answer
-
-
-def test_command_flood_is_rate_limited(rig):
-    """A datagram of 20 ARM commands: at most COMMANDS_PER_POLL reach the state machine, the rest are told 'not now'."""
-    clock, twin, _ = rig
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}")
-    frames = b"".join(
-        _frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0))
-        for _ in range(20)
-    )
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    tx.bind(("127.0.0.1", 0))
-    tx.settimeout(0.05)
-    results = []
-    try:
-        tx.sendto(frames, ("127.0.0.1", port))
-        parser = mav2.MAVLink(None)
-        deadline = time.monotonic() + DEADLINE_S
-        while len(results) < 20 and time.monotonic() < deadline:
-            link.poll(clock.now())
-            try:
-                data = tx.recv(65536)
-            except TimeoutError:
-                continue
-            for m in parser.parse_buffer(data) or []:
-                if m.get_type() == "COMMAND_ACK":
-                    results.append(m.result)
-    finally:
-        tx.close()
-    assert len(twin.calls) == 4  # COMMANDS_PER_POLL: the first arms, the next three are refused by the twin
-    assert results[0] == mav2.MAV_RESULT_ACCEPTED
-    assert results[1:4] == [mav2.MAV_RESULT_DENIED] * 3
-    assert results[4:] == [mav2.MAV_RESULT_TEMPORARILY_REJECTED] * 16
-    assert link.diagnostics()[0].values["commands_rate_limited"] == "16"
-
-
-# --- signing -----------------------------------------------------------------------------------
-def _frame(msg, key: bytes | None = None, timestamp: int | None = None, src=(GCS_SYSTEM, GCS_COMPONENT)) -> bytes:
-    """Pack a message here (not through the link) as a GCS would, signed with ``key`` if given."""
-    m = mav2.MAVLink(io.BytesIO(), srcSystem=src[0], srcComponent=src[1])
-    if key is not None:
-        m.signing.secret_key = key
-        m.signing.sign_outgoing = True
-        m.signing.timestamp = timestamp if timestamp is not None else mavlink_link.signing_timestamp_now()
-    return bytes(msg.pack(m))
-
-
-def test_signing_both_ways(rig, tmp_path):
-    clock, twin, started = rig
-    keyfile = tmp_path / "mavlink.key"
-    keyfile.write_text("catapult twin test passphrase\n")
-    key = hashlib.sha256(b"catapult twin test passphrase").digest()  # MAVProxy's passphrase -> key
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}", **{"mavlink.signing_key_file": str(keyfile)})
-    gcs = start_gcs(started, f"udpout:127.0.0.1:{port}", key=key)  # rejects unsigned input itself
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 2, "signed heartbeats at the keyed GCS")
-    assert all(r["_signed"] for r in gcs.records)
-    diag = link.diagnostics()[0]
-    assert diag.values["signing"] == "on"
-    assert "passphrase" not in str(diag) and key.hex() not in str(diag)  # the secret never shows
-
-    # A good signed command is taken.
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "signed ARM ack")
-    assert acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM) == [mav2.MAV_RESULT_ACCEPTED] and twin.calls == [("arm", "mavlink")]
-
-    # Unsigned and wrongly signed commands are dropped and counted. The forged one carries a
-    # far-future timestamp from the real GCS's ids: it must not lock the real GCS out.
-    abort = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0.0, 0, 0, 0, 0, 0, 0)
-    wrong = hashlib.sha256(b"not the passphrase").digest()
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        tx.sendto(_frame(abort), ("127.0.0.1", port))
-        tx.sendto(_frame(abort, wrong, timestamp=mavlink_link.signing_timestamp_now() + 10**12), ("127.0.0.1", port))
-        pump(
-            link,
-            clock,
-            gcs,
-            lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1"
-            and link.diagnostics()[0].values["signing_rejected_unsigned"] == "1",
-            "rejection counters",
-        )
-    finally:
-        tx.close()
-    assert twin.calls == [("arm", "mavlink")] and twin.state == "ARMED"
-    assert link.diagnostics()[0].level >= 1
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
-    pump(link, clock, gcs, lambda: len(acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM)) == 2, "signed abort ack after the forgery")
-    assert acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM)[-1] == mav2.MAV_RESULT_ACCEPTED and twin.state == "SAFE"
-
-
-def test_replayed_signed_frame_is_rejected(rig, tmp_path):
-    clock, twin, _ = rig
-    keyfile = tmp_path / "k"
-    keyfile.write_text("replay")
-    key = hashlib.sha256(b"replay").digest()
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}", **{"mavlink.signing_key_file": str(keyfile)})
-    frame = _frame(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0), key)
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        tx.sendto(frame, ("127.0.0.1", port))
-        pump(link, clock, None, lambda: twin.calls, "first (genuine) frame")
-        tx.sendto(frame, ("127.0.0.1", port))
-        pump(link, clock, None, lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1", "replay rejected")
-    finally:
-        tx.close()
-    assert twin.calls == [("arm", "mavlink")]
-
-
-# --- robustness ------------------------------------------------------------------------------
-def _fuzz_datagrams(seed: int, n: int) -> list[bytes]:
-    """Random bytes, truncated and bit-flipped real frames, MAVLink 1 frames, bogus lengths."""
-    rng = random.Random(seed)
-    m = mav2.MAVLink(io.BytesIO(), srcSystem=GCS_SYSTEM, srcComponent=GCS_COMPONENT)
-    templates = [
-        bytes(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0).pack(m)),
-        bytes(mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 0).pack(m)),
-        bytes(mav2.MAVLink_heartbeat_message(mav2.MAV_TYPE_GCS, 8, 0, 0, 0, 3).pack(m)),
-        bytes(mav2.MAVLink_statustext_message(6, b"x" * 50, 0, 0).pack(m)),
-    ]
-    out = []
-    for _ in range(n):
-        kind = rng.randrange(6)
-        if kind == 0:
-            out.append(rng.randbytes(rng.randrange(1, 300)))
-        elif kind == 1:  # truncated real frame
-            f = rng.choice(templates)
-            out.append(f[: rng.randrange(1, len(f))])
-        elif kind == 2:  # one byte flipped (CRC must catch it)
-            f = bytearray(rng.choice(templates))
-            i = rng.randrange(len(f))
-            f[i] ^= 1 << rng.randrange(8)
-            out.append(bytes(f))
-        elif kind == 3:  # a start marker with a bogus length, then junk
-            out.append(bytes([0xFD, rng.randrange(256), rng.randrange(256)]) + rng.randbytes(rng.randrange(0, 40)))
-        elif kind == 4:  # MAVLink 1 marker and junk
-            out.append(bytes([0xFE]) + rng.randbytes(rng.randrange(0, 300)))
-        else:  # garbage glued in front of a truncated frame
-            f = rng.choice(templates)
-            out.append(rng.randbytes(rng.randrange(1, 20)) + f[: rng.randrange(1, len(f))])
-    return out
-
-
-def test_fuzz_and_flood_then_link_still_works(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    link = make_link(twin, f"udpin:127.0.0.1:{port}")
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
-    worst = 0.0
-    try:
-        for batch in range(20):
-            for d in _fuzz_datagrams(seed=batch, n=100):
-                tx.sendto(d, ("127.0.0.1", port))
-            t0 = time.perf_counter()
-            link.poll(clock.now())
-            worst = max(worst, time.perf_counter() - t0)
-        # A flood: far more datagrams than one poll may read.
-        junk = random.Random(99).randbytes(200)
-        for _ in range(20000):
-            try:
-                tx.sendto(junk, ("127.0.0.1", port))
-            except BlockingIOError:
-                break
-        for _ in range(5):
-            t0 = time.perf_counter()
-            link.poll(clock.now())
-            worst = max(worst, time.perf_counter() - t0)
-    finally:
-        tx.close()
-    diag = link.diagnostics()[0].values
-    assert int(diag["bad_data"]) > 100 and int(diag["read_budget_exhausted"]) >= 1
-    assert diag["hook_errors"] == "0"
-    assert worst < 0.5, f"a poll() under a flood took {worst * 1e3:.0f} ms"  # budget 2 ms; generous for a loaded 2-core box
-    assert all(call[1] == "mavlink" for call in twin.calls)
-    twin.calls.clear()
-    twin.state = "SAFE"
-    # Drain what is left of the flood, then a real GCS launches as if nothing happened.
-    pump(link, clock, None, lambda: link._transport.read() is None, "flood drained")
-    gcs = start_gcs(started, f"udpout:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat after the fuzz")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack after the fuzz")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack after the fuzz")
-    twin.fly()
-    pump(link, clock, gcs, lambda: gcs.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD after the fuzz")
-    assert np.float32(gcs.of("NAMED_VALUE_FLOAT")[0]["value"]) == np.float32(twin.launch_speed)
-
-
-def test_udpout_to_nobody_then_gcs_appears(rig):
-    clock, twin, started = rig
-    port = free_udp_port()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    deadline = time.monotonic() + 0.3
-    while time.monotonic() < deadline:  # sending into a closed port: ICMP unreachable, nothing breaks
-        link.poll(clock.now())
-        link.on_fault("test", "nobody listens", clock.now())
-        time.sleep(0.01)
-    assert link.diagnostics()[0].values["hook_errors"] == "0"
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat once the GCS listens")
-
-
-def test_tcp_refused_then_listener_appears_and_goes_away(rig):
-    clock, twin, started = rig
-    port = free_tcp_port()
-    link = make_link(twin, f"tcp:127.0.0.1:{port}")
-    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 3, "three refused connects")
-    diag = link.diagnostics()[0]
-    assert diag.level == 2 and "refused" in diag.message.lower() and diag.values["link_up"] == "false"
-    link.on_separation(LaunchStepper(twin.params).separation or _sep(), 5.0, clock.now())  # sending while down: dropped, no error
-    assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
-
-    gcs = start_gcs(started, f"tcpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat over TCP once the listener is up", timeout=15.0)
-    assert link.diagnostics()[0].level == 0 and link.diagnostics()[0].values["link_up"] == "true"
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack over TCP")
-
-    gcs.stop()
-    pump(link, clock, None, lambda: link.diagnostics()[0].values["link_up"] == "false", "link down after the GCS left")
-    gcs2 = start_gcs(started, f"tcpin:127.0.0.1:{port}")
-    gcs2.wait_ready()
-    pump(link, clock, gcs2, lambda: gcs2.of("HEARTBEAT"), "heartbeat after reconnect", timeout=15.0)
-    assert int(link.diagnostics()[0].values["opens"]) >= 2
-
-
-def test_tcpin_serves_a_gcs_and_a_second_one_after_it(rig):
-    clock, twin, started = rig
-    port = free_tcp_port()
-    link = make_link(twin, f"tcpin:127.0.0.1:{port}")
-    for i in range(2):
-        gcs = start_gcs(started, f"tcp:127.0.0.1:{port}")
-        gcs.wait_ready()
-        pump(link, clock, gcs, lambda g=gcs: g.of("HEARTBEAT"), f"heartbeat to TCP client {i}")
-        gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
-        pump(link, clock, gcs, lambda g=gcs: acks(g, mav2.MAV_CMD_NAV_TAKEOFF), f"ack to TCP client {i}")
-        gcs.stop()
-
-
-def _sep():
-    from catapult_twin.model import Separation
-
-    return Separation(t=0.4, s=3.0, v=17.5, p=5e5)
-
-
-def test_missing_serial_device_is_retried_not_fatal(rig):
-    clock, twin, _ = rig
-    link = make_link(twin, "/dev/catapult_twin_no_such_tty,57600")
-    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 2, "two failed opens")
-    diag = link.diagnostics()[0]
-    assert diag.level == 2 and diag.values["link_up"] == "false" and diag.values["hook_errors"] == "0"
-    link.on_fault("test", "while the radio is missing", clock.now())  # sending while down: dropped, counted
-    assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
 
 
 def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
@@ -736,3 +259,261 @@ def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
     speeds = [h.groundspeed for h in huds]
     assert np.float32(sample.d.v) not in speeds
     assert speeds[-1] == np.float32(stepper.separation.v)  # the UAV's speed once it is known
+
+
+def _udpout_to(wire: Wire, twin: FakeTwin, **values):
+    return make_link(twin, f"udpout:127.0.0.1:{wire.port}", **values)
+
+
+@pytest.mark.parametrize("thrust_ratio, want_throttle", [(0.2, 100), (0.0, 0)])
+def test_release_hud_has_full_throttle_with_the_launching_heartbeat(rig, thrust_ratio, want_throttle):
+    """Issue 14 #8. msg_docs VFR_HUD: throttle = 100 T(v)/T0, "100 at release"; 0 "with thrust off".
+
+    Spec §6: T(v) = T0 max(0, 1 - v/(J0 f D)), so at release (v = 0) T = T0 whenever T0 > 0.
+    """
+    clock, twin, _ = rig
+    base = CatapultParams()
+    twin.params = dataclasses.replace(base, uav=dataclasses.replace(base.uav, static_thrust_ratio=thrust_ratio))
+    assert (twin.params.static_thrust > 0) == (want_throttle == 100)
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        link.poll(clock.now())  # one HUD on the ground first
+        assert twin.request("arm", "mavlink").accepted and twin.request("release", "mavlink").accepted
+        wait_wire(link, clock.now, [wire], lambda: _after_launching(wire.msgs, "VFR_HUD"), "the VFR_HUD after the LAUNCHING heartbeat")
+    finally:
+        wire.close()
+    hud = _after_launching(wire.msgs, "VFR_HUD")[0]
+    assert hud.throttle == want_throttle and hud.airspeed == 0.0 and hud.groundspeed == 0.0 and hud.alt == 0.0 and hud.climb == 0.0
+    # Before release (the 1 Hz HUD on the ground): throttle 0 (msg_docs: "0 before release").
+    before = wire.msgs[: wire.msgs.index(_after_launching(wire.msgs, "HEARTBEAT")[0])]
+    assert [m.throttle for m in before if m.get_type() == "VFR_HUD"] and all(m.throttle == 0 for m in before if m.get_type() == "VFR_HUD")
+
+
+def _after_launching(msgs: list, mtype: str) -> list:
+    """The ``mtype`` messages from the first HEARTBEAT with custom_mode LAUNCHING (3, msg_docs) on."""
+    start = next((i for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT" and m.custom_mode == 3), None)
+    return [] if start is None else [m for m in msgs[start:] if m.get_type() == mtype]
+
+
+def test_time_boot_ms_wraps_at_2_pow_32(rig):
+    """msg_docs "Messages sent": time_boot_ms = ms of the node clock since start, wrapping at 2^32."""
+    clock, twin, _ = rig
+    wire = Wire()
+    try:
+        boot = 1_000_000_000_000  # any start; the separation comes ~49.7 days after it
+        link = twin.link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{wire.port}"}, twin.context(boot_ns=boot))
+        elapsed_ms = 2**32 + 1234
+        stamp = boot + elapsed_ms * 1_000_000 + 999_999  # the fraction of a ms is cut, not rounded
+        link.on_separation(a_separation(), 5.0, stamp)
+        wait_wire(link, clock.now, [wire], lambda: wire.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD")
+    finally:
+        wire.close()
+    assert wire.of("NAMED_VALUE_FLOAT")[0].time_boot_ms == elapsed_ms % 2**32 == 1234
+
+
+def test_heartbeat_poweroff_at_shutdown(rig):
+    """msg_docs HEARTBEAT: "one with system_status = MAV_STATE_POWEROFF at shutdown", the last frame sent."""
+    clock, twin, _ = rig
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        assert twin.request("arm", "mavlink").accepted  # ARMED: mode and armed flag stay as they are
+        link.poll(clock.now())
+        link.close()
+        twin.link = None
+        deadline = time.monotonic() + DEADLINE_S
+        while not any(m.get_type() == "HEARTBEAT" and m.system_status == 7 for m in wire.msgs) and time.monotonic() < deadline:
+            wire.drain()
+            time.sleep(0.005)
+    finally:
+        wire.close()
+    last = wire.msgs[-1]
+    assert last.get_type() == "HEARTBEAT" and last.system_status == 7, wire.msgs[-3:]  # MAV_STATE_POWEROFF = 7 (common.xml)
+    assert last.custom_mode == 2 and last.base_mode & 128  # ARMED (msg_docs custom_mode table), MAV_MODE_FLAG_SAFETY_ARMED
+    assert [m.system_status for m in wire.of("HEARTBEAT")].count(7) == 1
+
+
+def _doc_mode_table() -> dict[str, tuple[int, str, str]]:
+    """msg_docs/mavlink.md's mode table: state -> (custom_mode, MAVProxy's name, QGroundControl's name)."""
+    text = DOCS.read_text()
+    section = text[text.index("### Mode names in ground stations") :]
+    rows = {}
+    for line in section.splitlines()[1:]:
+        if line.startswith("#"):
+            break
+        cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[1].isdigit():
+            rows[cells[0]] = (int(cells[1]), cells[2], cells[3])
+    return rows
+
+
+def test_mode_names_in_mavproxy_and_qgroundcontrol_as_documented(rig):
+    """Issue 14 #12. msg_docs "Mode names in ground stations": what each twin state shows as, computed the ground stations' way.
+
+    MAVProxy names modes with pymavlink's ``mode_string_v10`` (a fixed-wing custom_mode is read as
+    an ArduPlane mode); QGroundControl's generic firmware plug-in (``FirmwarePlugin::flightMode``)
+    shows a custom mode as ``Custom:0x<hex>``. Each HEARTBEAT is the link's own, off the wire.
+    """
+    clock, twin, _ = rig
+    table = _doc_mode_table()
+    states = ["SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "FAULT"]
+    assert set(table) == {*states, "any other"}, table
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        for state in [*states, "NO_SUCH_STATE"]:
+            link.on_state(state, "SAFE", "", clock.now())
+        wait_wire(link, clock.now, [wire], lambda: len(wire.of("HEARTBEAT")) >= len(states) + 1, "a heartbeat per state")
+    finally:
+        wire.close()
+    by_state = dict(zip([*states, "any other"], wire.of("HEARTBEAT")[: len(states) + 1], strict=True))
+    for state, hb in by_state.items():
+        custom_mode, mavproxy, qgc = table[state]
+        assert hb.custom_mode == custom_mode, state
+        assert mavutil.mode_string_v10(hb) == mavproxy, (state, mavutil.mode_string_v10(hb))
+        assert hb.base_mode & mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and f"Custom:0x{hb.custom_mode:x}" == qgc, state
+
+
+def test_fault_and_long_reason_statustext(rig):
+    clock, twin, started = rig
+    port = free_udp_port()
+    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    reason = "receiver overpressure: 3.21 MPa gauge above the rated 3.00 MPa; vented to SAFE, check the regulator"
+    link.on_fault("overpressure", reason, clock.now())
+    want = f"Fault overpressure: {reason}"
+    n_chunks = math.ceil(len(want) / 50)
+    pump(link, clock, gcs, lambda: len(gcs.of("STATUSTEXT")) >= n_chunks, "fault STATUSTEXT chunks")
+    chunks = gcs.of("STATUSTEXT")
+    assert all(c["severity"] == mav2.MAV_SEVERITY_CRITICAL for c in chunks)  # msg_docs: a fault is CRITICAL (2)
+    assert len({c["id"] for c in chunks}) == 1 and chunks[0]["id"] != 0
+    assert [c["chunk_seq"] for c in chunks] == list(range(n_chunks))
+    assert "".join(c["text"] for c in chunks) == want
+
+
+def drain_wire(wire: Wire, until, what: str, timeout: float = DEADLINE_S) -> None:
+    """Drain ``wire`` (the link is not polled: what arrives was sent at once) until ``until()``."""
+    deadline = time.monotonic() + timeout
+    while not until():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}; got {[m.get_type() for m in wire.msgs]}")
+        wire.drain()
+        time.sleep(0.002)
+
+
+def test_heartbeat_and_landed_state_at_once_on_every_state_change(rig):
+    """msg_docs HEARTBEAT "plus one at once on every state change", its armed flag and system_status per state;
+    EXTENDED_SYS_STATE "at once on every change": TAKEOFF from release, IN_AIR from separation, ON_GROUND again
+    from SAFE/CHARGING/ARMED. No poll runs: all of it must go out from the hook itself."""
+    _, twin, _ = rig
+    armed = {"ARMED", "LAUNCHING", "BRAKING", "LAUNCHED"}
+    status = {"SAFE": 3, "CHARGING": 3, "ARMED": 3, "LAUNCHING": 4, "BRAKING": 4, "LAUNCHED": 4, "FAULT": 5}  # STANDBY, ACTIVE, CRITICAL
+    custom = {"SAFE": 0, "CHARGING": 1, "ARMED": 2, "LAUNCHING": 3, "BRAKING": 4, "LAUNCHED": 5, "FAULT": 6}
+    sequence = ["CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "SAFE", "FAULT"]
+    want = []
+    landed = 1  # ON_GROUND at start
+    for state in sequence:
+        new = {"LAUNCHING": 3, "BRAKING": 2, "LAUNCHED": 2, "SAFE": 1, "CHARGING": 1, "ARMED": 1}.get(state, landed)
+        if new != landed:
+            want.append(("EXTENDED_SYS_STATE", new))
+            landed = new
+        want.append(("HEARTBEAT", custom[state], 128 if state in armed else 0, status[state]))
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        for previous, state in zip(["SAFE", *sequence], sequence, strict=False):
+            link.on_state(state, previous, "", twin.clock.now())
+        drain_wire(wire, lambda: len(wire.msgs) >= len(want), f"{len(want)} messages")
+    finally:
+        wire.close()
+    got = [
+        ("EXTENDED_SYS_STATE", m.landed_state) if m.get_type() == "EXTENDED_SYS_STATE" else ("HEARTBEAT", m.custom_mode, m.base_mode & 128, m.system_status)
+        for m in wire.msgs
+    ]
+    assert got == want
+
+
+@pytest.mark.parametrize("rate", [20.0, 100.0])
+def test_vfr_hud_rate_follows_the_parameter(rig, rate):
+    """msg_docs VFR_HUD: one at release, then ``mavlink.vfr_hud_rate`` on the node clock until settled (one more there)."""
+    _, twin, _ = rig
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin, **{"mavlink.vfr_hud_rate": rate})
+        poll = link.poll
+        link.poll = lambda stamp: (poll(stamp), wire.drain())  # the flight runs faster than real time: read as it goes
+        assert twin.request("arm", "mavlink").accepted and twin.request("release", "mavlink").accepted
+        samples = twin.fly()
+        drain_wire(wire, lambda: any(m.get_type() == "HEARTBEAT" and m.custom_mode == 5 for m in wire.msgs), "the LAUNCHED heartbeat")
+    finally:
+        wire.close()
+    msgs = wire.msgs
+    start = next(i for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT" and m.custom_mode == 3)
+    end = next(i for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT" and m.custom_mode == 5)
+    n = sum(m.get_type() == "VFR_HUD" for m in msgs[start:end])
+    duration = samples[-1].t  # node-clock seconds from release to settling
+    assert abs(n - (duration * rate + 2)) <= 1.5, f"{n} VFR_HUD over {duration:.3f} s at {rate} Hz"
+
+
+def test_statustext_chunks_up_to_200_chars_and_terminates_a_full_last_chunk(rig):
+    """msg_docs STATUSTEXT: <= 50 chars in one, else chunked (id != 0, chunk_seq 0, 1, ...) up to 200 chars.
+
+    MAVLink's chunking: a text ending exactly at a chunk's end is followed by an empty chunk
+    (the receiver's terminator), unless it already fills all chunks.
+    """
+    _, twin, _ = rig
+    wire = Wire()
+    cases = {"a" * 50: [50], "b" * 100: [50, 50, 0], "c" * 120: [50, 50, 20], "d" * 300: [50, 50, 50, 50]}
+    try:
+        link = _udpout_to(wire, twin)
+        for text in cases:
+            link.statustext(mav2.MAV_SEVERITY_INFO, text)
+        drain_wire(wire, lambda: len(wire.of("STATUSTEXT")) >= sum(len(v) for v in cases.values()), "every chunk")
+    finally:
+        wire.close()
+    got = wire.of("STATUSTEXT")
+    for text, lengths in cases.items():
+        mine, got = got[: len(lengths)], got[len(lengths) :]
+        assert [len(m.text) for m in mine] == lengths, text[:1]
+        assert "".join(m.text for m in mine) == text[:200]
+        if len(lengths) == 1:
+            assert mine[0].id == 0 and mine[0].chunk_seq == 0
+        else:
+            assert len({m.id for m in mine}) == 1 and mine[0].id != 0 and [m.chunk_seq for m in mine] == list(range(len(lengths)))
+
+
+def test_vfr_hud_alt_and_climb_on_inclined_guides(rig):
+    """msg_docs VFR_HUD: alt = s sin(elevation) (after separation extrapolated at the launch speed along
+    the guides), climb = speed sin(elevation). Guides at 15 deg, so neither is 0."""
+    _, twin, _ = rig
+    base = CatapultParams()
+    twin.params = dataclasses.replace(base, launcher=dataclasses.replace(base.launcher, elevation_deg=15.0))
+    sin_phi = math.sin(math.radians(15.0))
+    wire = Wire()
+    try:
+        link = _udpout_to(wire, twin)
+        poll = link.poll
+        link.poll = lambda stamp: (poll(stamp), wire.drain())
+        assert twin.request("arm", "mavlink").accepted and twin.request("release", "mavlink").accepted
+        samples = twin.fly()
+        drain_wire(wire, lambda: any(m.get_type() == "HEARTBEAT" and m.custom_mode == 5 for m in wire.msgs), "the LAUNCHED heartbeat")
+    finally:
+        wire.close()
+    huds = _after_launching(wire.msgs, "VFR_HUD")
+    by_speed = {float(np.float32(s.d.v)): s for s in samples if s.attached}
+    attached = [h for h in huds[1:] if h.groundspeed != np.float32(twin.launch_speed)]
+    assert len(attached) > 5
+    for h in attached:
+        s = by_speed[h.groundspeed]
+        assert h.alt == pytest.approx(s.d.s * sin_phi, rel=1e-6) and h.climb == pytest.approx(s.d.v * sin_phi, rel=1e-6)
+    stepper = LaunchStepper(twin.params)
+    while stepper.separation is None:
+        stepper.step()
+    sep = stepper.separation
+    flown = [h for h in huds if h.groundspeed == np.float32(sep.v)]
+    top = (sep.s + sep.v * (samples[-1].t - sep.t)) * sin_phi  # at settling, the last HUD of the launch
+    assert flown and all(h.climb == pytest.approx(sep.v * sin_phi, rel=1e-6) for h in flown)
+    alts = [h.alt for h in flown]
+    assert alts == sorted(alts) and alts[0] >= np.float32(sep.s * sin_phi) * (1 - 1e-6) and alts[-1] == pytest.approx(top, rel=1e-5)
