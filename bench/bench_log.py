@@ -1,18 +1,22 @@
 """Benchmark of the MCAP launch log: its CPU per launch against the physics, bytes, replay timing.
 
-    .venv/bin/python bench/bench_log.py [--launches N] [--domain D]
+    .venv/bin/python bench/bench_log.py [--launches N] [--domain D] [--node-runs N]
 
 Side by side in one run:
 - a launch stepped at 1 kHz with the node's topic set published at 200 Hz, observers off
-  (baseline: physics + building the messages) and with the launch log on; the difference is
-  the plug-in's CPU (all threads, including the closing worker), per launch and relative to
+  (baseline: physics + building the messages) and with the launch log on, for each chunk
+  compression (``log.compression`` none, lz4, zstd), interleaved; the difference is the
+  plug-in's CPU (all threads, including the closing worker), per launch and relative to
   the baseline;
-- bytes of the launch file;
+- bytes of the launch file, per second of physics, the largest chunk, and the time to
+  compress one chunk (every chunk of the uncompressed file, each compressor) — it runs on
+  the node's twin thread when a chunk is full;
 - replay at rate 1 into a real subscriber (private ROS domain, localhost): reception time
   error against the recorded stamps (p50/p99/max), the replay's own publish lateness, and
   the host's time.sleep wake-up overshoot as the floor any replay on this machine sees.
 - the real node (when ``catapult_twin.node`` is on the branch): its process CPU from release
-  to LAUNCHED with ``log.enabled`` false and true, interleaved (test/node_process.py).
+  to LAUNCHED with ``log.enabled`` false and with the log on for each compression,
+  interleaved (test/node_process.py), and the size of the files it wrote.
 """
 
 from __future__ import annotations
@@ -32,8 +36,10 @@ sys.path[:0] = [str(ROOT), str(ROOT / "test")]
 
 import numpy as np  # noqa: E402
 
-from catapult_twin.log import launch_log  # noqa: E402
+from catapult_twin.log import launch_file, launch_log  # noqa: E402
 from catapult_twin.log.cdr import serialize_exact  # noqa: E402
+from catapult_twin.log.mcap_writer import COMPRESSIONS, compressor  # noqa: E402
+from catapult_twin.log.settings import DEFAULT_COMPRESSION as DEFAULT  # noqa: E402
 from catapult_twin.model import LaunchStepper  # noqa: E402
 from catapult_twin.model.config import load  # noqa: E402
 from catapult_twin.plugin_api.observers import ObserverContext  # noqa: E402
@@ -232,13 +238,61 @@ def replay_timing(path: Path, domain: int) -> dict[str, float]:
     }
 
 
-def node_launch_cpu(domain: int, log_on: bool, log_dir: Path) -> tuple[float, float]:
-    """(node CPU over one launch from release to LAUNCHED, s; that launch's wall time, s) of the real node."""
+def chunk_stats(path: Path) -> tuple[list[bytes], int]:
+    """(the uncompressed records of every chunk, the largest chunk's uncompressed size in bytes)."""
+    import io
+
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, get_chunk_data_stream
+
+    chunks = []
+    for record in StreamReader(io.BytesIO(path.read_bytes()), skip_magic=False, emit_chunks=True).records:
+        if isinstance(record, Chunk):
+            stream, _ = get_chunk_data_stream(record)
+            chunks.append(stream.read(record.uncompressed_size))
+    return chunks, max(len(c) for c in chunks)
+
+
+def compress_times(chunks: list[bytes], name: str, repeat: int = 3) -> tuple[np.ndarray, int]:
+    """(per-chunk compression time, ms (best of ``repeat``), total compressed bytes) of ``chunks``."""
+    fn = compressor(name)
+    if fn is None:
+        return np.zeros(len(chunks)), sum(len(c) for c in chunks)
+    times, total = [], 0
+    for chunk in chunks:
+        best = min(_timed(fn, chunk) for _ in range(repeat))
+        times.append(best * 1e3)
+        total += len(fn(chunk))
+    return np.array(times), total
+
+
+def _timed(fn, data) -> float:
+    t = time.perf_counter()
+    fn(data)
+    return time.perf_counter() - t
+
+
+def physics_seconds(path: Path) -> float:
+    """Seconds of physics in a launch file: the last physics sample's t (time since release)."""
+    from catapult_twin.log import physics_channel
+    from catapult_twin.log.reader import read
+
+    log = read(path)
+    ids = {c.id for c in log.channels.values() if c.type_name == physics_channel.TYPE_NAME}
+    last = [d for _t, _p, cid, d in log.messages if cid in ids][-1]
+    return physics_channel.decode(last)[2][0]
+
+
+def node_launch_cpu(domain: int, compression: str | None, log_dir: Path) -> tuple[float, float]:
+    """(node CPU over one launch from release to LAUNCHED, s; that launch's wall time, s) of the real node;
+    ``compression`` None: log.enabled false."""
     import psutil
     from node_process import NodeProcess, RosClient
     from std_msgs.msg import String
 
-    args = ["-p", f"log.enabled:={'true' if log_on else 'false'}", "-p", f"log.directory:={log_dir}", "-p", "compressor.free_air_flow:=10.0"]
+    args = ["-p", f"log.enabled:={'false' if compression is None else 'true'}", "-p", f"log.directory:={log_dir}", "-p", "compressor.free_air_flow:=10.0"]
+    if compression is not None:
+        args += ["-p", f"log.compression:={compression}"]
     with NodeProcess(domain, args) as twin, RosClient(domain, name="bench_client") as ros:
         ros.subscribe_latched("/catapult/state", String)
         ros.wait_for_service("/catapult/arm")
@@ -251,6 +305,8 @@ def node_launch_cpu(domain: int, log_on: bool, log_dir: Path) -> tuple[float, fl
         assert ros.trigger("/catapult/release").success
         ros.wait_for_state("/catapult/state", "LAUNCHED", 60)
         c1, w1 = sum(proc.cpu_times()[:2]), time.monotonic()
+        if compression is not None:  # the file is finished on the worker: wait for it (not timed)
+            ros.wait_for(lambda: list(log_dir.glob("*.mcap")), 30, "the launch file")
     return c1 - c0, w1 - w0
 
 
@@ -260,17 +316,29 @@ def node_section(domain: int, runs: int) -> None:
     except ImportError:
         print("node: catapult_twin.node is not on this branch: node CPU not measured")
         return
-    on, off = [], []
+    settings = [None, *COMPRESSIONS]
+    runs_of: dict = {c: [] for c in settings}
+    sizes: dict = {c: [] for c in COMPRESSIONS}
     with tempfile.TemporaryDirectory() as tmp:
-        for i in range(runs):  # interleaved
-            off.append(node_launch_cpu(domain, False, Path(tmp) / f"off{i}"))
-            on.append(node_launch_cpu(domain, True, Path(tmp) / f"on{i}"))
-    cpu_off = statistics.median(c / w for c, w in off)
-    cpu_on = statistics.median(c / w for c, w in on)
-    print(f"{'node, release to LAUNCHED':34}{'CPU, % of a core':>20}{'launch wall, s':>16}{'vs log off':>14}")
-    print(f"{'log.enabled false':34}{cpu_off * 100:20.1f}{statistics.median(w for _, w in off):16.2f}{'':>14}")
-    print(f"{'log.enabled true':34}{cpu_on * 100:20.1f}{statistics.median(w for _, w in on):16.2f}{(cpu_on - cpu_off) / cpu_off * 100:13.1f}%")
-    print(f"  runs, % of a core: off {[round(c / w * 100, 1) for c, w in off]}, on {[round(c / w * 100, 1) for c, w in on]}")
+        for i in range(runs):  # interleaved, so drift in machine load hits every setting
+            for c in settings:
+                d = Path(tmp) / f"{c}{i}"
+                runs_of[c].append(node_launch_cpu(domain, c, d))
+                if c is not None:
+                    (f,) = d.glob("*.mcap")
+                    sizes[c].append((f.stat().st_size, physics_seconds(f)))
+    cpu = {c: statistics.median(x / w for x, w in runs_of[c]) for c in settings}
+    print(f"node (1 kHz physics, default topics), release to LAUNCHED, median of {runs} launches each:")
+    print(f"{'':22}{'CPU, % of a core':>18}{'vs log off':>12}{'file, bytes':>14}{'per s of physics':>18}")
+    for c in settings:
+        name = "log.enabled false" if c is None else f"log.compression {c}"
+        extra = ""
+        if c is not None:
+            b = statistics.median(n for n, _ in sizes[c])
+            per = statistics.median(n / t for n, t in sizes[c])
+            extra = f"{(cpu[c] - cpu[None]) / cpu[None] * 100:11.1f}%{b:14,.0f}{per / 1e6:14.3f} MB/s"
+        print(f"{name:22}{cpu[c] * 100:18.1f}{extra}")
+    print("  runs, % of a core: " + "; ".join(f"{c or 'off'} {[round(x / w * 100, 1) for x, w in runs_of[c]]}" for c in settings))
 
 
 def main() -> int:
@@ -282,24 +350,42 @@ def main() -> int:
     params = load(None)
     ctx = ObserverContext("catapult", "/", T0, time.time_ns, lambda c, s: None, None)
     with tempfile.TemporaryDirectory() as tmp:
-        base, logged, sizes = [], [], []
+        base: list[float] = []
+        logged: dict[str, list[float]] = {c: [] for c in COMPRESSIONS}
+        sizes: dict[str, list[int]] = {c: [] for c in COMPRESSIONS}
+        files: dict[str, Path] = {}
         steps = 0
-        for i in range(args.launches):  # interleaved, so drift in machine load hits both
+        for i in range(args.launches):  # interleaved, so drift in machine load hits every setting
             cpu, steps = one_launch(None, params)
             base.append(cpu)
-            log = launch_log.create({"log.directory": f"{tmp}/run{i}"}, ctx)
-            cpu, _ = one_launch(log, params)
-            logged.append(cpu)
-            log.close()
-            (f,) = Path(f"{tmp}/run{i}").glob("*.mcap")
-            sizes.append(f.stat().st_size)
-        b, w = statistics.median(base), statistics.median(logged)
-        print(f"launch: {steps} physics steps (1 kHz), {len(node_topics()[0])} node topics at {1000 // PUBLISH_EVERY} Hz, median of {args.launches}")
-        print(f"{'':34}{'CPU per launch, s':>20}{'per step, us':>16}{'vs baseline':>14}")
-        print(f"{'physics + messages (log off)':34}{b:20.3f}{b / steps * 1e6:16.1f}{'':>14}")
-        print(f"{'physics + messages + launch log':34}{w:20.3f}{w / steps * 1e6:16.1f}{(w - b) / b * 100:13.1f}%")
-        print(f"{'launch log alone':34}{w - b:20.3f}{(w - b) / steps * 1e6:16.1f}")
-        print(f"bytes per launch: {statistics.median(sizes):,.0f} ({statistics.median(sizes) / steps:.0f} B per physics step)")
+            for c in COMPRESSIONS:
+                log = launch_log.create({"log.directory": f"{tmp}/{c}{i}", "log.compression": c}, ctx)
+                cpu, _ = one_launch(log, params)
+                logged[c].append(cpu)
+                log.close()
+                (f,) = Path(f"{tmp}/{c}{i}").glob("*.mcap")
+                sizes[c].append(f.stat().st_size)
+                files[c] = f
+        seconds = physics_seconds(files["none"])
+        b = statistics.median(base)
+        print(
+            f"launch: {steps} physics steps (1 kHz, {seconds:.2f} s of physics, the default preset), "
+            f"{len(node_topics()[0])} node topics at {1000 // PUBLISH_EVERY} Hz, median of {args.launches}"
+        )
+        print(f"{'':34}{'CPU per launch, s':>18}{'per step, us':>14}{'vs baseline':>13}{'log alone, s':>14}{'bytes':>12}{'MB per s':>10}")
+        print(f"{'physics + messages (log off)':34}{b:18.3f}{b / steps * 1e6:14.1f}")
+        for c in COMPRESSIONS:
+            w = statistics.median(logged[c])
+            n = statistics.median(sizes[c])
+            print(f"{'+ launch log, ' + c:34}{w:18.3f}{w / steps * 1e6:14.1f}{(w - b) / b * 100:12.1f}%{w - b:14.3f}{n:12,.0f}{n / seconds / 1e6:10.3f}")
+        chunks, largest = chunk_stats(files["none"])
+        print(f"chunks of the uncompressed file: {len(chunks)}, largest {largest:,} B of messages (limit {launch_file.CHUNK_BYTES:,} B)")
+        print(f"{'compressing one chunk (twin thread)':34}{'p50, ms':>10}{'p99, ms':>10}{'max, ms':>10}{'ratio':>8}")
+        raw = sum(len(c) for c in chunks)
+        for c in COMPRESSIONS[1:]:
+            times, packed = compress_times(chunks, c)
+            print(f"{'  ' + c:34}{np.percentile(times, 50):10.3f}{np.percentile(times, 99):10.3f}{times.max():10.3f}{raw / packed:8.2f}")
+        f = files[DEFAULT]
         timing = replay_timing(f, args.domain)
         sl = timing["host"]
         print(f"{'replay at rate 1':34}{'p50, ms':>10}{'p99, ms':>10}{'max, ms':>10}")

@@ -25,13 +25,16 @@ from catapult_twin.plugin_api.observers import ObserverContext
 #: Node clock at lock release in the tests, ns (a plausible epoch time).
 T0_NS = 1_765_000_000_000_000_000
 
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: The topics the driver publishes: (topic, type name, QoS).
 TOPICS = (
-    ("/catapult/state", "std_msgs/msg/String", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)),
+    ("/catapult/state", "std_msgs/msg/String", LATCHED),
     ("/catapult/joint_states", "sensor_msgs/msg/JointState", QoSProfile(depth=10)),
     ("/catapult/pressure", "std_msgs/msg/Float64", QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)),
     ("/catapult/attached", "std_msgs/msg/Bool", QoSProfile(depth=10)),
     ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QoSProfile(depth=10)),
+    ("/catapult/launch_speed", "std_msgs/msg/Float64", LATCHED),
+    ("/catapult/launch_report", "diagnostic_msgs/msg/DiagnosticArray", LATCHED),
 )
 
 
@@ -44,10 +47,14 @@ class Published:
     """What the driver gave the observer."""
 
     messages: list = field(default_factory=list)  #: (topic, type_name, msg, stamp_ns)
+    #: per message, when it was published on the twin's clock: its stamp, or the physics step
+    #: reached when it is stamped earlier (launch_speed, launch_report): the expected log time, ns
+    log_times: list = field(default_factory=list)
     samples: list = field(default_factory=list)  #: (Sample, stamp_ns)
     result: object = None
     separation_ns: int | None = None
     separation: object = None  #: the stepper's Separation
+    settle_ns: int | None = None  #: stamp of the settled step
 
 
 def stamp(sample_t: float) -> int:
@@ -73,24 +80,54 @@ def diag(ns: int, level: int) -> dm.DiagnosticArray:
     return msg
 
 
-def drive(log, params=None, max_steps: int | None = None, publish_every: int = 10, end: bool = True, pre_arm: bool = True) -> Published:
-    """One launch through ``log``'s hooks; ``max_steps`` stops early (abort)."""
+def launch_report(result, ns: int) -> dm.DiagnosticArray:
+    """The node's ~/launch_report: the LaunchResult as key/values, stamped at ``ns`` (separation)."""
+    msg = dm.DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    status = dm.DiagnosticStatus(level=b"\x00", name="/catapult: launch report", message="launch 1", hardware_id="catapult")
+    status.values = [dm.KeyValue(key=k, value=repr(float("nan") if v is None else v)) for k, v in result.to_dict().items()]
+    msg.status = [status]
+    return msg
+
+
+def drive(
+    log, params=None, max_steps: int | None = None, publish_every: int = 10, end: bool = True, pre_arm: bool = True, advertise: bool = True
+) -> Published:
+    """One launch through ``log``'s hooks, in the node's order; ``max_steps`` stops early (abort).
+
+    As the node does: the state topic and ``on_state`` at release (LAUNCHING) and separation
+    (BRAKING); ``launch_speed`` at separation stamped with the separation instant; at settling
+    ``launch_report`` (stamped at separation), ``on_settled``, ``on_launch_end`` and only then
+    the transition to LAUNCHED. ``advertise=False``: the topics are known from an earlier
+    launch (the node advertises once, at start).
+    """
     params = params or load(None)
     out = Published()
+    step_ns = None  # the last physics step handed to the log
 
     def publish(topic, type_name, msg, ns):
         log.on_publish(topic, serialize_exact(msg), ns)  # the node hands the observers CDR bytes
         out.messages.append((topic, type_name, msg, ns))
+        out.log_times.append(ns if step_ns is None or ns >= step_ns else step_ns)
 
-    for topic, type_name, qos in TOPICS:
-        log.on_advertise(topic, type_name, qos)
+    previous = ["SAFE"]
+
+    def state(text, ns):
+        publish("/catapult/state", "std_msgs/msg/String", sd.String(data=text), ns)
+        log.on_state(text, previous[0], "", ns)
+        previous[0] = text
+
+    if advertise:
+        for topic, type_name, qos in TOPICS:
+            log.on_advertise(topic, type_name, qos)
     if pre_arm:  # latched state published long before the launch
         publish("/catapult/state", "std_msgs/msg/String", sd.String(data="idle"), T0_NS - 60_000_000_000)
     stepper = LaunchStepper(params)
     arm_ns = T0_NS - 2_000_000_000
     log.on_arm(params, None, 1, arm_ns)
-    publish("/catapult/state", "std_msgs/msg/String", sd.String(data="armed"), arm_ns + 1000)
+    state("armed", arm_ns + 1000)
     log.on_release(T0_NS)
+    state("LAUNCHING", T0_NS)
     n = 0
     limit = max_steps if max_steps is not None else round(params.solver.t_max / stepper.dt)
     ns = T0_NS
@@ -100,12 +137,15 @@ def drive(log, params=None, max_steps: int | None = None, publish_every: int = 1
         n += 1
         ns = stamp(sample.t)
         log.on_sample(sample, ns)
+        step_ns = ns
         out.samples.append((sample, ns))
         if was_attached and stepper.separation is not None:
             sep_ns = stamp(stepper.separation.t)
             out.separation_ns = sep_ns
             out.separation = stepper.separation
+            publish("/catapult/launch_speed", "std_msgs/msg/Float64", sd.Float64(data=stepper.separation.v), sep_ns)
             log.on_separation(stepper.separation, 5.0, sep_ns)
+            state("BRAKING", ns)
             publish("/catapult/attached", "std_msgs/msg/Bool", sd.Bool(data=False), ns)
         if n % publish_every == 0:
             publish("/catapult/joint_states", "sensor_msgs/msg/JointState", joint_state(sample, ns), ns)
@@ -115,11 +155,14 @@ def drive(log, params=None, max_steps: int | None = None, publish_every: int = 1
     if end:
         if stepper.settled:
             out.result = stepper.result()
+            out.settle_ns = ns
+            report_ns = out.separation_ns if out.separation_ns is not None else ns
+            publish("/catapult/launch_report", "diagnostic_msgs/msg/DiagnosticArray", launch_report(out.result, report_ns), report_ns)
             log.on_settled(out.result, ns)
-            publish("/catapult/state", "std_msgs/msg/String", sd.String(data="settled"), ns)
             log.on_launch_end("settled", out.result, ns)
+            state("LAUNCHED", ns + 1000)  # the node's state machine moves on after on_launch_end
         else:
-            publish("/catapult/state", "std_msgs/msg/String", sd.String(data="aborted"), ns)
+            state("aborted", ns)
             log.on_launch_end("aborted", None, ns)
     return out
 

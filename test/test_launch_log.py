@@ -69,8 +69,8 @@ def test_every_message_decodes_with_rosbags_to_the_published_values(full_launch)
     for topic, msgtype, t, raw, decoded in msgs:
         by_topic.setdefault(topic, []).append((msgtype, t, raw, decoded))
     expected: dict[str, list] = {}
-    for topic, type_name, msg, ns in pub.messages:
-        expected.setdefault(topic, []).append((type_name, ns, msg))
+    for (topic, type_name, msg, _stamp), log_ns in zip(pub.messages, pub.log_times, strict=True):
+        expected.setdefault(topic, []).append((type_name, log_ns, msg))
     assert set(by_topic) == {t[0] for t in TOPICS} | {"/catapult/physics"}
     for topic, items in expected.items():
         got = by_topic[topic]
@@ -81,7 +81,7 @@ def test_every_message_decodes_with_rosbags_to_the_published_values(full_launch)
         assert len(got) == len(items), topic
         for (msgtype, t, raw, decoded), (type_name, ns, msg) in zip(got, items, strict=True):
             assert msgtype == type_name
-            assert t == ns, f"{topic}: log_time {t} is not the publish stamp {ns}"
+            assert t == ns, f"{topic}: log_time {t} is not when it was published, {ns}"
             assert plain(decoded) == plain(msg), topic
             # exact CDR: rosbags re-serializes the decoded value to exactly as many bytes
             assert len(raw) == len(TYPESTORE.serialize_cdr(decoded, msgtype)), f"{topic}: CDR has trailing bytes"
@@ -468,9 +468,13 @@ def test_file_is_a_valid_indexed_mcap(full_launch):
     assert dict(stats.channel_message_counts) == counts
     assert stats.message_start_time == min(m.log_time for _s, _c, m in messages)
     assert stats.message_end_time == max(m.log_time for _s, _c, m in messages)
-    biggest = max(len(m.data) for _s, _c, m in messages)
+    default = settings.DEFAULT_COMPRESSION
     for ci in summary.chunk_indexes:
-        assert ci.compression == "" and ci.uncompressed_size <= launch_file.CHUNK_BYTES + biggest + 31
+        assert ci.compression == ("" if default == "none" else default)
+        # the documented bound holds: no chunk's messages take more than CHUNK_BYTES (uncompressed)
+        assert ci.uncompressed_size <= launch_file.CHUNK_BYTES, ci.uncompressed_size
+        chunk_head = 9 + 8 + 8 + 8 + 4 + 4 + len(ci.compression) + 8  # opcode, length, times, size, crc, compression, records length
+        assert ci.chunk_length == chunk_head + ci.compressed_size
 
 
 EXACT_CDR_CASES = [
@@ -563,3 +567,122 @@ def test_every_plugin_parameter_is_on_the_parameters_page():
     for spec in settings.PARAMETERS:
         default = str(spec.default).lower() if isinstance(spec.default, bool) else str(spec.default)
         assert default in rows[spec.name], spec.name
+
+
+# --- issue 14: what a file holds, and when -------------------------------------------------
+
+
+def log_order(path: Path) -> list[tuple[int, int, str, bytes]]:
+    """(log_time, publish_time, topic, data) of every message, in log-time order (mcap's own index)."""
+    with open(path, "rb") as f:
+        return [(m.log_time, m.publish_time, c.topic, bytes(m.data)) for _s, c, m in make_reader(f).iter_messages(log_time_order=True)]
+
+
+def cdr_string(data: bytes) -> str:
+    """std_msgs/String from its CDR bytes (little-endian encapsulation; independent of the package)."""
+    assert data[:2] == b"\x00\x01"
+    (n,) = struct.unpack_from("<I", data, 4)
+    return data[8 : 8 + n - 1].decode()
+
+
+def test_the_file_ends_in_the_final_state_launched(full_launch):
+    """The node ends a settled launch before BRAKING -> LAUNCHED: the file must still hold LAUNCHED."""
+    path, _pub, _ = full_launch
+    states = [cdr_string(d) for _t, _p, topic, d in log_order(path) if topic == "/catapult/state"]
+    assert states == ["idle", "armed", "LAUNCHING", "BRAKING", "LAUNCHED"], states
+    assert metadata_records(path)["catapult_twin"][-1]["end_reason"] == "settled"
+
+
+def test_the_launch_report_is_logged_when_published(full_launch):
+    path, pub, _ = full_launch
+    order = log_order(path)
+    (report,) = [m for m in order if m[2] == "/catapult/launch_report"]
+    # published at settling (header stamp: the separation instant), logged then, as rosbag2 would
+    assert report[0] == report[1] == pub.settle_ns
+    decoded = TYPESTORE.deserialize_cdr(report[3], "diagnostic_msgs/msg/DiagnosticArray")
+    assert decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec == pub.separation_ns
+    topics = [m[2] for m in order]
+    braking = max(i for i, m in enumerate(order) if m[2] == "/catapult/state" and cdr_string(m[3]) == "BRAKING")
+    assert topics.index("/catapult/launch_report") > braking, "a replay would deliver the report before BRAKING"
+    # launch_speed: stamped at the interpolated separation instant, logged at the step that found it
+    (speed,) = [m for m in order if m[2] == "/catapult/launch_speed"]
+    step = next(ns for _s, ns in pub.samples if ns >= pub.separation_ns)
+    assert speed[0] == step and speed[0] - pub.separation_ns < 1_000_000
+    # so no chunk spans CHUNK_SECONDS of log time or more
+    with open(path, "rb") as f:
+        spans = [ci.message_end_time - ci.message_start_time for ci in make_reader(f).get_summary().chunk_indexes]
+    assert max(spans) < launch_file.CHUNK_SECONDS * 1e9, max(spans) / 1e9
+
+
+def test_a_file_holds_this_launchs_values_only(tmp_path):
+    """The second launch's file must not begin with the first launch's latched launch_speed/report."""
+    log = make_log(tmp_path)
+    drive(log)
+    assert log.flush()
+    second = drive(log, max_steps=1500, advertise=False)  # aborted after separation: its own launch_speed, no report
+    log.close()
+    files = finished(tmp_path)
+    assert len(files) == 2
+    _conns, msgs = read_all(files[1])
+    got: dict[str, list] = {}
+    for topic, _ty, _t, _raw, d in msgs:
+        if topic != "/catapult/physics":
+            got.setdefault(topic, []).append(plain(d))
+    want: dict[str, list] = {}
+    for topic, _ty, m, _ns in second.messages:
+        want.setdefault(topic, []).append(plain(m))
+    assert got == want
+    assert len(got["/catapult/launch_speed"]) == 1, "the first launch's launch_speed was carried over"
+    assert not [m for m in msgs if m[0] == "/catapult/launch_report"], "the first launch's report was carried over"
+
+
+def test_settled_launch_closes_at_once_when_the_state_came_first(tmp_path):
+    """Robust to the other order (LAUNCHED published before on_launch_end) and to no state change at all."""
+    import std_msgs.msg as sd
+
+    from catapult_twin.log.cdr import serialize_exact
+
+    log = make_log(tmp_path)
+    pub = drive(log, end=False, max_steps=3000)
+    ns = pub.samples[-1][1]
+    log.on_publish("/catapult/state", serialize_exact(sd.String(data="LAUNCHED")), ns)
+    log.on_state("LAUNCHED", "BRAKING", "", ns)
+    log.on_launch_end("settled", None, ns)
+    assert log.flush(), "the file was not finished"
+    assert len(finished(tmp_path)) == 1 and log._file is None
+    # no state change after a settled end: close() finishes it, with its own reason
+    drive(log, end=False, max_steps=600)
+    log.on_launch_end("settled", None, pub.samples[-1][1])
+    assert len(finished(tmp_path)) == 1, "closed before the state change"
+    log.close()
+    files = finished(tmp_path)
+    assert len(files) == 2 and metadata_records(files[1])["catapult_twin"][-1]["end_reason"] == "settled"
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
+def test_chunk_compression_reads_back_the_same(tmp_path, compression):
+    log = make_log(tmp_path, **{"log.compression": compression})
+    pub = drive(log, max_steps=2000)
+    log.close()
+    (path,) = finished(tmp_path)
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        chunks = reader.get_summary().chunk_indexes
+        n = sum(1 for _ in reader.iter_messages())
+    assert {c.compression for c in chunks} == {"" if compression == "none" else compression}
+    assert all(c.uncompressed_size <= launch_file.CHUNK_BYTES for c in chunks)
+    if compression != "none":
+        assert sum(c.compressed_size for c in chunks) < 0.8 * sum(c.uncompressed_size for c in chunks)
+    assert n == len(pub.samples) + len(pub.messages)
+    _conns, msgs = read_all(path)  # rosbags decompresses on its own
+    physics = [d for topic, _ty, _t, _raw, d in msgs if topic == "/catapult/physics"]
+    assert [d.v for d in physics] == [s.d.v for s, _ns in pub.samples]
+    assert metadata_records(path)["catapult_twin/arm"][0]["log.compression"] == compression
+
+
+def test_compression_parameter_is_validated():
+    assert settings.settings_from({}).compression == settings.DEFAULT_COMPRESSION
+    with pytest.raises(ValueError, match=r"log\.compression = 'gzip': must be one of none \| lz4 \| zstd"):
+        settings.settings_from({"log.compression": "gzip"})
+    spec = {p.name: p for p in settings.PARAMETERS}["log.compression"]
+    assert spec.choices == ("none", "lz4", "zstd") and spec.default == settings.DEFAULT_COMPRESSION

@@ -121,6 +121,24 @@ def test_live_launch_to_mcap_decodes_to_what_subscribers_received(live_launch):
     assert [m.data for _, m in state][-1] == "LAUNCHED"
 
 
+def test_live_file_ends_in_launched_with_the_report_logged_when_published(live_launch):
+    """Issue 14: the node's last transition (BRAKING -> LAUNCHED) comes after on_launch_end; the file
+    must still hold it, and the launch report (stamped at separation) is logged at settling."""
+    path, _live, _state = live_launch
+    log = read(path)  # messages in log-time order
+    topic = {c.id: c.topic for c in log.channels.values()}
+    states = [TYPESTORE.deserialize_cdr(d, "std_msgs/msg/String").data for _t, _p, cid, d in log.messages if topic[cid] == "/catapult/state"]
+    assert states[-3:] == ["LAUNCHING", "BRAKING", "LAUNCHED"], states
+    (report,) = [m for m in log.messages if topic[m[2]] == "/catapult/launch_report"]
+    last_step = [m for m in log.messages if topic[m[2]] == "/catapult/physics"][-1]
+    assert report[0] == report[1] == last_step[0], "the report is logged when it was published: at the settled step"
+    header = TYPESTORE.deserialize_cdr(report[3], "diagnostic_msgs/msg/DiagnosticArray").header.stamp
+    assert header.sec * 1_000_000_000 + header.nanosec == int(log.latest_metadata("catapult_twin")["separation.stamp_ns"])
+    order = [(topic[cid], d) for _t, _p, cid, d in log.messages]
+    braking = max(i for i, (t, d) in enumerate(order) if t == "/catapult/state" and TYPESTORE.deserialize_cdr(d, "std_msgs/msg/String").data == "BRAKING")
+    assert order.index(("/catapult/launch_report", report[3])) > braking
+
+
 def test_replay_of_a_live_launch_gives_a_subscriber_the_same_messages(live_launch, ros_domain):
     """A ground station subscribed to a replay of the file gets what it got from the live twin."""
     import subprocess

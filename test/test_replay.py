@@ -7,6 +7,7 @@ timing is the subscriber's DDS reception time against the recorded stamps.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -212,20 +213,20 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
 def test_latched_topics_latch_after_replay(short_launch, ros_domain):
     path, pub = short_launch
     last_state = [m for t, _ty, m, _ in pub.messages if t == "/catapult/state"][-1]
-    proc = start_replay(path, ros_domain, "--rate", "50", "--keep-alive")
+    proc = start_replay(path, ros_domain, "--rate", "50", "--keep-alive", "--wait-for-subscribers", "0")  # nobody there yet
     sub = None
     try:
         # wait until the replay is over (it logs "replayed N messages"), then subscribe late
         deadline = time.monotonic() + 30
         line = ""
         os.set_blocking(proc.stderr.fileno(), False)
-        while time.monotonic() < deadline and "replayed" not in line:
+        while time.monotonic() < deadline and not re.search(r"replayed \d+ messages", line):
             chunk = proc.stderr.readline()
             line += chunk or ""
             if not chunk:
                 assert proc.poll() is None, f"replay exited: {proc.returncode}"
                 time.sleep(0.05)
-        assert "replayed" in line, "replay did not finish"
+        assert re.search(r"replayed \d+ messages", line), "replay did not finish"
         qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
         sub = Subscriber([("/catapult/state", "std_msgs/msg/String", qos)], name="late_joiner")
         got = sub.wait_for(lambda r: len(r) >= 1, 15, "the latched /catapult/state")
@@ -275,6 +276,29 @@ def test_clock_is_published_from_the_log(short_launch, ros_domain):
     assert len(times) >= (times[-1] - start) / 1e9 * 100
 
 
+def test_replay_waits_for_subscribers_by_default_and_says_so(short_launch, ros_domain):
+    """``replay FILE`` as the README writes it: the first messages must not be lost to discovery."""
+    path, pub = short_launch
+    volatile = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # no history: only what is sent after matching
+    topics = [("/catapult/state", "std_msgs/msg/String", volatile), ("/catapult/joint_states", "sensor_msgs/msg/JointState", QoSProfile(depth=1000))]
+    sub = Subscriber(topics)  # there before the replay starts, as a ground station would be
+    try:
+        proc = start_replay(path, ros_domain, "--rate", "4")
+        try:
+            proc.wait(timeout=60)
+            err = proc.stderr.read()
+            assert proc.returncode == 0, err
+        finally:
+            stop(proc)
+        want = [plain(m) for t, _ty, m, _ns in pub.messages if t == "/catapult/state"]
+        got = sub.wait_for(lambda r: sum(t == "/catapult/state" for t, _, _ in r) >= len(want), 10, f"all {len(want)} state messages, the first ones included")
+        assert [plain(m) for t, m, _ in got if t == "/catapult/state"] == want
+    finally:
+        sub.close()
+    # it says what it does: the wait, and the topics nobody listens to
+    assert "waiting up to 3 s for subscribers" in err and "replaying anyway" in err, err
+
+
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "catapult_twin", "replay", *args], cwd=ROOT, capture_output=True, text=True, timeout=60)
 
@@ -304,7 +328,7 @@ def test_bad_files_exit_2_with_one_line(short_launch, tmp_path):
         text: "not an MCAP",
         wrong: "profile is 'ros1'",
         unknown: "unknown schema 'no_such_msgs/msg/Thing'",
-        truncated: "truncated",
+        truncated: f"truncated MCAP (no summary/footer: a recording that did not finish; `catapult-twin salvage {truncated}` completes it)",
         tmp_path / "missing.mcap": "cannot open",
     }
     for bad, words in cases.items():

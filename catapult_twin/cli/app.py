@@ -1,6 +1,6 @@
 """``catapult-twin`` (also ``python -m catapult_twin``): the command line.
 
-Each subcommand lives in ``catapult_twin/commands/<name>.py`` with ``add_arguments(parser)``
+Each subcommand lives in ``catapult_twin/cli/<name>.py`` with ``add_arguments(parser)``
 and ``run(args) -> int``; it is imported only when used, so ``simulate`` never loads ROS.
 Bad arguments or configuration: one line on stderr, exit status 2, no traceback.
 """
@@ -22,6 +22,7 @@ COMMANDS = {
     "sim": ("catapult_twin.node.main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
     "replay": ("catapult_twin.log.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
     "report": ("catapult_twin.cli.report", "figure and summary of a launch log, or a table of a directory of them"),
+    "salvage": ("catapult_twin.cli.salvage", "complete the launch logs a crash left unfinished (.mcap.part), a file or a directory"),
 }
 
 #: Subcommands that take their own argv (ROS arguments pass through untouched).

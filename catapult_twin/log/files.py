@@ -5,11 +5,16 @@ file in its directory, armed at 14:22:33 UTC. While a launch is being written th
 ``<name>.mcap.part``; it is renamed when complete, so a ``.mcap`` name is always a complete
 file. The counter continues after the highest counter of any launch file (finished or
 ``.part``) already in the directory, so names never repeat and sort by counter.
+
+A ``.part`` being written is locked (flock, exclusive) by its writer for as long as it
+writes; ``try_lock`` tells a live recording from one a dead node left.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import fcntl
+import os
 import re
 from pathlib import Path
 
@@ -61,3 +66,37 @@ def finished_files(directory: Path) -> list[Path]:
         if parsed and not parsed[3] and path.is_file():
             found.append((parsed[1], path.name, path))
     return [p for _, _, p in sorted(found)]
+
+
+def unfinished_files(directory: Path) -> list[Path]:
+    """``.mcap.part`` launch files in ``directory`` (any node), lowest counter first."""
+    found = []
+    for path in directory.iterdir():
+        parsed = parse_name(path.name)
+        if parsed and parsed[3] and path.is_file():
+            found.append((parsed[1], path.name, path))
+    return [p for _, _, p in sorted(found)]
+
+
+def try_lock(path: Path) -> int | None:
+    """A descriptor of ``path`` holding its exclusive lock, or None if its writer still holds it
+    (or it cannot be opened). Close the descriptor to release the lock."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def being_written(path: Path) -> bool:
+    """True while a live writer holds the lock of ``path`` (a launch still being recorded)."""
+    fd = try_lock(path)
+    if fd is None:
+        return path.exists()
+    os.close(fd)
+    return False

@@ -23,8 +23,10 @@ from .mcap_writer import McapWriter
 
 #: Largest chunk, bytes (uncompressed): bounds what a SIGKILL can lose (~0.25 s of a 1 kHz launch).
 CHUNK_BYTES = 64 * 1024
-#: Longest a chunk stays open, node-clock seconds, so slow topics are on disk soon too.
+#: Longest span of log time in one chunk, node-clock seconds: a message this much later than
+#: the chunk's first one starts the next chunk, so slow topics are on disk soon too.
 CHUNK_SECONDS = 0.25
+CHUNK_NS = round(CHUNK_SECONDS * 1e9)
 
 
 @dataclass
@@ -41,7 +43,7 @@ class LoggedTopic:
 class LaunchFile:
     """One MCAP file being written (the node's twin thread only; ``finish`` on the closing worker)."""
 
-    def __init__(self, final: Path, node: str, stamp_ns: int):
+    def __init__(self, final: Path, node: str, stamp_ns: int, compression: str = "none"):
         self.final = final
         self.part = final.with_name(final.name[: -len(log_files.SUFFIX)] + log_files.PART_SUFFIX)
         # Locked before it appears as .part (created under another name, then renamed), so the
@@ -50,14 +52,13 @@ class LaunchFile:
         self.stream = open(fresh, "xb")
         fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
         os.rename(fresh, self.part)
-        self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
+        self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES, compression)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
         self.topics: dict[str, LoggedTopic] = {}
         self.counts: dict[str, int] = collections.Counter()
         self.start_ns: int | None = None
         self.end_ns = stamp_ns
-        self.chunk_start_ns: int | None = None
         self.physics = physics_channel.Encoder(node)
         self.closing_meta: dict[str, str] | None = None  #: the catapult_twin metadata, written by the worker
 
@@ -74,16 +75,16 @@ class LaunchFile:
 
     def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int) -> None:
         cid = self.channels[topic]
+        writer = self.writer
+        start = writer.chunk_start
+        if start is not None and log_ns - start >= CHUNK_NS:
+            writer.flush()  # ends the chunk before this message: on disk (page cache) from now on
         self.counts[topic] += 1
-        self.writer.add_message(cid, log_ns, data, publish_ns, self.counts[topic])
+        writer.add_message(cid, log_ns, data, publish_ns, self.counts[topic])
         if self.start_ns is None or log_ns < self.start_ns:
             self.start_ns = log_ns
-        self.end_ns = max(self.end_ns, log_ns)
-        if self.chunk_start_ns is None:
-            self.chunk_start_ns = log_ns
-        elif log_ns - self.chunk_start_ns >= CHUNK_SECONDS * 1e9:
-            self.writer.flush()  # ends the chunk: on disk (page cache) from now on
-            self.chunk_start_ns = None
+        if log_ns > self.end_ns:
+            self.end_ns = log_ns
 
     def bag_metadata(self) -> str:
         """The ``serialized_metadata`` of the ``rosbag2`` record for this file as written so far."""

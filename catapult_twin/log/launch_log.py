@@ -1,11 +1,16 @@
 """Node plug-in: every launch into its own MCAP file, as ``ros2 bag record`` would write it.
 
-One file per launch, from ``on_arm`` to ``on_launch_end`` (settled, aborted or faulted;
-``close()`` finishes an open file at shutdown, so SIGINT/SIGTERM leave a complete file).
+One file per launch, from ``on_arm`` to ``on_launch_end`` (aborted or faulted), or for a
+launch that settled to the state change after it (LAUNCHED), so the file ends in the final
+state; ``close()`` finishes an open file at shutdown, so SIGINT/SIGTERM leave a complete file.
+A file holds this launch's messages only: of the latched topics, those published between
+launches (the state at arm, this arm's prediction) open it, never an earlier launch's.
 Format (msg_docs/log_format.md): MCAP profile ``ros2``; every topic the node publishes on
 its own channel (message encoding ``cdr``, schema ``ros2msg`` with the concatenated
 definition, channel metadata ``offered_qos_profiles`` and ``topic_type_hash`` as rosbag2
-Jazzy writes them), ``log_time`` = ``publish_time`` = the publish stamp on the node clock;
+Jazzy writes them), ``log_time`` = ``publish_time`` = the publish stamp on the node clock,
+but never before the physics step the node had reached when it published (the launch
+report, stamped at separation, is logged when it is published, at settling);
 the log-only full-rate physics channel ``<node>/physics`` (``physics_channel.py``); MCAP
 Metadata records ``rosbag2`` (bag metadata version 9, what rosbag2's reader expects) and
 ``catapult_twin`` (parameters, package version, LaunchResult).
@@ -52,6 +57,12 @@ CLOSE_TIMEOUT = 20.0
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR = 0, 1, 2
+#: States of the node's state machine (msg_docs/state_machine.md) while the trolley moves: a
+#: launch that ends by settling there is followed by the transition to LAUNCHED, which the
+#: file must still hold, so it closes at the next state outside these.
+MOTION_STATES = frozenset({"LAUNCHING", "BRAKING"})
+#: on_launch_end reasons of a launch that ran to its end (the state machine moves on after them).
+SETTLING_REASONS = frozenset({"settled", "t_max"})
 
 
 def _fmt(value: Any) -> str:
@@ -73,6 +84,10 @@ class LaunchLog(TwinObserver):
         self._separation: dict[str, str] = {}
         self._result = None
         self._counter = 0
+        self._state = ""  # the node's state, from on_state
+        self._in_launch = False  # from on_arm until the launch's file is finished
+        self._pending_end: tuple[str, Any, int] | None = None  # settled: (reason, result, stamp) until LAUNCHED
+        self._step_ns: int | None = None  # stamp of the last physics step of this launch
         self._lock = threading.Lock()  # guards the status below (worker thread writes it too)
         self._level = OK
         self._message = "idle" if settings.enabled else "disabled (log.enabled is false)"
@@ -114,6 +129,7 @@ class LaunchLog(TwinObserver):
                 "directory": str(self.settings.directory),
                 "enabled": str(self.settings.enabled).lower(),
                 "max_files": str(self.settings.max_files),
+                "compression": self.settings.compression,
                 "recording": lf.part.name if lf is not None else "",
                 "last_file": self._last_file,
                 "files_written": str(self._files_written),
@@ -165,10 +181,16 @@ class LaunchLog(TwinObserver):
                 raise LookupError(f"{topic} was published without on_advertise")
             if not isinstance(data, bytes):
                 raise TypeError(f"CDR bytes expected, got {type(data).__name__}")
-            if t.latched:
-                t.latched_msgs.append((stamp_ns, data))
+            if t.latched:  # whether it belongs to a launch: then it is in that launch's file only
+                t.latched_msgs.append((stamp_ns, data, self._in_launch))
             if lf is not None and (topic in lf.channels):
-                lf.write(topic, data, stamp_ns, stamp_ns)
+                # Logged when published: not before the physics step the node had reached. A
+                # message stamped earlier (launch_speed at the interpolated separation instant,
+                # launch_report stamped at separation but published at settling) keeps its
+                # header stamp, but the log time runs in publish order, as a recorder's would.
+                step = self._step_ns
+                log_ns = stamp_ns if step is None or stamp_ns >= step else step
+                lf.write(topic, data, log_ns, log_ns)
         except OSError as exc:
             self._fail(f"writing {topic}", exc)
         except Exception as exc:
@@ -179,8 +201,11 @@ class LaunchLog(TwinObserver):
         if not self.settings.enabled:
             return
         try:
-            if self._file is not None:
+            if self._pending_end is not None:
+                self._end_pending()
+            elif self._file is not None:
                 self._finish("rearmed", None, stamp_ns)
+            self._in_launch, self._step_ns = True, None
             self._open(params, prediction, launch_number, stamp_ns)
         except OSError as exc:
             self._fail(f"opening a launch file in {self.settings.directory}", exc)
@@ -195,7 +220,7 @@ class LaunchLog(TwinObserver):
         self._counter = max(self._counter, log_files.highest_counter(directory)) + 1
         now = _dt.datetime.now(_dt.UTC)
         final = directory / log_files.file_name(self.context.node_name, self._counter, now)
-        lf = LaunchFile(final, self.context.node_name, stamp_ns)
+        lf = LaunchFile(final, self.context.node_name, stamp_ns, self.settings.compression)
         self._file = lf
         self._faults, self._separation, self._result = [], {}, None
         arm = {
@@ -211,6 +236,7 @@ class LaunchLog(TwinObserver):
             "log.directory": str(directory),
             "log.enabled": str(self.settings.enabled).lower(),
             "log.max_files": str(self.settings.max_files),
+            "log.compression": self.settings.compression,
         }
         arm.update({f"param.{k}": _fmt(v) for k, v in to_flat(params).items()})
         if prediction is not None:
@@ -227,17 +253,21 @@ class LaunchLog(TwinObserver):
         lf.topics[self.physics_topic] = LoggedTopic(self.physics_topic, physics_channel.TYPE_NAME, "", False)
         for t in self._topics.values():
             self._add_channel(lf, t)
-        # Latched topics: their last messages, as a recorder subscribing now would receive them.
+        # Latched topics: their last messages, as a recorder subscribing now would receive them,
+        # but only those published between launches (the state at arm, this arm's prediction):
+        # an earlier launch's launch_speed or launch_report is in that launch's file, not here.
         for t in self._topics.values():
             if t.latched and t.name in lf.channels:
-                for published_ns, data in t.latched_msgs:
-                    lf.write(t.name, data, stamp_ns, published_ns)
+                for published_ns, data, in_launch in t.latched_msgs:
+                    if not in_launch:
+                        lf.write(t.name, data, stamp_ns, published_ns)
         self._set(OK, f"recording {lf.part.name}")
 
     def on_sample(self, sample, stamp_ns: int) -> None:
         lf = self._file
         if lf is None:
             return
+        self._step_ns = stamp_ns
         try:
             lf.write(self.physics_topic, lf.physics.encode_sample(sample, stamp_ns), stamp_ns, stamp_ns)
         except OSError as exc:
@@ -261,11 +291,32 @@ class LaunchLog(TwinObserver):
     def on_fault(self, name: str, message: str, stamp_ns: int) -> None:
         self._faults.append(f"{name}: {message}")
 
+    def on_state(self, state: str, previous: str, reason: str, stamp_ns: int) -> None:
+        self._state = state
+        if self._pending_end is not None and state not in MOTION_STATES:
+            self._end_pending()  # the new state (LAUNCHED) was published just before: it is in the file
+
     def on_launch_end(self, reason: str, result, stamp_ns: int) -> None:
+        result = result if result is not None else self._result
+        if reason in SETTLING_REASONS and self._state in MOTION_STATES:
+            # The node ends a settled launch before its state machine leaves BRAKING: the file
+            # stays open for that last transition (on_state), so it ends at LAUNCHED.
+            self._pending_end = (reason, result, stamp_ns)
+            return
+        self._end(reason, result, stamp_ns)
+
+    def _end_pending(self) -> None:
+        pending, self._pending_end = self._pending_end, None
+        if pending is not None:
+            self._end(*pending)
+
+    def _end(self, reason: str, result, stamp_ns: int) -> None:
+        """This launch is over: its file (if one is open) goes to the worker to be finished."""
+        self._in_launch, self._step_ns = False, None
         if self._file is None:
             return
         try:
-            self._finish(reason, result if result is not None else self._result, stamp_ns)
+            self._finish(reason, result, stamp_ns)
         except OSError as exc:
             self._fail("finishing the launch file", exc)
         except Exception as exc:
@@ -373,7 +424,9 @@ class LaunchLog(TwinObserver):
     def close(self) -> None:
         """Finish a launch in progress (reason "shutdown") and wait for the files."""
         try:
-            if self._file is not None:
+            if self._pending_end is not None:
+                self._end_pending()  # it settled: the shutdown came before the state machine moved on
+            elif self._file is not None:
                 self._finish("shutdown", self._result, self._file.end_ns)
         except Exception as exc:
             self._fail("finishing the launch file at shutdown", exc)

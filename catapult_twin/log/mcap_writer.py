@@ -3,9 +3,12 @@
 It writes what the MCAP specification (mcap.dev/spec, version 0) calls a chunked, indexed
 file, the layout of rosbag2's MCAP storage: Header; Schema and Channel records in the data
 section as soon as they are registered (so a truncated file still describes its
-channels); uncompressed Chunks with their CRC32, each followed by its Message Index records;
-Metadata records; Data End; then the summary (Schemas, Channels, Statistics, Metadata
-Indexes, Chunk Indexes, Summary Offsets) and the Footer with the summary CRC32.
+channels); Chunks (uncompressed, or compressed with lz4 or zstd, as ``ros2 bag record``'s
+MCAP storage can) with the CRC32 of their uncompressed records, each followed by its Message
+Index records; Metadata records; Data End; then the summary (Schemas, Channels, Statistics,
+Metadata Indexes, Chunk Indexes, Summary Offsets) and the Footer with the summary CRC32.
+A chunk's records never exceed ``chunk_size`` bytes (uncompressed), unless one message
+alone is larger: a message that would overflow the open chunk starts the next one.
 
 Why not ``mcap.writer.Writer``: its per-message Python cost (a dataclass, several small
 writes and seeks) was about half the launch log's CPU; here a message is one
@@ -29,6 +32,32 @@ OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0
 _MSG = struct.Struct("<BQHIQQ")
 _MSG_FIXED = 2 + 4 + 8 + 8  # content bytes before the data
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+#: Bytes of a message record before its data (opcode, length, then _MSG_FIXED).
+_MSG_HEAD = 1 + 8 + _MSG_FIXED
+
+#: Chunk compressions (the MCAP spec's names; "none" is written as the empty string).
+COMPRESSIONS = ("none", "lz4", "zstd")
+#: zstd level: 1, zstd's fastest regular level (bench/bench_log.py compares sizes and CPU).
+ZSTD_LEVEL = 1
+
+
+def compressor(name: str):
+    """``bytes -> bytes`` for a chunk compression of ``COMPRESSIONS`` (None for "none").
+
+    lz4: the LZ4 frame format (``lz4.frame``, default level), zstd: a zstd frame
+    (``zstandard``), as the MCAP specification defines them.
+    """
+    if name == "none":
+        return None
+    if name == "lz4":
+        import lz4.frame
+
+        return lz4.frame.compress
+    if name == "zstd":
+        import zstandard
+
+        return zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress
+    raise ValueError(f"chunk compression {name!r}: must be one of {' | '.join(COMPRESSIONS)}")
 
 
 def _string(text: str) -> bytes:
@@ -52,10 +81,14 @@ def _record(op: int, content: bytes) -> bytes:
 class McapWriter:
     """Chunked MCAP onto a binary stream; call ``finish()`` to write the summary and footer."""
 
-    def __init__(self, stream: BinaryIO, profile: str, library: str, chunk_size: int):
+    def __init__(self, stream: BinaryIO, profile: str, library: str, chunk_size: int, compression: str = "none"):
         self._out = stream
         self._pos = 0
         self._chunk_size = chunk_size
+        self._compress = compressor(compression)
+        self._compression = "" if compression == "none" else compression
+        self.compressed_bytes = 0  #: chunk record data written so far (compressed), bytes
+        self.uncompressed_bytes = 0  #: the same chunks' records uncompressed, bytes
         self._schemas: list[bytes] = []  # Schema records, for the summary
         self._channels: list[bytes] = []
         self._chunk_indexes: list[bytes] = []
@@ -97,8 +130,16 @@ class McapWriter:
         return cid
 
     # --- data -------------------------------------------------------------------------
+    @property
+    def chunk_start(self) -> int | None:
+        """Earliest log time in the open chunk, ns (None while it is empty)."""
+        return self._chunk_start if self._chunk_messages else None
+
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
         buf = self._buf
+        if self._chunk_messages and len(buf) + _MSG_HEAD + len(data) > self._chunk_size:
+            self.flush()  # this message would overflow the chunk: it starts the next one
+            buf = self._buf
         offset = len(buf)
         buf += _MSG.pack(OP_MESSAGE, _MSG_FIXED + len(data), channel_id, sequence & 0xFFFFFFFF, log_time, publish_time)
         buf += data
@@ -115,16 +156,21 @@ class McapWriter:
             self._chunk_end = log_time
         self._chunk_messages += 1
         self._counts[channel_id] += 1
-        if len(buf) >= self._chunk_size:
-            self.flush()
 
     def flush(self) -> None:
         """Write the open chunk (if it has messages) and its message indexes to the stream."""
         if not self._chunk_messages:
             return
         records = bytes(self._buf)
-        head = struct.pack("<QQQI", self._chunk_start, self._chunk_end, len(records), zlib.crc32(records)) + _string("") + _U64.pack(len(records))
-        chunk = _record(OP_CHUNK, head + records)
+        stored = records if self._compress is None else self._compress(records)
+        head = (
+            struct.pack("<QQQI", self._chunk_start, self._chunk_end, len(records), zlib.crc32(records))
+            + _string(self._compression)
+            + _U64.pack(len(stored))
+        )
+        chunk = _record(OP_CHUNK, head + stored)
+        self.compressed_bytes += len(stored)
+        self.uncompressed_bytes += len(records)
         chunk_offset = self._pos
         index_offsets = []
         parts = [chunk]
@@ -145,8 +191,8 @@ class McapWriter:
                 + _U32.pack(len(offsets))
                 + offsets
                 + _U64.pack(index_length)
-                + _string("")
-                + struct.pack("<QQ", len(records), len(records)),
+                + _string(self._compression)
+                + struct.pack("<QQ", len(stored), len(records)),
             )
         )
         if self._message_count == 0:

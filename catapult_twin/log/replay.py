@@ -13,6 +13,12 @@ with the log time on ``/clock`` (at HZ of log time, default 100, and before each
 so subscribers on ``use_sim_time`` see the recorded clock; a recorded ``/clock`` channel is
 then not replayed.
 
+Discovery takes a moment (~0.2 s here): messages published before a subscriber has matched
+are lost to it. So by default the replay first waits, at most ``DEFAULT_WAIT`` s, until
+every replayed topic has a subscriber, or until subscribers have been found and no new
+one matched for ``DISCOVERY_QUIET`` s (discovery is over); it says so on stderr, and what
+it found. ``--wait-for-subscribers 0`` starts at once.
+
 Bad files (not MCAP, not profile ros2, truncated, unknown schema, no such topic): one
 line on stderr, exit status 2.
 """
@@ -32,6 +38,10 @@ EXIT_USAGE = 2
 #: mostly sleeping process keeps its scheduling priority on a busy machine, s.
 SPIN_WINDOW = 0.0003
 DEFAULT_CLOCK_HZ = 100.0
+#: Longest wait for subscribers before the replay starts (--wait-for-subscribers), s.
+DEFAULT_WAIT = 3.0
+#: Subscribers found and none new for this long: discovery is over, the replay starts, s.
+DISCOVERY_QUIET = 0.5
 
 
 class ReplayError(Exception):
@@ -55,7 +65,14 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--delay", type=float, default=0.0, metavar="S", help="wait S seconds after creating the publishers (discovery)")
     p.add_argument(
-        "--wait-for-subscribers", type=float, default=0.0, metavar="S", help="wait up to S seconds until every replayed topic has a subscriber"
+        "--wait-for-subscribers",
+        type=float,
+        default=DEFAULT_WAIT,
+        metavar="S",
+        help=(
+            f"before replaying, wait up to S seconds (default {DEFAULT_WAIT:g}) until every replayed topic has a subscriber, "
+            f"or subscribers were found and none new matched for {DISCOVERY_QUIET:g} s; 0: start at once"
+        ),
     )
     p.add_argument("--keep-alive", action="store_true", help="after the end, keep the publishers (latched topics) until interrupted")
     return p
@@ -151,6 +168,35 @@ def play(events, publishers: dict[int, object], clock_pub, rate: float, stop, la
     return sent
 
 
+def wait_for_subscribers(logger, publishers: dict[str, object], timeout: float, stop, quiet: float = DISCOVERY_QUIET) -> float:
+    """Wait until every publisher has a subscriber, or subscribers were found and none new came
+    for ``quiet`` s, at most ``timeout`` s; says so through ``logger``. Returns the time waited, s."""
+    logger.info(
+        f"waiting up to {timeout:g} s for subscribers on the {len(publishers)} topics to replay "
+        f"(discovery; --wait-for-subscribers 0 starts at once)"
+    )
+    start = time.monotonic()
+    seen, changed = 0, start
+    counts: dict[str, int] = {}
+    while not stop():
+        now = time.monotonic()
+        counts = {topic: pub.get_subscription_count() for topic, pub in publishers.items()}
+        total = sum(counts.values())
+        if total != seen:
+            seen, changed = total, now
+        if all(counts.values()) or (total and now - changed >= quiet) or now - start >= timeout:
+            break
+        time.sleep(0.01)
+    waited = time.monotonic() - start
+    missing = sorted(topic for topic, n in counts.items() if n == 0)
+    if not missing:
+        logger.info(f"every replayed topic has a subscriber after {waited:.2f} s: replaying")
+    else:
+        shown = ", ".join(missing[:4]) + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
+        logger.info(f"after {waited:.2f} s, no subscriber on {len(missing)} of {len(publishers)} topics ({shown}): replaying anyway")
+    return waited
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point (``ros2 run catapult_twin replay``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -207,12 +253,10 @@ def _run(argv, args, chosen: list[ChannelInfo], events) -> int:
 
             clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1))
         if args.wait_for_subscribers > 0:
-            deadline = time.monotonic() + args.wait_for_subscribers
-            waited = [*publishers.values(), *([clock_pub] if clock_pub is not None else [])]
-            while time.monotonic() < deadline and not stopping:
-                if all(p.get_subscription_count() > 0 for p in waited):
-                    break
-                time.sleep(0.01)
+            waited = {c.topic: publishers[c.id] for c in chosen}
+            if clock_pub is not None:
+                waited["/clock"] = clock_pub
+            wait_for_subscribers(node.get_logger(), waited, args.wait_for_subscribers, stop)
         if args.delay > 0:
             time.sleep(args.delay)
         while not stopping:

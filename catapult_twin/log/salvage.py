@@ -5,74 +5,65 @@ header, schemas, channels, metadata and every chunk written before the end, but 
 summary or footer. ``salvage`` reads it as a stream up to the first incomplete record,
 writes what it got to ``<name>.mcap`` (same schemas, channels, messages and metadata
 records, a fresh ``rosbag2`` record with the real message counts, and a
-``catapult_twin/salvaged`` record saying so), then removes the ``.part``.
+``catapult_twin/salvaged`` record saying so), then removes the ``.part``. Any other
+truncated MCAP ``X.mcap`` is salvaged to ``X.salvaged.mcap`` beside it and kept.
 
-The launch log plug-in salvages the ``.part`` files of its node at start. A ``.part``
-still being written is locked (flock) by its writer from before it has that name, and is
-left alone; the salvager holds the lock of a dead one until it is replaced.
+The launch log plug-in salvages the ``.part`` files of its node at start; ``catapult-twin
+salvage FILE|DIR`` does it without the node. A ``.part`` still being written is locked
+(flock) by its writer from before it has that name, and is left alone; the salvager holds
+the lock of a dead one until it is replaced.
 """
 
 from __future__ import annotations
 
-import fcntl
-import io
 import os
-import struct
+from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
 from . import files as log_files
 from .bag_metadata import bag_metadata
 from .launch_file import CHUNK_BYTES
-from .mcap_writer import McapWriter
+from .mcap_writer import COMPRESSIONS, McapWriter
+from .reader import read_records
 
 
-def try_lock(path: Path) -> int | None:
-    """A descriptor of ``path`` holding its exclusive lock, or None if its writer still holds it."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        os.close(fd)
-        return None
-    return fd
+@dataclass(frozen=True)
+class Salvaged:
+    """One salvaged file."""
+
+    source: Path  #: the truncated file
+    path: Path  #: the complete file written
+    messages: int  #: messages recovered
+    bytes_read: int  #: size of the truncated file, bytes
 
 
-def read_records(data: bytes):
-    """(header, schemas, channels, messages, metadata) from the readable prefix of an MCAP."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Header, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
-
-    header, schemas, channels, messages, metadata = None, {}, {}, [], []
-    try:
-        for record in StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False, validate_crcs=True).records:
-            if isinstance(record, Header):
-                header = record
-            elif isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Message):
-                messages.append(record)
-            elif isinstance(record, Metadata):
-                metadata.append(record)
-    except (McapError, EOFError, ValueError, struct.error, KeyError):
-        pass  # the first incomplete record: everything before it is kept
-    return header, schemas, channels, messages, metadata
+def salvaged_name(path: Path) -> Path:
+    """Where the complete file goes: ``X.mcap.part`` -> ``X.mcap``, any other ``X.mcap`` -> ``X.salvaged.mcap``."""
+    name = path.name
+    if name.endswith(log_files.PART_SUFFIX):
+        return path.with_name(name[: -len(log_files.PART_SUFFIX)] + log_files.SUFFIX)
+    return path.with_name(name.removesuffix(log_files.SUFFIX) + ".salvaged" + log_files.SUFFIX)
 
 
 def salvage(part: Path) -> Path | None:
     """Complete ``<name>.mcap`` from ``part``; None if it holds nothing readable (left in place)."""
+    done = salvage_file(part)
+    return done.path if done is not None else None
+
+
+def salvage_file(part: Path) -> Salvaged | None:
+    """Salvage ``part`` (see the module docstring); None if it holds no readable ros2 MCAP header."""
     data = part.read_bytes()
     header, schemas, channels, messages, metadata = read_records(data)
     if header is None or header.profile != "ros2":
         return None
-    final = part.with_name(part.name[: -len(log_files.PART_SUFFIX)] + log_files.SUFFIX)
+    final = salvaged_name(part)
     tmp = part.with_name(part.name + ".salvage")
+    arm = next((dict(r.metadata) for r in reversed(metadata) if r.name == "catapult_twin/arm"), {})
+    compression = arm.get("log.compression", "none")  # as the launch was being written
+    if compression not in COMPRESSIONS:
+        compression = "none"
     # only channels whose schema survived can be written
     kept = {cid: ch for cid, ch in channels.items() if ch.schema_id in schemas or ch.schema_id == 0}
     counts = dict.fromkeys(kept, 0)
@@ -80,7 +71,7 @@ def salvage(part: Path) -> Path | None:
         if m.channel_id in counts:
             counts[m.channel_id] += 1
     with open(tmp, "wb") as out:
-        w = McapWriter(out, "ros2", f"{header.library} (salvaged by catapult_twin {__version__})", CHUNK_BYTES)
+        w = McapWriter(out, "ros2", f"{header.library} (salvaged by catapult_twin {__version__})", CHUNK_BYTES, compression)
         schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in sorted(schemas.items())}
         channel_ids = {cid: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), dict(c.metadata)) for cid, c in sorted(kept.items())}
         for record in metadata:
@@ -98,7 +89,6 @@ def salvage(part: Path) -> Path | None:
         start, end = (min(times), max(times)) if times else (0, 0)
         w.add_metadata("rosbag2", {"serialized_metadata": bag_metadata(final.name, topics, start, end)})
         if "catapult_twin" not in names:  # what the launch was, from its arm record
-            arm = next((dict(r.metadata) for r in reversed(metadata) if r.name == "catapult_twin/arm"), {})
             w.add_metadata("catapult_twin", {**arm, "end_reason": "salvaged", "messages": str(len(times))})
         w.add_metadata(
             "catapult_twin/salvaged",
@@ -108,28 +98,36 @@ def salvage(part: Path) -> Path | None:
         out.flush()
         os.fsync(out.fileno())
     os.replace(tmp, final)
-    part.unlink()
-    return final
+    if part.name.endswith(log_files.PART_SUFFIX):
+        part.unlink()
+    return Salvaged(part, final, len(times), len(data))
 
 
-def salvage_directory(directory: Path, node: str) -> list[Path]:
-    """Salvage every unlocked ``.part`` of ``node`` in ``directory``; returns the files written."""
-    done = []
+def salvage_directory(directory: Path, node: str | None = None) -> list[Path]:
+    """Salvage every unlocked ``.part`` of ``node`` (None: of any node) in ``directory``; returns the files written."""
+    return [done.path for done in salvage_all(directory, node)[0]]
+
+
+def salvage_all(directory: Path, node: str | None = None) -> tuple[list[Salvaged], list[Path], list[Path]]:
+    """(salvaged, skipped because still being written, unreadable) for the ``.part`` files in ``directory``."""
+    done, live, unreadable = [], [], []
     try:
-        candidates = sorted(directory.iterdir())
+        candidates = log_files.unfinished_files(directory)
     except OSError:
-        return done
+        return done, live, unreadable
     for path in candidates:
-        parsed = log_files.parse_name(path.name)
-        if not parsed or not parsed[3] or parsed[0] != log_files.safe_node(node):
+        if node is not None and log_files.parse_name(path.name)[0] != log_files.safe_node(node):
             continue
-        fd = try_lock(path)  # held until the .part is gone: no writer can be using it
+        fd = log_files.try_lock(path)  # held until the .part is gone: no writer can be using it
         if fd is None:
+            live.append(path)
             continue
         try:
-            result = salvage(path)
+            result = salvage_file(path)
         finally:
             os.close(fd)
         if result is not None:
             done.append(result)
-    return done
+        else:
+            unreadable.append(path)
+    return done, live, unreadable

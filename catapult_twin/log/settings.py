@@ -8,6 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from ..plugin_api.observers import ParamSpec
+from .mcap_writer import COMPRESSIONS
+
+#: Default chunk compression (bench/bench_log.py: file size and node CPU of each; msg_docs/log_format.md).
+DEFAULT_COMPRESSION = "zstd"
 
 #: ROS parameters of the plug-in (msg_docs/parameters.md).
 PARAMETERS = (
@@ -18,6 +22,12 @@ PARAMETERS = (
     ),
     ParamSpec("log.enabled", True, "record every launch (arm to settled/abort) to an MCAP file"),
     ParamSpec("log.max_files", 0, "keep at most this many launch files, removing the oldest; 0 = keep all", lo=0, hi=1_000_000),
+    ParamSpec(
+        "log.compression",
+        DEFAULT_COMPRESSION,
+        "chunk compression of the launch files (MCAP): none, lz4 or zstd (ros2 bag record's MCAP storage reads all three)",
+        choices=COMPRESSIONS,
+    ),
 )
 
 
@@ -28,6 +38,7 @@ class LogSettings:
     directory: Path  #: where launch files go (expanded)
     enabled: bool = True
     max_files: int = 0  #: 0 = keep all
+    compression: str = DEFAULT_COMPRESSION  #: chunk compression, one of mcap_writer.COMPRESSIONS
 
 
 def settings_from(values: dict[str, Any]) -> LogSettings:
@@ -37,7 +48,10 @@ def settings_from(values: dict[str, Any]) -> LogSettings:
     max_files = int(merged["log.max_files"])
     if max_files < 0:
         raise ValueError(f"log.max_files = {max_files}: must be >= 0 (0 keeps all)")
-    return LogSettings(expand_directory(str(merged["log.directory"])), bool(merged["log.enabled"]), max_files)
+    compression = str(merged["log.compression"])
+    if compression not in COMPRESSIONS:
+        raise ValueError(f"log.compression = {compression!r}: must be one of {' | '.join(COMPRESSIONS)}")
+    return LogSettings(expand_directory(str(merged["log.directory"])), bool(merged["log.enabled"]), max_files, compression)
 
 
 def expand_directory(text: str) -> Path:
