@@ -81,9 +81,9 @@ def load(path: str | Path, with_series: bool = True, progress: bool = True) -> L
     log = read(path, with_messages=with_series)
     meta = log.latest_metadata("catapult_twin") or log.latest_metadata("catapult_twin/arm")
     launch = Launch(Path(path), meta)
-    if "result.launch_speed" not in meta:  # no closing record with the result (salvaged, aborted)
+    if "result.launch_speed" not in meta and "separation.v" not in meta:  # no closing record (salvaged)
         if not with_series:
-            log = read(path)
+            log = read(path)  # the messages hold what the metadata lacks
         launch.logged = logged_values(log)
     if with_series:
         launch.series = _physics(log, progress)
