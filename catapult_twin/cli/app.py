@@ -1,6 +1,6 @@
 """``catapult-twin`` (also ``python -m catapult_twin``): the command line.
 
-Each subcommand lives in ``catapult_twin/commands/<name>.py`` with ``add_arguments(parser)``
+Each subcommand lives in ``catapult_twin/cli/<name>.py`` with ``add_arguments(parser)``
 and ``run(args) -> int``; it is imported only when used, so ``simulate`` never loads ROS.
 Bad arguments or configuration: one line on stderr, exit status 2, no traceback.
 """
@@ -23,6 +23,7 @@ COMMANDS = {
     "replay": ("catapult_twin.log.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
     "report": ("catapult_twin.cli.report", "figure and summary of a launch log, or a table of a directory of them"),
     "scenario": ("catapult_twin.cli.scenario", "run YAML scenario files against a twin (exit 0/1/2; --junit OUT.xml)"),
+    "salvage": ("catapult_twin.cli.salvage", "complete the launch logs a crash left unfinished (.mcap.part), a file or a directory"),
 }
 
 #: Subcommands that take their own argv (ROS arguments pass through untouched).
