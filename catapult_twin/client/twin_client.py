@@ -17,17 +17,16 @@ Usage::
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 from ..model.results import RESULT_FIELDS
 from ..node.ros_interfaces import LATCHED, SERVICES, STREAM
 from .errors import ParameterRefusedError, TwinError, TwinFaultError, TwinTimeoutError
+from .records import CommandResult, DiagnosticStatus, Recorder, float_or_none, level_of
 
 __all__ = [
     "CommandResult",
@@ -53,60 +52,6 @@ FAULT_TEXT_WAIT = 1.5
 _TYPE_DOUBLE = 3
 #: rcl reads the discovery range from the environment at context init: one init at a time.
 _ENV_LOCK = threading.Lock()
-
-
-@dataclass(frozen=True)
-class CommandResult:
-    """The node's answer to a command (std_srvs/Trigger): ``success`` and ``message``."""
-
-    success: bool
-    message: str  #: "<cmd>: <from> -> <to>" when accepted, the reason when refused
-
-    def __bool__(self) -> bool:
-        return self.success
-
-
-@dataclass(frozen=True)
-class DiagnosticStatus:
-    """One status of the node's /diagnostics (level as diagnostic_msgs: 0 OK, 1 WARN, 2 ERROR)."""
-
-    level: int
-    message: str
-    values: dict[str, str] = field(default_factory=dict)
-
-
-def _float(text: str) -> float | None:
-    """A report value (Python repr of a float, ``nan``) as float; None for nan (as the CLI's JSON)."""
-    value = float(text)
-    return None if math.isnan(value) else value
-
-
-def _level(level: bytes | int) -> int:
-    """diagnostic_msgs' ``byte`` level (rclpy gives bytes of length 1) as int."""
-    return level[0] if isinstance(level, bytes) else int(level)
-
-
-class _Recorder:
-    """What the subscriptions received, behind one condition; every message gets a sequence number."""
-
-    def __init__(self):
-        self.cond = threading.Condition()
-        self.seq = 0
-        self.states: list[tuple[int, str]] = []  # (seq, state)
-        self.launch_speeds: list[tuple[int, float]] = []
-        self.reports: list[tuple[int, Any]] = []
-        self.predictions: list[tuple[int, Any]] = []
-        self.diagnostics: list[tuple[int, dict[str, DiagnosticStatus]]] = []
-        self.pressures: list[tuple[int, float]] = []
-        self.launch_mark = 0  # seq at which the current launch began
-
-    def add(self, kind: list, value: Any) -> None:
-        with self.cond:
-            self.seq += 1
-            kind.append((self.seq, value))
-            if len(kind) > 1000:  # bounded: a client may live for days
-                del kind[:500]
-            self.cond.notify_all()
 
 
 class TwinClient:
@@ -136,7 +81,7 @@ class TwinClient:
         #: Set by the pytest fixture and the scenario runner: the TwinProcess this client drives.
         self.process = None
         self._rclpy = rclpy
-        self._rec = _Recorder()
+        self._rec = Recorder()
         self._closed = False
         self._arm_seq: int | None = None  # seq when this client's latest arm() began
         self.context = rclpy.Context()
@@ -196,7 +141,7 @@ class TwinClient:
 
         def on_diagnostics(msg) -> None:
             mine = {
-                st.name[len(prefix) :]: DiagnosticStatus(_level(st.level), st.message, {kv.key: kv.value for kv in st.values})
+                st.name[len(prefix) :]: DiagnosticStatus(level_of(st.level), st.message, {kv.key: kv.value for kv in st.values})
                 for st in msg.status
                 if st.name.startswith(prefix)
             }
@@ -353,7 +298,7 @@ class TwinClient:
         """The current launch's report: every LaunchResult field (SI; None where NaN, as the CLI's JSON)."""
         msg = self._since_launch(self._rec.reports, timeout, "the launch report (~/launch_report)")
         values = {kv.key: kv.value for kv in msg.status[0].values}
-        return {name: _float(values[name]) for name in RESULT_FIELDS}
+        return {name: float_or_none(values[name]) for name in RESULT_FIELDS}
 
     def prediction(self, timeout: float = 5.0) -> dict[str, Any]:
         """The arm-time prediction (``~/predicted_launch``): its values (floats, ``accepted`` bool)
@@ -371,7 +316,7 @@ class TwinClient:
         status = msg.status[0]
         out: dict[str, Any] = {}
         for kv in status.values:
-            out[kv.key] = kv.value == "true" if kv.key == "accepted" else _float(kv.value)
+            out[kv.key] = kv.value == "true" if kv.key == "accepted" else float_or_none(kv.value)
         out["message"] = status.message
         return out
 

@@ -1,0 +1,62 @@
+"""What the client hands back and keeps: command answers, diagnostic statuses, the received messages."""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    """The node's answer to a command (std_srvs/Trigger): ``success`` and ``message``."""
+
+    success: bool
+    message: str  #: "<cmd>: <from> -> <to>" when accepted, the reason when refused
+
+    def __bool__(self) -> bool:
+        return self.success
+
+
+@dataclass(frozen=True)
+class DiagnosticStatus:
+    """One status of the node's /diagnostics (level as diagnostic_msgs: 0 OK, 1 WARN, 2 ERROR)."""
+
+    level: int
+    message: str
+    values: dict[str, str] = field(default_factory=dict)
+
+
+def float_or_none(text: str) -> float | None:
+    """A report value (Python repr of a float, ``nan``) as float; None for nan (as the CLI's JSON)."""
+    value = float(text)
+    return None if math.isnan(value) else value
+
+
+def level_of(level: bytes | int) -> int:
+    """diagnostic_msgs' ``byte`` level (rclpy gives bytes of length 1) as int."""
+    return level[0] if isinstance(level, bytes) else int(level)
+
+
+class Recorder:
+    """What the subscriptions received, behind one condition; every message gets a sequence number."""
+
+    def __init__(self):
+        self.cond = threading.Condition()
+        self.seq = 0
+        self.states: list[tuple[int, str]] = []  # (seq, state)
+        self.launch_speeds: list[tuple[int, float]] = []
+        self.reports: list[tuple[int, Any]] = []
+        self.predictions: list[tuple[int, Any]] = []
+        self.diagnostics: list[tuple[int, dict[str, DiagnosticStatus]]] = []
+        self.pressures: list[tuple[int, float]] = []
+        self.launch_mark = 0  # seq at which the current launch began
+
+    def add(self, kind: list, value: Any) -> None:
+        with self.cond:
+            self.seq += 1
+            kind.append((self.seq, value))
+            if len(kind) > 1000:  # bounded: a client may live for days
+                del kind[:500]
+            self.cond.notify_all()
