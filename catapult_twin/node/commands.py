@@ -50,8 +50,13 @@ class CommandsMixin:
         if threading.current_thread() is not self._thread and self._running:
             return self._in_twin(self.request, command, source)
         now = self.now_ns()
+        stopped = self._clock_monitor.not_running() if command == "arm" and self._sim_time() else None
         if command == "arm" and self._sm.allowed("arm") and self._params_pending:
             result = CommandResult(False, "arm refused: parameters are being set; try again", retry_later=True)
+        elif command == "arm" and self._sm.allowed("arm") and stopped:
+            # the charge timeout and every stamp count node time: without a running clock the
+            # launch would sit in CHARGING for ever (issue 13)
+            result = CommandResult(False, f"arm refused: {stopped}; try again when the clock runs", retry_later=True)
         elif command == "arm" and self._sm.allowed("arm"):
             result = self._arm(now)
         elif self._sm.allowed(command):

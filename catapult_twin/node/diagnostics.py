@@ -1,4 +1,4 @@
-"""/diagnostics: the node's state, config, loop and faults, and the observers' own entries (1 Hz)."""
+"""/diagnostics: the node's state, config, loop, faults and clock, and the observers' own entries (1 Hz)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,8 @@ class DiagnosticsMixin:
 
     Relies on the node for ``_sm``, ``_params``, ``_flat``, ``_pressure``, ``_launch_number``,
     ``_faults``, ``_fault_cause``, ``_fault_cfg``, ``_schedule``, ``_cpu_latency``, ``_observers``,
-    ``_hook_errors``, ``_internal_errors``, and on ``_call``, ``_publish``, ``now_ns`` and rclpy's ``Node``.
+    ``_hook_errors``, ``_internal_errors``, ``_clock_monitor``, ``_time_scale``, and on ``_call``, ``_publish``,
+    ``_sim_time``, ``now_ns`` and rclpy's ``Node``.
     """
 
     def _publish_diagnostics(self) -> None:
@@ -89,7 +90,15 @@ class DiagnosticsMixin:
             values=[KeyValue(key=k, value=text) for k, text in active]
             + [KeyValue(key="cause", value=self._fault_cause or "none")],
         )
-        msg = DiagnosticArray(status=[state, cfg, loop, faults])
+        level, message, clock_values = self._clock_monitor.status(self._sim_time(), self._time_scale)
+        clock = DiagnosticStatus(
+            name=f"{name}: clock",
+            hardware_id=self.get_name(),
+            level=bytes([level]),
+            message=message,
+            values=[KeyValue(key=k, value=v) for k, v in clock_values.items()],
+        )
+        msg = DiagnosticArray(status=[state, cfg, loop, faults, clock])
         for obs in self._observers:
             entries = self._call(obs, "diagnostics", obs.diagnostics) or []
             msg.status += [_entry(e, self.get_name()) for e in entries]

@@ -137,6 +137,10 @@ class ParametersMixin:
                 )
             if settable == AT_START:
                 return SetParametersResult(successful=False, reason=f"{p.name} is read at start only")
+            if p.name == "use_sim_time":
+                refusal = self._sim_time_refusal(p.value)
+                if refusal:
+                    return SetParametersResult(successful=False, reason=refusal)
             try:
                 if p.name in config.SCHEMA:
                     physics[p.name] = config.SCHEMA[p.name].check(p.value)
@@ -154,6 +158,20 @@ class ParametersMixin:
             except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
+
+    def _sim_time_refusal(self, value) -> str | None:
+        """Why ``use_sim_time`` cannot be switched to ``value`` now (None: it can).
+
+        A switch swaps the node clock under the launch: mid-launch it froze the physics (issue 13).
+        """
+        if self._sm.state != SAFE:
+            return f"use_sim_time can be set only in SAFE (state is {self._sm.state}); abort or reset first"
+        if value is True and self._time_scale != 1.0:
+            return (
+                f"use_sim_time = true: time_scale = {self._time_scale:g} makes this node the /clock source; "
+                "it cannot also follow /clock"
+            )
+        return None
 
     def _apply_parameters(self, parameters) -> None:
         """Post-set callback: the values passed validation and are stored; take them into use."""
@@ -180,6 +198,8 @@ class ParametersMixin:
             self._schedule = self._new_schedule()
         if any(name.startswith("fault.") for name in names):
             self._apply_faults()
+        if "use_sim_time" in names:
+            self._clock_monitor.activated(self.get_clock().ros_time_is_active)
         changed = {name: self.get_parameter(name).value for name in names if name in self._plugin_specs}
         if changed:
             for obs in self._observers:

@@ -20,6 +20,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from std_msgs.msg import Float64
 
 from .faults import LOCK_RELEASE_TIMEOUT
+from .sim_clock import ClockMonitor, guard_time_source
 from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING
 from .step_schedule import StepSchedule
 from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, MAX_BACKLOG, MAX_CATCH_UP, POLL_PERIOD, _next_time
@@ -30,7 +31,8 @@ RCLError = _rclpy.RCLError
 class TwinLoopMixin:
     """The twin thread and the physics in it (a part of ``CatapultNode``).
 
-    Sets the clock bases (``_clock_base_ns``, ``_mono_base_ns``, ``_boot_ns``), ``_next_poll``,
+    Sets the clock bases (``_clock_base_ns``, ``_mono_base_ns``, ``_boot_ns``), ``_clock_monitor``
+    (the /clock door, ``sim_clock.py``), ``_next_poll``,
     ``_next_diag``. Relies on the node for ``_sm``, ``_params``, ``_stepper``, ``_schedule``, ``_charge*``,
     ``_launch_faults``, ``_lock_stuck_since``, ``_pressure``, ``_temperature``, ``_pubs``, ``_jobs``,
     ``_wake``, ``_running``, ``_thread``, ``_cpu_latency``, ``_internal_errors``, the node keys
@@ -40,9 +42,16 @@ class TwinLoopMixin:
 
     # --- clock --------------------------------------------------------------------------
     def _setup_clock(self) -> None:
+        self._clock_monitor = ClockMonitor()
+        guard_time_source(self, self._clock_monitor)  # a bad /clock is refused, never fatal
+        self._clock_monitor.activated(self.get_clock().ros_time_is_active)
         self._clock_base_ns = self.get_clock().now().nanoseconds
         self._mono_base_ns = time.monotonic_ns()
         self._boot_ns = self._clock_base_ns
+
+    def _sim_time(self) -> bool:
+        """The node follows /clock (use_sim_time, and not its own scaled clock)."""
+        return self._time_scale == 1.0 and self.get_clock().ros_time_is_active
 
     def now_ns(self) -> int:
         """The twin's clock, ns: the node clock (ROS time), or the node's own scaled clock."""
