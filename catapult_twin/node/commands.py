@@ -17,6 +17,7 @@ from ..plugin_api.events import CommandResult
 from .charging import charge_for
 from .faults import charge_timeout
 from .state_machine import Transition
+from .twin_loop import JobWithdrawnError
 
 
 class CommandsMixin:
@@ -33,9 +34,7 @@ class CommandsMixin:
     def _service_handler(self, command: str):
         def handle(request, response):
             try:
-                result = self._in_twin(self.request, command, "ros")
-            except TimeoutError:
-                result = CommandResult(False, f"{command}: the twin thread did not answer in time; try again", retry_later=True)
+                result = self.request(command, "ros")
             except Exception as exc:  # never take the executor down with a service call
                 self.get_logger().error(f"{command} failed: {exc!r}\n{traceback.format_exc()}")
                 result = CommandResult(False, f"{command} failed inside the twin: {exc!r}")
@@ -48,7 +47,11 @@ class CommandsMixin:
     def request(self, command: str, source: str) -> CommandResult:
         """Run a command through the state machine (ROS services and plug-ins alike; any thread)."""
         if threading.current_thread() is not self._thread and self._running:
-            return self._in_twin(self.request, command, source)
+            try:
+                return self._in_twin(self.request, command, source)
+            except JobWithdrawnError as exc:  # it never ran: nothing changed, and the caller is told so
+                self.get_logger().warn(f"{command} from {source}: not done: {exc}")
+                return CommandResult(False, f"{command} not done: {exc}; try again", retry_later=True)
         now = self.now_ns()
         stopped = self._clock_monitor.not_running() if command == "arm" and self._sim_time() else None
         if command == "arm" and self._sm.allowed("arm") and self._params_pending:

@@ -29,6 +29,7 @@ from .ros_params import (
     preset_values,
 )
 from .state_machine import SAFE
+from .twin_loop import JobWithdrawnError
 
 
 class StartupError(Exception):
@@ -111,8 +112,9 @@ class ParametersMixin:
         """on-set callback: refuse the whole set if any value is wrong or not settable now."""
         try:
             return self._in_twin(self._validate_in_twin, parameters)
-        except TimeoutError:
-            return SetParametersResult(successful=False, reason="the twin thread did not answer; try again")
+        except JobWithdrawnError as exc:  # never ran: nothing set, arm not held (issue 13)
+            self.get_logger().warn(f"parameter set not done: {exc}")
+            return SetParametersResult(successful=False, reason=f"not set: {exc}; nothing changed, try again")
         except Exception as exc:  # never take the executor down with a parameter request
             self.get_logger().error(f"parameter validation failed: {exc!r}\n{traceback.format_exc()}")
             return SetParametersResult(successful=False, reason=f"validation failed inside the twin: {exc!r}")
@@ -176,9 +178,9 @@ class ParametersMixin:
     def _apply_parameters(self, parameters) -> None:
         """Post-set callback: the values passed validation and are stored; take them into use."""
         try:
-            self._in_twin(self._apply_in_twin, parameters)
-        except TimeoutError:
-            self.get_logger().error("the twin thread did not apply the parameters in time; they apply when it runs")
+            self._in_twin(self._apply_in_twin, parameters, withdraw=False)  # rclpy has stored them: they must apply
+        except TimeoutError as exc:
+            self.get_logger().error(f"applying parameters: {exc}; arm waits for them")
         except Exception as exc:
             self.get_logger().error(f"applying parameters failed: {exc!r}\n{traceback.format_exc()}")
 

@@ -25,6 +25,10 @@ DIAGNOSTICS_PERIOD = 1.0
 MAX_CATCH_UP = 0.02
 #: Backlog beyond which steps are given up (lost), wall s.
 MAX_BACKLOG = 0.25
+#: How long the executor thread waits for the twin thread to take a job (a service call, a
+#: parameter set), wall s. A job not taken by then is withdrawn and never runs; one taken is
+#: waited for to its end (issue 13: an answer says what happened to the request).
+JOB_TIMEOUT = 10.0
 
 
 def _stamp(ns: int) -> Time:

@@ -28,6 +28,10 @@ from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, MAX_BACKLOG, 
 RCLError = _rclpy.RCLError
 
 
+class JobWithdrawnError(TimeoutError):
+    """A job the twin thread did not take in time: withdrawn, it never runs."""
+
+
 class TwinLoopMixin:
     """The twin thread and the physics in it (a part of ``CatapultNode``).
 
@@ -35,7 +39,7 @@ class TwinLoopMixin:
     (the /clock door, ``sim_clock.py``), ``_next_poll``,
     ``_next_diag``. Relies on the node for ``_sm``, ``_params``, ``_stepper``, ``_schedule``, ``_charge*``,
     ``_launch_faults``, ``_lock_stuck_since``, ``_pressure``, ``_temperature``, ``_pubs``, ``_jobs``,
-    ``_wake``, ``_running``, ``_thread``, ``_cpu_latency``, ``_internal_errors``, the node keys
+    ``_wake``, ``_running``, ``_thread``, ``_stall`` (test only), ``_stalled_jobs``, ``_cpu_latency``, ``_internal_errors``, the node keys
     (``_physics_dt``, ``_publish_rate``, ``_loop_period``, ``_time_scale``), and on ``_fault``,
     ``_end_launch``, ``_notify``, ``_poll``, the ``_publish*`` methods and rclpy's ``Node``.
     """
@@ -87,26 +91,48 @@ class TwinLoopMixin:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
 
-    def _in_twin(self, fn, *args, timeout: float = 10.0):
-        """Run ``fn(*args)`` in the twin thread and return its result (directly if already there)."""
+    def _in_twin(self, fn, *args, withdraw: bool = True):
+        """Run ``fn(*args)`` in the twin thread and return its result (directly if already there).
+
+        The twin thread takes jobs in order. One it has not taken within the job timeout
+        (``timing.JOB_TIMEOUT``) is withdrawn — it will never run — and ``JobWithdrawnError`` says
+        so; one it has taken is waited for to its end, so the answer is its outcome (a "try
+        again" that ran anyway armed the twin, issue 13). ``withdraw=False`` (values rclpy has
+        stored already): a job not yet taken stays queued and TimeoutError is raised.
+        """
         if not self._running or threading.current_thread() is self._thread:
             return fn(*args)
         future: Future = Future()
         self._jobs.put((fn, args, future))
         self._wake.set()
+        timeout = self._stall.answer_timeout
         try:
             return future.result(timeout=timeout)
         except TimeoutError:
-            raise TimeoutError(f"twin thread busy for {timeout:g} s") from None
+            pass
+        if withdraw and future.cancel():  # atomic with the twin thread's taking it (Future's lock)
+            raise JobWithdrawnError(f"the twin thread did not take it within {timeout:g} s (withdrawn: it will not run)")
+        if not withdraw and not future.running() and not future.done():
+            raise TimeoutError(f"the twin thread did not take it within {timeout:g} s (queued: it runs when the thread does)")
+        return future.result()  # taken: its outcome is the answer, however long it runs
 
     def _run_jobs(self) -> None:
         if self._jobs.empty():  # the usual case, 500-1000 times a second: no exception raised
             return
         while True:
+            stalled = self._stalled_jobs < self._stall.jobs  # test only (injected_stall.py)
+            if stalled and not self._jobs.empty():
+                time.sleep(self._stall.before)
             try:
                 fn, args, future = self._jobs.get_nowait()
             except queue.Empty:
                 return
+            if stalled:
+                self._stalled_jobs += 1
+            if not future.set_running_or_notify_cancel():
+                continue  # withdrawn by its caller: it timed out waiting and was told so
+            if stalled:
+                time.sleep(self._stall.during)
             try:
                 future.set_result(fn(*args))
             except Exception as exc:

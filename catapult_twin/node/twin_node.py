@@ -47,6 +47,8 @@ from .charging import Charge
 from .commands import CommandsMixin
 from .cpu_latency import CpuLatencyRequest
 from .diagnostics import DiagnosticsMixin
+from .injected_stall import ENV as STALL_ENV
+from .injected_stall import InjectedStall
 from .parameters import ParametersMixin, StartupError
 from .ros_interfaces import CLOCK_TOPIC, SERVICES, STREAM, TOPICS
 from .state_machine import StateMachine
@@ -116,6 +118,13 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
         }
         self._launch_open = False  # between on_arm and on_launch_end
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        try:
+            self._stall = InjectedStall.from_environment()  # test only (injected_stall.py)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        self._stalled_jobs = 0
+        if self._stall != InjectedStall():
+            self.get_logger().warn(f"test only: {STALL_ENV} injects {self._stall}")
         self._wake = threading.Event()
         self._running = False
         self._thread: threading.Thread | None = None
