@@ -1,7 +1,8 @@
-"""/diagnostics: the node's state, config, loop, faults and clock, and the observers' own entries (1 Hz)."""
+"""/diagnostics: the node's state, config, loop, faults, clock and name, and the observers' own entries (1 Hz)."""
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -23,7 +24,7 @@ class DiagnosticsMixin:
 
     Relies on the node for ``_sm``, ``_params``, ``_flat``, ``_pressure``, ``_launch_number``,
     ``_faults``, ``_fault_cause``, ``_fault_cfg``, ``_schedule``, ``_cpu_latency``, ``_observers``,
-    ``_hook_errors``, ``_internal_errors``, ``_clock_monitor``, ``_time_scale``, and on ``_call``, ``_publish``,
+    ``_hook_errors``, ``_internal_errors``, ``_clock_monitor``, ``_name_check``, ``_time_scale``, and on ``_call``, ``_publish``,
     ``_sim_time``, ``now_ns`` and rclpy's ``Node``.
     """
 
@@ -98,7 +99,15 @@ class DiagnosticsMixin:
             message=message,
             values=[KeyValue(key=k, value=v) for k, v in clock_values.items()],
         )
-        msg = DiagnosticArray(status=[state, cfg, loop, faults, clock])
+        level, message, name_values = self._name_check.status(time.monotonic())
+        unique = DiagnosticStatus(
+            name=f"{name}: name",
+            hardware_id=self.get_name(),
+            level=bytes([level]),
+            message=message,
+            values=[KeyValue(key=k, value=v) for k, v in name_values.items()],
+        )
+        msg = DiagnosticArray(status=[state, cfg, loop, faults, clock, unique])
         for obs in self._observers:
             entries = self._call(obs, "diagnostics", obs.diagnostics) or []
             msg.status += [_entry(e, self.get_name()) for e in entries]

@@ -77,8 +77,10 @@ def main(argv: list[str] | None = None) -> int:
         gc.freeze()
         node.start()
         context = rclpy.get_default_context()
-        while context.ok():  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
+        while context.ok() and node.refusal is None:  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        if node.refusal is not None:  # its name was taken when it started
+            raise StartupError(node.refusal)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as exc:

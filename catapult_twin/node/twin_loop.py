@@ -37,7 +37,7 @@ class TwinLoopMixin:
 
     Sets the clock bases (``_clock_base_ns``, ``_mono_base_ns``, ``_boot_ns``), ``_clock_monitor``
     (the /clock door, ``sim_clock.py``), ``_next_poll``,
-    ``_next_diag``. Relies on the node for ``_sm``, ``_params``, ``_stepper``, ``_schedule``, ``_charge*``,
+    ``_next_diag``. Relies on the node for ``_name_check``, ``_sm``, ``_params``, ``_stepper``, ``_schedule``, ``_charge*``,
     ``_launch_faults``, ``_lock_stuck_since``, ``_pressure``, ``_temperature``, ``_pubs``, ``_jobs``,
     ``_wake``, ``_running``, ``_thread``, ``_stall`` (test only), ``_stalled_jobs``, ``_cpu_latency``, ``_internal_errors``, the node keys
     (``_physics_dt``, ``_publish_rate``, ``_loop_period``, ``_time_scale``), and on ``_fault``,
@@ -196,7 +196,12 @@ class TwinLoopMixin:
             self._wake.clear()
 
     def _run_periodic(self, now: float) -> None:
-        """The observers' poll and /diagnostics, when due (``now``: monotonic s)."""
+        """The name check, the observers' poll and /diagnostics, when due (``now``: monotonic s)."""
+        check = self._name_check
+        if now >= check.due and check.refusal is None:
+            check.observe(self.get_fully_qualified_node_names().count(check.fqn), now)
+            if check.refusal is not None:  # main() sees it and exits with status 2
+                self.get_logger().error(check.refusal)
         if now >= self._next_poll:
             self._poll()
             self._next_poll = _next_time(self._next_poll, now, POLL_PERIOD)

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import queue
 import threading
+import time
 
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
@@ -49,6 +50,7 @@ from .cpu_latency import CpuLatencyRequest
 from .diagnostics import DiagnosticsMixin
 from .injected_stall import ENV as STALL_ENV
 from .injected_stall import InjectedStall
+from .name_check import NameCheck
 from .parameters import ParametersMixin, StartupError
 from .ros_interfaces import CLOCK_TOPIC, SERVICES, STREAM, TOPICS
 from .state_machine import StateMachine
@@ -63,6 +65,7 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
 
     def __init__(self, **kwargs):
         super().__init__("catapult", **kwargs)
+        self._name_check = NameCheck(self.get_fully_qualified_name(), self.context.get_domain_id(), time.monotonic())
         self._sm = StateMachine(on_change=self._on_transition)
         self._observers: list[TwinObserver] = []
         self._hooked: dict[str, list[TwinObserver]] = {}  # hook -> the observers that implement it
@@ -176,6 +179,11 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
         if self._observers:
             self._notify("poll", self.now_ns())
 
+
+    @property
+    def refusal(self) -> str | None:
+        """Why this node must not run (its name was taken when it started: ``name_check.py``), or None."""
+        return self._name_check.refusal
 
     # --- shutdown -----------------------------------------------------------------------
     def close(self) -> None:
