@@ -130,11 +130,25 @@ def charge_timeout(nominal_charge_s: float) -> float:
     return CHARGE_TIMEOUT_FACTOR * nominal_charge_s + CHARGE_TIMEOUT_MARGIN
 
 
+#: Full scale of the receiver's pressure transducer (absolute), as a multiple of the receiver's
+#: rated maximum absolute pressure (ambient + ``receiver.max_pressure_gauge``): a transducer is
+#: chosen so the working range ends at about two thirds of its span (common practice), so it
+#: reads up to 1.5 times the rated maximum. No reading goes below 0 Pa absolute or above this.
+SENSOR_FULL_SCALE_FACTOR = 1.5
+
+
+def sensor_full_scale(ambient_pressure: float, max_pressure_gauge: float) -> float:
+    """Full scale of the pressure transducer, Pa absolute (``SENSOR_FULL_SCALE_FACTOR``)."""
+    return SENSOR_FULL_SCALE_FACTOR * (ambient_pressure + max_pressure_gauge)
+
+
 class PressureSensor:
     """The published pressure: the true one, or what a failing sensor shows.
 
     One sensor lives as long as the node; ``configure`` changes its mode and keeps the
-    last good value, so ``stuck`` repeats what was shown before it stuck.
+    last good value, so ``stuck`` repeats what was shown before it stuck. Every reading is
+    what a transducer could show: within [0, full scale] Pa absolute (issue 13: a noise of
+    1e7 Pa published negative absolute pressures).
     """
 
     def __init__(self, mode: str = "ok", noise_std: float = 0.0, seed: int = 0):
@@ -148,15 +162,16 @@ class PressureSensor:
         self.mode, self.noise_std = mode, noise_std
         self._rng = random.Random(seed)
 
-    def read(self, true_pressure: float) -> float | None:
-        """What the sensor reports for ``true_pressure`` (Pa); None = no message (dropout)."""
+    def read(self, true_pressure: float, full_scale: float = math.inf) -> float | None:
+        """What the sensor reports for ``true_pressure`` (Pa absolute), clamped to [0, ``full_scale``];
+        None = no message (dropout)."""
         if self.mode == "dropout":
             return None
         if self.mode == "stuck":
             if self._last is None:
                 self._last = true_pressure
-            return self._last
-        self._last = true_pressure
-        if self.mode == "noisy":
-            return true_pressure + self._rng.gauss(0.0, self.noise_std)
-        return true_pressure
+            shown = self._last
+        else:
+            self._last = true_pressure
+            shown = true_pressure + self._rng.gauss(0.0, self.noise_std) if self.mode == "noisy" else true_pressure
+        return min(max(shown, 0.0), full_scale)

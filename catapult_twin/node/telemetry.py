@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from ..log.cdr import serialize_exact
 from ..model import LaunchResult, Sample
 from .diagnostics import _fmt
+from .faults import sensor_full_scale
 from .timing import CLOCK_PERIOD, LISTENER_REFRESH, _stamp
 
 RCLError = _rclpy.RCLError
@@ -107,7 +108,8 @@ class TelemetryMixin:
         else:
             a = a_p = beta = 0.0
             stream("joint_states", stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        shown = self._sensor.read(float(self._pressure))
+        env = self._params.environment
+        shown = self._sensor.read(float(self._pressure), sensor_full_scale(env.ambient_pressure, self._params.receiver.max_pressure_gauge))
         if shown is not None:  # dropout: no message at all
             stream("pressure", stamp_ns, float(shown), 0.0)
         stream("temperature", stamp_ns, float(self._temperature - KELVIN), 0.0)
