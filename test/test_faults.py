@@ -63,7 +63,7 @@ def test_sensor_modes():
     # Seeded: the same seed gives the same sequence, an independent Gaussian draw.
     rng = random.Random(7)
     sensor.configure("noisy", noise_std=1000.0, seed=7)
-    assert sensor.read(0.0) == rng.gauss(0.0, 1000.0)
+    assert sensor.read(1e5) == 1e5 + rng.gauss(0.0, 1000.0)  # (well inside the span: not clamped)
 
 
 def test_charge_timeout_exceeds_the_nominal_charge():
