@@ -309,3 +309,63 @@ def test_the_live_noisy_sensor_publishes_no_negative_or_off_scale_pressure(ros_d
         assert min(got) >= 0.0 and max(got) <= full_scale, (min(got), max(got))
         assert min(got) == 0.0, "std 1e7 at ambient: about half the readings are at the bottom of the scale"
         assert proc.alive(), proc.stderr()
+
+
+# --- 10: no transition lost ---------------------------------------------------------------------
+#: (from, to) -> what caused it, written out from msg_docs/state_machine.md's diagram.
+CAUSES = {
+    ("SAFE", "CHARGING"): "arm", ("CHARGING", "ARMED"): "charged", ("ARMED", "LAUNCHING"): "release",
+    ("LAUNCHING", "BRAKING"): "separated", ("BRAKING", "LAUNCHED"): "settled", ("LAUNCHED", "SAFE"): "reset",
+    ("CHARGING", "SAFE"): "abort", ("ARMED", "SAFE"): "abort", ("FAULT", "SAFE"): "clear_fault",
+}
+
+
+def transition_values(msgs) -> list[dict[str, str]]:
+    out = []
+    for m in msgs:
+        (st,) = m.status
+        out.append({kv.key: kv.value for kv in st.values})
+    return out
+
+
+@ros
+def test_transitions_topic_carries_every_change_also_to_a_late_subscriber(ros_domain, tmp_path):
+    """Three launches and an abort at time_scale 10 (short CHARGING and ARMED): every change is on
+    ~/transitions, in order, each one's from = the previous one's to; a subscriber joining
+    afterwards with the documented QoS gets them all."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from fault_node import launch
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    with node(ros_domain, tmp_path) as proc, RosClient(ros_domain) as ros:
+        logs = client_logs(ros)
+        early = ros.subscribe(f"{NODE}/transitions", DiagnosticArray, qos)
+        for _ in range(3):
+            launch(ros)
+            assert ros.trigger(f"{NODE}/reset").success
+            ros.wait_for_state(f"{NODE}/state", "SAFE", 10.0)
+        assert ros.trigger(f"{NODE}/arm").success
+        assert ros.trigger(f"{NODE}/abort").success
+        # the abort lands in CHARGING or, a charge being 12 ms of wall time here, in ARMED
+        ros.wait_for(lambda: early and transition_values([early[-1][1]])[0]["command"] == "abort", 10.0, "the abort's transition")
+        ros.spin_for(0.2)
+        got = transition_values([m for _, m in early])
+        expected = len(got)
+        assert expected in (3 * 6 + 2, 3 * 6 + 3), got
+        assert [int(v["sequence"]) for v in got] == list(range(1, expected + 1))
+        previous = "SAFE"
+        for v in got:
+            assert v["from"] == previous, got
+            assert CAUSES[(v["from"], v["to"])] == v["command"], v
+            previous = v["to"]
+        assert previous == "SAFE"
+        assert [v["to"] for v in got[:6]] == ["CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "SAFE"]
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in early]
+        assert stamps == sorted(stamps)
+        late: list = []
+        ros.node.create_subscription(DiagnosticArray, f"{NODE}/transitions", late.append, qos)
+        ros.wait_for(lambda: len(late) >= expected, 10.0, "the late subscriber's history")
+        assert transition_values(late) == got
+        assert [m.data for _, m in logs["state"]][-1] == "SAFE"
+        assert proc.alive(), proc.stderr()

@@ -27,7 +27,7 @@ class CommandsMixin:
     ``_stepper``, ``_schedule``, ``_charge*``, ``_pressure``, ``_temperature``, ``_faults``,
     ``_fault_cause``, the launch flags (``_launch_number``, ``_launch_open``, ``_*_sent``,
     ``_*_reported``), ``_thread``, ``_running``, and on ``_in_twin``, ``launch_params``, ``_publish``,
-    ``_publish_prediction``, ``_notify``, ``now_ns`` and rclpy's ``Node``.
+    ``_publish_prediction``, ``_publish_transition``, ``_notify``, ``now_ns`` and rclpy's ``Node``.
     """
 
     # --- commands -----------------------------------------------------------------------
@@ -185,8 +185,10 @@ class CommandsMixin:
 
     # --- state --------------------------------------------------------------------------
     def _on_transition(self, t: Transition) -> None:
+        now = self.now_ns()
         self._publish_state()
-        self._notify("on_state", t.state, t.previous, t.reason, self.now_ns())
+        self._publish_transition(t, now)
+        self._notify("on_state", t.state, t.previous, t.reason, now)
 
     def _publish_state(self) -> None:
         self._publish("state", String(data=self._sm.state), self.now_ns())

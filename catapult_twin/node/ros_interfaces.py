@@ -17,6 +17,15 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+#: Every state change, none lost: reliable, transient_local, keep last 100 (a late subscriber
+#: gets the last 100; a slow one falls 100 behind before it loses one). Issue 13: with depth 1
+#: (``~/state``) a subscriber missed short states (3 of 28 arms went SAFE -> ARMED).
+TRANSITIONS = QoSProfile(
+    depth=100,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: Telemetry streams: reliable, volatile, a short queue.
 STREAM = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 #: /clock as the ROS sim-time convention has it (subscribers are best effort, depth 1).
@@ -35,6 +44,7 @@ class Topic:
 
 TOPICS: tuple[Topic, ...] = (
     Topic("state", "~/state", "std_msgs/msg/String", LATCHED),
+    Topic("transitions", "~/transitions", "diagnostic_msgs/msg/DiagnosticArray", TRANSITIONS),
     Topic("joint_states", "~/joint_states", "sensor_msgs/msg/JointState", STREAM),
     Topic("pressure", "~/pressure", "sensor_msgs/msg/FluidPressure", STREAM),
     Topic("temperature", "~/temperature", "sensor_msgs/msg/Temperature", STREAM),

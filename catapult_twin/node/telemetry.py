@@ -1,6 +1,6 @@
 """Publishing: every message goes out through ``_publish`` (and to the observers as CDR bytes).
 
-The seven telemetry streams (CDR written straight from the sample, ``telemetry_cdr``; built
+The state changes (``~/transitions``), the seven telemetry streams (CDR written straight from the sample, ``telemetry_cdr``; built
 only for topics someone listens to, the subscriber counts refreshed on matched events), /clock
 when the node is the clock source, the arm-time prediction and the launch report.
 """
@@ -18,6 +18,7 @@ from ..log.cdr import serialize_exact
 from ..model import LaunchResult, Sample
 from .diagnostics import _fmt
 from .faults import sensor_full_scale
+from .state_machine import COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
 from .timing import CLOCK_PERIOD, LISTENER_REFRESH, _stamp
 
 RCLError = _rclpy.RCLError
@@ -42,13 +43,25 @@ PREDICTION_KEYS = (
 )
 
 
+def transition_cause(t: Transition) -> str:
+    """The command (``arm``, ...), physics event (``charged``, ...) or ``fault`` that made ``t``:
+    read from the state machine's tables, where each (from, to) pair has one cause."""
+    if t.state == FAULT:
+        return "fault"
+    for table in (COMMAND_TABLE, EVENT_TABLE):
+        for (state, cause), target in table.items():
+            if state == t.previous and target == t.state:
+                return cause
+    return "unknown"
+
+
 class TelemetryMixin:
     """Publishing (a part of ``CatapultNode``).
 
     Sets ``_listeners``, ``_listeners_due``, ``_matched_counted``, ``_last_clock_ns``. Relies on the
     node for ``_pubs``, ``_topic_names``, ``_telemetry_layouts``, ``_hooked``, ``_matched_events``,
     ``_params``, ``_stepper``, ``_schedule``, ``_sensor``, ``_pressure``, ``_temperature``,
-    ``_launch_number``, ``_max_accel_g``, ``_min_launch_speed``, ``_time_scale``, ``_running``, and
+    ``_launch_number``, ``_transitions`` (count), ``_max_accel_g``, ``_min_launch_speed``, ``_time_scale``, ``_running``, and
     on ``_notify``, ``now_ns`` and rclpy's ``Node``.
     """
 
@@ -147,6 +160,27 @@ class TelemetryMixin:
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = _stamp(now)
         self._publish("predicted_launch", msg, now)
+
+    def _publish_transition(self, t: Transition, stamp_ns: int) -> None:
+        """One message on ~/transitions per state change (msg_docs/topics.md)."""
+        self._transitions += 1
+        status = DiagnosticStatus(
+            name=f"{self.get_fully_qualified_name()}: transition",
+            hardware_id=self.get_name(),
+            level=DiagnosticStatus.ERROR if t.state == FAULT else DiagnosticStatus.OK,
+            message=f"{t.previous} -> {t.state}: {t.reason}",
+        )
+        status.values = [
+            KeyValue(key="from", value=t.previous),
+            KeyValue(key="to", value=t.state),
+            KeyValue(key="command", value=transition_cause(t)),
+            KeyValue(key="reason", value=t.reason),
+            KeyValue(key="sequence", value=str(self._transitions)),
+            KeyValue(key="launch_number", value=str(self._launch_number)),
+        ]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = _stamp(stamp_ns)
+        self._publish("transitions", msg, stamp_ns)
 
     def _publish_report(self, result: LaunchResult) -> None:
         sep_ns = self._schedule.stamp_ns(self._stepper.separation.t)

@@ -79,6 +79,7 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
         self._pressure = self._params.environment.ambient_pressure  # vented
         self._temperature = self._params.environment.temperature
         self._launch_number = 0
+        self._transitions = 0  # messages on ~/transitions (their sequence numbers)
         self._separation_sent = False
         self._first_motion_sent = False
         self._last_result: LaunchResult | None = None
