@@ -10,12 +10,19 @@ file. The counter continues after the highest counter of any launch file (finish
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import re
+import shutil
 from pathlib import Path
 
 SUFFIX = ".mcap"
 PART_SUFFIX = ".mcap.part"
 COUNTER_DIGITS = 5
+#: Free space below which the log directory is reported at start, bytes: a launch file of the
+#: 50 kg case (7 s of 1 kHz physics and the node's topics) takes 2-4 MB, so about 20 launches.
+LOW_SPACE_BYTES = 64 * 2**20
+#: Size of the probe file written (and removed) to see that the directory takes data, bytes.
+PROBE_BYTES = 4096
 
 _NAME = re.compile(r"^(?P<node>[A-Za-z0-9_]+?)_(?P<counter>\d+)_(?P<utc>\d{8}T\d{6}Z)\.mcap(?P<part>\.part)?$")
 
@@ -61,3 +68,32 @@ def finished_files(directory: Path) -> list[Path]:
         if parsed and not parsed[3] and path.is_file():
             found.append((parsed[1], path.name, path))
     return [p for _, _, p in sorted(found)]
+
+
+def check_directory(directory: Path) -> str | None:
+    """Why launch files cannot be written to ``directory`` (None: they can).
+
+    Creates it if missing (as the first launch would), writes and removes a small probe file
+    (a full disk refuses the write), and looks at the free space (``LOW_SPACE_BYTES``).
+    """
+    if directory.exists() and not directory.is_dir():
+        return f"log.directory {directory} is not a directory"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"log.directory {directory} cannot be created: {exc.strerror or exc}"
+    probe = directory / f".catapult_twin_probe_{os.getpid()}"
+    try:
+        with open(probe, "wb") as f:
+            f.write(bytes(PROBE_BYTES))
+    except OSError as exc:
+        return f"log.directory {directory} is not writable: {exc.strerror or exc}"
+    finally:
+        try:
+            probe.unlink()
+        except OSError:
+            pass
+    free = shutil.disk_usage(directory).free
+    if free < LOW_SPACE_BYTES:
+        return f"log.directory {directory} has only {free / 2**20:.1f} MiB free (a launch file takes 2-4 MB)"
+    return None

@@ -41,6 +41,7 @@ from . import msg_definitions
 from . import physics_channel
 from . import qos_yaml
 from .mcap_writer import McapWriter
+from .salvage import Salvager
 from ..plugin_api.observers import ObserverContext, ParamSpec
 from ..plugin_api.events import DiagnosticEntry, TwinObserver
 
@@ -221,6 +222,7 @@ class LaunchLog(TwinObserver):
         self._jobs: queue.Queue = queue.Queue()
         self._worker: threading.Thread | None = None
         self._salvaged = 0
+        self._salvager = Salvager(settings.directory, context.node_name, getattr(context, "logger", None))
         if settings.enabled:
             self._submit(self._salvage)
 
@@ -238,6 +240,7 @@ class LaunchLog(TwinObserver):
         lf, self._file = self._file, None
         if lf is not None:
             lf.abandon()
+        self._salvager.schedule_retry()  # its .part is completed (or removed if empty) when space returns
         logger = getattr(self.context, "logger", None)
         if logger is not None:
             try:
@@ -257,6 +260,7 @@ class LaunchLog(TwinObserver):
                 "files_written": str(self._files_written),
                 "failures": str(self._failures),
                 "salvaged": str(self._salvaged),
+                "salvage_failed": ", ".join(sorted(self._salvager.failed)),
                 "last_error": self._last_error,
             }
             return [DiagnosticEntry(f"{self.context.node_name}: launch log", self._level, self._message, values)]
@@ -459,15 +463,20 @@ class LaunchLog(TwinObserver):
                 self._jobs.task_done()
 
     def _salvage(self) -> None:
-        """Complete the .part files a killed run of this node left (worker thread)."""
-        from .salvage import salvage_directory
+        """Check the directory, complete the .part files a killed run left, remove what holds no
+        data (worker thread; ``salvage.Salvager``, which logs it and asks for retries)."""
+        level, message = self._salvager.run()
+        with self._lock:
+            self._salvaged = self._salvager.salvaged
+            if message and (level > OK or self._file is None):
+                self._level, self._message = level, message
+                if level > OK:
+                    self._last_error = message
 
-        done = salvage_directory(self.settings.directory, self.context.node_name)
-        if done:
-            with self._lock:
-                self._salvaged += len(done)
-                if self._level == OK:
-                    self._message = f"salvaged {len(done)} unfinished launch file(s): {', '.join(p.name for p in done)}"
+    def poll(self, stamp_ns: int) -> None:
+        """A salvage retry when one is due (after a failed salvage or write: a disk that was full)."""
+        if self._salvager.retry_due():
+            self._submit(self._salvage)
 
     def _close_file(self, lf: _LaunchFile) -> None:
         started = time.monotonic()

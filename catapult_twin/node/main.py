@@ -66,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node = None
     status = 0
+    crashed = False  # an exception ends the process: the launch log says "crashed", not "shutdown"
     try:
         node = CatapultNode()
         executor = _executor(rclpy.get_default_context())
@@ -90,13 +91,14 @@ def main(argv: list[str] | None = None) -> int:
         from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
         if not isinstance(exc, (InvalidParameterValueException, InvalidParameterTypeException)):
+            crashed = True
             raise
         print(f"sim: error: {exc}", file=sys.stderr)
         status = EXIT_USAGE
     finally:
         if node is not None:
             node.stop()
-            node.close()
+            node.close("crashed" if crashed else "shutdown")
             node.destroy_node()
         rclpy.try_shutdown()
     return status

@@ -187,10 +187,11 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
         return self._name_check.refusal
 
     # --- shutdown -----------------------------------------------------------------------
-    def close(self) -> None:
-        """Close the observers (flush logs); called once before destroy_node."""
+    def close(self, reason: str = "shutdown") -> None:
+        """Close the observers (flush logs); called once before destroy_node. ``reason`` ends a
+        launch still open: ``shutdown`` (SIGINT/SIGTERM) or ``crashed`` (an exception)."""
         now = self.now_ns()
-        self._end_launch("shutdown", self._stepper.result() if self._stepper else None, now)
+        self._end_launch(reason, self._stepper.result() if self._stepper else None, now)
         self._notify("close")
         self._observers = []
         self._hooked = {}
