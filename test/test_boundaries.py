@@ -339,7 +339,9 @@ def test_transitions_topic_carries_every_change_also_to_a_late_subscriber(ros_do
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    with node(ros_domain, tmp_path) as proc, RosClient(ros_domain) as ros:
+    log_dir = tmp_path / "launches"
+    logged = ["-p", "log.enabled:=true", "-p", f"log.directory:={log_dir}"]
+    with node(ros_domain, tmp_path, *logged) as proc, RosClient(ros_domain) as ros:
         logs = client_logs(ros)
         early = ros.subscribe(f"{NODE}/transitions", DiagnosticArray, qos)
         for _ in range(3):
@@ -370,6 +372,27 @@ def test_transitions_topic_carries_every_change_also_to_a_late_subscriber(ros_do
         assert transition_values(late) == got
         assert [m.data for _, m in logs["state"]][-1] == "SAFE"
         assert proc.alive(), proc.stderr()
+    # the launch log records the topic like any other: each launch file holds its launch's changes
+    files = sorted(log_dir.glob("*.mcap"))
+    assert len(files) == 4, files
+    launch = ["CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED"]
+    assert logged_transitions(files[0]) == launch
+    # a transient_local topic's history is re-logged at the start of each file (as a recorder joining gets it)
+    assert logged_transitions(files[1]) == [*launch, "SAFE", *launch]
+
+
+def logged_transitions(path) -> list[str]:
+    """The ``to`` of every ~/transitions message in a launch file."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from catapult_twin.log.reader import read
+
+    log = read(path)
+    (channel,) = [c for c in log.channels.values() if c.topic == "/catapult/transitions"]
+    assert channel.type_name == "diagnostic_msgs/msg/DiagnosticArray"
+    decoded = [deserialize_message(data, DiagnosticArray) for _, _, cid, data in log.messages if cid == channel.id]
+    return [transition_values([m])[0]["to"] for m in decoded]
 
 
 # --- 6, 7, 8: the log directory, a full disk, salvaged and crashed files -----------------------------

@@ -384,6 +384,8 @@ class TwinLoopMixin:
         reason = "settled" if stepper.settled else "t_max"
         if stepper.settled:
             self._notify("on_settled", result, stamp)
-        self._end_launch(reason, result, stamp)
+        # LAUNCHED before the launch ends, as FAULT and an abort's SAFE are: the launch file
+        # holds the launch's last state change (~/state, ~/transitions) too
         self._sm.event("settled", f"{reason} at t = {stepper.t:.3f} s")
+        self._end_launch(reason, result, stamp)
 
