@@ -11,6 +11,9 @@ are loaded by name at start (``plugin_api.observers.PLUGINS``), never imported h
 - ``telemetry``: ``_publish``, the seven telemetry streams, /clock, the prediction and the launch report.
 - ``diagnostics``: the /diagnostics message (state, config, loop, faults, observers' entries).
 - ``timing``: the twin thread's periods and budgets, and the ROS time helpers.
+- ``sim_clock``: the /clock door (bad stamps refused and counted) and the watch on a stopped or backwards clock.
+- ``name_check``: one name, one twin (a taken name at start: exit 2; a clash later: ERROR).
+- ``injected_stall``: test only, a stall of the twin thread from the environment.
 - ``state_machine``, ``step_schedule``, ``charging``, ``faults``, ``cpu_latency``: the controller's parts, ROS-free.
 - ``ros_interfaces``, ``ros_params``, ``telemetry_cdr``: topic / service / parameter definitions, CDR layouts.
 """

@@ -3,8 +3,10 @@
 The Jazzy idiom: ``rclpy.init(args)``, spin in ``try``, catch ``KeyboardInterrupt`` and
 ``ExternalShutdownException`` (rclpy's handlers turn SIGINT and SIGTERM into a context
 shutdown), ``finally`` close the observers, destroy the node and ``rclpy.try_shutdown()``.
-Either signal ends the process with status 0 and no traceback; a bad configuration
-prints one line naming key, value and range and exits with status 2.
+Either signal ends the process with status 0 and no traceback (an open launch ends as
+``shutdown``; an exception that ends the node ends it as ``crashed``); a bad configuration
+prints one line naming key, value and range and exits with status 2, and so does a node
+whose name another node already has (``name_check.py``).
 """
 
 from __future__ import annotations

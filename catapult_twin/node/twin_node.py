@@ -16,9 +16,11 @@ needed; otherwise at ``publish_rate`` of wall time. Observers are polled at 100 
 also carry the charge updates: 200 wake-ups a second at rest, not 400). Samples are stamped at their physics time: release stamp + sample time.
 Telemetry is published as CDR bytes written straight from the sample (``telemetry_cdr``).
 
-Threads: the executor thread only answers services and parameter requests; it hands them
-to the twin thread (``_in_twin``) and waits for the answer, so the state machine, the
-physics and every observer hook run in the twin thread alone, never concurrently.
+Threads: the executor thread only answers services and parameter requests (and takes /clock,
+through the door of ``sim_clock.py``); it hands them to the twin thread (``_in_twin``) and
+waits for the answer, so the state machine, the physics and every observer hook run in the
+twin thread alone, never concurrently. A request the twin thread has not taken within
+``timing.JOB_TIMEOUT`` is withdrawn and never runs; one it took is answered with its outcome.
 
 Interfaces: ``ros_interfaces.py`` (names, types, QoS), documented in ``msg_docs/``.
 
