@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import yaml
 
-from . import msg_definitions
-from . import qos_yaml
+from . import msg_definitions, qos_yaml
 
 #: rosbag2 bag metadata version the ``rosbag2`` record declares (Jazzy: 9, QoS policies as strings).
 BAG_METADATA_VERSION = 9

@@ -8,15 +8,20 @@ records, a fresh ``rosbag2`` record with the real message counts, and a
 ``catapult_twin/salvaged`` record saying so), then removes the ``.part``. Any other
 truncated MCAP ``X.mcap`` is salvaged to ``X.salvaged.mcap`` beside it and kept.
 
-The launch log plug-in salvages the ``.part`` files of its node at start; ``catapult-twin
-salvage FILE|DIR`` does it without the node. A ``.part`` still being written is locked
-(flock) by its writer from before it has that name, and is left alone; the salvager holds
-the lock of a dead one until it is replaced.
+The launch log plug-in salvages the ``.part`` files of its node at start (``salvager.Salvager``:
+the directory checked, leftovers that can hold no data removed, failures logged and retried
+until space returns); ``catapult-twin salvage FILE|DIR`` does it without the node. A ``.part``
+still being written is locked (flock) by its writer from before it has that name, and is left
+alone; the salvager holds the lock of a dead one until it is replaced. A salvaged file says
+``end_reason: salvaged`` whatever the recording said before it stopped (the launch's own
+reason, if it got that far: ``end_reason_recorded``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,12 +75,15 @@ def salvage_file(part: Path) -> Salvaged | None:
     for m in messages:
         if m.channel_id in counts:
             counts[m.channel_id] += 1
-    with open(tmp, "wb") as out:
+    with _removed_on_failure(tmp), open(tmp, "wb") as out:  # a failed salvage (full disk) leaves no litter
         w = McapWriter(out, "ros2", f"{header.library} (salvaged by catapult_twin {__version__})", CHUNK_BYTES, compression)
         schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in sorted(schemas.items())}
         channel_ids = {cid: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), dict(c.metadata)) for cid, c in sorted(kept.items())}
         for record in metadata:
-            if record.name != "rosbag2":
+            if record.name == "catapult_twin":  # finishing had begun: the file says it was salvaged all the same
+                recorded = dict(record.metadata)
+                w.add_metadata(record.name, {**recorded, "end_reason": "salvaged", "end_reason_recorded": recorded.get("end_reason", "")})
+            elif record.name != "rosbag2":
                 w.add_metadata(record.name, dict(record.metadata))
         names = {r.name for r in metadata}
         times = [m.log_time for m in messages if m.channel_id in channel_ids]
@@ -101,6 +109,16 @@ def salvage_file(part: Path) -> Salvaged | None:
     if part.name.endswith(log_files.PART_SUFFIX):
         part.unlink()
     return Salvaged(part, final, len(times), len(data))
+
+
+@contextlib.contextmanager
+def _removed_on_failure(path: Path) -> Iterator[None]:
+    """Remove ``path`` if the block fails (a half-written salvage must not stay behind)."""
+    try:
+        yield
+    except BaseException:
+        path.unlink(missing_ok=True)
+        raise
 
 
 def salvage_directory(directory: Path, node: str | None = None) -> list[Path]:

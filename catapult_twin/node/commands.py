@@ -17,6 +17,7 @@ from ..plugin_api.events import CommandResult
 from .charging import charge_for
 from .faults import charge_timeout
 from .state_machine import Transition
+from .twin_loop import JobWithdrawnError
 
 
 class CommandsMixin:
@@ -26,16 +27,14 @@ class CommandsMixin:
     ``_stepper``, ``_schedule``, ``_charge*``, ``_pressure``, ``_temperature``, ``_faults``,
     ``_fault_cause``, the launch flags (``_launch_number``, ``_launch_open``, ``_*_sent``,
     ``_*_reported``), ``_thread``, ``_running``, and on ``_in_twin``, ``launch_params``, ``_publish``,
-    ``_publish_prediction``, ``_notify``, ``now_ns`` and rclpy's ``Node``.
+    ``_publish_prediction``, ``_publish_transition``, ``_notify``, ``now_ns`` and rclpy's ``Node``.
     """
 
     # --- commands -----------------------------------------------------------------------
     def _service_handler(self, command: str):
         def handle(request, response):
             try:
-                result = self._in_twin(self.request, command, "ros")
-            except TimeoutError:
-                result = CommandResult(False, f"{command}: the twin thread did not answer in time; try again", retry_later=True)
+                result = self.request(command, "ros")
             except Exception as exc:  # never take the executor down with a service call
                 self.get_logger().error(f"{command} failed: {exc!r}\n{traceback.format_exc()}")
                 result = CommandResult(False, f"{command} failed inside the twin: {exc!r}")
@@ -48,10 +47,19 @@ class CommandsMixin:
     def request(self, command: str, source: str) -> CommandResult:
         """Run a command through the state machine (ROS services and plug-ins alike; any thread)."""
         if threading.current_thread() is not self._thread and self._running:
-            return self._in_twin(self.request, command, source)
+            try:
+                return self._in_twin(self.request, command, source)
+            except JobWithdrawnError as exc:  # it never ran: nothing changed, and the caller is told so
+                self.get_logger().warn(f"{command} from {source}: not done: {exc}")
+                return CommandResult(False, f"{command} not done: {exc}; try again", retry_later=True)
         now = self.now_ns()
+        stopped = self._clock_monitor.not_running() if command == "arm" and self._sim_time() else None
         if command == "arm" and self._sm.allowed("arm") and self._params_pending:
             result = CommandResult(False, "arm refused: parameters are being set; try again", retry_later=True)
+        elif command == "arm" and self._sm.allowed("arm") and stopped:
+            # the charge timeout and every stamp count node time: without a running clock the
+            # launch would sit in CHARGING for ever (issue 13)
+            result = CommandResult(False, f"arm refused: {stopped}; try again when the clock runs", retry_later=True)
         elif command == "arm" and self._sm.allowed("arm"):
             result = self._arm(now)
         elif self._sm.allowed(command):
@@ -177,8 +185,10 @@ class CommandsMixin:
 
     # --- state --------------------------------------------------------------------------
     def _on_transition(self, t: Transition) -> None:
+        now = self.now_ns()
         self._publish_state()
-        self._notify("on_state", t.state, t.previous, t.reason, self.now_ns())
+        self._publish_transition(t, now)
+        self._notify("on_state", t.state, t.previous, t.reason, now)
 
     def _publish_state(self) -> None:
         self._publish("state", String(data=self._sm.state), self.now_ns())

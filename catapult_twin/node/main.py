@@ -3,8 +3,10 @@
 The Jazzy idiom: ``rclpy.init(args)``, spin in ``try``, catch ``KeyboardInterrupt`` and
 ``ExternalShutdownException`` (rclpy's handlers turn SIGINT and SIGTERM into a context
 shutdown), ``finally`` close the observers, destroy the node and ``rclpy.try_shutdown()``.
-Either signal ends the process with status 0 and no traceback; a bad configuration
-prints one line naming key, value and range and exits with status 2.
+Either signal ends the process with status 0 and no traceback (an open launch ends as
+``shutdown``; an exception that ends the node ends it as ``crashed``); a bad configuration
+prints one line naming key, value and range and exits with status 2, and so does a node
+whose name another node already has (``name_check.py``).
 """
 
 from __future__ import annotations
@@ -66,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node = None
     status = 0
+    crashed = False  # an exception ends the process: the launch log says "crashed", not "shutdown"
     try:
         node = CatapultNode()
         executor = _executor(rclpy.get_default_context())
@@ -77,8 +80,10 @@ def main(argv: list[str] | None = None) -> int:
         gc.freeze()
         node.start()
         context = rclpy.get_default_context()
-        while context.ok():  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
+        while context.ok() and node.refusal is None:  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        if node.refusal is not None:  # its name was taken when it started
+            raise StartupError(node.refusal)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as exc:
@@ -88,13 +93,14 @@ def main(argv: list[str] | None = None) -> int:
         from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
         if not isinstance(exc, (InvalidParameterValueException, InvalidParameterTypeException)):
+            crashed = True
             raise
         print(f"sim: error: {exc}", file=sys.stderr)
         status = EXIT_USAGE
     finally:
         if node is not None:
             node.stop()
-            node.close()
+            node.close("crashed" if crashed else "shutdown")
             node.destroy_node()
         rclpy.try_shutdown()
     return status

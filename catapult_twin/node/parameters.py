@@ -29,6 +29,7 @@ from .ros_params import (
     preset_values,
 )
 from .state_machine import SAFE
+from .twin_loop import JobWithdrawnError
 
 
 class StartupError(Exception):
@@ -112,8 +113,9 @@ class ParametersMixin:
         """on-set callback: refuse the whole set if any value is wrong or not settable now."""
         try:
             return self._in_twin(self._validate_in_twin, parameters)
-        except TimeoutError:
-            return SetParametersResult(successful=False, reason="the twin thread did not answer; try again")
+        except JobWithdrawnError as exc:  # never ran: nothing set, arm not held (issue 13)
+            self.get_logger().warn(f"parameter set not done: {exc}")
+            return SetParametersResult(successful=False, reason=f"not set: {exc}; nothing changed, try again")
         except Exception as exc:  # never take the executor down with a parameter request
             self.get_logger().error(f"parameter validation failed: {exc!r}\n{traceback.format_exc()}")
             return SetParametersResult(successful=False, reason=f"validation failed inside the twin: {exc!r}")
@@ -138,6 +140,10 @@ class ParametersMixin:
                 )
             if settable == AT_START:
                 return SetParametersResult(successful=False, reason=f"{p.name} is read at start only")
+            if p.name == "use_sim_time":
+                refusal = self._sim_time_refusal(p.value)
+                if refusal:
+                    return SetParametersResult(successful=False, reason=refusal)
             try:
                 if p.name in config.SCHEMA:
                     physics[p.name] = config.SCHEMA[p.name].check(p.value)
@@ -156,12 +162,26 @@ class ParametersMixin:
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
+    def _sim_time_refusal(self, value) -> str | None:
+        """Why ``use_sim_time`` cannot be switched to ``value`` now (None: it can).
+
+        A switch swaps the node clock under the launch: mid-launch it froze the physics (issue 13).
+        """
+        if self._sm.state != SAFE:
+            return f"use_sim_time can be set only in SAFE (state is {self._sm.state}); abort or reset first"
+        if value is True and self._time_scale != 1.0:
+            return (
+                f"use_sim_time = true: time_scale = {self._time_scale:g} makes this node the /clock source; "
+                "it cannot also follow /clock"
+            )
+        return None
+
     def _apply_parameters(self, parameters) -> None:
         """Post-set callback: the values passed validation and are stored; take them into use."""
         try:
-            self._in_twin(self._apply_in_twin, parameters)
-        except TimeoutError:
-            self.get_logger().error("the twin thread did not apply the parameters in time; they apply when it runs")
+            self._in_twin(self._apply_in_twin, parameters, withdraw=False)  # rclpy has stored them: they must apply
+        except TimeoutError as exc:
+            self.get_logger().error(f"applying parameters: {exc}; arm waits for them")
         except Exception as exc:
             self.get_logger().error(f"applying parameters failed: {exc!r}\n{traceback.format_exc()}")
 
@@ -181,6 +201,8 @@ class ParametersMixin:
             self._schedule = self._new_schedule()
         if any(name.startswith("fault.") for name in names):
             self._apply_faults()
+        if "use_sim_time" in names:
+            self._clock_monitor.activated(self.get_clock().ros_time_is_active)
         changed = {name: self.get_parameter(name).value for name in names if name in self._plugin_specs}
         if changed:
             for obs in self._observers:

@@ -20,6 +20,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from std_msgs.msg import Float64
 
 from .faults import LOCK_RELEASE_TIMEOUT
+from .sim_clock import ClockMonitor, guard_time_source
 from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING
 from .step_schedule import StepSchedule
 from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, MAX_BACKLOG, MAX_CATCH_UP, POLL_PERIOD, _next_time
@@ -27,22 +28,34 @@ from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, MAX_BACKLOG, 
 RCLError = _rclpy.RCLError
 
 
+class JobWithdrawnError(TimeoutError):
+    """A job the twin thread did not take in time: withdrawn, it never runs."""
+
+
 class TwinLoopMixin:
     """The twin thread and the physics in it (a part of ``CatapultNode``).
 
-    Sets the clock bases (``_clock_base_ns``, ``_mono_base_ns``, ``_boot_ns``), ``_next_poll``,
-    ``_next_diag``. Relies on the node for ``_sm``, ``_params``, ``_stepper``, ``_schedule``, ``_charge*``,
+    Sets the clock bases (``_clock_base_ns``, ``_mono_base_ns``, ``_boot_ns``), ``_clock_monitor``
+    (the /clock door, ``sim_clock.py``), ``_next_poll``,
+    ``_next_diag``. Relies on the node for ``_name_check``, ``_sm``, ``_params``, ``_stepper``, ``_schedule``, ``_charge*``,
     ``_launch_faults``, ``_lock_stuck_since``, ``_pressure``, ``_temperature``, ``_pubs``, ``_jobs``,
-    ``_wake``, ``_running``, ``_thread``, ``_cpu_latency``, ``_internal_errors``, the node keys
+    ``_wake``, ``_running``, ``_thread``, ``_stall`` (test only), ``_stalled_jobs``, ``_cpu_latency``, ``_internal_errors``, the node keys
     (``_physics_dt``, ``_publish_rate``, ``_loop_period``, ``_time_scale``), and on ``_fault``,
     ``_end_launch``, ``_notify``, ``_poll``, the ``_publish*`` methods and rclpy's ``Node``.
     """
 
     # --- clock --------------------------------------------------------------------------
     def _setup_clock(self) -> None:
+        self._clock_monitor = ClockMonitor()
+        guard_time_source(self, self._clock_monitor)  # a bad /clock is refused, never fatal
+        self._clock_monitor.activated(self.get_clock().ros_time_is_active)
         self._clock_base_ns = self.get_clock().now().nanoseconds
         self._mono_base_ns = time.monotonic_ns()
         self._boot_ns = self._clock_base_ns
+
+    def _sim_time(self) -> bool:
+        """The node follows /clock (use_sim_time, and not its own scaled clock)."""
+        return self._time_scale == 1.0 and self.get_clock().ros_time_is_active
 
     def now_ns(self) -> int:
         """The twin's clock, ns: the node clock (ROS time), or the node's own scaled clock."""
@@ -78,26 +91,48 @@ class TwinLoopMixin:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
 
-    def _in_twin(self, fn, *args, timeout: float = 10.0):
-        """Run ``fn(*args)`` in the twin thread and return its result (directly if already there)."""
+    def _in_twin(self, fn, *args, withdraw: bool = True):
+        """Run ``fn(*args)`` in the twin thread and return its result (directly if already there).
+
+        The twin thread takes jobs in order. One it has not taken within the job timeout
+        (``timing.JOB_TIMEOUT``) is withdrawn — it will never run — and ``JobWithdrawnError`` says
+        so; one it has taken is waited for to its end, so the answer is its outcome (a "try
+        again" that ran anyway armed the twin, issue 13). ``withdraw=False`` (values rclpy has
+        stored already): a job not yet taken stays queued and TimeoutError is raised.
+        """
         if not self._running or threading.current_thread() is self._thread:
             return fn(*args)
         future: Future = Future()
         self._jobs.put((fn, args, future))
         self._wake.set()
+        timeout = self._stall.answer_timeout
         try:
             return future.result(timeout=timeout)
         except TimeoutError:
-            raise TimeoutError(f"twin thread busy for {timeout:g} s") from None
+            pass
+        if withdraw and future.cancel():  # atomic with the twin thread's taking it (Future's lock)
+            raise JobWithdrawnError(f"the twin thread did not take it within {timeout:g} s (withdrawn: it will not run)")
+        if not withdraw and not future.running() and not future.done():
+            raise TimeoutError(f"the twin thread did not take it within {timeout:g} s (queued: it runs when the thread does)")
+        return future.result()  # taken: its outcome is the answer, however long it runs
 
     def _run_jobs(self) -> None:
         if self._jobs.empty():  # the usual case, 500-1000 times a second: no exception raised
             return
         while True:
+            stalled = self._stalled_jobs < self._stall.jobs  # test only (injected_stall.py)
+            if stalled and not self._jobs.empty():
+                time.sleep(self._stall.before)
             try:
                 fn, args, future = self._jobs.get_nowait()
             except queue.Empty:
                 return
+            if stalled:
+                self._stalled_jobs += 1
+            if not future.set_running_or_notify_cancel():
+                continue  # withdrawn by its caller: it timed out waiting and was told so
+            if stalled:
+                time.sleep(self._stall.during)
             try:
                 future.set_result(fn(*args))
             except Exception as exc:
@@ -161,7 +196,12 @@ class TwinLoopMixin:
             self._wake.clear()
 
     def _run_periodic(self, now: float) -> None:
-        """The observers' poll and /diagnostics, when due (``now``: monotonic s)."""
+        """The name check, the observers' poll and /diagnostics, when due (``now``: monotonic s)."""
+        check = self._name_check
+        if now >= check.due and check.refusal is None:
+            check.observe(self.get_fully_qualified_node_names().count(check.fqn), now)
+            if check.refusal is not None:  # main() sees it and exits with status 2
+                self.get_logger().error(check.refusal)
         if now >= self._next_poll:
             self._poll()
             self._next_poll = _next_time(self._next_poll, now, POLL_PERIOD)
@@ -344,6 +384,8 @@ class TwinLoopMixin:
         reason = "settled" if stepper.settled else "t_max"
         if stepper.settled:
             self._notify("on_settled", result, stamp)
-        self._end_launch(reason, result, stamp)
+        # LAUNCHED before the launch ends, as FAULT and an abort's SAFE are: the launch file
+        # holds the launch's last state change (~/state, ~/transitions) too
         self._sm.event("settled", f"{reason} at t = {stepper.t:.3f} s")
+        self._end_launch(reason, result, stamp)
 

@@ -16,9 +16,11 @@ needed; otherwise at ``publish_rate`` of wall time. Observers are polled at 100 
 also carry the charge updates: 200 wake-ups a second at rest, not 400). Samples are stamped at their physics time: release stamp + sample time.
 Telemetry is published as CDR bytes written straight from the sample (``telemetry_cdr``).
 
-Threads: the executor thread only answers services and parameter requests; it hands them
-to the twin thread (``_in_twin``) and waits for the answer, so the state machine, the
-physics and every observer hook run in the twin thread alone, never concurrently.
+Threads: the executor thread only answers services and parameter requests (and takes /clock,
+through the door of ``sim_clock.py``); it hands them to the twin thread (``_in_twin``) and
+waits for the answer, so the state machine, the physics and every observer hook run in the
+twin thread alone, never concurrently. A request the twin thread has not taken within
+``timing.JOB_TIMEOUT`` is withdrawn and never runs; one it took is answered with its outcome.
 
 Interfaces: ``ros_interfaces.py`` (names, types, QoS), documented in ``msg_docs/``.
 
@@ -33,6 +35,7 @@ from __future__ import annotations
 import math
 import queue
 import threading
+import time
 
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
@@ -47,6 +50,9 @@ from .charging import Charge
 from .commands import CommandsMixin
 from .cpu_latency import CpuLatencyRequest
 from .diagnostics import DiagnosticsMixin
+from .injected_stall import ENV as STALL_ENV
+from .injected_stall import InjectedStall
+from .name_check import NameCheck
 from .parameters import ParametersMixin, StartupError
 from .ros_interfaces import CLOCK_TOPIC, SERVICES, STREAM, TOPICS
 from .state_machine import StateMachine
@@ -61,6 +67,7 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
 
     def __init__(self, **kwargs):
         super().__init__("catapult", **kwargs)
+        self._name_check = NameCheck(self.get_fully_qualified_name(), self.context.get_domain_id(), time.monotonic())
         self._sm = StateMachine(on_change=self._on_transition)
         self._observers: list[TwinObserver] = []
         self._hooked: dict[str, list[TwinObserver]] = {}  # hook -> the observers that implement it
@@ -74,6 +81,7 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
         self._pressure = self._params.environment.ambient_pressure  # vented
         self._temperature = self._params.environment.temperature
         self._launch_number = 0
+        self._transitions = 0  # messages on ~/transitions (their sequence numbers)
         self._separation_sent = False
         self._first_motion_sent = False
         self._last_result: LaunchResult | None = None
@@ -116,6 +124,13 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
         }
         self._launch_open = False  # between on_arm and on_launch_end
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        try:
+            self._stall = InjectedStall.from_environment()  # test only (injected_stall.py)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        self._stalled_jobs = 0
+        if self._stall != InjectedStall():
+            self.get_logger().warn(f"test only: {STALL_ENV} injects {self._stall}")
         self._wake = threading.Event()
         self._running = False
         self._thread: threading.Thread | None = None
@@ -168,11 +183,17 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
             self._notify("poll", self.now_ns())
 
 
+    @property
+    def refusal(self) -> str | None:
+        """Why this node must not run (its name was taken when it started: ``name_check.py``), or None."""
+        return self._name_check.refusal
+
     # --- shutdown -----------------------------------------------------------------------
-    def close(self) -> None:
-        """Close the observers (flush logs); called once before destroy_node."""
+    def close(self, reason: str = "shutdown") -> None:
+        """Close the observers (flush logs); called once before destroy_node. ``reason`` ends a
+        launch still open: ``shutdown`` (SIGINT/SIGTERM) or ``crashed`` (an exception)."""
         now = self.now_ns()
-        self._end_launch("shutdown", self._stepper.result() if self._stepper else None, now)
+        self._end_launch(reason, self._stepper.result() if self._stepper else None, now)
         self._notify("close")
         self._observers = []
         self._hooked = {}
