@@ -38,6 +38,7 @@ from .. import __version__
 from ..plugin_api.events import DiagnosticEntry, TwinObserver
 from ..plugin_api.observers import ObserverContext
 from . import files as log_files
+from . import mavlink_channel
 from . import msg_definitions
 from . import physics_channel
 from . import qos_yaml
@@ -66,6 +67,8 @@ class LaunchLog(TwinObserver):
         self.settings = settings
         self.context = context
         self.physics_topic = _join(context.namespace, context.node_name, "physics")
+        self.mavlink_topic = _join(context.namespace, context.node_name, mavlink_channel.TOPIC_LEAF)
+        self._mavlink = mavlink_channel.Encoder(context.node_name)
         self._topics: dict[str, LoggedTopic] = {}
         self._file: LaunchFile | None = None
         self._arm: dict[str, str] = {}
@@ -208,6 +211,7 @@ class LaunchLog(TwinObserver):
             "arm_utc": now.isoformat(timespec="milliseconds"),
             "arm_stamp_ns": str(stamp_ns),
             "physics_topic": self.physics_topic,
+            "mavlink_topic": self.mavlink_topic,
             "log.directory": str(directory),
             "log.enabled": str(self.settings.enabled).lower(),
             "log.max_files": str(self.settings.max_files),
@@ -225,6 +229,7 @@ class LaunchLog(TwinObserver):
             {"offered_qos_profiles": "", "topic_type_hash": "", physics_channel.LOG_ONLY_KEY: "true"},
         )
         lf.topics[self.physics_topic] = LoggedTopic(self.physics_topic, physics_channel.TYPE_NAME, "", False)
+        self._add_mavlink_channel(lf)
         for t in self._topics.values():
             self._add_channel(lf, t)
         # Latched topics: their last messages, as a recorder subscribing now would receive them.
@@ -244,6 +249,24 @@ class LaunchLog(TwinObserver):
             self._fail("writing the physics channel", exc)
         except Exception as exc:
             self._warn("logging a physics sample", exc)
+
+    def _add_mavlink_channel(self, lf: LaunchFile) -> None:
+        """The log-only MAVLink record channel (mavlink_channel.py)."""
+        meta = {"offered_qos_profiles": "", "topic_type_hash": "", physics_channel.LOG_ONLY_KEY: "true"}
+        lf.add_channel(self.mavlink_topic, mavlink_channel.TYPE_NAME, mavlink_channel.schema_text(), meta)
+        lf.topics[self.mavlink_topic] = LoggedTopic(self.mavlink_topic, mavlink_channel.TYPE_NAME, "", False)
+
+    def on_mavlink_frame(self, direction: str, data: bytes, stamp_ns: int) -> None:
+        lf = self._file
+        if lf is None:
+            return
+        try:
+            record = self._mavlink.encode(stamp_ns, mavlink_channel.DIRECTIONS[direction], bytes(data))
+            lf.write(self.mavlink_topic, record, stamp_ns, stamp_ns)
+        except OSError as exc:
+            self._fail("writing the MAVLink record", exc)
+        except Exception as exc:
+            self._warn("logging a MAVLink frame", exc)
 
     def on_separation(self, separation, peak_accel_g: float, stamp_ns: int) -> None:
         self._separation = {

@@ -171,7 +171,7 @@ class McapWriter:
         self._emit(_record(OP_DATA_END, _U32.pack(0)))
         summary_start = self._pos
         groups = []
-        stats_counts = b"".join(_U16.pack(cid) + _U64.pack(n) for cid, n in sorted(self._counts.items()))
+        stats_counts = b"".join(_U16.pack(cid) + _U64.pack(n) for cid, n in sorted(self._counts.items()) if n)  # as the mcap libraries: channels that got messages
         statistics = _record(
             OP_STATISTICS,
             struct.pack("<QHIIII", self._message_count, len(self._schemas), len(self._channels), 0, self._metadata_count, len(self._chunk_indexes))

@@ -123,7 +123,9 @@ class MavlinkLink(TwinObserver):
         self._errors_logged: set[str] = set()
         self._gcs = GcsPresence(clock)
         self._commands = CommandHandler(mav, settings, context.request, self._send, self.statustext, self.counts, self._hook_error, clock)
-        self._receiver = Receiver(mav, self.counts, self._gcs, self._commands, self._hook_error)
+        self._receiver = Receiver(
+            mav, self.counts, self._gcs, self._commands, self._hook_error, on_frame=lambda frame: self._record("received", frame)
+        )
         self._try_open()
 
     # --- transport ------------------------------------------------------------------------
@@ -165,7 +167,16 @@ class MavlinkLink(TwinObserver):
         if t is None:
             self.counts["dropped_link_down"] += 1
             return
-        t.write(bytes(buf))
+        frame = bytes(buf)
+        t.write(frame)
+        self._record("sent", frame)
+
+    def _record(self, direction: str, frame: bytes) -> None:
+        """Hand a raw frame to the node's observers (the launch log's MAVLink record); never raises."""
+        try:
+            self.context.mavlink_frame(direction, frame, self.context.now_ns())
+        except Exception as exc:
+            self._hook_error("recording a frame", exc)
 
     # --- sending ---------------------------------------------------------------------------
     def _send(self, msg) -> None:

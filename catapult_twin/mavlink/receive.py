@@ -34,12 +34,14 @@ class Receiver:
         gcs: GcsPresence,
         commands: CommandHandler,
         hook_error: Callable[[str, Exception], None],
+        on_frame: Callable[[bytes], None] | None = None,
     ):
         self._mav = mav
         self._counts = counts
         self._gcs = gcs
         self._commands = commands
         self._hook_error = hook_error
+        self._on_frame = on_frame  #: each accepted frame's raw bytes (the launch log's MAVLink record)
 
     def read(self, t: Transport) -> None:
         """One poll's reading: until nothing waits, ``READ_MAX_CHUNKS`` chunks or ``READ_BUDGET_S``."""
@@ -76,6 +78,8 @@ class Receiver:
                     counts["bad_data"] += 1
                 continue
             counts["received"] += 1
+            if self._on_frame is not None:
+                self._on_frame(bytes(msg.get_msgbuf()))
             try:
                 if mtype == "HEARTBEAT":
                     self._gcs.heard(msg)

@@ -145,6 +145,7 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
             now_ns=self.now_ns,
             request=self.request,
             logger=self.get_logger(),
+            mavlink_frame=self._mavlink_frame,
         )
         self._observers = plugins.create_observers(values, context)
         self._hooked = plugins.hook_table(self._observers)
@@ -162,6 +163,10 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
     def _notify(self, hook: str, *args) -> None:
         for obs in self._hooked.get(hook, ()):
             self._call(obs, hook, getattr(obs, hook), *args)
+
+    def _mavlink_frame(self, direction: str, data: bytes, stamp_ns: int) -> None:
+        """A plug-in's raw MAVLink frame, to every observer (the launch log records it)."""
+        self._notify("on_mavlink_frame", direction, data, stamp_ns)
 
     def _poll(self) -> None:
         if self._observers:

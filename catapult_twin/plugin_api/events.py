@@ -79,6 +79,11 @@ class TwinObserver:
     def on_fault(self, name: str, message: str, stamp_ns: int) -> None:
         """A fault became active."""
 
+    def on_mavlink_frame(self, direction: str, data: bytes, stamp_ns: int) -> None:
+        """A whole raw MAVLink frame went out (``direction`` "sent") or was received and accepted
+        ("received") at ``stamp_ns``; a MAVLink plug-in reports them through
+        ``ObserverContext.mavlink_frame`` and the node hands them to every observer (the log records them)."""
+
     def poll(self, stamp_ns: int) -> None:
         """Called from a node timer (about 100 Hz): read sockets, send periodic messages."""
 

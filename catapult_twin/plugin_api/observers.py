@@ -47,6 +47,9 @@ class ObserverContext:
     now_ns: Callable[[], int]  #: the node clock now, ns
     request: CommandRequest  #: drive the state machine (same as the ROS services)
     logger: Any  #: an rclpy logger (info/warn/error)
+    #: ``mavlink_frame(direction, data, stamp_ns)``: report a raw MAVLink frame ("sent" or
+    #: "received"); the node passes it to every observer's ``on_mavlink_frame`` (default: dropped).
+    mavlink_frame: Callable[[str, bytes, int], None] = lambda direction, data, stamp_ns: None
 
 
 def load_plugins() -> list[Any]:
