@@ -29,7 +29,7 @@ setup(
         "console_scripts": [
             "catapult-twin = catapult_twin.cli.app:main",
             "sim = catapult_twin.node.main:main",
-            "replay = catapult_twin.log.replay:main",
+            "replay = catapult_twin.cli.replay:main",
         ],
         # the test kit's fixture (catapult_twin.client.pytest_plugin); off with -p no:catapult_twin
         "pytest11": ["catapult_twin = catapult_twin.client.pytest_plugin"],

@@ -20,7 +20,10 @@ COMMANDS = {
     "reproduce": ("catapult_twin.cli.reproduce", "reproduce the paper's Figures 6-12 (PNG) and its claims table"),
     "sweep": ("catapult_twin.cli.sweep", "grid over one or two parameters: CSV of every LaunchResult field and a PNG"),
     "sim": ("catapult_twin.node.main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
-    "replay": ("catapult_twin.log.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
+    "replay": (
+        "catapult_twin.cli.replay",
+        "republish a launch log (MCAP) into ROS 2, or (--mavlink URL) its MAVLink stream to a ground station (same as `ros2 run catapult_twin replay`)",
+    ),
     "report": ("catapult_twin.cli.report", "figure and summary of a launch log, or a table of a directory of them"),
     "scenario": ("catapult_twin.cli.scenario", "run YAML scenario files against a twin (exit 0/1/2; --junit OUT.xml)"),
 }

@@ -151,8 +151,12 @@ def play(events, publishers: dict[int, object], clock_pub, rate: float, stop, la
     return sent
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point (``ros2 run catapult_twin replay``); returns the exit status."""
+def main(argv: list[str] | None = None, extra=None) -> int:
+    """Entry point (``ros2 run catapult_twin replay``); returns the exit status.
+
+    ``extra(log) -> {channel id: sink}`` (e.g. the MAVLink re-sender of ``cli/replay.py``):
+    more channels played on the same timeline, each message handed to ``sink.publish(data)``.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         from rclpy.utilities import remove_ros_args
@@ -167,15 +171,16 @@ def main(argv: list[str] | None = None) -> int:
             raise ReplayError(f"--clock = {args.clock}: must be > 0 Hz")
         log = read(args.file)
         chosen = select(log, args.topics, args.clock is not None)
-        events = schedule(log, {c.id for c in chosen}, args.start_offset, args.clock)
+        sinks = extra(log) if extra is not None else {}
+        events = schedule(log, {c.id for c in chosen} | set(sinks), args.start_offset, args.clock)
     except (ReplayError, BadLogFileError) as exc:
         text = str(exc)
         print(text if text.startswith("replay") else f"replay: error: {text}", file=sys.stderr)
         return EXIT_USAGE
-    return _run(argv, args, chosen, events)
+    return _run(argv, args, chosen, events, sinks)
 
 
-def _run(argv, args, chosen: list[ChannelInfo], events) -> int:
+def _run(argv, args, chosen: list[ChannelInfo], events, sinks=None) -> int:
     import rclpy
     from rclpy.qos import QoSProfile
 
@@ -215,6 +220,7 @@ def _run(argv, args, chosen: list[ChannelInfo], events) -> int:
                 time.sleep(0.01)
         if args.delay > 0:
             time.sleep(args.delay)
+        publishers.update(sinks or {})  # after the subscriber wait: a sink is no ROS publisher
         while not stopping:
             sent = play(events, publishers, clock_pub, args.rate, stop)
             node.get_logger().info(f"replayed {sent} messages from {args.file}")
