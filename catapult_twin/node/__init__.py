@@ -9,6 +9,7 @@ are loaded by name at start (``plugin_api.observers.PLUGINS``), never imported h
 - ``commands``: service handlers, ``request``, arm (with ``predict``) / release / vent / abort, entering FAULT.
 - ``twin_loop``: the twin thread: clock, jobs, the idle and stepping loops, due steps, separation, settling.
 - ``telemetry``: ``_publish``, the seven telemetry streams, /clock, the prediction and the launch report.
+- ``markers``: ``~/markers`` (visualization_msgs/MarkerArray) from ``scene`` (the launcher to scale, ROS-free).
 - ``diagnostics``: the /diagnostics message (state, config, loop, faults, observers' entries).
 - ``timing``: the twin thread's periods and budgets, and the ROS time helpers.
 - ``state_machine``, ``step_schedule``, ``charging``, ``faults``, ``cpu_latency``: the controller's parts, ROS-free.

@@ -45,6 +45,7 @@ TOPICS: tuple[Topic, ...] = (
     Topic("launch_speed", "~/launch_speed", "std_msgs/msg/Float64", LATCHED),
     Topic("launch_report", "~/launch_report", "diagnostic_msgs/msg/DiagnosticArray", LATCHED),
     Topic("predicted_launch", "~/predicted_launch", "diagnostic_msgs/msg/DiagnosticArray", LATCHED),
+    Topic("markers", "~/markers", "visualization_msgs/msg/MarkerArray", STREAM),
     Topic("diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", STREAM),
 )
 #: Only while time_scale != 1 (the node is then the clock source).

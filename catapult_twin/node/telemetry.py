@@ -118,6 +118,7 @@ class TelemetryMixin:
             stream("uav_aero", stamp_ns, float(d.thrust - d.drag), float(d.drag), float(d.lift), 0.0, 0.0, 0.0)
         else:
             stream("uav_aero", stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._publish_markers_if_due(sample, stamp_ns)  # markers.py: 30 Hz launching, 1 Hz at rest
 
     def _stream(self, key: str, stamp_ns: int, *values: float) -> None:
         """Publish one telemetry message from its float fields; nothing is built for a topic

@@ -47,6 +47,7 @@ from .charging import Charge
 from .commands import CommandsMixin
 from .cpu_latency import CpuLatencyRequest
 from .diagnostics import DiagnosticsMixin
+from .markers import MarkersMixin
 from .parameters import ParametersMixin, StartupError
 from .ros_interfaces import CLOCK_TOPIC, SERVICES, STREAM, TOPICS
 from .state_machine import StateMachine
@@ -56,7 +57,7 @@ from .twin_loop import TwinLoopMixin
 __all__ = ["CatapultNode", "StartupError"]
 
 
-class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin, DiagnosticsMixin, Node):
+class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin, MarkersMixin, DiagnosticsMixin, Node):
     """The twin. Created by ``node.main.main``; all callbacks run in one executor thread."""
 
     def __init__(self, **kwargs):
