@@ -35,6 +35,7 @@ class Receiver:
         commands: CommandHandler,
         hook_error: Callable[[str, Exception], None],
         rejections: RecentEvents,
+        on_frame: Callable[[bytes], None] | None = None,
     ):
         self._mav = mav
         self._counts = counts
@@ -42,6 +43,7 @@ class Receiver:
         self._commands = commands
         self._hook_error = hook_error
         self._rejections = rejections  #: frames rejected by signing, recently (the health judges these)
+        self._on_frame = on_frame  #: each accepted frame's raw bytes (the launch log's MAVLink record)
 
     def read(self, t: Transport) -> None:
         """One poll's reading: until nothing waits, ``READ_MAX_CHUNKS`` chunks or ``READ_BUDGET_S``."""
@@ -88,6 +90,8 @@ class Receiver:
                 # peer, before the frame is acted on, so the answer to it reaches the sender.
                 t.admit_sender()
                 valid = True
+            if self._on_frame is not None:
+                self._on_frame(bytes(msg.get_msgbuf()))
             try:
                 if mtype == "HEARTBEAT":
                     self._gcs.heard(msg)

@@ -52,6 +52,7 @@ from .cpu_latency import CpuLatencyRequest
 from .diagnostics import DiagnosticsMixin
 from .injected_stall import ENV as STALL_ENV
 from .injected_stall import InjectedStall
+from .markers import MarkersMixin
 from .name_check import NameCheck
 from .parameters import ParametersMixin, StartupError
 from .ros_interfaces import CLOCK_TOPIC, SERVICES, STREAM, TOPICS
@@ -62,7 +63,7 @@ from .twin_loop import TwinLoopMixin
 __all__ = ["CatapultNode", "StartupError"]
 
 
-class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin, DiagnosticsMixin, Node):
+class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin, MarkersMixin, DiagnosticsMixin, Node):
     """The twin. Created by ``node.main.main``; all callbacks run in one executor thread."""
 
     def __init__(self, **kwargs):
@@ -160,6 +161,7 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
             now_ns=self.now_ns,
             request=self.request,
             logger=self.get_logger(),
+            mavlink_frame=self._mavlink_frame,
         )
         self._observers = plugins.create_observers(values, context)
         self._hooked = plugins.hook_table(self._observers)
@@ -177,6 +179,10 @@ class CatapultNode(ParametersMixin, CommandsMixin, TwinLoopMixin, TelemetryMixin
     def _notify(self, hook: str, *args) -> None:
         for obs in self._hooked.get(hook, ()):
             self._call(obs, hook, getattr(obs, hook), *args)
+
+    def _mavlink_frame(self, direction: str, data: bytes, stamp_ns: int) -> None:
+        """A plug-in's raw MAVLink frame, to every observer (the launch log records it)."""
+        self._notify("on_mavlink_frame", direction, data, stamp_ns)
 
     def _poll(self) -> None:
         if self._observers:
