@@ -19,6 +19,8 @@ COMMANDS = {
     "design": ("catapult_twin.cli.design", "find the charge pressure for a target launch speed"),
     "reproduce": ("catapult_twin.cli.reproduce", "reproduce the paper's Figures 6-12 (PNG) and its claims table"),
     "sweep": ("catapult_twin.cli.sweep", "grid over one or two parameters: CSV of every LaunchResult field and a PNG"),
+    "montecarlo": ("catapult_twin.cli.montecarlo", "Monte-Carlo dispersion: launch speed, peak g, unsafe-launch probabilities, sensitivity"),
+    "calibrate": ("catapult_twin.cli.calibrate", "fit model parameters to recorded launches (MCAP): values, intervals, a params file"),
     "sim": ("catapult_twin.node.main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
     "replay": ("catapult_twin.log.replay", "republish a launch log (MCAP) into ROS 2 (same as `ros2 run catapult_twin replay`)"),
     "report": ("catapult_twin.cli.report", "figure and summary of a launch log, or a table of a directory of them"),

@@ -25,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--until", choices=("settled", "separation"), default="settled",
         help="run each launch to settling (every field) or only to separation (launch fields; much faster)",
     )  # fmt: skip
+    parser.add_argument("--dask", metavar="ADDRESS", help="run the grid in chunks on a Dask cluster, e.g. tcp://HOST:8786 (needs catapult_twin[studies])")
     parser.add_argument("--no-plot", action="store_true", help="write only the CSV")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -57,12 +58,19 @@ def run(args: argparse.Namespace) -> int:
         bar.update(done - bar.n)
 
     show = not args.quiet and total >= PROGRESS_FROM
+    runner = None
+    if args.dask:
+        from ..studies.runners import DaskRunner
+
+        runner = DaskRunner(args.dask)
     start = time.perf_counter()
     try:
-        sweep = run_sweep(base, axes, args.target_speed, until=args.until, progress=progress if show else None)
+        sweep = run_sweep(base, axes, args.target_speed, until=args.until, progress=progress if show else None, runner=runner)
     finally:
         for bar in bars.values():
             bar.close()
+        if runner is not None:
+            runner.close()
     elapsed = time.perf_counter() - start
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -139,12 +139,15 @@ def run_sweep(
     target_speed: float | None = None,
     until: str = "settled",
     progress: Callable[[str, int, int], None] | None = None,
+    runner=None,
 ) -> Sweep:
     """Run the grid through the batch API.
 
     With ``target_speed`` (m/s) each point's charge pressure is first solved (``design_batch``);
     points out of reach at ``receiver.max_pressure_gauge`` get NaN results.
     ``progress(stage, done, total)`` reports configurations finished.
+    ``runner`` (studies.runners, e.g. a Dask cluster): the grid runs in chunks of
+    ``sampling.CHUNK_SIZE`` points on it, each chunk designed and simulated there.
     """
     axes = tuple(axes)
     if target_speed is not None:
@@ -154,6 +157,8 @@ def run_sweep(
             raise ConfigError(PRESSURE_KEY, None, "cannot be swept with --target-speed (it is what is solved for)")
     points, params = grid(base, axes)
     n = len(params)
+    if runner is not None:
+        return _run_chunked(axes, points, params, target_speed, until, progress, runner)
 
     def reporter(stage: str):
         if progress is None:
@@ -178,6 +183,36 @@ def run_sweep(
     if len(run_idx) < n:
         res = _expand(res, run_idx, n)
     return Sweep(axes, points, res, pressure, target_speed)
+
+
+def sweep_chunk(params: Sequence[CatapultParams], target_speed: float | None, until: str, progress=None) -> tuple[np.ndarray | None, BatchResult]:
+    """One chunk of a sweep (a module-level function: workers import it by name): the solved
+    pressures (None without a target speed) and the results, NaN where out of reach."""
+    params = list(params)
+    if target_speed is None:
+        return None, simulate_batch(params, until=until, progress=progress)
+    design = design_batch(params, target_speed)
+    run_idx = np.nonzero(design.reachable)[0]
+    res = simulate_batch([design.params[i] for i in run_idx], until=until, progress=progress)
+    return design.charge_pressure_gauge, (_expand(res, run_idx, len(params)) if len(run_idx) < len(params) else res)
+
+
+def _run_chunked(axes, points, params, target_speed, until, progress, runner) -> Sweep:
+    from .montecarlo import concat
+    from .sampling import CHUNK_SIZE
+
+    n = len(params)
+    done = [0]
+
+    def report(k: int) -> None:
+        done[0] += k
+        if progress is not None:
+            progress("simulate", done[0], n)
+
+    tasks = [(params[lo : lo + CHUNK_SIZE], target_speed, until) for lo in range(0, n, CHUNK_SIZE)]
+    parts = runner.map(sweep_chunk, tasks, report)
+    pressure = None if target_speed is None else np.concatenate([p for p, _ in parts])
+    return Sweep(tuple(axes), points, concat([r for _, r in parts]), pressure, target_speed)
 
 
 def _expand(res: BatchResult, idx: np.ndarray, n: int) -> BatchResult:
