@@ -26,6 +26,11 @@
   <exec_depend>python3-pymavlink</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-mcap-ros2-support</exec_depend>
+  <!-- Optional (the studies' --dask, --sobol and Parquet output; setup.py extras "studies"):
+       dask, distributed, SALib, pyarrow. ROS's rosdep base (rosdep/python.yaml) has no key for any
+       of them, so none is declared here (an unknown key breaks `rosdep install`); install them with
+       `pip install 'catapult_twin[studies]'` (requirements.txt pins them for make test). Debian has
+       python3-dask and python3-distributed, should keys be added upstream. -->
 
   <test_depend>python3-pytest</test_depend>
 

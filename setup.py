@@ -18,6 +18,8 @@ setup(
         (f"share/{PACKAGE}/msg_docs", sorted(glob("msg_docs/*.md"))),
     ],
     install_requires=["setuptools"],
+    # Optional: Dask clusters (--dask), Sobol indices (--sobol), Parquet output of the studies.
+    extras_require={"studies": ["dask[distributed]>=2024.1", "distributed>=2024.1", "SALib>=1.5", "pyarrow>=15"]},
     zip_safe=True,
     maintainer="catapult_twin developers",
     maintainer_email="catapult-twin@example.com",

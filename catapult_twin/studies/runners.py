@@ -95,7 +95,7 @@ def dask_client(address: str):
 
 
 class DaskRunner:
-    """Tasks on a Dask cluster; results in task order (gathered as they finish)."""
+    """Tasks on a Dask cluster (submitted at once, run as the cluster schedules them); results in task order."""
 
     def __init__(self, address: str):
         self.address = address
@@ -103,17 +103,13 @@ class DaskRunner:
         self.name = f"Dask at {address}"
 
     def map(self, fn: Callable, tasks: Sequence[tuple], progress: Progress = None) -> list:
-        from distributed import as_completed
-
         # pure=False: a task is never taken from a cache of another study's results
         futures = [self.client.submit(fn, *task, pure=False) for task in tasks]
-        index = {f.key: i for i, f in enumerate(futures)}
-        out: list = [None] * len(tasks)
-        for future in as_completed(futures):
-            i = index[future.key]
-            out[i] = future.result()
+        out: list = []
+        for task, future in zip(tasks, futures, strict=True):  # in task order (the bar may wait on a slow one)
+            out.append(future.result())
             if progress is not None:
-                progress(_size(tasks[i]))
+                progress(_size(task))
         return out
 
     def close(self) -> None:
