@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
         pngs["histograms"] = plot.histograms(study, out / "histograms.png").name
         pngs["sensitivity"] = plot.sensitivity_chart(study, sens, out / "sensitivity.png").name
-    files.update({k: v for k, v in pngs.items()})
+    files.update(pngs)
     files.update(summary_md="summary.md", summary_json="summary.json")
     meta = {"preset": args.config or "config/paper_50kg.yaml", "set": overrides, "varies": varies, "files": files}
     summary = output.summary(study, meta, sens)

@@ -11,7 +11,8 @@ names with any namespace prefix, e.g. ``/pad2/joint_states``), SI units:
 | ``~/launch_speed`` | std_msgs/msg/Float64 | ``data``: speed at separation, m/s (the message logged after the release) |
 
 The twin's full-rate ``~/physics`` channel, when present, gives the release instant exactly
-(header stamp minus the sample's ``t``); otherwise the ``LAUNCHING`` message does, to within
+(header stamp minus the sample's ``t``) and maps every stamp to physics time (exact even if the
+node lost steps and its time slipped); otherwise the ``LAUNCHING`` message does, to within
 ``STATE_RELEASE_SIGMA``, and the fit takes a time offset (``calibrate``). Samples are kept from
 the release to the last stamp on the joint states; repeated stamps (the held final sample) once.
 """
@@ -108,28 +109,40 @@ def _stamp(msg) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-def _release(log: LaunchLogFile, states: list[tuple[int, object]]) -> tuple[int, str, float]:
-    """(release log time ns, where it came from, its sigma s)."""
-    physics = [c for c in log.channels.values() if c.type_name == physics_channel.TYPE_NAME]
-    if physics:
-        ids = {c.id for c in physics}
+def _release(log: LaunchLogFile, states: list[tuple[int, object]]) -> tuple[int, str, float, tuple[np.ndarray, np.ndarray] | None]:
+    """(release log time ns, where it came from, its sigma s, the physics clock or None).
+
+    The physics clock (stamps, t) maps a stamp to the physics time exactly, even when the node
+    lost steps (its time then slips behind the stamps: msg_docs/topics.md, ``loop`` status)."""
+    ids = {c.id for c in log.channels.values() if c.type_name == physics_channel.TYPE_NAME}
+    if ids:
+        stamps, times = [], []
         for _lt, _pub, cid, data in log.messages:
             if cid in ids:
                 stamp, _frame, values, _phase = physics_channel.decode(data)
-                return stamp - round(values[0] * 1e9), "the physics channel (stamp - t)", PHYSICS_RELEASE_SIGMA
+                stamps.append(stamp)
+                times.append(values[0])
+        if stamps:
+            stamps_a, times_a = np.array(stamps, dtype=np.int64), np.array(times)
+            return int(stamps_a[0] - round(times_a[0] * 1e9)), "the physics channel (stamp - t)", PHYSICS_RELEASE_SIGMA, (stamps_a, times_a)
     for log_time, msg in states:
         if msg.data == "LAUNCHING":
-            return log_time, "the LAUNCHING state message", STATE_RELEASE_SIGMA
+            return log_time, "the LAUNCHING state message", STATE_RELEASE_SIGMA, None
     raise NotALaunchError(f"{log.path}: not a launch: the state never becomes LAUNCHING (no release in this log)")
 
 
-def _series(stamps: np.ndarray, values: np.ndarray, release_ns: int, end_ns: int) -> Series:
+def _series(stamps: np.ndarray, values: np.ndarray, release_ns: int, end_ns: int, clock) -> Series:
     keep = (stamps >= release_ns) & (stamps <= end_ns)
     stamps, values = stamps[keep], values[keep]
     order = np.argsort(stamps, kind="stable")
     stamps, values = stamps[order], values[order]
     first = np.concatenate([[True], np.diff(stamps) > 0]) if stamps.size else np.zeros(0, dtype=bool)
-    return Series((stamps[first] - release_ns) * 1e-9, values[first].astype(float))
+    stamps, values = stamps[first], values[first].astype(float)
+    if clock is None:
+        return Series((stamps - release_ns) * 1e-9, values)
+    clock_stamps, clock_t = clock
+    # relative to the first physics stamp: ns since the epoch lose their last digits as floats
+    return Series(np.interp(stamps - clock_stamps[0], clock_stamps - clock_stamps[0], clock_t), values)
 
 
 def load(path: str | Path) -> LaunchData:
@@ -138,7 +151,7 @@ def load(path: str | Path) -> LaunchData:
     log = read(path)
     channels = {name: _find(log, name, type_name) for name, type_name in REQUIRED.items()}
     states = _messages(log, channels["state"])
-    release_ns, source, sigma = _release(log, states)
+    release_ns, source, sigma, clock = _release(log, states)
     joints = _messages(log, channels["joint_states"])
     js = [m for _lt, m in joints if TROLLEY_JOINT in list(m.name)]
     if not js:
@@ -154,13 +167,13 @@ def load(path: str | Path) -> LaunchData:
     if not after.any():
         raise NotALaunchError(f"{log.path}: not a launch: no joint_states after the release")
     end_ns = int(js_stamp[after].max())
-    position = _series(js_stamp, pos, release_ns, end_ns)
+    position = _series(js_stamp, pos, release_ns, end_ns, clock)
     if position.y.size == 0 or np.nanmax(position.y) < MIN_TRAVEL:
         raise NotALaunchError(f"{log.path}: not a launch: the trolley moved less than {MIN_TRAVEL:g} m after the release")
-    speed = _series(js_stamp, vel, release_ns, end_ns)
+    speed = _series(js_stamp, vel, release_ns, end_ns, clock)
     pressures = [m for _lt, m in _messages(log, channels["pressure"])]
     p_stamp = np.array([_stamp(m) for m in pressures], dtype=np.int64)
-    pressure = _series(p_stamp, np.array([m.fluid_pressure for m in pressures], dtype=float), release_ns, end_ns)
+    pressure = _series(p_stamp, np.array([m.fluid_pressure for m in pressures], dtype=float), release_ns, end_ns, clock)
     if pressure.y.size == 0:
         raise BadLogFileError(f"{log.path}: no pressure message after the release (a dropped-out sensor?)")
     # latched: the previous launch's value is logged again at arm; this launch's comes after release
@@ -168,7 +181,8 @@ def load(path: str | Path) -> LaunchData:
     if not speeds:
         raise NotALaunchError(f"{log.path}: not a launch: no launch_speed after the release (the UAV never left the trolley)")
     meta = log.latest_metadata("catapult_twin") or log.latest_metadata("catapult_twin/arm")
-    return LaunchData(Path(path), position, speed, pressure, float(speeds[-1]), release_ns, source, sigma, (end_ns - release_ns) * 1e-9, meta)
+    end_t = float(position.t[-1])
+    return LaunchData(Path(path), position, speed, pressure, float(speeds[-1]), release_ns, source, sigma, end_t, meta)
 
 
 __all__ = ["REQUIRED", "LaunchData", "NotALaunchError", "Series", "load"]

@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from ..model.batch import BatchResult
-from ..model.results import UNITS
 from .montecarlo import QUANTITIES, MonteCarlo, outcome_counts, probabilities, statistics, values
 
 
@@ -173,15 +172,4 @@ def markdown(summary_: dict[str, Any], pngs: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def column_units(mc: MonteCarlo) -> dict[str, str]:
-    """Unit of each samples-table column."""
-    units = {"sample": "-", "chunk": "-", "speed_margin": "-", "outcome": "-"}
-    for v_key in mc.samples.keys:
-        from ..model.config import SCHEMA
-
-        units[v_key] = SCHEMA[v_key].unit
-    units.update(UNITS)
-    return units
-
-
-__all__ = ["column_units", "columns", "markdown", "strict", "summary", "to_json", "write_csv", "write_parquet"]
+__all__ = ["columns", "markdown", "strict", "summary", "to_json", "write_csv", "write_parquet"]

@@ -26,10 +26,10 @@ from ..model import CatapultParams
 from ..model.config import SCHEMA, ConfigError, Key, build
 
 #: Samples per chunk: the unit of work sent to a worker and of random streams (see module doc).
-#: 1,000 keeps a chunk's batch large enough for numpy's per-call overhead to vanish (bench_batch:
-#: blocks of 1,024 run within ~20 % of one large block) and gives a 10,000-sample study 10 chunks
-#: to spread over workers.
-CHUNK_SIZE = 1000
+#: 500 keeps a chunk's batch large enough for numpy's per-call overhead to stay small (bench_batch:
+#: blocks of 1,024 ran within ~20 % of one large block) and splits a 1,000-sample study in two,
+#: a 10,000-sample one in 20, to spread over workers.
+CHUNK_SIZE = 500
 
 #: Most samples of one study.
 MAX_SAMPLES = 1_000_000
