@@ -208,11 +208,13 @@ def test_dask_cluster_gives_the_serial_results_bit_for_bit(serial, dask_address)
     assert_same(on_dask.result, serial.result)
 
 
-def test_sweep_on_dask_equals_the_local_sweep(dask_address, tmp_path, capsys):
-    args = ["sweep", "uav.mass=230:270:5", PRESET_250, "--no-plot", "--quiet"]
+@pytest.mark.parametrize("extra", [[], ["--target-speed", "17.5", "--until", "separation"]])
+def test_sweep_on_dask_equals_the_local_sweep(extra, dask_address, tmp_path, capsys):
+    args = ["sweep", "uav.mass=230:270:5", PRESET_250, "--no-plot", "--quiet", *extra]
     assert main([*args, "--out", str(tmp_path / "local")]) == 0
     assert main([*args, "--out", str(tmp_path / "dask"), "--dask", dask_address]) == 0
-    assert (tmp_path / "local" / "sweep.csv").read_text() == (tmp_path / "dask" / "sweep.csv").read_text()
+    local = (tmp_path / "local" / "sweep.csv").read_text()
+    assert local == (tmp_path / "dask" / "sweep.csv").read_text() and len(local.splitlines()) == 6
 
 
 def test_dask_option_without_dask_says_how_to_install(monkeypatch, tmp_path, capsys):
