@@ -7,10 +7,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from independent import solve
 from numpy.testing import assert_allclose
-from scipy.integrate import solve_ivp
 
-from catapult_twin.model import CatapultParams, LaunchStepper, simulate
+from catapult_twin.model import LaunchStepper, simulate
 from catapult_twin.model.config import build, load
 
 G, K, GAS_R = 9.80665, 1.4, 287.3
@@ -20,88 +20,28 @@ def preset(name="paper_50kg", **overrides):
     return load(f"config/{name}.yaml", overrides)
 
 
-# --- an independent implementation of spec §3-§7, written from the page, for solve_ivp ---------
-def independent_launch(p: CatapultParams):
-    """Launch speed, separation time and first braking peak of s from a separate derivation.
-
-    Geometry by the closed form beta = atan2(x - r, H) + asin(r / R) (the tangent construction),
-    cable length by l1 = sqrt(R^2 - r^2); no leak, no piston mass; DOP853 at rtol 1e-11.
-    """
-    r, h, l0_dist = p.pulley.diameter / 2, p.trolley.attach_height, p.trolley.start_distance
-    f_p = math.pi * p.cylinder.bore**2 / 4
-    m, big_m = p.trolley.mass, p.uav.mass
-    phi = math.radians(p.launcher.elevation_deg)
-    p0, rho = p.environment.ambient_pressure, p.environment.air_density
-    s_wing = p.uav.wing_area or 3.8 * big_m / 50
-    cy, cx = p.uav.lift_coefficient, p.uav.lift_coefficient / p.uav.lift_to_drag
-    t0 = p.uav.static_thrust_ratio * big_m * G
-    n_rev = p.uav.propeller_rpm / 60
-    dia = (t0 / (0.1 * rho * n_rev**2)) ** 0.25 if t0 > 0 else 0.0
-    v_zero = 0.8 * n_rev * dia
-
-    def geometry(x):
-        rr = math.hypot(x - r, h)
-        beta = math.atan2(x - r, h) + math.asin(r / rr)
-        return beta, math.sqrt(rr * rr - r * r) + r * (math.pi / 2 + beta)
-
-    cable0 = geometry(l0_dist)[1]
-
-    def forces(t, y, attached):
-        s, v, pr, _temp = y
-        beta, length = geometry(l0_dist - s)
-        x_p = cable0 - length
-        f_gas = (pr - p0) * f_p
-        mass = m + (big_m if attached else 0.0)
-        lift = 0.5 * cy * rho * v * v * s_wing if attached else 0.0
-        c_load = max(0.0, big_m * G * math.cos(phi) - lift) if attached else 0.0
-        f_y = f_gas * math.cos(beta) + m * G * math.cos(phi) + c_load
-        fric = (p.trolley.roller_friction * abs(f_y) + p.pulley.bearing_friction * f_gas) * math.tanh(v / 0.01)
-        drag = 0.5 * cx * rho * v * abs(v) * s_wing if attached else 0.0
-        thrust = t0 * max(0.0, 1 - v / v_zero) if attached and t0 > 0 else 0.0
-        acc = (f_gas * math.sin(beta) + thrust - drag - fric - mass * G * math.sin(phi)) / mass
-        vol = p.receiver.volume + (p.cylinder.dead_length + x_p) * f_p
-        dvol = f_p * v * math.sin(beta)
-        return acc, thrust, drag, vol, dvol
-
-    def rhs(attached):
-        def f(t, y):
-            acc, _, _, vol, dvol = forces(t, y, attached)
-            return [y[1], acc, -K * y[2] * dvol / vol, -(K - 1) * y[3] * dvol / vol]
-
-        return f
-
-    def contact(t, y):
-        acc, thrust, drag, _, _ = forces(t, y, True)
-        uav_alone = (thrust - drag) / big_m - G * math.sin(phi)
-        return acc - uav_alone if p.solver.separation == "contact" else acc
-
-    contact.terminal, contact.direction = True, -1
-    y0 = [0.0, 0.0, p.charge_pressure, p.environment.temperature]
-    first = solve_ivp(rhs(True), (0, 3), y0, method="DOP853", rtol=1e-11, atol=1e-12, events=contact)
-    t_sep, y_sep = first.t_events[0][0], first.y_events[0][0]
-
-    def stopped(t, y):
-        return y[1]
-
-    stopped.terminal, stopped.direction = True, -1
-    second = solve_ivp(rhs(False), (t_sep, t_sep + 3), y_sep, method="DOP853", rtol=1e-11, atol=1e-12, events=stopped)
-    assert first.success and second.success
-    return y_sep[1], t_sep, second.y_events[0][0][0] - y_sep[0]
-
-
 CASES = {
     "50 kg": dict(),
     "250 kg": dict(name="paper_250kg"),
     "elevated, no thrust": {"launcher.elevation_deg": 15.0, "uav.static_thrust_ratio": 0.0},
     "paper separation": {"solver.separation": "paper", "receiver.charge_pressure_gauge": 1.2e6},
+    "leak 0.5 mm": {"cylinder.piston_gap": 0.0005},
+    "piston 3 kg, 10 deg": {"cylinder.piston_mass": 3.0, "launcher.elevation_deg": 10.0},
 }
 
 
 @pytest.mark.parametrize("case", CASES)
 def test_launch_matches_independent_solve_ivp(case):
+    """The independent derivation (test/independent.py: closed-form geometry, DOP853 at rtol 1e-11)."""
     overrides = dict(CASES[case])
     p = preset(overrides.pop("name", "paper_50kg"), **overrides)
-    v_ref, t_ref, brake_ref = independent_launch(p)
+    ind = solve(p)
+    if p.cylinder.piston_gap > 0:  # the leak drains the gas spring: later swings go further than the first
+        _, samples = ind.settling(p.solver.dt, p.solver.t_max)
+        brake_ref = max(q["s"] for q in samples if q["t"] > ind.t_sep) - ind.y_sep[0]
+    else:
+        brake_ref = ind.first_stop()
+    v_ref, t_ref = ind.launch_speed, ind.t_sep
     res = simulate(p, series=False).result
     assert_allclose(res.launch_speed, v_ref, rtol=1e-6)
     assert_allclose(res.separation_time, t_ref, atol=1e-6)
