@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import random
 import statistics
+from dataclasses import fields
 
 import pytest
 
@@ -16,11 +17,36 @@ def test_defaults_are_no_fault():
     assert cfg.active() == []
     phys = cfg.physics()
     assert math.isinf(phys.cable_break_at) and not phys.uav_hang_up
-    # Every key maps to a field, and float defaults are floats.
+
+
+
+#: The type of each fault key as msg_docs/parameters.md documents it (a range in m, Pa or a
+#: factor is a double; ROS infers a parameter's type from its default, so a default of 0 in
+#: place of 0.0 would declare an integer parameter and refuse every 0.5e-3).
+DOCUMENTED_TYPES = {
+    "fault.piston_gap": float,
+    "fault.valve_stuck_closed": bool,
+    "fault.lock_release_fails": bool,
+    "fault.compressor_flow_factor": float,
+    "fault.pressure_sensor": str,
+    "fault.pressure_noise_std": float,
+    "fault.seed": int,
+    "fault.cable_break_at": float,
+    "fault.uav_hang_up": bool,
+}
+
+
+def test_every_key_has_its_documented_type_a_field_and_a_default_in_range():
+    assert [k.name for k in FAULT_KEYS] == list(DOCUMENTED_TYPES)
+    assert {f"fault.{f.name}" for f in fields(FaultConfig)} == set(DOCUMENTED_TYPES)
+    cfg = FaultConfig()
     for key in FAULT_KEYS:
-        assert hasattr(cfg, key.name.removeprefix("fault."))
-        if isinstance(key.default, float):
-            assert isinstance(key.default, float)
+        kind = DOCUMENTED_TYPES[key.name]
+        assert type(key.default) is kind, (key.name, key.default)
+        field_default = getattr(cfg, key.name.removeprefix("fault."))
+        assert type(field_default) is kind and field_default == key.default, (key.name, field_default)
+        checked = check_fault(key.name, key.default)  # the default itself passes validation
+        assert type(checked) is kind and checked == key.default, key.name
 
 
 def test_active_faults_are_named():

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("catapult_twin.node", reason="the ROS node (issue 3) is not on this branch yet")
+import catapult_twin.node.main  # noqa: F401  (the node's entry point: a broken node fails here, never a skip)
+
 rclpy = pytest.importorskip("rclpy")
 
 from launch_driver import plain  # noqa: E402

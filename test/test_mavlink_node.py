@@ -13,12 +13,11 @@ import numpy as np
 import pytest
 from conftest import free_udp_port
 from mavlink_gcs import Gcs
-from pymavlink.dialects.v20 import common as mav2
-
-pytest.importorskip("catapult_twin.node", reason="the ROS node (issue 3) is not on this branch yet")
-
 from node_process import NodeProcess, RosClient  # the node helpers (test/node_process.py)
+from pymavlink.dialects.v20 import common as mav2
 from test_mavlink_link import _fuzz_datagrams
+
+import catapult_twin.node.main  # noqa: F401  (the node's entry point: a broken node fails here, never a skip)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

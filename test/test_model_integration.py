@@ -61,8 +61,10 @@ ENERGY_CASES = {
 def test_energy_balance_closes(case):
     p = build(ENERGY_CASES[case], preset())
     ref = simulate(p, dt=p.solver.dt / 8, series=False).result
-    assert abs(ref.energy_balance_rel) < 0.005  # spec §11: 0.5 % at the reference step
-    assert abs(simulate(p, series=False).result.energy_balance_rel) < 0.005
+    # spec §11 asks for 0.5 % at the reference step; the located separation and RK4 give ~1e-8
+    # at 1 ms (issue 17: <= 1e-6), so a lost or doubled work term cannot hide below the bound.
+    assert abs(ref.energy_balance_rel) <= 1e-6
+    assert abs(simulate(p, series=False).result.energy_balance_rel) <= 1e-6
 
 
 @pytest.mark.parametrize("case", ENERGY_CASES)

@@ -1,4 +1,4 @@
-"""The LaunchResult's peaks and settling against independent computations.
+"""The LaunchResult's peaks, settling and energy terms against independent computations.
 
 Each field is checked on its own (issue 15): a scaled or offset peak, a cable tension that
 forgets the piston mass or a settling window other than spec §8's 0.1 s fails here even when
@@ -27,6 +27,9 @@ G, K = 9.80665, 1.4
 #: Relative agreement of a peak with the independent solution's sample on the same grid: the
 #: fixed 1 ms RK4 step against DOP853 at 1e-11 differs by up to 7e-7 after 7 s of braking swings.
 PEAK_RTOL = 5e-6
+#: Relative agreement of a work integral with the independent one (gas work agrees to 1e-11,
+#: friction over the braking's many reversals to 7e-7), as a fraction of the gas work.
+WORK_RTOL = 5e-6
 
 CASES = {
     "250 kg": ("paper_250kg", {}),
@@ -211,3 +214,26 @@ def test_settling_window_is_0_1_s_of_calm_samples(case):
     end = run.series["t"][-1] - (run.result.separation_time + run.result.settle_time)
     assert end == pytest.approx(SETTLE_WINDOW, abs=dt)
     assert run.result.settle_time == pytest.approx(t_ref - ind.t_sep, rel=1e-3, abs=dt)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_energy_terms_match_the_independent_work_integrals_and_both_balances_close(case):
+    """spec §11's balance with every term from the independent solution: it closes there (to
+    1e-9), and the stepper's own quadratures (leak, gas, thrust, friction, drag and gravity
+    work) and its residual agree with it term by term."""
+    p = params(case)
+    ind, _, samples = reference(case)
+    end = samples[-1]
+    m_pist = p.cylinder.piston_mass
+    ke = 0.5 * p.uav.mass * ind.launch_speed**2 + 0.5 * p.trolley.mass * end["v"] ** 2 + 0.5 * m_pist * end["v_p"] ** 2
+    w_gas = end["w_gas"]
+    residual = w_gas + end["w_thrust"] - ke - end["w_friction"] - end["w_drag"] - end["w_gravity"]
+    assert abs(residual / w_gas) < 1e-9
+    st, res, _ = stepped(case)
+    names = ("leaked", "w_gas", "w_thrust", "w_friction", "w_drag", "w_gravity")
+    for i, name in enumerate(names):
+        scale = end["leaked"] if name == "leaked" else w_gas
+        assert abs(st.y[4 + i] - end[name]) <= WORK_RTOL * max(scale, 1e-300), (name, st.y[4 + i], end[name])
+    assert res.gas_work == pytest.approx(w_gas, rel=1e-7)
+    assert res.leaked_air_mass == pytest.approx(end["leaked"], rel=WORK_RTOL, abs=1e-15)
+    assert abs(res.energy_balance_rel - residual / w_gas) <= 1e-6
