@@ -213,6 +213,9 @@ def _drive(ros, logs, state: str) -> None:
 
 
 def test_every_service_in_every_state_follows_the_documented_table(ros_domain, tmp_path):
+    # msg_docs/state_machine.md: every row of the state \ command table
+    # msg_docs/services.md: ~/arm, ~/release, ~/abort, ~/reset, ~/clear_fault (accepted in, refused
+    # in every other state, a refusal changes nothing)
     table = documented_table()
     with node(ros_domain, tmp_path, time_scale=1.0) as proc, RosClient(ros_domain) as ros:
         logs = client_logs(ros)

@@ -94,3 +94,76 @@ def test_live_node_interfaces_all_documented(ros_domain):
         if types[0].startswith("rcl_interfaces/") or types[0].startswith("type_description_interfaces/"):
             continue  # standard parameter / type description services
         assert f"`{private}`" in services_text, f"service {srv} not in msg_docs/services.md"
+
+
+# --- every behaviour row is named by a test -------------------------------------------------
+#: The pages whose tables state behaviour (issue 15), and for each the header of each table
+#: whose rows must each be named in a test's ``# msg_docs/<page>: <row>, <row>`` comment; a
+#: table checked row by row by one test that parses it needs that test to say "every row of
+#: the <first header cell> table" instead.
+ROW_TABLES = {
+    "topics.md": {"topic": "rows"},
+    "services.md": {"service": "rows"},
+    "state_machine.md": {"state": "rows", "state \\ command": "every row"},
+    "faults.md": {"parameter": "rows"},
+    "parameters.md": {"name": "every row"},
+}
+
+
+def table_rows(text: str) -> dict[str, list[str]]:
+    """First header cell -> the first cell of each row, of every Markdown table on a page."""
+    tables, header = {}, None
+    for line in text.splitlines():
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
+        if header is None:
+            header = cells[0]
+            tables.setdefault(header, [])
+        elif not set(cells[0]) <= set("-: "):
+            tables[header].append(cells[0])
+    return tables
+
+
+def row_key(cell: str) -> str:
+    """The name a test comment uses for a row: the first `backticked` name, else the cell."""
+    m = re.search(r"`([^`]+)`", cell)
+    return m[1] if m else cell
+
+
+def marker_texts() -> dict[str, str]:
+    """Page -> the text of every ``# msg_docs/<page>: ...`` comment in the tests (a comment block
+    may name several pages; each page's part runs to the next page named or the block's end)."""
+    out: dict[str, str] = {}
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        block: list[str] = []
+        for line in [*path.read_text().splitlines(), ""]:
+            stripped = line.strip()
+            if stripped.startswith("#"):
+                block.append(stripped.lstrip("# "))
+                continue
+            parts = re.split(r"msg_docs/(\w+\.md): ", " ".join(block))
+            for name, text in zip(parts[1::2], parts[2::2], strict=True):
+                out[name] = out.get(name, "") + " " + text
+            block = []
+    return out
+
+
+def test_every_behaviour_row_of_the_pages_is_named_by_a_test():
+    markers = marker_texts()
+    missing = []
+    for name, tables in ROW_TABLES.items():
+        found = table_rows(page(name))
+        said = markers.get(name, "")
+        for header, how in tables.items():
+            assert header in found, f"{name}: no table headed {header!r}"
+            if how == "every row":
+                if f"every row of the {header} table" not in said:
+                    missing.append(f"{name}: every row of the {header} table")
+                continue
+            for cell in found[header]:
+                key = row_key(cell)
+                if not re.search(rf"(?<![\w/~.]){re.escape(key)}(?![\w.])", said):
+                    missing.append(f"{name}: {key}")
+    assert not missing, "rows no test names (add a '# msg_docs/<page>: <row>' comment to the test that checks it):\n" + "\n".join(missing)

@@ -90,6 +90,13 @@ def launch(ros: RosClient, ns: str = "/catapult", timeout: float = 30.0) -> None
 
 
 def test_full_launch_through_services(ros_domain, tmp_path):
+    # msg_docs/services.md: ~/arm (predicts, then SAFE -> CHARGING -> ARMED by itself), ~/release
+    # (ARMED -> LAUNCHING; at separation -> BRAKING; settled -> LAUNCHED)
+    # msg_docs/state_machine.md: ARMED (charged to receiver.charge_pressure_gauge), BRAKING
+    # (separation to settled)
+    # msg_docs/topics.md: ~/state (every change), ~/joint_states (stamped on the physics grid),
+    # ~/launch_speed (once per launch), ~/launch_report (every LaunchResult field, stamped at
+    # separation), ~/predicted_launch (at arm, before the charge)
     plugins_on = ["-p", f"log.directory:={tmp_path}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=5.0", *plugins_on]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
@@ -157,17 +164,26 @@ def test_full_launch_through_services(ros_domain, tmp_path):
 
 
 def test_refused_commands(ros_domain):
+    # msg_docs/services.md: ~/arm (refused: peak acceleration, launch speed; CHARGING "already
+    # charging"), ~/release (refused in CHARGING: retry later), ~/abort (CHARGING -> SAFE, vents at once)
+    # msg_docs/state_machine.md: CHARGING (the compressor fills the receiver: p0 Q / V Pa/s)
+    # msg_docs/topics.md: ~/pressure (rising linearly while CHARGING, ambient when vented),
+    # /clock (only when time_scale != 1: none here)
     # slow compressor (the paper's 150 L/min: 111 s) so CHARGING lasts
     with NodeProcess(ros_domain, ["-p", "time_scale:=1.0", *QUIET]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
+        clock = ros.subscribe("/clock", Clock)
         for cmd in ("release", "abort", "reset", "clear_fault"):
             r = ros.trigger(f"/catapult/{cmd}")
             assert not r.success and "SAFE" in r.message, (cmd, r.message)
+        # the page's example, word for word
+        assert ros.trigger("/catapult/release").message == "release refused in SAFE: release is accepted only in ARMED"
         # arm refused by the prediction: the limits are below / above the prediction
         expected = offline()
-        assert ros.set_parameters("/catapult", {"uav.max_accel_g": 0.5 * expected.peak_launch_accel_g})[0].successful
+        limit = round(0.5 * expected.peak_launch_accel_g, 1)
+        assert ros.set_parameters("/catapult", {"uav.max_accel_g": limit})[0].successful
         r = ros.trigger("/catapult/arm")
-        assert not r.success and "uav.max_accel_g" in r.message, r.message
+        assert r.message == f"arm refused: predicted peak launch acceleration {expected.peak_launch_accel_g:.2f} g exceeds uav.max_accel_g = {limit:g} g", r.message
         refused = diag_values(ros.wait_for_message("/catapult/predicted_launch", lambda m: True, 5.0))
         assert refused["accepted"] == "false"
         assert ros.set_parameters("/catapult", {"uav.max_accel_g": 10.0, "uav.min_launch_speed": expected.launch_speed + 1.0})
@@ -182,6 +198,8 @@ def test_refused_commands(ros_domain):
         for cmd in ("arm", "release", "reset", "clear_fault"):
             r = ros.trigger(f"/catapult/{cmd}")
             assert not r.success and "CHARGING" in r.message, (cmd, r.message)
+        assert ros.trigger("/catapult/arm").message == "arm refused in CHARGING: arm is accepted only in SAFE (already charging)"
+        assert ros.trigger("/catapult/release").message.endswith("(charging: try again when ARMED)")
         # the pressure rises at the compressor's rate: p0 Q / V = 101325 * 0.0025 / 0.04022 Pa/s
         rate = 101325.0 * 0.0025 / (0.040 + 0.05 * math.pi * 0.075**2 / 4)
         ros.spin_for(1.0)
@@ -193,6 +211,7 @@ def test_refused_commands(ros_domain):
         ros.wait_for_state("/catapult/state", "SAFE", 5.0)
         ros.wait_for_message("/catapult/pressure", lambda m: m.fluid_pressure == 101325.0 and m is logs["pressure"][-1][1], 5.0, "vented")
         assert twin.alive()
+        assert clock == [], "/clock published with time_scale 1"
 
 
 def test_refused_in_armed_launching_launched(ros_domain):
@@ -219,6 +238,7 @@ def test_refused_in_armed_launching_launched(ros_domain):
 
 
 def test_parameter_validation(ros_domain, tmp_path):
+    # msg_docs/state_machine.md: SAFE (parameters may be set), CHARGING (physics keys refused)
     # started from a params file: the default one with the UAV mass changed
     params = (REPO / "config" / "catapult.params.yaml").read_text().replace("mass: 50.0", "mass: 55.0")
     assert "mass: 55.0" in params
@@ -268,6 +288,7 @@ def test_parameter_validation(ros_domain, tmp_path):
 
 
 def test_late_subscriber_gets_state_and_launch_speed(ros_domain):
+    # msg_docs/topics.md: ~/state, ~/launch_speed (latched: a late subscriber gets the last one)
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=10.0", *QUIET]):
         with RosClient(ros_domain) as ros:
             start_client(ros)
@@ -347,6 +368,7 @@ def test_time_scale_runs_faster_and_publishes_clock(ros_domain):
 
 def test_use_sim_time_steps_follow_clock(ros_domain):
     """With use_sim_time the physics advances exactly as far as /clock says, and no further."""
+    # msg_docs/state_machine.md: LAUNCHING (release to separation: still LAUNCHING at 0.1 s)
     from builtin_interfaces.msg import Time
 
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "use_sim_time:=true", *QUIET]), RosClient(ros_domain) as ros:

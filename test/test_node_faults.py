@@ -79,6 +79,7 @@ def states_since(logs, t0: float) -> list[str]:
 
 
 def test_piston_gap_leaks_from_the_next_launch(live):
+    # msg_docs/faults.md: fault.piston_gap
     ros, logs = live
     gap = 0.5e-3  # m: a worn seal
     nominal, leaky = offline(), offline(**{"cylinder.piston_gap": gap})
@@ -98,6 +99,9 @@ def test_piston_gap_leaks_from_the_next_launch(live):
 
 
 def test_valve_stuck_closed_times_out_into_fault_and_clear_fault_waits_for_the_repair(live):
+    # msg_docs/faults.md: fault.valve_stuck_closed
+    # msg_docs/services.md: ~/clear_fault (refused while the cause is set, then -> SAFE)
+    # msg_docs/state_machine.md: FAULT (charge_timeout; the clear_fault guard)
     ros, logs = live
     set_ok(ros, fault__valve_stuck_closed=True)
     t0 = time.monotonic()
@@ -120,6 +124,7 @@ def test_valve_stuck_closed_times_out_into_fault_and_clear_fault_waits_for_the_r
 
 
 def test_dead_compressor_times_out_and_a_slow_one_still_charges(live):
+    # msg_docs/faults.md: fault.compressor_flow_factor
     ros, logs = live
     set_ok(ros, fault__compressor_flow_factor=0.0)
     t0 = time.monotonic()
@@ -139,6 +144,7 @@ def test_dead_compressor_times_out_and_a_slow_one_still_charges(live):
 
 
 def test_lock_release_fails_goes_to_fault_after_the_timeout_without_motion(live):
+    # msg_docs/faults.md: fault.lock_release_fails
     ros, logs = live
     set_ok(ros, fault__lock_release_fails=True)
     assert ros.trigger(f"{NODE}/arm").success
@@ -160,6 +166,7 @@ def test_lock_release_fails_goes_to_fault_after_the_timeout_without_motion(live)
 
 
 def test_cable_break_faults_with_the_travel_and_no_launch_speed(live):
+    # msg_docs/faults.md: fault.cable_break_at
     ros, logs = live
     set_ok(ros, fault__cable_break_at=2.0)
     t0 = time.monotonic()
@@ -178,6 +185,7 @@ def test_cable_break_faults_with_the_travel_and_no_launch_speed(live):
 
 
 def test_uav_hang_up_faults_without_a_takeoff(live):
+    # msg_docs/faults.md: fault.uav_hang_up (never BRAKING)
     ros, logs = live
     set_ok(ros, fault__uav_hang_up=True)
     t0 = time.monotonic()
@@ -193,6 +201,8 @@ def test_uav_hang_up_faults_without_a_takeoff(live):
 
 
 def test_pressure_sensor_noisy_dropout_stuck_change_only_what_is_published(live):
+    # msg_docs/faults.md: fault.pressure_sensor, fault.pressure_noise_std, fault.seed
+    # msg_docs/topics.md: ~/pressure (fault.pressure_sensor changes only this topic)
     ros, logs = live
     std = 2000.0  # Pa
     set_ok(ros, fault__pressure_sensor="noisy", fault__pressure_noise_std=std, fault__seed=7)

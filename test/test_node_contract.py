@@ -1,0 +1,471 @@
+"""The node against the rows of msg_docs/ (issue 15): topics, QoS, telemetry fields, reports,
+the parameter tables and faults taken at arm. One node (default preset, fast compressor,
+time_scale 10) serves the module; each test starts from SAFE and leaves it so.
+
+Each test names the rows it checks in a ``# msg_docs/<page>: <row>`` comment
+(test_msg_docs.py checks that every behaviour row of the pages is named by some test).
+Expected physics comes from the model's own stepper at the node's step (the node's plumbing
+is what is checked here; the model is checked against independent computations elsewhere),
+and from closed forms where one exists.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import itertools
+import math
+import re
+import statistics
+import time
+
+import pytest
+from conftest import next_domain_id
+from diagnostic_msgs.msg import DiagnosticArray
+from fault_node import report_values, values, wait_status
+from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from node_process import REPO, NodeProcess, RosClient, stamp_ns
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure, JointState, Temperature
+from std_msgs.msg import Float64, String
+
+from catapult_twin.model import LaunchStepper, config
+
+pytestmark = [pytest.mark.ros]
+
+NODE = "/catapult"
+TIME_SCALE = 10.0
+FLOW = 2.5  # m^3/s of free air: the 0.70 MPa charge in ~0.11 s of node time (test speed)
+#: Parameters this node is started with, not at their documented defaults.
+OVERRIDDEN = {"compressor.free_air_flow": FLOW, "time_scale": TIME_SCALE, "log.enabled": False, "mavlink.enabled": False}
+ARGS = [arg for name, value in OVERRIDDEN.items() for arg in ("-p", f"{name}:={str(value).lower() if isinstance(value, bool) else value}")]
+DT = 0.001  # s: physics_dt default
+AMBIENT, T0 = 101325.0, 293.15  # Pa, K: the default preset's environment
+KELVIN = 273.15
+G = 9.80665
+STREAMS = {
+    "joint_states": JointState, "pressure": FluidPressure, "temperature": Temperature, "trolley_accel": AccelStamped,
+    "piston_accel": AccelStamped, "cable_angle": Vector3Stamped, "uav_aero": WrenchStamped,
+}  # fmt: skip
+LATCHED_TOPICS = {"state": String, "launch_speed": Float64, "launch_report": DiagnosticArray, "predicted_launch": DiagnosticArray}
+
+
+def to_separation(**overrides):
+    """The model's stepper at the node's step, run to separation (what the arm-time prediction covers)."""
+    st = LaunchStepper(config.load(overrides=overrides), DT)
+    while st.separation is None:
+        st.step()
+    return st
+
+
+@functools.cache
+def expected_samples() -> tuple:
+    """The default preset's launch by the model's stepper at the node's step: every sample from release."""
+    st = LaunchStepper(config.load(), DT)
+    samples = [st.sample]
+    st.run(record=samples.append)
+    return st, samples
+
+
+@pytest.fixture(scope="module")
+def twin():
+    domain = next_domain_id()
+    with NodeProcess(domain, ARGS) as proc, RosClient(domain) as ros:
+        logs = {key: ros.subscribe_latched(f"{NODE}/{key}", kind) for key, kind in LATCHED_TOPICS.items()}
+        logs |= {key: ros.subscribe(f"{NODE}/{key}", kind) for key, kind in STREAMS.items()}
+        logs["diagnostics"] = ros.subscribe("/diagnostics", DiagnosticArray)
+        logs["clock"] = ros.subscribe("/clock", Clock)
+        ros.wait_for_service(f"{NODE}/arm", 30.0)
+        ros.wait_for_state(f"{NODE}/state", "SAFE", 30.0)
+        yield proc, ros, logs
+
+
+@pytest.fixture
+def live(twin):
+    """The module's node in SAFE, no fault on and the preset's t_max; restored afterwards."""
+    proc, ros, logs = twin
+    assert proc.alive(), proc.stderr()
+    yield ros, logs
+    state = logs["state"][-1][1].data
+    if state in ("LAUNCHING", "BRAKING"):
+        ros.wait_for(lambda: logs["state"][-1][1].data in ("LAUNCHED", "FAULT"), 30.0, "the launch to end")
+        state = logs["state"][-1][1].data
+    command = {"FAULT": "clear_fault", "LAUNCHED": "reset", "CHARGING": "abort", "ARMED": "abort"}.get(state)
+    from catapult_twin.node.faults import FAULT_KEYS
+
+    results = ros.set_parameters(NODE, {k.name: k.default for k in FAULT_KEYS})
+    assert all(r.successful for r in results), [r.reason for r in results]
+    if command:
+        assert ros.trigger(f"{NODE}/{command}").success
+    ros.wait_for_state(f"{NODE}/state", "SAFE", 10.0)
+    results = ros.set_parameters(NODE, {"solver.t_max": 30.0, "compressor.free_air_flow": FLOW})
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert proc.alive(), proc.stderr()
+
+
+def set_ok(ros: RosClient, values: dict) -> None:
+    results = ros.set_parameters(NODE, values)
+    assert all(r.successful for r in results), [r.reason for r in results]
+
+
+def since(log: list, t0: float) -> list:
+    return [m for t, m in log if t >= t0]
+
+
+def arm_and_release(ros: RosClient, end: str = "LAUNCHED") -> None:
+    r = ros.trigger(f"{NODE}/arm")
+    assert r.success, r.message
+    ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)
+    r = ros.trigger(f"{NODE}/release")
+    assert r.success, r.message
+    ros.wait_for_state(f"{NODE}/state", end, 30.0)
+
+
+# --- topics.md ------------------------------------------------------------------------------
+def test_topic_qos_is_as_documented(live):
+    # msg_docs/topics.md: ~/state, ~/launch_speed, ~/launch_report, ~/predicted_launch (latched:
+    # reliable, transient_local); the seven streams and /diagnostics (stream: reliable, volatile);
+    # /clock (reliable, volatile) -- history depth is not visible through discovery
+    ros, _ = live
+    expected = {f"{NODE}/{k}": DurabilityPolicy.TRANSIENT_LOCAL for k in LATCHED_TOPICS}
+    expected |= {f"{NODE}/{k}": DurabilityPolicy.VOLATILE for k in STREAMS}
+    expected |= {"/diagnostics": DurabilityPolicy.VOLATILE, "/clock": DurabilityPolicy.VOLATILE}
+    for topic, durability in expected.items():
+        infos = ros.wait_for(
+            lambda topic=topic: [i for i in ros.node.get_publishers_info_by_topic(topic) if i.node_name == "catapult"], 10.0, f"the node's publisher of {topic}"
+        )
+        qos = infos[0].qos_profile
+        assert (qos.reliability, qos.durability) == (ReliabilityPolicy.RELIABLE, durability), topic
+
+
+def test_telemetry_before_release_is_at_rest_and_ambient(live):
+    # msg_docs/topics.md: ~/joint_states (all zeros before release), ~/pressure (ambient when
+    # vented), ~/temperature (°C: T0 - 273.15 = 20.0 until release), ~/uav_aero (zeros at rest)
+    ros, logs = live
+    t0 = time.monotonic()
+    got = ros.wait_for(lambda: all(len(since(logs[k], t0)) >= 3 for k in STREAMS) and {k: since(logs[k], t0) for k in STREAMS}, 10.0, "3 rounds of every stream")
+    for m in got["joint_states"]:
+        assert list(m.name) == ["trolley", "piston"]
+        assert list(m.position) == list(m.velocity) == list(m.effort) == [0.0, 0.0]
+    for m in got["pressure"]:
+        assert (m.fluid_pressure, m.variance, m.header.frame_id) == (AMBIENT, 0.0, "receiver")
+    for m in got["temperature"]:
+        assert m.temperature == pytest.approx(T0 - KELVIN, abs=1e-12) and m.temperature == pytest.approx(20.0, abs=1e-12)
+        assert (m.variance, m.header.frame_id) == (0.0, "receiver")
+    for m in got["uav_aero"]:
+        f, tq = m.wrench.force, m.wrench.torque
+        assert (f.x, f.y, f.z, tq.x, tq.y, tq.z, m.header.frame_id) == (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, "uav")
+
+
+def test_launch_telemetry_is_the_models_sample_at_its_physics_stamp(live):
+    # msg_docs/topics.md: ~/joint_states, ~/pressure, ~/temperature, ~/trolley_accel,
+    # ~/piston_accel, ~/cable_angle, ~/uav_aero -- each field of each stream while the physics
+    # runs is the model's quantity at the sample its stamp names (release + k dt); the
+    # temperature in °C; ~/launch_speed and ~/launch_report once per launch, the report stamped
+    # at separation
+    ros, logs = live
+    t0 = time.monotonic()
+    arm_and_release(ros)
+    st, samples = expected_samples()
+    report_msg = ros.wait_for(lambda: since(logs["launch_report"], t0), 5.0, "the launch report")[-1]
+    assert len(since(logs["launch_speed"], t0)) == 1 and len(since(logs["launch_report"], t0)) == 1
+    assert since(logs["launch_speed"], t0)[0].data == st.separation.v
+    release = stamp_ns(report_msg.header.stamp) - round(st.separation.t * 1e9)
+    final_k = len(samples) - 1
+    params = config.load()
+    masses = params.uav.mass + params.trolley.mass, params.trolley.mass
+    checked = dict.fromkeys(STREAMS, 0)
+    for key in STREAMS:
+        for m in since(logs[key], t0):
+            offset = stamp_ns(m.header.stamp) - release
+            if not 0 <= offset <= final_k * 1_000_000:
+                continue  # before release (stamped now) or the held final sample after settling
+            k, rest = divmod(offset, 1_000_000)
+            assert rest == 0, f"{key} stamp {offset} ns after release is off the 1 ms physics grid"
+            d, attached = samples[k].d, samples[k].attached
+            checked[key] += 1
+            if key == "joint_states":
+                mass = masses[0] if attached else masses[1]
+                assert list(m.position) == pytest.approx([d.s, d.x_p], rel=1e-12, abs=1e-15)
+                assert list(m.velocity) == pytest.approx([d.v, d.v_p], rel=1e-12, abs=1e-15)
+                assert list(m.effort) == pytest.approx([mass * d.a, d.tension], rel=1e-12, abs=1e-12)
+            elif key == "pressure":
+                assert m.fluid_pressure == pytest.approx(d.p, rel=1e-12)  # absolute Pa
+            elif key == "temperature":
+                assert m.temperature == pytest.approx(d.T - KELVIN, rel=1e-12)  # °C
+            elif key in ("trolley_accel", "piston_accel"):
+                lin, ang = m.accel.linear, m.accel.angular
+                assert lin.x == pytest.approx(d.a if key == "trolley_accel" else d.a_p, rel=1e-12)
+                assert (lin.y, lin.z, ang.x, ang.y, ang.z, m.header.frame_id) == (0.0, 0.0, 0.0, 0.0, 0.0, "guides")
+            elif key == "cable_angle":
+                v = m.vector
+                assert (v.x, v.y, v.z) == pytest.approx((d.beta, math.degrees(d.beta), 0.0), rel=1e-12, abs=1e-15)
+                assert m.header.frame_id == "guides"
+            else:
+                f = m.wrench.force
+                want = (d.thrust - d.drag, d.drag, d.lift) if attached else (0.0, 0.0, 0.0)
+                assert (f.x, f.y, f.z) == pytest.approx(want, rel=1e-12, abs=1e-12)
+    n_rounds = final_k * DT * 200.0 / TIME_SCALE  # publish_rate 200 Hz of wall time on the physics grid
+    for key, n in checked.items():
+        assert n >= 0.8 * n_rounds, (key, n, n_rounds)
+    held = ros.wait_for(
+        lambda: [m for m in since(logs["joint_states"], t0) if stamp_ns(m.header.stamp) - release > final_k * 1_000_000], 5.0, "a round after settling"
+    )
+    assert all(m.position[0] == samples[-1].d.s for m in held), "after settling the final sample is held"
+    # temperature, independently: 20.0 °C at release; never below the adiabat at the largest volume
+    temps = [m.temperature for m in since(logs["temperature"], t0)]
+    assert min(temps) >= st.result().min_temperature - KELVIN - 1e-9
+    assert max(temps) == pytest.approx(20.0, abs=1e-9)
+    # the report: every LaunchResult field, the model's values, level OK
+    (report,) = report_msg.status
+    assert report.level == b"\x00" and re.fullmatch(r"launch \d+", report.message), (report.level, report.message)
+    assert report.name == f"{NODE}: launch report" and report.hardware_id == "catapult"
+    got = report_values(report_msg)
+    for name, value in st.result().to_dict().items():
+        assert got[name] == pytest.approx(value if value is not None else math.nan, rel=1e-12, nan_ok=True), name
+
+
+def test_reset_vents_and_holds_nothing(live):
+    # msg_docs/services.md: ~/reset (vents, re-engages the locks: -> SAFE); msg_docs/state_machine.md:
+    # LAUNCHED (held until reset), SAFE (receiver vented to ambient)
+    ros, logs = live
+    arm_and_release(ros)
+    final = logs["joint_states"][-1][1]
+    assert final.position[0] > 4.0  # the settled trolley near the pulley, held
+    r = ros.trigger(f"{NODE}/reset")
+    assert r.success and r.message == "reset: LAUNCHED -> SAFE", r.message
+    t1 = time.monotonic()
+    ros.wait_for_state(f"{NODE}/state", "SAFE", 5.0)
+    ros.wait_for(lambda: len(since(logs["pressure"], t1)) >= 2 and len(since(logs["joint_states"], t1)) >= 2, 5.0, "telemetry after reset")
+    assert since(logs["pressure"], t1)[-1].fluid_pressure == AMBIENT
+    assert list(since(logs["joint_states"], t1)[-1].position) == [0.0, 0.0]
+
+
+def test_launch_report_warns_when_t_max_passes_unsettled(live):
+    # msg_docs/topics.md: ~/launch_report (level WARN if not settled by solver.t_max);
+    # msg_docs/state_machine.md: LAUNCHED (the trolley has settled, or solver.t_max passed);
+    # msg_docs/parameters.md notes: solver.t_max bounds a launch in the node (settle_time = nan)
+    ros, logs = live
+    set_ok(ros, {"solver.t_max": 1.0})  # separation at 0.44 s, settling ~7 s
+    t0 = time.monotonic()
+    arm_and_release(ros)
+    assert [m.data for m in since(logs["state"], t0)] == ["CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED"]
+    msg = ros.wait_for(lambda: since(logs["launch_report"], t0), 5.0, "the launch report")[-1]
+    (report,) = msg.status
+    assert report.level == b"\x01", report.level  # WARN
+    assert report.message.endswith(": not settled by solver.t_max"), report.message
+    got = report_values(msg)
+    assert math.isnan(got["settle_time"])
+    st, _ = expected_samples()
+    assert got["launch_speed"] == st.separation.v
+    # the physics ran exactly to t_max: a telemetry round stamped release + 1.000 s (the t_max sample)
+    release = stamp_ns(msg.header.stamp) - round(st.separation.t * 1e9)
+    ros.wait_for(lambda: any(stamp_ns(m.header.stamp) - release == 1_000_000_000 for m in since(logs["joint_states"], t0)), 5.0, "the t_max sample")
+
+
+def test_arm_is_refused_without_a_separation_within_t_max(live):
+    # msg_docs/services.md: ~/arm (refused: no separation within solver.t_max);
+    # msg_docs/topics.md: ~/predicted_launch (at every arm that reaches the prediction, refused too)
+    ros, logs = live
+    set_ok(ros, {"solver.t_max": 0.2})  # the UAV leaves at 0.44 s
+    t0 = time.monotonic()
+    r = ros.trigger(f"{NODE}/arm")
+    assert not r.success and "no separation within solver.t_max = 0.2 s" in r.message, r.message
+    pred = ros.wait_for(lambda: since(logs["predicted_launch"], t0), 5.0, "the refused prediction")[-1]
+    (st,) = pred.status
+    assert st.level == b"\x02" and st.message.startswith("arm refused: ") and values(st)["accepted"] == "false"
+    assert math.isnan(float(values(st)["launch_speed"]))
+    assert [m.data for _, m in logs["state"]][-1] == "SAFE"
+
+
+def test_predicted_launch_carries_the_documented_values(live):
+    # msg_docs/topics.md: ~/predicted_launch (values up to separation, accepted, the limits used;
+    # stamped at the arm request)
+    ros, logs = live
+    t0 = time.monotonic()
+    r = ros.trigger(f"{NODE}/arm")
+    assert r.success, r.message
+    pred = ros.wait_for(lambda: since(logs["predicted_launch"], t0), 5.0, "the prediction")[-1]
+    (st,) = pred.status
+    assert st.level == b"\x00" and st.message == "arm accepted" and st.name == f"{NODE}: predicted launch"
+    v = values(st)
+    documented = [
+        "launch_speed", "peak_launch_accel_g", "separation_time", "separation_travel", "pressure_at_separation",
+        "peak_cable_tension", "peak_piston_accel", "min_temperature", "accepted", "receiver.charge_pressure_gauge",
+        "uav.max_accel_g", "uav.min_launch_speed",
+    ]  # fmt: skip
+    assert list(v) == documented
+    result = to_separation().result()
+    for key in documented[:8]:
+        assert float(v[key]) == pytest.approx(getattr(result, key), rel=1e-12), key
+    assert (v["accepted"], float(v["receiver.charge_pressure_gauge"]), float(v["uav.max_accel_g"]), float(v["uav.min_launch_speed"])) == ("true", 0.7e6, 10.0, 12.0)
+
+
+def test_a_fault_set_while_charging_or_armed_applies_to_the_next_launch_only(live):
+    # msg_docs/faults.md: faults are taken when the launch is armed; a change while CHARGING/ARMED
+    # applies to the next launch (fault.valve_stuck_closed set while CHARGING, fault.cable_break_at
+    # and fault.piston_gap set while ARMED)
+    ros, logs = live
+    set_ok(ros, {"compressor.free_air_flow": 0.01})  # a 28 s charge of node time: CHARGING lasts ~2.8 s wall
+    assert ros.trigger(f"{NODE}/arm").success
+    ros.wait_for_state(f"{NODE}/state", "CHARGING", 5.0)
+    set_ok(ros, {"fault.valve_stuck_closed": True})
+    assert logs["state"][-1][1].data == "CHARGING", "the set was not made while CHARGING"
+    ros.wait_for_state(f"{NODE}/state", "ARMED", 30.0)  # this charge ignores the stuck valve
+    set_ok(ros, {"fault.cable_break_at": 2.0, "fault.piston_gap": 0.5e-3})
+    t1 = time.monotonic()
+    assert ros.trigger(f"{NODE}/release").success
+    ros.wait_for_state(f"{NODE}/state", "LAUNCHED", 30.0)  # no cable break in this launch
+    st, _ = expected_samples()
+    assert since(logs["launch_speed"], t1)[-1].data == st.separation.v  # and no leak either
+    # the next launch takes them all: the valve first
+    assert ros.trigger(f"{NODE}/reset").success
+    ros.wait_for_state(f"{NODE}/state", "SAFE", 5.0)
+    set_ok(ros, {"compressor.free_air_flow": FLOW})
+    t2 = time.monotonic()
+    assert ros.trigger(f"{NODE}/arm").success
+    ros.wait_for_state(f"{NODE}/state", "FAULT", 20.0)
+    wait_status(ros, ": faults", lambda s: "charge_timeout" in s.message and "valve stuck closed" in s.message, 5.0, "the charge timeout", t2)
+    set_ok(ros, {"fault.valve_stuck_closed": False})
+    assert ros.trigger(f"{NODE}/clear_fault").success
+    ros.wait_for_state(f"{NODE}/state", "SAFE", 5.0)
+    # then the worn seal (in the prediction) and the cable
+    t3 = time.monotonic()
+    assert ros.trigger(f"{NODE}/arm").success
+    pred = values(ros.wait_for(lambda: since(logs["predicted_launch"], t3), 5.0, "the prediction")[-1].status[0])
+    leaky = to_separation(**{"cylinder.piston_gap": 0.5e-3})
+    assert float(pred["launch_speed"]) == pytest.approx(leaky.separation.v, rel=1e-12)
+    assert leaky.separation.v < 0.97 * st.separation.v
+    ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)
+    assert ros.trigger(f"{NODE}/release").success
+    ros.wait_for_state(f"{NODE}/state", "FAULT", 20.0)
+    wait_status(ros, ": faults", lambda s: "cable parted at 2.000 m" in s.message, 5.0, "the cable break", t3)
+
+
+# --- parameters.md --------------------------------------------------------------------------
+def parameter_rows() -> list[dict[str, str]]:
+    """Every row of the generated tables of msg_docs/parameters.md, as header -> cell."""
+    rows, header = [], None
+    for line in (REPO / "msg_docs" / "parameters.md").read_text().splitlines():
+        cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))] if line.startswith("|") else None
+        if cells and cells[0] == "name":
+            header = cells
+        elif cells and header and cells[0].startswith("`"):
+            rows.append(dict(zip(header, cells, strict=True)))
+        elif not cells:
+            header = None
+    return rows
+
+
+def documented_default(cell: str):
+    text = cell.strip("`")
+    return {"true": True, "false": False}[text] if text in ("true", "false") else ast.literal_eval(text)
+
+
+NUMBER = r"-?\d+(?:\.\d*)?(?:e[+-]?\d+)?"
+
+
+def numbers(text: str) -> list[float]:
+    return [float(x) for x in re.findall(NUMBER, text)]
+
+
+def bounds(rng: str) -> tuple[float, float, bool, bool] | None:
+    """(lo, hi, lo open, hi open) of a documented range cell ("(0, 10000] kg", "[0, 5]"), or None."""
+    m = re.match(rf"([\[(])({NUMBER}), ({NUMBER})([\])])", rng)
+    return (float(m[2]), float(m[3]), m[1] == "(", m[4] == ")") if m else None
+
+
+def outside(rng: str, kind: type) -> list:
+    """Values just outside a documented range cell."""
+    if bounds(rng) is None:
+        return []
+    lo, hi, lo_open, hi_open = bounds(rng)
+    if kind is int:  # the page prints bounds with %g (2.14748e+09): step well past the rounding
+        return [int(lo) - 1, int(hi * 1.001) + 1]
+    step = 1e-3 * max(1.0, hi - lo)
+    return [lo if lo_open else lo - step, hi if hi_open else hi + step]
+
+
+def test_every_parameter_row_default_range_and_when_settable(live):
+    # msg_docs/parameters.md: every row of the name table (all four generated tables: physics
+    # keys, node keys, fault.*, plug-in keys): the default the node starts with, a refusal just
+    # outside the documented range naming key, value and bounds, and when it may be set
+    ros, _ = live
+    rows = parameter_rows()
+    names = [r["name"].strip("`") for r in rows]
+    assert len(names) == len(set(names)) > 50
+    live_values = ros.get_parameters(NODE, names)
+    for row, name in zip(rows, names, strict=True):
+        default = documented_default(row.get("default (preset)", row.get("default")))
+        want = OVERRIDDEN.get(name, default)
+        assert live_values[name] == want and type(live_values[name]) is type(want), (name, live_values[name], want)
+    for row, name in zip(rows, names, strict=True):
+        when, rng, kind = row["when settable"], row["range"], type(live_values[name])
+        if when.startswith("at start only"):
+            (res,) = ros.set_parameters(NODE, {name: live_values[name]})
+            assert not res.successful and name in res.reason, (name, res.reason)
+            continue
+        for bad in outside(rng, kind):
+            (res,) = ros.set_parameters(NODE, {name: bad})
+            assert not res.successful, f"{name} = {bad!r} outside {rng} was accepted"
+            assert name in res.reason and any(n == pytest.approx(bad, rel=1e-9) for n in numbers(res.reason)), (name, bad, res.reason)
+            assert all(any(n == pytest.approx(b, rel=1e-5) for n in numbers(res.reason)) for b in bounds(rng)[:2]), (name, rng, res.reason)
+        if rng.startswith("one of "):
+            (res,) = ros.set_parameters(NODE, {name: "no_such_choice"})
+            choices = rng.removeprefix("one of ").split(" | ")
+            assert not res.successful and all(c in res.reason for c in choices), (name, res.reason)
+    assert ros.get_parameters(NODE, names) == live_values, "a refused value was applied"
+    # in ARMED: SAFE-only keys refused with the documented reason, any-state keys taken
+    assert ros.trigger(f"{NODE}/arm").success
+    ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)
+    for row, name in zip(rows, names, strict=True):
+        when = row["when settable"]
+        if when.startswith("at start only"):
+            continue
+        (res,) = ros.set_parameters(NODE, {name: live_values[name]})
+        if when == "SAFE only":
+            assert not res.successful and res.reason == f"{name} can be set only in SAFE (state is ARMED); abort or reset first", (name, res.reason)
+        else:
+            assert when == "any state" and res.successful, (name, when, res.reason)
+
+
+# --- /diagnostics (collected over the module's life: this test runs last) -------------------
+def test_diagnostics_statuses_and_rate_as_documented(live):
+    # msg_docs/topics.md: /diagnostics (1 Hz wall; statuses state, config, loop, faults with the
+    # documented values); /clock (only with time_scale != 1: this node's scaled clock)
+    ros, logs = live
+    t0 = time.monotonic()
+    ros.wait_for(lambda: len(logs["diagnostics"]) >= 4 and since(logs["diagnostics"], t0), 10.0, "4 /diagnostics messages, one in SAFE now")
+    msgs = logs["diagnostics"]
+    received = [t for t, _ in msgs]
+    gaps = [b - a for a, b in itertools.pairwise(received)]
+    assert statistics.median(gaps) == pytest.approx(1.0, abs=0.1), gaps  # a host freeze moves one, not the median
+    stamps = [stamp_ns(m.header.stamp) * 1e-9 for _, m in msgs]
+    node_gaps = [b - a for a, b in itertools.pairwise(stamps)]
+    assert statistics.median(node_gaps) == pytest.approx(TIME_SCALE, rel=0.1), node_gaps  # stamped with the scaled clock
+    last = msgs[-1][1]
+    names = [s.name for s in last.status[:4]]
+    assert names == [f"{NODE}: state", f"{NODE}: config", f"{NODE}: loop", f"{NODE}: faults"], names
+    state, cfg, loop, faults = last.status[:4]
+    assert list(values(state)) == ["state", "launch_number", "pressure_gauge", "faults"]
+    assert values(state)["state"] == state.message == "SAFE" and values(state)["faults"] == "none"
+    assert float(values(state)["pressure_gauge"]) == 0.0 and int(values(state)["launch_number"]) >= 1
+    from catapult_twin.node.ros_params import NODE_KEYS
+
+    cfg_keys = ["uav.mass", "receiver.charge_pressure_gauge", "receiver.volume", "trolley.mass", "launcher.elevation_deg"]
+    assert list(values(cfg)) == cfg_keys + [k.name for k in NODE_KEYS]
+    assert float(values(cfg)["uav.mass"]) == 50.0 and float(values(cfg)["time_scale"]) == TIME_SCALE
+    documented_loop = [
+        "steps", "overruns", "lost_steps", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "own_lateness_p99_ms",
+        "wake_stalls", "wake_stall_max_ms", "sleep_cpu_ms", "cpu_latency", "observer_errors", "internal_errors",
+    ]  # fmt: skip
+    assert sorted(values(loop)) == sorted(documented_loop)
+    assert int(values(loop)["steps"]) > 7000 and int(values(loop)["internal_errors"]) == 0
+    assert loop.level == (b"\x01" if int(values(loop)["overruns"]) or int(values(loop)["lost_steps"]) else b"\x00")
+    assert (faults.level, faults.message, values(faults)) == (b"\x00", "no faults", {"cause": "none"})
+    # /clock: the node's scaled clock, many ticks a wall second (1 kHz, while idle at rest)
+    clock = logs["clock"]
+    assert len(clock) > 100
+    ticks = [stamp_ns(m.clock) for _, m in clock]
+    assert all(b >= a for a, b in itertools.pairwise(ticks))
