@@ -64,17 +64,43 @@ def test_a_failed_write_leaves_it_unavailable():
     assert req.status == "unavailable: /dev/full: No space left on device"
 
 
-def deep_idle_entries() -> int | None:
-    """Entries into cpuidle states that take time to leave (exit latency > 0 µs), all CPUs."""
-    total, seen = 0, False
+def idle_usage() -> dict[str, tuple[int, int]]:
+    """Per CPU: (entries into any cpuidle state, entries into the states that take time to leave,
+    exit latency > 0 µs); empty without cpuidle."""
+    out: dict[str, tuple[int, int]] = {}
     for state in Path("/sys/devices/system/cpu").glob("cpu[0-9]*/cpuidle/state[0-9]*"):
         try:
-            if int((state / "latency").read_text()) > 0:
-                total += int((state / "usage").read_text())
-                seen = True
+            usage, deep = int((state / "usage").read_text()), int((state / "latency").read_text()) > 0
         except (OSError, ValueError):
             continue
-    return total if seen else None
+        cpu = state.parent.parent.name
+        total, deep_total = out.get(cpu, (0, 0))
+        out[cpu] = (total + usage, deep_total + (usage if deep else 0))
+    return out
+
+
+def deep_idle_entries() -> int | None:
+    """Entries into cpuidle states that take time to leave (exit latency > 0 µs), all CPUs;
+    None where no such state exists."""
+    has_deep = False
+    for latency in Path("/sys/devices/system/cpu").glob("cpu[0-9]*/cpuidle/state[0-9]*/latency"):
+        try:
+            has_deep |= int(latency.read_text()) > 0
+        except (OSError, ValueError):
+            continue
+    return sum(deep for _, deep in idle_usage().values()) if has_deep else None
+
+
+def wait_until_every_cpu_idled(since: dict[str, tuple[int, int]], times: int, timeout: float) -> dict[str, tuple[int, int]]:
+    """Until every CPU has entered an idle state ``times`` more times than in ``since``; the counts then."""
+    deadline = time.monotonic() + timeout
+    while True:
+        now = idle_usage()
+        if all(now[cpu][0] - since[cpu][0] >= times for cpu in since):
+            return now
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not every CPU idled {times} times within {timeout} s: {since} -> {now}")
+        time.sleep(0.01)  # idle on purpose: the CPUs may now enter their idle states
 
 
 def wait_for_deep_idle(timeout: float) -> bool:
@@ -93,10 +119,13 @@ def test_the_kernel_keeps_cpus_out_of_deep_idle_while_held():
     req = CpuLatencyRequest(0)
     try:
         req.hold()
-        time.sleep(0.05)  # a CPU that was already in a deep state leaves it at its next wake-up
-        before = deep_idle_entries()
-        time.sleep(0.5)
-        assert deep_idle_entries() == before, "a CPU entered a deep idle state while 0 µs was held"
+        # a CPU already idling deeply leaves at its next wake-up; once every CPU has entered an
+        # idle state again, every entry is under the request
+        held = wait_until_every_cpu_idled(idle_usage(), 1, 5.0)
+        # then 200 more idle entries on every CPU, none of them deep
+        after = wait_until_every_cpu_idled(held, 200, 10.0)
+        deep = {cpu: after[cpu][1] - held[cpu][1] for cpu in held}
+        assert not any(deep.values()), f"deep idle entries while 0 µs was held: {deep}"
         req.drop()
         assert wait_for_deep_idle(2.0), "CPUs never idled deeply again after the request was dropped"
     finally:

@@ -246,14 +246,12 @@ def test_rapid_commands_never_leave_the_diagram(ros_domain, tmp_path):
     rng = random.Random(SEED + 2)
     with node(ros_domain, tmp_path, time_scale=1.0) as proc, RosClient(ros_domain) as ros:
         logs = client_logs(ros)
-        t0 = time.monotonic()
         answers = []
-        for _ in range(100):
+        for _ in range(100):  # each answered within trigger's own deadline, one after the other
             command = rng.choice(("arm", "abort", "release"))
             answers.append((command, ros.trigger(f"{NODE}/{command}")))
-        took = time.monotonic() - t0
-        ros.wait_for(lambda: logs["state"][-1][1].data in ("SAFE", "ARMED", "LAUNCHED", "FAULT", "CHARGING"), 20.0, "a resting state")
-        ros.spin_for(2.0)  # let a launch that was released finish
+        # a charge under way ends in ARMED, a released launch in LAUNCHED: wait for a state that stays
+        ros.wait_for(lambda: logs["state"][-1][1].data in ("SAFE", "ARMED", "LAUNCHED", "FAULT"), 20.0, "a state that stays")
         states = [m.data for _, m in logs["state"]]
         bad = [(a, b) for a, b in itertools.pairwise(states) if (a, b) not in DIAGRAM]
         assert not bad, f"transitions outside the diagram: {bad} in {states}"
@@ -262,7 +260,10 @@ def test_rapid_commands_never_leave_the_diagram(ros_domain, tmp_path):
                 m = re.search(r"(\w+) -> (\w+)", r.message)
                 assert m and (m[1], m[2]) in DIAGRAM, r.message
         assert sum(r.success for _, r in answers) >= 10, [r.message for _, r in answers][:10]
-        assert took < 10.0
+        # every accepted command is one transition, in the order answered (the refused made none)
+        accepted = [re.search(r"(\w+) -> (\w+)", r.message).groups() for _, r in answers if r.success]
+        commanded = [(a, b) for a, b in itertools.pairwise(states) if (a, b) in {("SAFE", "CHARGING"), ("CHARGING", "SAFE"), ("ARMED", "SAFE"), ("ARMED", "LAUNCHING")}]
+        assert commanded == accepted, (commanded, accepted)
         assert "FAULT" not in states, states
         assert proc.alive(), proc.stderr()
 

@@ -18,6 +18,7 @@ import psutil
 import pytest
 from conftest import free_udp_port
 from diagnostic_msgs.msg import DiagnosticArray
+from host_probe import HostStallProbe
 from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
@@ -344,25 +345,43 @@ def test_bad_parameter_at_start_one_line_no_traceback(ros_domain):
     assert "trolley.attach_height" in err and "0.05" in err, err
 
 
+def robust_slope(x: list[float], y: list[float]) -> float:
+    """dy/dx as the median of the slopes between the points half a record apart: a host stall
+    delays a few consecutive points, which tilts a few of the slopes but not their median."""
+    half = len(x) // 2
+    return float(np.median([(y[i + half] - y[i]) / (x[i + half] - x[i]) for i in range(half)]))
+
+
 def test_time_scale_runs_faster_and_publishes_clock(ros_domain):
+    # msg_docs/topics.md: /clock (only when time_scale != 1: the node's scaled clock, every 1 ms wall)
+    # msg_docs/parameters.md notes: time_scale (node-clock seconds per wall second)
     scale = 10.0
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *QUIET]), RosClient(ros_domain) as ros:
+    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *QUIET]), RosClient(ros_domain) as ros, HostStallProbe() as probe:
         logs = start_client(ros)
         clock = ros.subscribe("/clock", Clock)
-        ros.wait_for(lambda: len(clock) > 10, 10.0, "/clock")
-        ros.spin_for(1.0)
-        (w0, c0), (w1, c1) = clock[0], clock[-1]
-        assert (stamp_ns(c1.clock) - stamp_ns(c0.clock)) * 1e-9 / (w1 - w0) == pytest.approx(scale, rel=0.2)
+        ros.wait_for(lambda: len(clock) > 10 and clock[-1][0] - clock[10][0] > 1.0, 10.0, "a second of /clock")
+        received, ticks = [t for t, _ in clock[10:]], [stamp_ns(m.clock) * 1e-9 for _, m in clock[10:]]
+        # node-clock seconds per wall second of reception, judged beside the host's own stalls
+        allowance = probe.max_stall(received[0], received[-1]) / (0.5 * (received[-1] - received[0]))
+        assert robust_slope(received, ticks) == pytest.approx(scale, rel=0.05 + allowance)
+        # ticks 1 ms of wall apart (the node throttles at 0.9 ms): 10 ms of its clock, by the median
+        gaps = np.diff(ticks)
+        assert np.all(gaps > 0.0)
+        assert 0.0009 * scale <= float(np.median(gaps)) <= 0.002 * scale, np.median(gaps)
         expected = offline()
         assert ros.trigger("/catapult/arm").success
         ros.wait_for_state("/catapult/state", "ARMED", 10.0)
         t0 = time.monotonic()
         assert ros.trigger("/catapult/release").success
         ros.wait_for_state("/catapult/state", "LAUNCHED", 30.0)
-        wall = time.monotonic() - t0
+        t1 = time.monotonic()
+        wall = t1 - t0
         node_time = expected.separation_time + expected.settle_time + 0.1  # + the settle window
-        assert wall < 0.6 * node_time, f"launch took {wall:.2f} s wall for {node_time:.2f} s of node time"
-        assert wall > 0.5 * node_time / scale
+        # never a step before its time: the launch cannot take less than its node time / scale;
+        # and it runs well ahead of real time, but for what the host itself took away meanwhile
+        assert wall >= 0.95 * node_time / scale, f"launch took {wall:.3f} s wall for {node_time:.2f} s of node time"
+        lost = probe.lost(t0, t1)
+        assert wall < 0.6 * node_time + lost, f"launch took {wall:.2f} s wall for {node_time:.2f} s of node time ({lost:.2f} s host stalls)"
         assert logs["launch_speed"][-1][1].data == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
 
 
@@ -474,18 +493,22 @@ def test_a_new_subscriber_gets_telemetry_within_a_round_of_subscribing(ros_domai
         ("trolley_accel", AccelStamped), ("piston_accel", AccelStamped), ("cable_angle", Vector3Stamped),
         ("uav_aero", WrenchStamped),
     ]  # fmt: skip
-    with NodeProcess(ros_domain, QUIET), RosClient(ros_domain) as ros:
+    with NodeProcess(ros_domain, QUIET), RosClient(ros_domain) as ros, HostStallProbe() as probe:
         ros.subscribe_latched("/catapult/state", String)
         ros.wait_for_state("/catapult/state", "SAFE", START_TIMEOUT)
-        ros.spin_for(0.5)  # the node's endpoints are all known here: only the node has to learn of ours
+        # only the node has to learn of our subscriptions: its publishers are all known here first
+        ros.wait_for(
+            lambda: all(ros.node.get_publishers_info_by_topic(f"/catapult/{name}") for name, _ in streams), 10.0, "the node's seven stream publishers"
+        )
         delays = []
         for name, msg_type in streams:
             t0 = time.monotonic()
             log = ros.subscribe(f"/catapult/{name}", msg_type)
             first = ros.wait_for(lambda log=log: log[0][0] if log else None, 5.0, f"a first message on /catapult/{name}")
-            delays.append((first - t0) * 1e3)
+            # less what the host itself stalled meanwhile (a freeze is not the node's delay)
+            delays.append((first - t0 - probe.max_stall(t0, first)) * 1e3)
     # discovery plus one round is ~5 ms here; a recount every 0.1 s alone gave ~100 ms each
-    assert np.median(delays) < 40.0, f"subscribe -> first message, ms: {[round(d, 1) for d in delays]}"
+    assert np.median(delays) < 40.0, f"subscribe -> first message less host stalls, ms: {[round(d, 1) for d in delays]}"
 
 
 def test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exact(ros_domain):

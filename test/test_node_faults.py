@@ -217,16 +217,17 @@ def test_pressure_sensor_noisy_dropout_stuck_change_only_what_is_published(live)
 
     set_ok(ros, fault__pressure_sensor="dropout")
     t1 = time.monotonic() + 0.1  # messages in flight when it switched
-    n_js = len(logs["joint_states"])
-    ros.spin_for(1.0)
-    assert len(logs["joint_states"]) - n_js > 50, "telemetry stopped altogether"
+    # 50 telemetry rounds after the switch (the other topics go on), none of them with a pressure
+    ros.wait_for(lambda: len([t for t, _ in logs["joint_states"] if t >= t1]) >= 50, 10.0, "50 telemetry rounds with the sensor dropped out")
     assert not [t for t, _ in logs["pressure"] if t >= t1], "dropout still publishes pressure"
 
     set_ok(ros, fault__pressure_sensor="stuck")
     t2 = time.monotonic() + 0.1
     assert ros.trigger(f"{NODE}/arm").success
     ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)
-    ros.spin_for(0.3)
+    armed_at = logs["state"][-1][0]
+    # 20 rounds after ARMED arrived: every pressure sent while the receiver charged is in by then
+    ros.wait_for(lambda: len([t for t, _ in logs["pressure"] if t >= armed_at]) >= 20, 10.0, "20 pressures after ARMED")
     stuck = {m.fluid_pressure for t, m in logs["pressure"] if t >= t2}
     assert stuck and len(stuck) == 1, stuck  # one value repeated while the receiver charged
     st = wait_status(ros, ": state", lambda s: values(s)["state"] == "ARMED", 5.0, "ARMED state status")
