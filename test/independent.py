@@ -230,3 +230,19 @@ def solve(p, t_free: float = 0.0) -> IndependentRun:
     if t_free > 0:
         run.extend(run.t_sep + t_free)
     return run
+
+
+def release_closed_form(p):
+    """Trolley acceleration (m/s^2) and cable tension (N) at release (v = 0: no friction, lift,
+    drag; full static thrust), by hand from spec §6 with the piston mass (§6 extension)."""
+    r, h, x = p.pulley.diameter / 2, p.trolley.attach_height, p.trolley.start_distance
+    beta = math.atan2(x - r, h) + math.asin(r / math.hypot(x - r, h))
+    f_p = p.receiver.charge_pressure_gauge * math.pi * p.cylinder.bore**2 / 4
+    masses = p.uav.mass + p.trolley.mass
+    thrust = p.uav.static_thrust_ratio * p.uav.mass * G
+    a = (f_p * math.sin(beta) + thrust - masses * G * math.sin(math.radians(p.launcher.elevation_deg))) / (
+        masses + p.cylinder.piston_mass * math.sin(beta) ** 2
+    )
+    # at rest the piston's acceleration is a sin(beta) (the v^2 term vanishes); the cable pulls
+    # the trolley with F_p less what accelerates the piston
+    return a, f_p - p.cylinder.piston_mass * a * math.sin(beta)

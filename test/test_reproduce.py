@@ -18,12 +18,27 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from independent import Physics, release_closed_form, solve
+from test_model_peaks import PEAK_RTOL, refined_peak
 
 from catapult_twin.cli import main
 from catapult_twin.model import config, simulate
 from catapult_twin.model.batch import simulate_batch
 from catapult_twin.model.constants import GRAVITY
 from catapult_twin.model.design import design_pressure, launch_speed, with_pressure
+from catapult_twin.studies import reproduce as reproduce_module
+from catapult_twin.studies.paper import (
+    ELEVATIONS,
+    GAPS,
+    GAPS_HISTORY,
+    HEIGHT_RATIOS,
+    HISTORY_SPAN,
+    MASSES,
+    PRESSURES,
+    TARGET_SPEED,
+    THRUST_RATIOS,
+    VOLUMES,
+)
 
 P50 = config.load(config.config_dir() / "paper_50kg.yaml")
 P250 = config.load(config.config_dir() / "paper_250kg.yaml")
@@ -174,9 +189,19 @@ def test_claim8_propeller_diameters():
 # --- the command ------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
+    """``catapult-twin reproduce`` run once: its output folder, and the Study it drew (kept on the way)."""
     out = tmp_path_factory.mktemp("reproduce")
-    assert main(["reproduce", "--out", str(out), "--quiet"]) == 0
-    return out
+    kept = {}
+    real = reproduce_module.study
+
+    def keep(*args, **kwargs):
+        kept["study"] = real(*args, **kwargs)
+        return kept["study"]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(reproduce_module, "study", keep)
+        assert main(["reproduce", "--out", str(out), "--quiet"]) == 0
+    return out, kept["study"]
 
 
 def _png_size(data: bytes) -> tuple[int, int]:
@@ -186,18 +211,17 @@ def _png_size(data: bytes) -> tuple[int, int]:
 
 @pytest.mark.slow
 def test_reproduce_writes_every_figure(reproduced):
-    pngs = sorted(reproduced.glob("*.png"))
+    """Every figure is written as a PNG (what they show: test_figures_plot_* below)."""
+    out, _ = reproduced
+    pngs = sorted(out.glob("*.png"))
     assert [p.name[:5] for p in pngs] == list(FIGURES)
     for p in pngs:
-        data = p.read_bytes()
-        width, height = _png_size(data)
-        assert 20_000 < len(data) < 600_000, (p.name, len(data))
-        assert width >= 800 and height >= 350, (p.name, width, height)
+        _png_size(p.read_bytes())
 
 
 @pytest.mark.slow
 def test_claims_table_has_every_claim(reproduced):
-    text = (reproduced / "claims.md").read_text()
+    text = (reproduced[0] / "claims.md").read_text()
     rows = [line for line in text.splitlines() if re.match(r"^\| \d ", line)]
     assert [int(r.split("|")[1]) for r in rows] == list(range(1, 9))
     for r in rows:
@@ -216,7 +240,7 @@ def test_claims_table_has_every_claim(reproduced):
 def test_docs_claims_table_is_current(reproduced):
     """docs/reproduction.md shows the table ``reproduce`` writes today (regenerate the docs if not)."""
     doc = (Path(__file__).resolve().parents[1] / "docs" / "reproduction.md").read_text()
-    rows = [line for line in (reproduced / "claims.md").read_text().splitlines() if re.match(r"^\| \d ", line)]
+    rows = [line for line in (reproduced[0] / "claims.md").read_text().splitlines() if re.match(r"^\| \d ", line)]
     for r in rows:
         assert r in doc, f"docs/reproduction.md is stale: run `catapult-twin reproduce --out docs/figures`\n{r}"
 
@@ -227,3 +251,207 @@ def test_model_imports_no_plotting():
     root = Path(__file__).resolve().parents[1]
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+# --- the figures' data: the lines each figure draws, against independent computations --------
+#: Agreement of a plotted time series with the independent solution, relative to the series'
+#: largest value, by phase: the launch; the first braking swing (past the pulley to the first
+#: stop); later swings, where each friction reversal (tanh over +-0.01 m/s, crossed in tens of
+#: µs) costs the fixed 1 ms step a little (measured 1.2e-5 / 3.7e-4 / 1.2e-2 at most).
+SERIES_RTOL = {"launch": 1e-4, "first swing": 2e-3, "later": 5e-2}
+#: A plotted launch speed against the independent one (they agree to ~1e-9 here).
+SPEED_RTOL = 1e-6
+#: The designed pressures give TARGET_SPEED to within the design's 1 Pa (dv/dp ~ 1e-5 m/s per Pa).
+DESIGN_ATOL = 2e-4
+_independent: dict = {}
+
+
+def independent(p, t_end: float = 0.0):
+    """The independent run of ``p`` (cached by its values), integrated to ``t_end`` s at least."""
+    key = repr(p)
+    if key not in _independent:
+        _independent[key] = solve(p)
+    run = _independent[key]
+    if t_end > run.t_sep:
+        run.extend(t_end)
+    return run
+
+
+def assert_series(run, t, y, key: str, factor: float = 1.0) -> None:
+    """A plotted series y(t) (``factor`` x the quantity ``key``) against the independent solution."""
+    ref = np.array([run.sample(x, attached=(x == 0.0) or None)[key] for x in t]) * factor
+    v = np.array([run.sample(x)["v"] for x in t])
+    stop = next((x for x, vx in zip(t, v, strict=True) if x > run.t_sep and vx <= 0.0), np.inf)
+    scale = np.max(np.abs(ref))
+    for phase, mask in (("launch", t <= run.t_sep), ("first swing", (t > run.t_sep) & (t <= stop)), ("later", t > stop)):
+        if mask.any():
+            err = float(np.max(np.abs(y[mask] - ref[mask]))) / scale
+            assert err <= SERIES_RTOL[phase], (key, phase, err)
+
+
+def named(ax: dict, prefix: str = "_") -> list:
+    """The (x, y) of the lines of an axes whose label starts with ``prefix`` (axvline/axhline: "_child...")."""
+    return [xy for label, xy in ax.items() if label.startswith(prefix)]
+
+
+@pytest.fixture(scope="module")
+def plotted(reproduced, tmp_path_factory):
+    """Every line each figure draws, from the Study ``reproduce`` computed: file -> per axes, label -> (x, y)."""
+    from catapult_twin.studies import figures
+    from catapult_twin.studies.pyplot import pyplot
+
+    _, st = reproduced
+    out = tmp_path_factory.mktemp("figures")
+    drawn: dict[str, list[dict]] = {}
+
+    def keep(fig, path, dpi):
+        drawn[path.name] = [
+            {line.get_label(): (np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)) for line in ax.get_lines()} for ax in fig.axes
+        ]
+        pyplot().close(fig)
+        return path
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(figures, "_finish", keep)
+        for name, draw in figures.FIGURES.items():
+            draw(st, out / name, 50)
+    assert list(drawn) == list(figures.FIGURES)
+    return st, drawn
+
+
+@pytest.mark.slow
+def test_figures_plot_6_7_8_the_launch_and_braking_of_both_designed_cases(plotted):
+    """Figs. 6-8: v, v_p, a, a_p, s, x_p over time and against the cable angle, for both masses."""
+    st, drawn = plotted
+    for i, mass in enumerate(MASSES):
+        p = st.cases[mass].params
+        run = independent(p, HISTORY_SPAN + 0.01)
+        assert run.launch_speed == pytest.approx(TARGET_SPEED, abs=DESIGN_ATOL)  # the designed pressure, checked independently
+        # Fig. 6, panel per mass: trolley and piston speed, the separation dotted
+        ax = drawn["fig06_speed.png"][i]
+        t, v = ax["trolley v"]
+        assert t[0] == 0.0 and HISTORY_SPAN - 0.01 < t[-1] <= HISTORY_SPAN
+        assert_series(run, t, v, "v")
+        assert_series(run, *ax["piston v_p"], "v_p")
+        assert named(ax)[0][0][0] == pytest.approx(run.t_sep, abs=1e-6)
+        # Fig. 7: trolley and piston acceleration
+        label = f"M = {mass:g} kg"
+        assert_series(run, *drawn["fig07_acceleration.png"][0][label], "a")
+        assert_series(run, *drawn["fig07_acceleration.png"][1][label], "a_p")
+        # Fig. 8: travel over time; travel against the cable angle in degrees (pure kinematics, spec §3)
+        ax, by_angle = drawn["fig08_travel.png"]
+        t, s = ax[f"trolley s, {label}"]
+        assert_series(run, t, s, "s")
+        t_p, x_p = ax[f"piston x_p, {label}"]
+        np.testing.assert_array_equal(t_p, t)
+        assert_series(run, t_p, x_p, "x_p")
+        geometry = Physics(p).geometry
+        length0 = geometry(p.trolley.start_distance)[1]
+        np.testing.assert_allclose(x_p, [length0 - geometry(p.trolley.start_distance - x)[1] for x in s], rtol=1e-9, atol=1e-12)
+        beta_deg, s_by_angle = by_angle[f"trolley s, {label}"]
+        np.testing.assert_allclose(beta_deg, [math.degrees(geometry(p.trolley.start_distance - x)[0]) for x in s_by_angle], atol=1e-7)
+        furthest = named(ax)[i][1][0]  # dotted: the furthest travel, separation + braking path
+        assert furthest == pytest.approx(run.y_sep[0] + run.first_stop(), rel=5e-4)
+
+
+@pytest.mark.slow
+def test_figures_plot_9_the_leak(plotted):
+    """Fig. 9: pressure histories for gaps 0-1 mm; launch speed vs gap; the pressure that restores 17.5 m/s."""
+    st, drawn = plotted
+    pressures, speeds, design = drawn["fig09_leakage.png"]
+    short = replace(st.cases[50.0].params, solver=replace(st.cases[50.0].params.solver, t_max=1.0))
+    for gap in GAPS_HISTORY:
+        t, p_mpa = pressures[f"gap {gap * 1e3:.2f} mm"]
+        assert 0.99 < t[-1] <= 1.0 + 1e-9
+        assert_series(independent(config.build({"cylinder.piston_gap": gap}, short), 1.01), t, p_mpa, "p", 1e-6)  # MPa absolute
+    for mass in MASSES:
+        base = st.cases[mass].params
+        label = f"M = {mass:g} kg"
+        gaps_mm, v = speeds[f"{label}, {base.receiver.charge_pressure_gauge / 1e6:.2f} MPa"]
+        np.testing.assert_allclose(gaps_mm, GAPS * 1e3)
+        for g, vi in zip(GAPS, v, strict=True):
+            assert vi == pytest.approx(independent(config.build({"cylinder.piston_gap": float(g)}, base)).launch_speed, rel=SPEED_RTOL), (mass, g)
+        gaps_mm, p_mpa = design[label]
+        for g, pg in zip(GAPS, p_mpa, strict=True):
+            if math.isfinite(pg):  # NaN: over the 6 MPa the study solves up to
+                p = with_pressure(config.build({"cylinder.piston_gap": float(g)}, base), pg * 1e6)
+                assert independent(p).launch_speed == pytest.approx(TARGET_SPEED, abs=DESIGN_ATOL), (mass, g, pg)
+        assert np.all(np.diff(v) < 0.0) and np.all(np.diff(p_mpa[np.isfinite(p_mpa)]) > 0.0)
+    assert named(design, "3.0 MPa")[0][1][0] == 3.0
+
+
+@pytest.mark.slow
+def test_figures_plot_10_elevation(plotted):
+    """Fig. 10: launch speed vs elevation at fixed pressure; the extra pressure (%) for 17.5 m/s."""
+    st, drawn = plotted
+    speeds, extra = drawn["fig10_elevation.png"]
+    for mass in MASSES:
+        base = st.cases[mass].params
+        label = f"M = {mass:g} kg"
+        deg, v = speeds[f"{label}, {base.receiver.charge_pressure_gauge / 1e6:.2f} MPa"]
+        np.testing.assert_allclose(deg, ELEVATIONS)
+        for e, vi in zip(ELEVATIONS, v, strict=True):
+            assert vi == pytest.approx(independent(config.build({"launcher.elevation_deg": float(e)}, base)).launch_speed, rel=SPEED_RTOL), (mass, e)
+        deg, percent = extra[label]
+        absolute = st.elevation_pressure[mass]
+        np.testing.assert_allclose(percent, 100.0 * (absolute / absolute[0] - 1.0), rtol=1e-12)
+        for e, pg in zip(ELEVATIONS, absolute, strict=True):
+            p = with_pressure(config.build({"launcher.elevation_deg": float(e)}, base), pg)
+            assert independent(p).launch_speed == pytest.approx(TARGET_SPEED, abs=DESIGN_ATOL), (mass, e, pg)
+
+
+@pytest.mark.slow
+def test_figures_plot_11_engine_power_and_charge_pressure(plotted):
+    """Fig. 11: launch speed and peak acceleration vs engine power (eq. 19) and vs charge pressure."""
+    st, drawn = plotted
+    power_speed, pressure_speed, power_accel, pressure_accel = drawn["fig11_power_pressure.png"]
+    for mass in MASSES:
+        base = st.cases[mass].params
+        label = f"M = {mass:g} kg"
+        kw, v = power_speed[label]
+        kw_a, g_a = power_accel[label]
+        np.testing.assert_array_equal(kw, kw_a)
+        for k, kwi, vi, gi in zip(THRUST_RATIOS, kw, v, g_a, strict=True):
+            p = config.build({"uav.static_thrust_ratio": float(k)}, base)
+            # eq. 18-19 by hand: D = (T0 / (C_T0 rho f^2))^(1/4), N = T0 (C_n / C_T0) f D
+            t0, f = k * mass * GRAVITY, p.uav.propeller_rpm / 60.0
+            d = (t0 / (0.1 * p.environment.air_density * f**2)) ** 0.25
+            assert kwi == pytest.approx(t0 * (0.045 / 0.1) * f * d / 1e3, rel=1e-12, abs=1e-12), (mass, k)
+            assert vi == pytest.approx(independent(p).launch_speed, rel=SPEED_RTOL), (mass, k)
+            assert gi == pytest.approx(release_closed_form(p)[0] / GRAVITY, rel=1e-9), (mass, k)  # the peak is at release
+        mpa, v = pressure_speed[label]
+        mpa_a, g_a = pressure_accel[label]
+        np.testing.assert_allclose(mpa, PRESSURES / 1e6)
+        np.testing.assert_array_equal(mpa, mpa_a)
+        for g, vi, gi in zip(PRESSURES, v, g_a, strict=True):
+            p = with_pressure(base, g)
+            assert vi == pytest.approx(independent(p).launch_speed, rel=SPEED_RTOL), (mass, g)
+            assert gi == pytest.approx(release_closed_form(p)[0] / GRAVITY, rel=1e-9), (mass, g)
+    assert named(pressure_speed, "17.5 m/s")[0][1][0] == TARGET_SPEED
+
+
+@pytest.mark.slow
+def test_figures_plot_12_receiver_volume_and_attachment_height(plotted):
+    """Fig. 12: launch speed vs receiver volume; peak piston acceleration vs H/d (the first swing
+    past the pulley, bracketed between the independent 1 ms grid peak and the refined one)."""
+    st, drawn = plotted
+    by_volume, by_height = drawn["fig12_volume_height.png"]
+    for mass in MASSES:
+        base = st.cases[mass].params
+        label = f"M = {mass:g} kg, {base.receiver.charge_pressure_gauge / 1e6:.2f} MPa"
+        litres, v = by_volume[label]
+        np.testing.assert_allclose(litres, VOLUMES * 1e3)
+        for vol, vi in zip(VOLUMES, v, strict=True):
+            assert vi == pytest.approx(independent(config.build({"receiver.volume": float(vol)}, base)).launch_speed, rel=SPEED_RTOL), (mass, vol)
+        ratios, peaks = by_height[label]
+        np.testing.assert_allclose(ratios, HEIGHT_RATIOS)
+        dt = base.solver.dt
+        for ratio, peak in zip(HEIGHT_RATIOS, peaks, strict=True):
+            p = config.build({"trolley.attach_height": float(ratio * base.pulley.diameter)}, base)
+            run = independent(p)
+            end = run.t_sep + 0.25  # past the pulley and beyond the first stop: later swings are slower
+            samples = run.grid(dt, end)
+            grid = max(abs(q["a_p"]) for q in samples)
+            assert max(samples, key=lambda q: abs(q["a_p"]))["t"] < end - 0.05
+            top = refined_peak(run, samples, "peak_piston_accel", dt)
+            assert grid * (1 - PEAK_RTOL) <= peak <= top * (1 + PEAK_RTOL), (mass, ratio, peak, grid, top)
