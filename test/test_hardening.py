@@ -259,7 +259,10 @@ def test_rapid_commands_never_leave_the_diagram(ros_domain, tmp_path):
             if r.success:
                 m = re.search(r"(\w+) -> (\w+)", r.message)
                 assert m and (m[1], m[2]) in DIAGRAM, r.message
-        assert sum(r.success for _, r in answers) >= 10, [r.message for _, r in answers][:10]
+        # how many pass depends on when a release lands (after it everything is refused while it
+        # brakes and in LAUNCHED: reset is not among the commands), so by count only the first
+        # arm and one more; what each answer did is checked against the transitions below
+        assert sum(r.success for _, r in answers) >= 2, [r.message for _, r in answers][:10]
         # every accepted command is one transition, in the order answered (the refused made none)
         accepted = [re.search(r"(\w+) -> (\w+)", r.message).groups() for _, r in answers if r.success]
         commanded = [(a, b) for a, b in itertools.pairwise(states) if (a, b) in {("SAFE", "CHARGING"), ("CHARGING", "SAFE"), ("ARMED", "SAFE"), ("ARMED", "LAUNCHING")}]

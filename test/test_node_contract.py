@@ -165,24 +165,41 @@ def test_launch_telemetry_is_the_models_sample_at_its_physics_stamp(live):
     # temperature in °C; ~/launch_speed and ~/launch_report once per launch, the report stamped
     # at separation
     ros, logs = live
+    lost_before = int(ros.loop_status(time.monotonic() - 2.0, "before the launch")["lost_steps"])
     t0 = time.monotonic()
     arm_and_release(ros)
+    launched = logs["state"][-1][0]
     st, samples = expected_samples()
     report_msg = ros.wait_for(lambda: since(logs["launch_report"], t0), 5.0, "the launch report")[-1]
     assert len(since(logs["launch_speed"], t0)) == 1 and len(since(logs["launch_report"], t0)) == 1
     assert since(logs["launch_speed"], t0)[0].data == st.separation.v
-    release = stamp_ns(report_msg.header.stamp) - round(st.separation.t * 1e9)
+    lost = int(ros.loop_status(time.monotonic(), "after the launch")["lost_steps"]) - lost_before
     final_k = len(samples) - 1
+    # each telemetry round is one sample of the model: its (s, v) names it exactly (the node runs
+    # the same stepper); k = 0 (at rest, all zeros) is what goes out before release
+    index = {(q.d.s, q.d.v): k for k, q in enumerate(samples) if k > 0}
+    rounds: dict[int, int] = {}  # stamp -> sample index
+    for m in since(logs["joint_states"], t0):
+        key = (m.position[0], m.velocity[0])
+        if key == (0.0, 0.0) or (rounds and max(rounds.values()) == final_k):
+            continue  # at rest before release, or the final sample held after settling
+        assert key in index, f"joint_states {key} is no sample of the model's launch"
+        rounds[stamp_ns(m.header.stamp)] = index[key]
+    # stamped on the physics grid, release + k dt: one offset for the whole launch, but for the
+    # jumps of steps given up under load (lost_steps on /diagnostics), exactly that many ms
+    offsets = [stamp - k * 1_000_000 for stamp, k in sorted(rounds.items())]
+    jumps = [b - a for a, b in itertools.pairwise(offsets) if b != a]
+    assert all(j > 0 and j % 1_000_000 == 0 for j in jumps) and sum(jumps) == lost * 1_000_000, (jumps, lost)
+    if lost == 0:
+        assert offsets[0] == stamp_ns(report_msg.header.stamp) - round(st.separation.t * 1e9), "the report is not stamped at separation"
     params = config.load()
     masses = params.uav.mass + params.trolley.mass, params.trolley.mass
     checked = dict.fromkeys(STREAMS, 0)
     for key in STREAMS:
         for m in since(logs[key], t0):
-            offset = stamp_ns(m.header.stamp) - release
-            if not 0 <= offset <= final_k * 1_000_000:
-                continue  # before release (stamped now) or the held final sample after settling
-            k, rest = divmod(offset, 1_000_000)
-            assert rest == 0, f"{key} stamp {offset} ns after release is off the 1 ms physics grid"
+            k = rounds.get(stamp_ns(m.header.stamp))
+            if k is None:
+                continue  # before release, or the held final sample after settling (both stamped now)
             d, attached = samples[k].d, samples[k].attached
             checked[key] += 1
             if key == "joint_states":
@@ -209,10 +226,9 @@ def test_launch_telemetry_is_the_models_sample_at_its_physics_stamp(live):
     n_rounds = final_k * DT * 200.0 / TIME_SCALE  # publish_rate 200 Hz of wall time on the physics grid
     for key, n in checked.items():
         assert n >= 0.8 * n_rounds, (key, n, n_rounds)
-    held = ros.wait_for(
-        lambda: [m for m in since(logs["joint_states"], t0) if stamp_ns(m.header.stamp) - release > final_k * 1_000_000], 5.0, "a round after settling"
-    )
-    assert all(m.position[0] == samples[-1].d.s for m in held), "after settling the final sample is held"
+    assert max(rounds.values()) == final_k, "no round with the settled sample"
+    held = ros.wait_for(lambda: [m for t, m in logs["joint_states"] if t > launched + 0.1], 5.0, "a round after settling")
+    assert all(m.position[0] == samples[-1].d.s and stamp_ns(m.header.stamp) >= max(rounds) for m in held), "after settling the final sample is held"
     # temperature, independently: 20.0 °C at release; never below the adiabat at the largest volume
     temps = [m.temperature for m in since(logs["temperature"], t0)]
     assert min(temps) >= st.result().min_temperature - KELVIN - 1e-9
@@ -237,9 +253,11 @@ def test_reset_vents_and_holds_nothing(live):
     assert r.success and r.message == "reset: LAUNCHED -> SAFE", r.message
     t1 = time.monotonic()
     ros.wait_for_state(f"{NODE}/state", "SAFE", 5.0)
-    ros.wait_for(lambda: len(since(logs["pressure"], t1)) >= 2 and len(since(logs["joint_states"], t1)) >= 2, 5.0, "telemetry after reset")
-    assert since(logs["pressure"], t1)[-1].fluid_pressure == AMBIENT
-    assert list(since(logs["joint_states"], t1)[-1].position) == [0.0, 0.0]
+    # what was in flight at the reset may still come; then the vented receiver, the trolley at rest
+    vented = ros.wait_for(lambda: next((t for t, m in logs["pressure"] if t >= t1 and m.fluid_pressure == AMBIENT), None), 5.0, "the vented pressure")
+    ros.wait_for(lambda: len(since(logs["pressure"], vented)) >= 5 and len(since(logs["joint_states"], vented + 0.05)) >= 5, 5.0, "telemetry after reset")
+    assert all(m.fluid_pressure == AMBIENT for m in since(logs["pressure"], vented))
+    assert all(list(m.position) == [0.0, 0.0] for m in since(logs["joint_states"], vented + 0.05))
 
 
 def test_launch_report_warns_when_t_max_passes_unsettled(live):
@@ -259,9 +277,12 @@ def test_launch_report_warns_when_t_max_passes_unsettled(live):
     assert math.isnan(got["settle_time"])
     st, _ = expected_samples()
     assert got["launch_speed"] == st.separation.v
-    # the physics ran exactly to t_max: a telemetry round stamped release + 1.000 s (the t_max sample)
-    release = stamp_ns(msg.header.stamp) - round(st.separation.t * 1e9)
-    ros.wait_for(lambda: any(stamp_ns(m.header.stamp) - release == 1_000_000_000 for m in since(logs["joint_states"], t0)), 5.0, "the t_max sample")
+    # the physics ran exactly to t_max: the held sample is the model's at t = 1.000 s
+    _, samples = expected_samples()
+    at_t_max = samples[round(1.0 / DT)].d
+    assert abs(samples[round(1.0 / DT)].t - 1.0) < 1e-9
+    held = ros.wait_for(lambda: [m for t, m in logs["joint_states"] if t > logs["state"][-1][0] + 0.1], 5.0, "a round after LAUNCHED")
+    assert all((m.position[0], m.velocity[0]) == (at_t_max.s, at_t_max.v) for m in held)
 
 
 def test_arm_is_refused_without_a_separation_within_t_max(live):
