@@ -19,7 +19,7 @@ from mavlink_rig import fuzz_datagrams
 from node_process import NodeProcess, RosClient  # the node helpers (test/node_process.py)
 from pymavlink.dialects.v20 import common as mav2
 
-import catapult_twin.node  # noqa: F401  (a broken node import fails here, not as a skip: issue 15)
+import catapult_twin.node.main  # noqa: F401  (the node's entry point: a broken node fails here, never a skip)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -79,6 +79,7 @@ def states_since(logs, t0: float) -> list[str]:
 
 
 def test_piston_gap_leaks_from_the_next_launch(live):
+    # msg_docs/faults.md: fault.piston_gap
     ros, logs = live
     gap = 0.5e-3  # m: a worn seal
     nominal, leaky = offline(), offline(**{"cylinder.piston_gap": gap})
@@ -98,6 +99,9 @@ def test_piston_gap_leaks_from_the_next_launch(live):
 
 
 def test_valve_stuck_closed_times_out_into_fault_and_clear_fault_waits_for_the_repair(live):
+    # msg_docs/faults.md: fault.valve_stuck_closed
+    # msg_docs/services.md: ~/clear_fault (refused while the cause is set, then -> SAFE)
+    # msg_docs/state_machine.md: FAULT (charge_timeout; the clear_fault guard)
     ros, logs = live
     set_ok(ros, fault__valve_stuck_closed=True)
     t0 = time.monotonic()
@@ -120,6 +124,7 @@ def test_valve_stuck_closed_times_out_into_fault_and_clear_fault_waits_for_the_r
 
 
 def test_dead_compressor_times_out_and_a_slow_one_still_charges(live):
+    # msg_docs/faults.md: fault.compressor_flow_factor
     ros, logs = live
     set_ok(ros, fault__compressor_flow_factor=0.0)
     t0 = time.monotonic()
@@ -139,6 +144,7 @@ def test_dead_compressor_times_out_and_a_slow_one_still_charges(live):
 
 
 def test_lock_release_fails_goes_to_fault_after_the_timeout_without_motion(live):
+    # msg_docs/faults.md: fault.lock_release_fails
     ros, logs = live
     set_ok(ros, fault__lock_release_fails=True)
     assert ros.trigger(f"{NODE}/arm").success
@@ -160,6 +166,7 @@ def test_lock_release_fails_goes_to_fault_after_the_timeout_without_motion(live)
 
 
 def test_cable_break_faults_with_the_travel_and_no_launch_speed(live):
+    # msg_docs/faults.md: fault.cable_break_at
     ros, logs = live
     set_ok(ros, fault__cable_break_at=2.0)
     t0 = time.monotonic()
@@ -178,6 +185,7 @@ def test_cable_break_faults_with_the_travel_and_no_launch_speed(live):
 
 
 def test_uav_hang_up_faults_without_a_takeoff(live):
+    # msg_docs/faults.md: fault.uav_hang_up (never BRAKING)
     ros, logs = live
     set_ok(ros, fault__uav_hang_up=True)
     t0 = time.monotonic()
@@ -193,6 +201,8 @@ def test_uav_hang_up_faults_without_a_takeoff(live):
 
 
 def test_pressure_sensor_noisy_dropout_stuck_change_only_what_is_published(live):
+    # msg_docs/faults.md: fault.pressure_sensor, fault.pressure_noise_std, fault.seed
+    # msg_docs/topics.md: ~/pressure (fault.pressure_sensor changes only this topic)
     ros, logs = live
     std = 2000.0  # Pa
     set_ok(ros, fault__pressure_sensor="noisy", fault__pressure_noise_std=std, fault__seed=7)
@@ -207,16 +217,17 @@ def test_pressure_sensor_noisy_dropout_stuck_change_only_what_is_published(live)
 
     set_ok(ros, fault__pressure_sensor="dropout")
     t1 = time.monotonic() + 0.1  # messages in flight when it switched
-    n_js = len(logs["joint_states"])
-    ros.spin_for(1.0)
-    assert len(logs["joint_states"]) - n_js > 50, "telemetry stopped altogether"
+    # 50 telemetry rounds after the switch (the other topics go on), none of them with a pressure
+    ros.wait_for(lambda: len([t for t, _ in logs["joint_states"] if t >= t1]) >= 50, 10.0, "50 telemetry rounds with the sensor dropped out")
     assert not [t for t, _ in logs["pressure"] if t >= t1], "dropout still publishes pressure"
 
     set_ok(ros, fault__pressure_sensor="stuck")
     t2 = time.monotonic() + 0.1
     assert ros.trigger(f"{NODE}/arm").success
     ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)
-    ros.spin_for(0.3)
+    armed_at = logs["state"][-1][0]
+    # 20 rounds after ARMED arrived: every pressure sent while the receiver charged is in by then
+    ros.wait_for(lambda: len([t for t, _ in logs["pressure"] if t >= armed_at]) >= 20, 10.0, "20 pressures after ARMED")
     stuck = {m.fluid_pressure for t, m in logs["pressure"] if t >= t2}
     assert stuck and len(stuck) == 1, stuck  # one value repeated while the receiver charged
     st = wait_status(ros, ": state", lambda s: values(s)["state"] == "ARMED", 5.0, "ARMED state status")
