@@ -334,6 +334,7 @@ def test_transitions_topic_carries_every_change_also_to_a_late_subscriber(ros_do
     """Three launches and an abort at time_scale 10 (short CHARGING and ARMED): every change is on
     ~/transitions, in order, each one's from = the previous one's to; a subscriber joining
     afterwards with the documented QoS gets them all."""
+    # msg_docs/topics.md: ~/transitions (every change, reliable, transient_local, depth 100)
     from diagnostic_msgs.msg import DiagnosticArray
     from fault_node import launch
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy

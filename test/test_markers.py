@@ -123,6 +123,7 @@ def test_direct_cdr_is_what_rclpy_reads(args, frame_id):
 
 @pytest.mark.ros
 def test_node_publishes_and_logs_markers(ros_domain, tmp_path):
+    # msg_docs/topics.md: ~/markers (30 Hz while launching, 1 Hz at rest, frame guides, logged)
     from node_process import NodeProcess, RosClient, stamp_ns
     from std_msgs.msg import String
 
