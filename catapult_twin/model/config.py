@@ -10,6 +10,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -141,9 +142,20 @@ def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def _unknown(key: str, value: Any) -> ConfigError:
-    near = difflib.get_close_matches(key, SCHEMA, n=1)
-    hint = f"; did you mean {near[0]}?" if near else ""
+def unknown_key(key: str, value: Any, known: Iterable[str] | None = None) -> ConfigError:
+    """The error for a key that is not in ``known`` (default: SCHEMA), naming the nearest known key.
+
+    A close match (difflib's default cutoff) reads "did you mean X?"; with none close the
+    nearest is still named, so the reader always has a key to compare with. Serves the
+    offline CLI and the node (whose keys are SCHEMA plus its own), so both say it alike.
+    """
+    known = list(SCHEMA if known is None else known)
+    near = difflib.get_close_matches(key, known, n=1)
+    if near:
+        hint = f"; did you mean {near[0]}?"
+    else:
+        nearest = difflib.get_close_matches(key, known, n=1, cutoff=0.0)
+        hint = f"; no key is close, the nearest is {nearest[0]}" if nearest else ""
     return ConfigError(key, value, f"unknown key{hint} (keys: msg_docs/parameters.md)")
 
 
@@ -162,7 +174,7 @@ def build(values: dict[str, Any], base: CatapultParams | None = None) -> Catapul
     sections: dict[str, dict[str, Any]] = {}
     for key, value in values.items():
         if key not in SCHEMA:
-            raise _unknown(key, value)
+            raise unknown_key(key, value)
         section, name = key.split(".")
         sections.setdefault(section, {})[name] = SCHEMA[key].check(value)
     params = replace(base, **{s: replace(getattr(base, s), **v) for s, v in sections.items()})

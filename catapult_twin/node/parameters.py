@@ -8,9 +8,11 @@ their descriptors live in ``ros_params.py``, ``model.config`` and ``faults.py``.
 from __future__ import annotations
 
 import traceback
+from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException
+from rclpy.parameter import Parameter
 
 from ..model import CatapultParams, config
 from ..model.config import ConfigError
@@ -30,9 +32,43 @@ from .ros_params import (
 )
 from .state_machine import SAFE
 
+#: Parameters that ROS itself reads from the overrides without this node declaring them: a
+#: publisher's QoS (rclpy's qos_overriding_options; the node's publishers take none, so these
+#: change nothing, but a launch file may give them to every node). ``use_sim_time`` and
+#: ``start_type_description_service`` are declared by rclpy's Node before ours are.
+ROS_PARAMETER_PREFIXES = ("qos_overrides.",)
+
 
 class StartupError(Exception):
     """The node cannot start with this configuration (message names key, value and range)."""
+
+
+class UnknownParameterError(ParameterNotDeclaredException):
+    """A set of a parameter this node does not have; the message names it and the nearest key.
+
+    A ParameterNotDeclaredException (rclpy's parameter service answers it as a refusal with
+    ``str(exc)`` as the reason), with one plain sentence instead of rclpy's list.
+    """
+
+    def __init__(self, names: list[str], known: list[str]):
+        Exception.__init__(self, "; ".join(f"{config.unknown_key(name, None, known)} (not a parameter of this node)" for name in names))
+
+
+def check_value(name: str, value: Any, plugin_specs: dict) -> Any:
+    """``value`` in the type of parameter ``name``, or ConfigError/FaultError naming value and range.
+
+    The one check of a single value, at start (the overrides) and on every set; the physics
+    cross-checks on the whole set are ``config.build``'s.
+    """
+    if name in config.SCHEMA:
+        return config.SCHEMA[name].check(value)
+    if name in NODE_KEY:
+        return NODE_KEY[name].check(value)
+    if name in plugin_specs:
+        return check_plugin_value(plugin_specs[name], value)
+    if name.startswith("fault."):
+        return check_fault(name, value)
+    return value
 
 
 class ParametersMixin:
@@ -46,16 +82,15 @@ class ParametersMixin:
 
     # --- parameters ---------------------------------------------------------------------
     def _declare_parameters(self) -> None:
+        self._plugin_specs = {spec.name: spec for module in plugins.load_plugins() for spec in module.PARAMETERS}
+        self._check_overrides()
         preset = preset_values()
         for key in config.SCHEMA.values():
             self.declare_parameter(key.name, preset[key.name], physics_descriptor(key))
         for key in NODE_KEYS:
             self.declare_parameter(key.name, key.default, node_descriptor(key))
-        self._plugin_specs = {}
-        for module in plugins.load_plugins():
-            for spec in module.PARAMETERS:
-                self._plugin_specs[spec.name] = spec
-                self.declare_parameter(spec.name, spec.default, plugin_descriptor(spec))
+        for spec in self._plugin_specs.values():
+            self.declare_parameter(spec.name, spec.default, plugin_descriptor(spec))
         for fk in FAULT_KEYS:
             self.declare_parameter(fk.name, fk.default, fault_descriptor(fk))
         self._flat = {name: self.get_parameter(name).value for name in config.SCHEMA}
@@ -79,6 +114,29 @@ class ParametersMixin:
                 "/clock (use_sim_time = true): use time_scale = 1.0 with use_sim_time"
             )
 
+    def _check_overrides(self) -> None:
+        """Refuse the start values (``-p``, ``--params-file``) this node would not take, before declaring.
+
+        rclpy uses an override only when its name is declared and drops the rest unread, and
+        its own refusal of a value is a long message: here every override must be one of our
+        keys (or ROS's own), and every value passes the same check as a set at run time, so
+        the one line names the key, the value and the allowed range. A value of the other
+        number type (``-p uav.mass:=50``) is taken in the key's type, as the offline CLI does.
+        """
+        known = [*config.SCHEMA, *NODE_KEY, *self._plugin_specs, *(fk.name for fk in FAULT_KEYS), *self._parameters]
+        overrides = self._parameter_overrides
+        for name in sorted(overrides):  # sorted: the same key is named first on every start
+            if name not in known and not name.startswith(ROS_PARAMETER_PREFIXES):
+                raise StartupError(str(config.unknown_key(name, overrides[name].value, known)))
+        for name in sorted(overrides):
+            value = overrides[name].value
+            try:
+                checked = check_value(name, value, self._plugin_specs)
+            except (ConfigError, FaultError) as exc:
+                raise StartupError(str(exc)) from None
+            if type(checked) is not type(value):
+                overrides[name] = Parameter(name, value=checked)
+
     def _read_node_keys(self) -> None:
         self._free_air_flow = float(self.get_parameter("compressor.free_air_flow").value)
         self._publish_rate = float(self.get_parameter("publish_rate").value)
@@ -96,7 +154,7 @@ class ParametersMixin:
         """
         undeclared = [p.name for p in parameter_list if not self.has_parameter(p.name)]
         if undeclared:  # rclpy's own exception lists [] here; the operator needs the names
-            raise ParameterNotDeclaredException([f"{name} (not a parameter of this node)" for name in undeclared])
+            raise UnknownParameterError(undeclared, list(self._parameters))
         result = super().set_parameters_atomically(parameter_list)
         if not result.successful and result.reason.startswith("Wrong parameter type"):
             wrong = [
@@ -138,14 +196,9 @@ class ParametersMixin:
             if settable == AT_START:
                 return SetParametersResult(successful=False, reason=f"{p.name} is read at start only")
             try:
+                value = check_value(p.name, p.value, self._plugin_specs)
                 if p.name in config.SCHEMA:
-                    physics[p.name] = config.SCHEMA[p.name].check(p.value)
-                elif p.name in NODE_KEY:
-                    NODE_KEY[p.name].check(p.value)
-                elif p.name in self._plugin_specs:
-                    check_plugin_value(self._plugin_specs[p.name], p.value)
-                elif p.name.startswith("fault."):
-                    check_fault(p.name, p.value)
+                    physics[p.name] = value
             except (ConfigError, FaultError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         if physics:

@@ -160,10 +160,33 @@ def plugin_descriptor(spec) -> ParameterDescriptor:
     return _with_range(desc, type(spec.default), spec.lo, spec.hi)
 
 
-def check_plugin_value(spec, value: Any) -> None:
-    """ConfigError if a plug-in value is outside its choices (ranges are the descriptor's)."""
-    if spec.choices and value not in spec.choices:
-        raise ConfigError(spec.name, value, f"must be one of {' | '.join(spec.choices)}")
+def check_plugin_value(spec, value: Any) -> Any:
+    """The value in the type of ``spec.default``, or ConfigError naming the value and what is allowed.
+
+    The type is the default's (bool, int, float or str; an int is taken for a float, a whole
+    float for an int), numbers within [lo, hi] (the descriptor's range), strings among the choices.
+    """
+    kind = type(spec.default)
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(spec.name, value, "must be true or false")
+        return value
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(spec.name, value, "must be a string")
+        if spec.choices and value not in spec.choices:
+            raise ConfigError(spec.name, value, f"must be one of {' | '.join(spec.choices)}")
+        return value
+    lo = -math.inf if spec.lo is None else spec.lo
+    hi = math.inf if spec.hi is None else spec.hi
+    allowed = f"[{lo:g}, {hi:g}]"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(spec.name, value, f"must be a finite number in {allowed}")
+    if kind is int and not float(value).is_integer():
+        raise ConfigError(spec.name, value, f"must be a whole number in {allowed}")
+    if not lo <= value <= hi:
+        raise ConfigError(spec.name, value, f"out of range, allowed {allowed}")
+    return kind(value)
 
 
 def preset_values() -> dict[str, Any]:

@@ -9,7 +9,6 @@ Plotting lives in ``plots.sweep``.
 from __future__ import annotations
 
 import csv
-import difflib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -20,7 +19,7 @@ import numpy as np
 
 from ..model import CatapultParams
 from ..model.batch import BatchResult, design_batch, simulate_batch
-from ..model.config import SCHEMA, ConfigError, build
+from ..model.config import SCHEMA, ConfigError, build, unknown_key
 from ..model.results import RESULT_FIELDS, UNITS
 
 #: Most points along one axis, and in a whole grid (memory and time stay reasonable).
@@ -67,9 +66,7 @@ def parse_axis(text: str) -> Axis:
     if not sep or not key:
         raise ConfigError(text, None, "expected KEY=START:STOP:N")
     if key not in SCHEMA:
-        near = difflib.get_close_matches(key, SCHEMA, n=1)
-        hint = f"; did you mean {near[0]}?" if near else ""
-        raise ConfigError(key, spec, f"unknown key{hint} (keys: msg_docs/parameters.md)")
+        raise unknown_key(key, spec)
     meta = SCHEMA[key]
     if meta.type not in (int, float):
         raise ConfigError(key, spec, f"cannot sweep a {meta.range_text()} key: only numeric keys")
