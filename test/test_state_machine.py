@@ -136,3 +136,23 @@ def test_fault_from_anywhere(state):
     sm = machine_in(state)
     assert sm.fault("end stop") == (state != FAULT)
     assert sm.state == FAULT
+
+
+def test_abort_refusal_says_why_in_each_state():
+    """Issue 14 item 15: each state that refuses abort gives its own reason, with what to do."""
+    expected = {
+        SAFE: "nothing to abort",
+        LAUNCHING: "cannot be recalled",
+        BRAKING: "braking",
+        LAUNCHED: "reset",
+        FAULT: "clear_fault",
+    }
+    messages = {}
+    for state, fragment in expected.items():
+        result = machine_in(state).command("abort")
+        assert not result.accepted
+        assert result.message.startswith(f"abort refused in {state}: abort is accepted only in CHARGING or ARMED ("), result.message
+        assert fragment in result.message, result.message
+        messages[state] = result.message
+    assert "recalled" not in messages[SAFE] and "recalled" not in messages[LAUNCHED], messages
+    assert len(set(messages.values())) == len(messages), "two states give the same reason"

@@ -58,9 +58,22 @@ EVENT_TABLE: dict[tuple[str, str], str] = {
 _WHY: dict[str, str] = {
     "arm": "arm is accepted only in SAFE",
     "release": "release is accepted only in ARMED",
-    "abort": "abort is accepted only in CHARGING or ARMED (a released trolley cannot be recalled)",
+    "abort": "abort is accepted only in CHARGING or ARMED",
     "reset": "reset is accepted only in LAUNCHED",
     "clear_fault": "clear_fault is accepted only in FAULT",
+}
+
+#: What the refusal means in this state, added in brackets: what is going on and what to do
+#: instead. Each state refusing ``abort`` has its own (a vented pad and a trolley in flight
+#: are refused for different reasons).
+_WHY_HERE: dict[tuple[str, str], str] = {
+    (CHARGING, "arm"): "already charging",
+    (CHARGING, "release"): "charging: try again when ARMED",
+    (SAFE, "abort"): "nothing to abort: the receiver is vented and the locks are engaged",
+    (LAUNCHING, "abort"): "the locks are open and the trolley is moving: a released trolley cannot be recalled",
+    (BRAKING, "abort"): "the UAV has left and the trolley is braking: it settles by itself, then reset",
+    (LAUNCHED, "abort"): "the launch is over: reset vents the receiver and re-engages the locks",
+    (FAULT, "abort"): "clear_fault vents the receiver and returns to SAFE",
 }
 
 #: ``guard() -> reason or None``: a last check before an accepted transition (e.g. the
@@ -97,11 +110,11 @@ class StateMachine:
             return CommandResult(False, f"unknown command {command!r}; commands: {', '.join(COMMANDS)}")
         target = COMMAND_TABLE.get((self.state, command))
         if target is None:
-            retry = (self.state, command) in RETRY_LATER
             why = f"{command} refused in {self.state}: {_WHY[command]}"
-            if retry:
-                why += " (charging: try again when ARMED)" if command == "release" else " (already charging)"
-            return CommandResult(False, why, retry_later=retry)
+            here = _WHY_HERE.get((self.state, command))
+            if here:
+                why += f" ({here})"
+            return CommandResult(False, why, retry_later=(self.state, command) in RETRY_LATER)
         if guard is not None:
             reason = guard()
             if reason:
