@@ -9,9 +9,11 @@ not taken from the node's code.
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
 
 import pytest
+from conftest import free_udp_port
 from node_process import NodeProcess, RosClient
 from test_node import FAST_FLOW, QUIET, START_TIMEOUT, start_client
 
@@ -115,3 +117,30 @@ def test_standard_ros_parameters_are_taken_and_unknown_sets_refused(ros_domain, 
 def test_bad_value_at_start_is_the_cli_line(ros_domain, arg, message):
     line = refused_start(ros_domain, ["-p", arg])
     assert line == f"sim: error: {message}", line
+
+
+# --- item 16: a quiet exit ----------------------------------------------------------------
+@pytest.mark.parametrize("plugins", [False, True], ids=["alone", "plugins"])
+def test_sigint_mid_launch_exits_quietly(ros_domain, tmp_path, plugins):
+    """SIGINT while BRAKING: status 0, and stderr holds no traceback and no rosout failure (the
+    node's last words are logged while its context is still valid)."""
+    if plugins:
+        extra = ["-p", f"log.directory:={tmp_path}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
+    else:
+        extra = QUIET
+    twin = NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0", *extra]).start()
+    try:
+        with RosClient(ros_domain) as ros:
+            start_client(ros)
+            assert ros.trigger("/catapult/arm").success
+            ros.wait_for_state("/catapult/state", "ARMED", 20.0)
+            assert ros.trigger("/catapult/release").success
+            ros.wait_for_state("/catapult/state", "BRAKING", 10.0)  # mid-launch
+        status = twin.stop(signal.SIGINT, timeout=15.0)
+    finally:
+        if twin.alive():
+            twin.stop(signal.SIGKILL)
+    err = twin.stderr()
+    assert status == 0, f"exit status {status}\n{err}"
+    assert "Traceback" not in err, err
+    assert "rosout" not in err and "context is invalid" not in err, err

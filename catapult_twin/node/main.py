@@ -1,15 +1,21 @@
 """``ros2 run catapult_twin sim`` / ``python -m catapult_twin sim``: run the ``catapult`` node.
 
-The Jazzy idiom: ``rclpy.init(args)``, spin in ``try``, catch ``KeyboardInterrupt`` and
-``ExternalShutdownException`` (rclpy's handlers turn SIGINT and SIGTERM into a context
-shutdown), ``finally`` close the observers, destroy the node and ``rclpy.try_shutdown()``.
-Either signal ends the process with status 0 and no traceback; a bad configuration
-prints one line naming key, value and range and exits with status 2.
+The Jazzy idiom, with the node's own signal handling: ``rclpy.init(args)`` without rclpy's
+signal handlers, spin in ``try`` until SIGINT or SIGTERM (``StopSignals``) or an external
+shutdown (``ExternalShutdownException``), ``finally`` stop the twin thread, close the
+observers, destroy the node and ``rclpy.try_shutdown()``. rclpy's handlers would shut the
+context down at the signal, before the node closes: every line logged while closing (the
+launch log's "wrote ...", the end of a launch) then failed on /rosout with "Failed to publish
+log message to rosout: publisher's context is invalid" on stderr. Here the context lives until
+the node is gone. Either signal ends the process with status 0 and no traceback; a second one
+while closing ends it at once (the default action). A bad configuration prints one line naming
+key, value and range and exits with status 2.
 """
 
 from __future__ import annotations
 
 import gc
+import signal
 import sys
 
 USAGE = """usage: sim [--ros-args ...]
@@ -31,6 +37,26 @@ SPIN_TIMEOUT = 0.25
 #: core at 100 % (measured); the node has no timers (its twin thread does the timing), so
 #: the SingleThreadedExecutor only answers services and parameters and is idle otherwise.
 USE_EVENTS_EXECUTOR = False
+
+
+class StopSignals:
+    """SIGINT and SIGTERM ask the node to stop (``requested``); a second one takes the default action.
+
+    Python runs the handler in the main thread between two bytecodes, so the spin loop sees
+    the request at its next turn (within ``SPIN_TIMEOUT``); nothing is done inside the handler.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.requested: int | None = None  # the signal that asked
+        for sig in self.SIGNALS:
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        self.requested = signum
+        for sig in self.SIGNALS:  # a second signal while closing: the user insists, end now
+            signal.signal(sig, signal.SIG_DFL)
 
 
 def _executor(context):
@@ -61,9 +87,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sim: error: unexpected arguments {' '.join(extra)} (ROS arguments go after --ros-args)", file=sys.stderr)
         return EXIT_USAGE
 
+    from rclpy.signals import SignalHandlerOptions
+
     from .twin_node import CatapultNode, StartupError
 
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
     node = None
     status = 0
     try:
@@ -77,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         gc.freeze()
         node.start()
         context = rclpy.get_default_context()
-        while context.ok():  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
+        while context.ok() and stop.requested is None:  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
