@@ -40,6 +40,7 @@ from . import files as log_files
 from . import msg_definitions
 from . import physics_channel
 from . import qos_yaml
+from .background_file import BackgroundFile
 from .mcap_writer import McapWriter
 from ..plugin_api.observers import ObserverContext, ParamSpec
 from ..plugin_api.events import DiagnosticEntry, TwinObserver
@@ -103,9 +104,12 @@ class _LaunchFile:
         # Locked before it appears as .part (created under another name, then renamed), so the
         # salvage of a starting node (log_salvage) can tell a live recording from a dead one.
         fresh = self.part.with_name(self.part.name + ".new")
-        self.stream = open(fresh, "xb")
-        fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
+        raw = open(fresh, "xb")
+        fcntl.flock(raw.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
         os.rename(fresh, self.part)
+        # The chunks are written by a thread of the file's own: a write() that waits for a busy
+        # disk must not hold up the twin thread, which calls write() (background_file.py).
+        self.stream = BackgroundFile(raw, name="launch_log_writer")
         self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
@@ -144,7 +148,7 @@ class _LaunchFile:
     def abandon(self) -> None:
         """Stop writing after an error; what is on disk stays in ``<name>.mcap.part``."""
         try:
-            self.stream.close()
+            self.stream.close(wait=False)  # the twin thread must not wait for a failing disk
         except OSError:
             pass
 
@@ -475,8 +479,7 @@ class LaunchLog(TwinObserver):
             lf.writer.add_metadata("catapult_twin", lf.closing_meta)
             lf.writer.add_metadata("rosbag2", {"serialized_metadata": _bag_metadata(lf)})
         lf.writer.finish()
-        lf.stream.flush()
-        os.fsync(lf.stream.fileno())
+        lf.stream.sync()  # every chunk handed to the file's writer thread is written, then fsync
         lf.stream.close()
         os.replace(lf.part, lf.final)
         _fsync_dir(lf.final.parent)

@@ -8,9 +8,11 @@ the lean stepping loop while the physics runs, the charge tick and its timeout, 
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import queue
+import sys
 import threading
 import time
 import traceback
@@ -22,7 +24,16 @@ from std_msgs.msg import Float64
 from .faults import LOCK_RELEASE_TIMEOUT
 from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING
 from .step_schedule import StepSchedule
-from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, MAX_BACKLOG, MAX_CATCH_UP, POLL_PERIOD, _next_time
+from .timing import (
+    CHARGE_TICK,
+    CLOCK_PERIOD,
+    DIAGNOSTICS_PERIOD,
+    MAX_BACKLOG,
+    MAX_CATCH_UP,
+    POLL_PERIOD,
+    STEPPING_SWITCH_INTERVAL,
+    _next_time,
+)
 
 RCLError = _rclpy.RCLError
 
@@ -171,11 +182,26 @@ class TwinLoopMixin:
 
     def _run_stepping(self) -> None:
         """While the physics runs: the stepping loop, with the CPU latency request held (cheap
-        wake-ups, ``cpu_latency.py`` says why) until it ends (settled, fault or stop)."""
+        wake-ups, ``cpu_latency.py`` says why) until it ends (settled, fault or stop).
+
+        Also for that time only (issue 14 item 22): no garbage collection, since a pass runs in
+        whichever thread allocates and holds the GIL throughout (main.py freezes what exists at
+        start, but a full pass over what the launches made still lands inside the loop); and
+        a GIL switch interval of ``STEPPING_SWITCH_INTERVAL``, so a twin thread waking while
+        another thread runs Python (a service call, the launch log's closing worker) gets the
+        GIL within that instead of CPython's 5 ms. Both are restored when the physics ends.
+        """
         self._cpu_latency.hold()
+        collecting = gc.isenabled()
+        switch = sys.getswitchinterval()
+        gc.disable()
+        sys.setswitchinterval(STEPPING_SWITCH_INTERVAL)
         try:
             self._run_stepping_loop()
         finally:
+            sys.setswitchinterval(switch)
+            if collecting:
+                gc.enable()
             self._cpu_latency.drop()
 
     def _run_stepping_loop(self) -> None:
