@@ -1,7 +1,7 @@
 """What the twin thread may not wait for while the physics runs (issue 14 item 22, "Real time with
 the plug-ins on"): the launch log's chunk writes go to a writer thread of the file's own
 (``log/background_file.py``), so a disk that blocks holds up only that writer; no garbage
-collection and a short GIL switch interval while the physics runs (``twin_loop._run_stepping``).
+collection while the physics runs (``twin_loop._run_stepping``).
 
 No timings here: a disk that never answers (a write gated on an Event) must not stop a launch
 driven through the launch log's hooks, and once it answers the file is complete and valid.
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import builtins
 import gc
-import sys
 import threading
 from pathlib import Path
 
@@ -121,23 +120,20 @@ class _FakeTwin(TwinLoopMixin):
         self.seen = None
 
     def _run_stepping_loop(self):
-        self.seen = (gc.isenabled(), sys.getswitchinterval())
+        self.seen = gc.isenabled()
         if self.fail:
             raise RuntimeError("a step failed")
 
 
 @pytest.mark.parametrize("fail", [False, True], ids=["settled", "raised"])
-def test_no_gc_and_a_short_gil_switch_interval_while_stepping(fail):
-    """A GC pass holds the GIL wherever it runs, and CPython lets a waking thread wait up to
-    5 ms for the GIL: neither while the physics runs; both as before once it ends."""
+def test_no_gc_while_stepping(fail):
+    """A GC pass holds the GIL wherever it runs: none while the physics runs; on again once it
+    ends, also when the loop raised."""
     assert gc.isenabled()
-    before = sys.getswitchinterval()
     twin = _FakeTwin(fail)
     try:
         twin._run_stepping()
     except RuntimeError:
         assert fail
-    collecting, interval = twin.seen
-    assert not collecting, "garbage collection stayed on while stepping"
-    assert interval <= 0.001 < before, f"switch interval {interval} s while stepping (CPython default {before} s)"
-    assert gc.isenabled() and sys.getswitchinterval() == before, "not restored after the launch"
+    assert twin.seen is False, "garbage collection stayed on while stepping"
+    assert gc.isenabled(), "garbage collection not on again after the launch"

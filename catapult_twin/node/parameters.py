@@ -1,5 +1,9 @@
 """Parameters of the node: declared at start, validated in the twin thread, then applied.
 
+At start the values given (``-p``, ``--params-file``) are checked before anything is declared:
+an unknown name or a bad value is a ``StartupError`` (one line, exit status 2), in the words
+of the offline CLI (``config.unknown_key``, the keys' own checks: ``check_value``).
+
 Also the ``fault.*`` parameters taken into use, and the physics of the next launch
 (``launch_params``: the parameters with the worn seal of ``fault.piston_gap``). The keys and
 their descriptors live in ``ros_params.py``, ``model.config`` and ``faults.py``.

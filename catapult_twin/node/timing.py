@@ -21,12 +21,6 @@ POLL_PERIOD = 0.01
 LISTENER_REFRESH = 0.1
 #: Wall period of /diagnostics, s (1 Hz).
 DIAGNOSTICS_PERIOD = 1.0
-#: GIL switch interval while the physics runs, s (CPython's default is 0.005): how long a
-#: thread that wants the GIL waits before the holder is asked to let go, so the twin thread's
-#: wait when it wakes while another thread runs Python. 0.5 ms is a quarter of the lateness
-#: goal (2 ms p99) and well above the twin thread's own work per wake-up (~0.3 ms), so the twin
-#: thread is rarely the one asked to let go.
-STEPPING_SWITCH_INTERVAL = 0.0005
 #: Catch-up per tick, wall s: more than this many steps due in one tick is an overrun.
 MAX_CATCH_UP = 0.02
 #: Backlog beyond which steps are given up (lost), wall s.

@@ -12,7 +12,6 @@ import gc
 import math
 import os
 import queue
-import sys
 import threading
 import time
 import traceback
@@ -31,7 +30,6 @@ from .timing import (
     MAX_BACKLOG,
     MAX_CATCH_UP,
     POLL_PERIOD,
-    STEPPING_SWITCH_INTERVAL,
     _next_time,
 )
 
@@ -184,22 +182,22 @@ class TwinLoopMixin:
         """While the physics runs: the stepping loop, with the CPU latency request held (cheap
         wake-ups, ``cpu_latency.py`` says why) until it ends (settled, fault or stop).
 
-        Also for that time only (issue 14 item 22): no garbage collection, since a pass runs in
-        whichever thread allocates and holds the GIL throughout (main.py freezes what exists at
-        start, but a full pass over what the launches made still lands inside the loop); and
-        a GIL switch interval of ``STEPPING_SWITCH_INTERVAL``, so a twin thread waking while
-        another thread runs Python (a service call, the launch log's closing worker) gets the
-        GIL within that instead of CPython's 5 ms. Both are restored when the physics ends.
+        Also for that time only (issue 14 item 22): no garbage collection. A pass runs in
+        whichever thread allocates and holds the GIL throughout; main.py freezes what exists at
+        start, but a full pass over what the launches made could still land inside the loop.
+        Re-enabled when the physics ends (a launch's cyclic garbage waits until then; what is
+        not cyclic is freed at once by reference counting as always).
+
+        Not changed: the GIL switch interval (CPython's 5 ms). A shorter one was tried and
+        dropped: the twin thread, asked to let go more often, then waits until the other
+        thread is scheduled, which on a loaded machine is the longer wait.
         """
         self._cpu_latency.hold()
         collecting = gc.isenabled()
-        switch = sys.getswitchinterval()
         gc.disable()
-        sys.setswitchinterval(STEPPING_SWITCH_INTERVAL)
         try:
             self._run_stepping_loop()
         finally:
-            sys.setswitchinterval(switch)
             if collecting:
                 gc.enable()
             self._cpu_latency.drop()
