@@ -19,6 +19,7 @@ from .. import __version__
 from . import files as log_files
 from . import physics_channel
 from .bag_metadata import bag_metadata
+from .background_file import BackgroundFile
 from .mcap_writer import McapWriter
 
 #: Largest chunk, bytes (uncompressed): bounds what a SIGKILL can lose (~0.25 s of a 1 kHz launch).
@@ -49,9 +50,12 @@ class LaunchFile:
         # Locked before it appears as .part (created under another name, then renamed), so the
         # salvage of a starting node (log_salvage) can tell a live recording from a dead one.
         fresh = self.part.with_name(self.part.name + ".new")
-        self.stream = open(fresh, "xb")
-        fcntl.flock(self.stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
+        raw = open(fresh, "xb")
+        fcntl.flock(raw.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # held while written; gone with the process
         os.rename(fresh, self.part)
+        # The chunks are written by a thread of the file's own: a write() that waits for a busy
+        # disk must not hold up the twin thread, which calls write() (background_file.py).
+        self.stream = BackgroundFile(raw, name="launch_log_writer")
         self.writer = McapWriter(self.stream, "ros2", f"catapult_twin {__version__}", CHUNK_BYTES, compression)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
@@ -99,8 +103,7 @@ class LaunchFile:
             self.writer.add_metadata("catapult_twin", self.closing_meta)
             self.writer.add_metadata("rosbag2", {"serialized_metadata": self.bag_metadata()})
         self.writer.finish()
-        self.stream.flush()
-        os.fsync(self.stream.fileno())
+        self.stream.sync()  # every chunk handed to the file's writer thread is written, then fsync
         self.stream.close()
         os.replace(self.part, self.final)
         fsync_dir(self.final.parent)
@@ -108,7 +111,7 @@ class LaunchFile:
     def abandon(self) -> None:
         """Stop writing after an error; what is on disk stays in ``<name>.mcap.part``."""
         try:
-            self.stream.close()
+            self.stream.close(wait=False)  # the twin thread must not wait for a failing disk
         except OSError:
             pass
 

@@ -8,6 +8,7 @@ the lean stepping loop while the physics runs, the charge tick and its timeout, 
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import queue
@@ -23,7 +24,15 @@ from .faults import LOCK_RELEASE_TIMEOUT
 from .sim_clock import ClockMonitor, guard_time_source
 from .state_machine import BRAKING, CHARGING, FAULT, LAUNCHING
 from .step_schedule import StepSchedule
-from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, MAX_BACKLOG, MAX_CATCH_UP, POLL_PERIOD, _next_time
+from .timing import (
+    CHARGE_TICK,
+    CLOCK_PERIOD,
+    DIAGNOSTICS_PERIOD,
+    MAX_BACKLOG,
+    MAX_CATCH_UP,
+    POLL_PERIOD,
+    _next_time,
+)
 
 RCLError = _rclpy.RCLError
 
@@ -211,11 +220,26 @@ class TwinLoopMixin:
 
     def _run_stepping(self) -> None:
         """While the physics runs: the stepping loop, with the CPU latency request held (cheap
-        wake-ups, ``cpu_latency.py`` says why) until it ends (settled, fault or stop)."""
+        wake-ups, ``cpu_latency.py`` says why) until it ends (settled, fault or stop).
+
+        Also for that time only (issue 14 item 22): no garbage collection. A pass runs in
+        whichever thread allocates and holds the GIL throughout; main.py freezes what exists at
+        start, but a full pass over what the launches made could still land inside the loop.
+        Re-enabled when the physics ends (a launch's cyclic garbage waits until then; what is
+        not cyclic is freed at once by reference counting as always).
+
+        Not changed: the GIL switch interval (CPython's 5 ms). A shorter one was tried and
+        dropped: the twin thread, asked to let go more often, then waits until the other
+        thread is scheduled, which on a loaded machine is the longer wait.
+        """
         self._cpu_latency.hold()
+        collecting = gc.isenabled()
+        gc.disable()
         try:
             self._run_stepping_loop()
         finally:
+            if collecting:
+                gc.enable()
             self._cpu_latency.drop()
 
     def _run_stepping_loop(self) -> None:
