@@ -11,7 +11,11 @@ difference is taken over those.
 
 To settling is far more steps than to separation: the trolley oscillates on the gas spring
 after separation with only Coulomb friction to damp it (~6.7 s for 50 kg, ~1.3 s for 250 kg,
-against ~0.45 s to separation), so that figure is reported separately.
+against ~0.45 s to separation), so that figure is reported separately. A run also ends on the
+rear stop (the trolley back on its start buffer, s < 0): the outcome counts are printed.
+
+This is a *narrow* set (every configuration near the paper's 17.5 m/s design): every figure is
+printed with its distribution (``DISTRIBUTION``) and n.
 """
 
 from __future__ import annotations
@@ -29,6 +33,9 @@ from catapult_twin.model import config, simulate
 from catapult_twin.model.batch import simulate_batch
 from catapult_twin.model.design import launch_speed
 
+#: The input distribution, printed beside every figure.
+DISTRIBUTION = "narrow: M U(50, 250) kg on the 17.5 m/s design line; half gap U(0, 0.5) mm, half elevation U(0, 20) deg"
+
 FIELDS = ("launch_speed", "braking_distance", "settle_time", "peak_piston_accel", "energy_balance_rel")
 
 
@@ -37,8 +44,8 @@ def configurations(n: int, seed: int):
     base = config.load(config.config_dir() / "paper_50kg.yaml")
     mass = rng.uniform(50.0, 250.0, n)
     gauge = 0.70e6 + (mass - 50.0) * (2.92e6 - 0.70e6) / 200.0
-    # A leaking gap on an inclined launcher drains the gas until the trolley rolls back past its
-    # start (the model has no rear end stop): half the configurations leak, the other half are inclined.
+    # A leaking gap on an inclined launcher drains the gas until the trolley rolls back onto its
+    # start buffer (the rear stop, which ends the run): half leak, the other half are inclined.
     leaking = rng.random(n) < 0.5
     gap = np.where(leaking, rng.uniform(0.0, 0.5e-3, n), 0.0)
     elevation = np.where(leaking, 0.0, rng.uniform(0.0, 20.0, n))
@@ -81,11 +88,13 @@ def main() -> None:
     diff = {f: float(np.nanmax(np.abs(getattr(full, f)[:k] - np.array([getattr(r, f) for r in loop])))) for f in FIELDS}
     sep_diff = float(np.max(np.abs(np.where(sep.separated[:k], sep.launch_speed[:k], 0.0) - np.array(loop_sep))))
 
-    print(f"bench_batch: {args.n} configurations (M 50-250 kg; gap 0-0.5 mm or elevation 0-20 deg), dt = 1 ms, RK4")
-    print(f"settled: {int(full.settled.sum())}/{args.n}, mean settle_time {np.nanmean(full.settle_time):.2f} s, "
-          f"mean separation_time {np.nanmean(full.separation_time):.3f} s")  # fmt: skip
+    print(f"bench_batch: n = {args.n} configurations, seed {args.seed}, dt = 1 ms, RK4")
+    print(f"distribution: {DISTRIBUTION}")
+    ends, counts = np.unique(full.outcome, return_counts=True)
+    print("outcomes: " + ", ".join(f"{e} {c}" for e, c in zip(ends, counts, strict=True))
+          + f"; mean settle_time {np.nanmean(full.settle_time):.2f} s, mean separation_time {np.nanmean(full.separation_time):.3f} s")  # fmt: skip
     print()
-    print(f"{'run':<34} {'configs':>8} {'wall s':>9} {'CPU s':>9} {'launches/s (CPU)':>17}")
+    print(f"{'run (narrow set)':<34} {'n':>8} {'wall s':>9} {'CPU s':>9} {'launches/s (CPU)':>17}")
     rows = [
         ("batch, to separation", args.n, sep_wall, sep_cpu),
         ("scalar loop, to separation", k, ls_wall, ls_cpu),

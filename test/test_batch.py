@@ -16,7 +16,7 @@ from catapult_twin.model import LaunchResult, config, simulate
 from catapult_twin.model.batch import BatchResult, design_batch, simulate_batch
 from catapult_twin.model.coefficients import coefficients
 from catapult_twin.model.design import design_pressure, launch_speed
-from catapult_twin.model.results import RESULT_FIELDS
+from catapult_twin.model.results import NUMERIC_FIELDS
 
 BASE = config.load(config.config_dir() / "paper_50kg.yaml")
 HEAVY = config.load(config.config_dir() / "paper_250kg.yaml")
@@ -73,7 +73,8 @@ def test_batch_matches_scalar_field_by_field(varied):
     for i, run in enumerate(runs):
         got = batch.result(i)
         assert isinstance(got, LaunchResult)
-        for name in RESULT_FIELDS:
+        assert got.outcome == run.result.outcome, f"config {i}: outcome"
+        for name in NUMERIC_FIELDS:
             want = getattr(run.result, name)
             np.testing.assert_allclose(
                 getattr(got, name), want, rtol=RTOL, atol=ATOL.get(name, 0.0), equal_nan=True, err_msg=f"config {i}: {name}"
@@ -164,7 +165,8 @@ def test_small_pool_refills_and_agrees(monkeypatch):
     got = simulate_batch(params)
     for i, p in enumerate(params):
         want = simulate(p, series=False).result
-        for name in RESULT_FIELDS:
+        assert got.outcome[i] == want.outcome, f"config {i}: outcome"
+        for name in NUMERIC_FIELDS:
             np.testing.assert_allclose(getattr(got, name)[i], getattr(want, name), rtol=RTOL, atol=ATOL.get(name, 0.0),
                                        equal_nan=True, err_msg=f"config {i}: {name}")  # fmt: skip
     sep = simulate_batch(params, until="separation")

@@ -251,8 +251,14 @@ def test_leaking_launcher_on_a_slope_ends_on_the_rear_buffer():
     stepper = LaunchStepper(p)
     res = stepper.run()
     assert stepper.rear_stop is not None and stepper.rear_stop.v < 0
-    assert stepper.settled and stepper.y[0] < 0.0
+    assert stepper.settled and stepper.y[0] < 0.0  # the run has ended ...
+    assert res.outcome == "rear_stop" and math.isnan(res.settle_time)  # ... at the buffer, not settled
     assert abs(res.energy_balance_rel) < 1e-6  # the impact energy is the trolley's final KE
     batch = simulate_batch([p]).result(0)
     for name, value in res.to_dict().items():
-        assert getattr(batch, name) == pytest.approx(value, rel=1e-9), name
+        if value is None:
+            assert math.isnan(getattr(batch, name)), name
+        elif isinstance(value, str):
+            assert getattr(batch, name) == value, name
+        else:
+            assert getattr(batch, name) == pytest.approx(value, rel=1e-9), name

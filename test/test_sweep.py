@@ -12,7 +12,7 @@ from catapult_twin.cli import main
 from catapult_twin.model import config, simulate
 from catapult_twin.model.config import ConfigError
 from catapult_twin.model.design import design_pressure
-from catapult_twin.model.results import RESULT_FIELDS
+from catapult_twin.model.results import NUMERIC_FIELDS
 from catapult_twin.studies.sweep import parse_axis
 
 PRESET_250 = str(config.config_dir() / "paper_250kg.yaml")
@@ -87,7 +87,8 @@ def test_one_key_csv_rows_match_scalar_runs(tmp_path, capsys):
     for row, mass in zip(rows, (150.0, 200.0, 250.0), strict=True):
         assert float(row["uav.mass"]) == mass
         want = simulate(config.build({"uav.mass": mass}, base), series=False)
-        for name in RESULT_FIELDS:
+        assert row["outcome"] == want.result.outcome
+        for name in NUMERIC_FIELDS:
             np.testing.assert_allclose(float(row[name]), getattr(want.result, name), rtol=1e-7, atol=1e-12, equal_nan=True, err_msg=name)
         assert row["settled"] == str(want.settled).lower()
     png = (out / "sweep.png").read_bytes()

@@ -19,7 +19,7 @@ def run(args: argparse.Namespace) -> int:
 
     design = design_pressure(load_params(args), args.target_speed)
     if args.json:
-        print(json.dumps({"charge_pressure_gauge": design.charge_pressure_gauge, "launch_speed": design.launch_speed}))
+        print(json.dumps({"charge_pressure_gauge": design.charge_pressure_gauge, "launch_speed": design.launch_speed}, allow_nan=False))
     else:
         print(f"charge_pressure_gauge  {design.charge_pressure_gauge:12.0f} Pa  ({design.charge_pressure_gauge / 1e6:.4f} MPa)")
         print(f"launch_speed           {design.launch_speed:12.4f} m/s")

@@ -20,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
     params = load_params(args)
     run_ = simulate(params, series=False)
     if args.json:
-        print(json.dumps(run_.result.to_dict(), indent=2))
+        print(json.dumps(run_.result.to_dict(), indent=2, allow_nan=False))  # strict JSON: null where undefined
     else:
         print(result_table(run_.result, run_))
     return 0

@@ -13,14 +13,15 @@ from .backend import ARRAY
 from .constants import GRAVITY
 from .geometry import cable
 from .params import CatapultParams
-from .results import RESULT_FIELDS, LaunchResult
+from .results import OUTCOMES, RESULT_FIELDS, LaunchResult
 
 
 @dataclass(frozen=True)
 class BatchResult:
     """LaunchResults of a batch: one array per LaunchResult field (spec §12), SI, index = config.
 
-    NaN where the scalar LaunchResult has NaN (never separated, never settled).
+    NaN where the scalar LaunchResult has NaN (never separated, never settled); ``outcome`` is
+    an array of strings (``results.OUTCOMES``), ``slack_cable_intervals`` of integers.
     """
 
     launch_speed: np.ndarray  #: m/s
@@ -39,16 +40,26 @@ class BatchResult:
     energy_balance_rel: np.ndarray  #: -
     propeller_diameter: np.ndarray  #: m
     engine_power: np.ndarray  #: W
+    lift_off_speed: np.ndarray  #: m/s (inf: Cy = 0)
+    speed_margin: np.ndarray  #: -
+    slack_cable_time: np.ndarray  #: s
+    slack_cable_intervals: np.ndarray  #: - (int)
+    outcome: np.ndarray  #: str, one of results.OUTCOMES
     settled: np.ndarray  #: bool: the trolley settled (spec §8) before solver.t_max
     separated: np.ndarray  #: bool: the UAV left the trolley
-    end_stop_time: np.ndarray  #: s, first time the piston left its stroke (NaN: never)
+    end_stop_time: np.ndarray  #: s, first time the piston passed the front of its stroke (NaN: never)
+    rear_stop_time: np.ndarray  #: s, when the trolley came back onto its start buffer (NaN: never)
 
     def __len__(self) -> int:
         return len(self.launch_speed)
 
     def result(self, i: int) -> LaunchResult:
         """The LaunchResult of configuration ``i``."""
-        return LaunchResult(**{name: float(getattr(self, name)[i]) for name in RESULT_FIELDS})
+        values = {name: getattr(self, name)[i] for name in RESULT_FIELDS}
+        return LaunchResult(**{
+            name: str(x) if name == "outcome" else int(x) if name == "slack_cable_intervals" else float(x)
+            for name, x in values.items()
+        })  # fmt: skip
 
     def results(self) -> list[LaunchResult]:
         """Every configuration's LaunchResult, in order."""
@@ -67,11 +78,12 @@ class Outputs:
         self.values = {
             name: nan.copy()
             for name in (
-                "sep_t", "sep_s", "sep_v", "sep_p", "end_stop", "settle_start",
+                "sep_t", "sep_s", "sep_v", "sep_p", "end_stop", "rear_stop", "settle_start", "slack_time", "slack_intervals",
                 "launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after",
             )
         }  # fmt: skip
         self.y = [nan.copy() for _ in range(10)]
+        self.values["slack_intervals"] = np.zeros(n, dtype=np.int64)
         self.settled = np.zeros(n, dtype=bool)
 
     def collect(self, run, idx: np.ndarray) -> None:
@@ -113,13 +125,20 @@ def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool =
     with np.errstate(invalid="ignore", divide="ignore"):
         balance = np.where(w_gas != 0.0, residual / np.where(w_gas != 0.0, w_gas, 1.0), np.nan)
     nan = np.nan
+    lift_off = np.array([p.lift_off_speed for p in params])
+    launch = np.where(sep, v["sep_v"], nan)
+    # outcome: results.outcome elementwise, the last rule first so the first that holds wins
+    ends = np.where(o.settled, OUTCOMES[0], OUTCOMES[3]).astype(object)
+    ends[~np.isnan(v["rear_stop"])] = OUTCOMES[1]
+    ends[~np.isnan(v["end_stop"])] = OUTCOMES[2]
+    ends[~(launch > 0.0)] = OUTCOMES[4]
     return BatchResult(
-        launch_speed=np.where(sep, v["sep_v"], nan),
+        launch_speed=launch,
         separation_time=np.where(sep, v["sep_t"], nan),
         separation_travel=np.where(sep, v["sep_s"], nan),
         braking_distance=np.where(sep & (not to_separation), np.maximum(v["max_s_after"], v["sep_s"]) - v["sep_s"], nan),
         settle_time=np.where(sep & o.settled, v["settle_start"] - v["sep_t"], nan),
-        peak_launch_accel_g=v["launch_accel"] / GRAVITY,
+        peak_launch_accel_g=np.where(v["launch_accel"] > -np.inf, v["launch_accel"] / GRAVITY, nan),
         peak_trolley_decel=np.where(sep & (not to_separation), v["trolley_decel"], nan),
         peak_piston_accel=v["piston_accel"],
         peak_cable_tension=v["tension"],
@@ -130,9 +149,15 @@ def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool =
         energy_balance_rel=balance,
         propeller_diameter=np.array([p.propeller_diameter for p in params]),
         engine_power=np.array([p.engine_power for p in params]),
+        lift_off_speed=lift_off,
+        speed_margin=launch / lift_off,
+        slack_cable_time=v["slack_time"],
+        slack_cable_intervals=v["slack_intervals"],
+        outcome=ends.astype(str),
         settled=o.settled.copy(),
         separated=sep,
         end_stop_time=v["end_stop"],
+        rear_stop_time=v["rear_stop"],
     )
 
 

@@ -34,7 +34,7 @@ COMPACT_FRACTION = 0.05
 _COEFF_FIELDS = tuple(f.name for f in fields(Coefficients))
 
 #: The Derived fields a step's bookkeeping reads (end stop, settling, extrema).
-_SAMPLE = ("s", "v", "a", "x_p", "a_p", "tension", "T")
+_SAMPLE = ("s", "v", "a", "x_p", "a_p", "tension", "T", "p")
 
 
 def _take(c: Coefficients, idx) -> Coefficients:
@@ -87,7 +87,7 @@ class ActiveSet:
     # Per-configuration local arrays, compacted together with the state.
     _LOCAL = (
         "ids", "dt", "steps", "k", "n", "t", "att", "live", "window", "settled_now",
-        "sep_t", "sep_s", "sep_v", "sep_p", "end_stop",
+        "sep_t", "sep_s", "sep_v", "sep_p", "end_stop", "rear_stop", "slack_time", "slack_intervals", "slack",
         "launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after",
     )  # fmt: skip
 
@@ -109,8 +109,11 @@ class ActiveSet:
         self.att = np.ones(n_cfg)
         self.live = np.ones(n_cfg, dtype=bool)
         self.window = np.full(n_cfg, np.nan)
-        for name in ("sep_t", "sep_s", "sep_v", "sep_p", "end_stop"):
+        for name in ("sep_t", "sep_s", "sep_v", "sep_p", "end_stop", "rear_stop"):
             setattr(self, name, np.full(n_cfg, np.nan))
+        self.slack_time = np.zeros(n_cfg)
+        self.slack_intervals = np.zeros(n_cfg, dtype=np.int64)
+        self.slack = np.zeros(n_cfg, dtype=bool)
         self.launch_accel = np.full(n_cfg, -np.inf)
         self.trolley_decel = np.full(n_cfg, -np.inf)
         self.piston_accel = np.zeros(n_cfg)
@@ -284,8 +287,12 @@ class ActiveSet:
     def _after_step(self, d) -> np.ndarray:
         t = self.t
         d = SimpleNamespace(**d)
-        out = np.isnan(self.end_stop) & ~((d.x_p >= 0.0) & (d.x_p <= self.c.stroke))
+        out = np.isnan(self.end_stop) & (d.x_p > self.c.stroke)  # the front stop (x_p < 0 is the rear stop)
         self.end_stop = np.where(out, t, self.end_stop)
+        slack = d.p < self.c.p0
+        self.slack_time = np.where(slack, self.slack_time + self.dt, self.slack_time)
+        self.slack_intervals = self.slack_intervals + (slack & ~self.slack)
+        self.slack = slack
         free = self.att == 0.0
         quiet = (np.abs(d.v) < SETTLE_SPEED) & (np.abs(d.a) < SETTLE_ACCEL)
         self.window = np.where(free & quiet & np.isnan(self.window), t, self.window)
@@ -293,10 +300,9 @@ class ActiveSet:
         settled = free & quiet & (t - self.window >= SETTLE_WINDOW - 1e-12)
         # Back on the start buffer (s < 0): the run ends there, as in the scalar stepper.
         rear = (d.s < 0.0) & ~settled
-        self.window = np.where(rear, t, self.window)
-        settled |= rear
+        self.rear_stop = np.where(rear, t, self.rear_stop)
         self._peaks(d)  # the settling sample counts (the scalar adds it before stopping)
-        done = settled | (self.k >= self.steps)
+        done = settled | rear | (self.k >= self.steps)
         if self.until_separation:
             done |= free
         done &= self.live

@@ -38,7 +38,7 @@ class Derived(NamedTuple):
     T: float  #: gas temperature, K
     air_mass: float  #: air in the system, kg
     mdot: float  #: leak rate out, kg/s
-    f_p: float  #: gas force on the piston (p - p0) f_p, N
+    f_p: float  #: cable force from the gas max(p - p0, 0) f_p, N (0: slack cable)
     tension: float  #: cable tension F_p - m_pist a_p, N
     lift: float  #: UAV lift, N
     drag: float  #: UAV drag, N
@@ -65,13 +65,17 @@ def evaluate(y, c: Coefficients, attached, xp=SCALAR, full: bool = False, cable_
     x_p = c.length0 - cab.length
     v_p = v * sin_b * cable_intact
 
-    f_p = (p - c.p0) * c.piston_area * cable_intact
+    # The cable pulls, never pushes: below ambient (late in a leaking run) the gas would pull
+    # the piston back and the cable push the trolley; it goes slack instead, tension 0, while
+    # the piston still follows the cable's geometry (spec §6, first approximation).
+    f_p = xp.maximum(p - c.p0, 0.0) * c.piston_area * cable_intact
     uav = attached * c.uav_mass
     m_sum = c.trolley_mass + uav
     vv = v * v
     lift = attached * c.lift_factor * vv
     load = xp.maximum(uav * c.g_cos - lift, 0.0)  # C of eq. 10 (erratum: cos phi), 0 once lifting
     normal = f_p * cos_b + c.trolley_mass * c.g_cos + load
+    # Bearing load k_fp |F_p| (spec §6, corrected): F_p >= 0 here, the magnitude kept for clarity.
     friction = (c.roller_friction * xp.abs(normal) + c.bearing_friction * xp.abs(f_p)) * xp.tanh(v / FRICTION_SIGN_VELOCITY)
     drag = attached * c.drag_factor * v * xp.abs(v)
     thrust = attached * c.static_thrust * xp.maximum(1.0 - v * c.inv_zero_thrust_speed, 0.0)

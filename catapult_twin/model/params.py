@@ -222,6 +222,15 @@ class CatapultParams:
         return ZERO_THRUST_ADVANCE_RATIO * self.propeller_rev_per_s * self.propeller_diameter
 
     @property
+    def lift_off_speed(self) -> float:
+        """Speed at which the lift equals the weight's normal component, m/s (spec §12):
+        sqrt(2 M g cos phi / (rho S Cy)); inf when Cy = 0 (the UAV never lifts)."""
+        lift = self.environment.air_density * self.wing_area * self.uav.lift_coefficient
+        if lift <= 0.0:
+            return math.inf
+        return math.sqrt(2.0 * self.uav.mass * GRAVITY * math.cos(self.elevation) / lift)
+
+    @property
     def engine_power(self) -> float:
         """N = T0 (C_n / C_T0) f D, W (paper eq. 19, spec §6)."""
         return self.static_thrust * (POWER_COEFFICIENT / THRUST_COEFFICIENT_STATIC) * self.propeller_rev_per_s * self.propeller_diameter

@@ -8,7 +8,7 @@ import numpy as np
 
 from .dynamics import Derived
 from .params import CatapultParams
-from .results import EndStop, LaunchResult, Separation
+from .results import EndStop, LaunchResult, RearStop, Separation
 from .stepper import ATTACHED, LaunchStepper, Sample
 
 #: Columns of the time series: t, attached (0/1), every Derived field, leaked, gas_work.
@@ -23,8 +23,9 @@ class Run:
     result: LaunchResult
     separation: Separation | None
     end_stop: EndStop | None
-    settled: bool
+    settled: bool  #: the trolley settled (spec §8) before solver.t_max (not at the rear stop)
     series: dict[str, np.ndarray]
+    rear_stop: RearStop | None = None
 
 
 def _row(sample: Sample) -> tuple:
@@ -44,7 +45,7 @@ def simulate(params: CatapultParams, dt: float | None = None, series: bool = Tru
         columns = {name: table[:, i] for i, name in enumerate(SERIES_FIELDS)}
     else:
         columns = {}
-    return Run(params, result, stepper.separation, stepper.end_stop, stepper.settled, columns)
+    return Run(params, result, stepper.separation, stepper.end_stop, stepper.settle_start is not None, columns, stepper.rear_stop)
 
 
 def reference(params: CatapultParams, refinement: int = 16) -> Run:

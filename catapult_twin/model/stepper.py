@@ -17,7 +17,7 @@ from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 from .dynamics import N_DYNAMIC, Derived, evaluate
 from .integrators import METHODS
 from .params import CatapultParams
-from .results import CableBreak, EndStop, LaunchResult, PhysicsFaults, RearStop, Separation
+from .results import CableBreak, EndStop, LaunchResult, PhysicsFaults, RearStop, Separation, outcome, speed_margin
 
 #: Phases of the physics (the node's state machine wraps them).
 ATTACHED, FREE, SETTLED = "attached", "free", "settled"
@@ -94,7 +94,10 @@ class LaunchStepper:
         self.rear_stop: RearStop | None = None
         self.settle_start: float | None = None
         self._window: float | None = None
-        self._final: tuple | None = None  # state when settled
+        self._final: tuple | None = None  # state when the run ended (settled or rear stop)
+        self.slack_time = 0.0  # s with the cable slack (gas below ambient), at the step's resolution
+        self.slack_intervals = 0
+        self._slack = False
         self._rates, d = evaluate(self.y, self.c, 1.0, full=True)
         self._peaks = _Peaks()
         if d.separation_margin <= 0.0 and not self.faults.uav_hang_up:
@@ -102,7 +105,7 @@ class LaunchStepper:
             self._separate(0.0, self.y)
             self._rates, d = evaluate(self.y, self.c, 0.0, full=True)
         self.sample = Sample(0.0, self.phase, d, 0.0, 0.0)
-        self._peaks.add(self.sample)
+        self._peaks.add(self.sample, self.phase == ATTACHED)
 
     # --- stepping ---------------------------------------------------------------------
     def _f(self, attached: float):
@@ -172,12 +175,22 @@ class LaunchStepper:
     def _after_step(self, d: Derived) -> None:
         t, y = self.t, self.y
         was_settled = self.phase == SETTLED
-        if self.end_stop is None and not (0.0 <= d.x_p <= self.c.stroke):
+        aboard = self.phase == ATTACHED  # the UAV's phase over this sample, before the run may end on it
+        # The front end stop only: x_p < 0 (the piston's rear end) happens exactly when s < 0,
+        # the trolley on its start buffer, which is the rear stop below.
+        if self.end_stop is None and d.x_p > self.c.stroke:
             self.end_stop = EndStop(t=t, x_p=d.x_p, v_p=d.v_p)
+        if not was_settled:
+            slack = d.p < self.c.p0
+            if slack:
+                self.slack_time += self.dt
+                self.slack_intervals += not self._slack
+            self._slack = slack
         if not was_settled and y[0] < 0.0:
-            # Back on the start buffer: the guides end here, so does the run (spec §8 has no rear stop).
+            # Back on the start buffer: the guides end here, so does the run (the rear stop,
+            # spec §12 outcome rear_stop); the trolley is at rest there but has not settled.
             self.rear_stop = RearStop(t=t, v=d.v)
-            self.settle_start, self.phase, self._final = t, SETTLED, y
+            self.phase, self._final = SETTLED, y
         elif self._watch_settling:
             if abs(d.v) < SETTLE_SPEED and abs(d.a) < SETTLE_ACCEL:
                 if self._window is None:
@@ -190,17 +203,28 @@ class LaunchStepper:
                 self._window = None
         self.sample = Sample(t, self.phase, d, y[4], y[5])
         if not was_settled:  # the report covers release to settling
-            self._peaks.add(self.sample)
+            self._peaks.add(self.sample, aboard)
 
     # --- results ----------------------------------------------------------------------
     @property
     def settled(self) -> bool:
-        """True once the trolley has settled (spec §8)."""
+        """True once the run has ended at rest: the trolley settled (spec §8) or came back onto
+        its start buffer (``rear_stop``; ``result().outcome`` tells the two apart). Stepping on
+        after that changes no result."""
         return self.phase == SETTLED
+
+    @property
+    def outcome(self) -> str:
+        """How the run has ended so far (``results.OUTCOMES``; not_settled while it goes on)."""
+        launch = self.separation.v if self.separation is not None else math.nan
+        return outcome(launch, self.end_stop is not None, self.rear_stop is not None, self.settle_start is not None)
 
     def result(self) -> LaunchResult:
         """The LaunchResult so far (final once settled; NaN where not yet known)."""
-        return launch_result(self.params, self.separation, self.settle_start, self._peaks, self._final or self.y)
+        return launch_result(
+            self.params, self.separation, self.settle_start, self._peaks, self._final or self.y,
+            self.slack_time, self.slack_intervals, self.outcome,
+        )  # fmt: skip
 
     def run(self, t_max: float | None = None, record=None) -> LaunchResult:
         """Step until settled or ``t_max`` (default ``solver.t_max``); ``record(sample)`` per step."""
@@ -226,9 +250,10 @@ class _Peaks:
         self.min_temperature = math.inf
         self.max_s_after = -math.inf
 
-    def add(self, sample: Sample) -> None:
+    def add(self, sample: Sample, attached: bool) -> None:
+        """Count ``sample``; ``attached``: the UAV rode the trolley at it (the launch peaks)."""
         d = sample.d
-        if sample.phase == ATTACHED:
+        if attached:
             self.launch_accel = max(self.launch_accel, d.a)
         else:
             self.trolley_decel = max(self.trolley_decel, -d.a)
@@ -238,8 +263,12 @@ class _Peaks:
         self.min_temperature = min(self.min_temperature, d.T)
 
 
-def launch_result(p: CatapultParams, sep: Separation | None, settle_start, peaks: _Peaks, y: tuple) -> LaunchResult:
-    """Assemble the LaunchResult from the separation event, the extrema and the final state."""
+def launch_result(
+    p: CatapultParams, sep: Separation | None, settle_start, peaks: _Peaks, y: tuple,
+    slack_time: float = 0.0, slack_intervals: int = 0, end: str | None = None,
+) -> LaunchResult:
+    """Assemble the LaunchResult from the separation event, the extrema, the final state, the
+    slack-cable account and the outcome (default: from ``sep`` and ``settle_start`` alone)."""
     nan = math.nan
     m, mp, uav = p.trolley.mass, p.cylinder.piston_mass, p.uav.mass
     leaked, w_gas, w_thrust, w_fric, w_drag, w_grav = y[4:10]
@@ -260,7 +289,8 @@ def launch_result(p: CatapultParams, sep: Separation | None, settle_start, peaks
         separation_travel=sep.s if sep else nan,
         braking_distance=max(peaks.max_s_after, sep.s) - sep.s if sep else nan,
         settle_time=settle_start - sep.t if sep is not None and settle_start is not None else nan,
-        peak_launch_accel_g=peaks.launch_accel / GRAVITY,
+        # undefined (NaN) when no sample had the UAV aboard: it left at release
+        peak_launch_accel_g=peaks.launch_accel / GRAVITY if peaks.launch_accel > -math.inf else nan,
         peak_trolley_decel=peaks.trolley_decel if sep else nan,
         peak_piston_accel=peaks.piston_accel,
         peak_cable_tension=peaks.tension,
@@ -271,4 +301,9 @@ def launch_result(p: CatapultParams, sep: Separation | None, settle_start, peaks
         energy_balance_rel=residual / w_gas if w_gas != 0.0 else nan,
         propeller_diameter=p.propeller_diameter,
         engine_power=p.engine_power,
+        lift_off_speed=p.lift_off_speed,
+        speed_margin=speed_margin(sep.v if sep else nan, p.lift_off_speed),
+        slack_cable_time=slack_time,
+        slack_cable_intervals=slack_intervals,
+        outcome=end if end is not None else outcome(sep.v if sep else nan, False, False, settle_start is not None),
     )

@@ -191,7 +191,10 @@ def summary(launch: Launch, png_name: str | None = None) -> str:
     lines += ["", "| LaunchResult | value | unit |", "|---|---:|---|"]
     for name in RESULT_FIELDS:
         unit = UNITS.get(name, "")
-        lines.append(f"| {name} | {_num(launch.value(f'result.{name}'), unit)} | {unit} |")
+        if name == "outcome":  # text, not a number (absent from files written before it existed)
+            lines.append(f"| {name} | {m.get('result.outcome', '—')} | |")
+        else:
+            lines.append(f"| {name} | {_num(launch.value(f'result.{name}'), unit)} | {unit} |")
     if png_name:
         lines += ["", f"![launch]({png_name})"]
     return "\n".join(lines) + "\n"

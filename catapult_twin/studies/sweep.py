@@ -181,11 +181,16 @@ def run_sweep(
 
 
 def _expand(res: BatchResult, idx: np.ndarray, n: int) -> BatchResult:
-    """A BatchResult over ``n`` points from one over the points ``idx`` (NaN / False elsewhere)."""
+    """A BatchResult over ``n`` points from one over the points ``idx`` (NaN / False / "" elsewhere)."""
     values = {}
     for name in res.__dataclass_fields__:
         col = getattr(res, name)
-        full = np.zeros(n, dtype=bool) if col.dtype == bool else np.full(n, np.nan)
+        if col.dtype == bool:
+            full = np.zeros(n, dtype=bool)
+        elif col.dtype.kind == "U":  # outcome: empty where not run
+            full = np.full(n, "", dtype=col.dtype)
+        else:
+            full = np.full(n, np.nan)
         full[idx] = col
         values[name] = full
     return BatchResult(**values)
@@ -212,7 +217,8 @@ def column_units(sweep: Sweep) -> dict[str, str]:
 
 
 def write_csv(sweep: Sweep, path: str | Path) -> Path:
-    """CSV with a header row of column names (units in msg_docs / UNITS); NaN written as ``nan``."""
+    """CSV with a header row of column names (units in msg_docs / UNITS); NaN written as ``nan``,
+    ``outcome`` as its name (empty for a point out of reach with ``--target-speed``)."""
     path = Path(path)
     cols = columns(sweep)
     with path.open("w", newline="") as fh:
@@ -222,7 +228,12 @@ def write_csv(sweep: Sweep, path: str | Path) -> Path:
             row = []
             for v in cols.values():
                 x = v[i]
-                row.append(str(bool(x)).lower() if v.dtype == bool else repr(float(x)))
+                if v.dtype == bool:
+                    row.append(str(bool(x)).lower())
+                elif v.dtype.kind == "U":
+                    row.append(str(x))
+                else:
+                    row.append(repr(float(x)))
             w.writerow(row)
     return path
 

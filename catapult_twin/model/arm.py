@@ -1,0 +1,66 @@
+"""The arm check: will the predicted launch fly, and can the airframe take it?
+
+The node calls ``arm_check`` on its arm-time prediction (a run to separation); the limits
+are the node's ``uav.max_accel_g``, ``uav.min_speed_margin`` and ``uav.min_launch_speed``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .params import CatapultParams
+from .results import LaunchResult
+
+#: Default least launch speed over lift-off speed, - (spec §12: a catapult launch is usually
+#: wanted at >= 1.1, i.e. 10 % above the speed at which the lift carries the weight).
+DEFAULT_MIN_SPEED_MARGIN = 1.1
+
+#: Default ceiling on the predicted peak launch acceleration, g (a common limit for
+#: catapult-launched fixed-wing UAVs' airframe and avionics; the paper's case peaks at 5.4 g).
+DEFAULT_MAX_ACCEL_G = 10.0
+
+#: Default absolute floor on the predicted launch speed, m/s: 0 = off, the margin decides.
+DEFAULT_MIN_LAUNCH_SPEED = 0.0
+
+
+@dataclass(frozen=True)
+class ArmLimits:
+    """What a predicted launch must meet to be armed."""
+
+    max_accel_g: float = DEFAULT_MAX_ACCEL_G  #: largest peak launch acceleration, g
+    min_speed_margin: float = DEFAULT_MIN_SPEED_MARGIN  #: least launch_speed / lift_off_speed, -
+    min_launch_speed: float = DEFAULT_MIN_LAUNCH_SPEED  #: least launch speed, m/s (0: off)
+
+
+def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = ArmLimits()) -> str | None:
+    """The reason to refuse arming with the predicted ``result`` of ``params`` (None: fine).
+
+    ``result`` may come from a run stopped at separation. Checked in order: a launch at all
+    (separation with a speed > 0), the peak acceleration, the speed margin, the absolute
+    launch speed floor. Each reason names the value and the limit's key.
+    """
+    t_max = params.solver.t_max
+    if math.isnan(result.launch_speed):
+        return f"predicted no separation within solver.t_max = {t_max:g} s"
+    if not result.launch_speed > 0.0:
+        return "predicted no launch: the UAV leaves the trolley at release (the gas cannot push it ahead)"
+    if result.peak_launch_accel_g > limits.max_accel_g:
+        return (
+            f"predicted peak launch acceleration {result.peak_launch_accel_g:.2f} g exceeds "
+            f"uav.max_accel_g = {limits.max_accel_g:g} g"
+        )
+    if result.speed_margin < limits.min_speed_margin:
+        return (
+            f"predicted speed margin {result.speed_margin:.3f} (launch speed {result.launch_speed:.2f} m/s over "
+            f"lift-off speed {result.lift_off_speed:.2f} m/s) is below uav.min_speed_margin = {limits.min_speed_margin:g}"
+        )
+    if result.launch_speed < limits.min_launch_speed:
+        return (
+            f"predicted launch speed {result.launch_speed:.2f} m/s is below "
+            f"uav.min_launch_speed = {limits.min_launch_speed:g} m/s"
+        )
+    return None
+
+
+__all__ = ["DEFAULT_MAX_ACCEL_G", "DEFAULT_MIN_LAUNCH_SPEED", "DEFAULT_MIN_SPEED_MARGIN", "ArmLimits", "arm_check"]
