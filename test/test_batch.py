@@ -149,25 +149,23 @@ def test_design_batch_out_of_reach_is_nan():
         design_batch([BASE], 0.0)
 
 
-def test_small_pool_refills_and_agrees(monkeypatch):
-    """With an active set smaller than the batch, configurations queue and are admitted as others
-    finish (different start times inside one array), and a step runs in blocks: results still
-    match the scalar runs."""
-    from catapult_twin.model import batch_run, batch_set
+def test_workers_equal_serial_exactly(monkeypatch):
+    """Chunks run by worker processes give the serial results bit for bit (each configuration
+    is computed by the same code alone), in the input order, with progress counting every one."""
+    from catapult_twin.model import offline
 
-    monkeypatch.setattr(batch_run, "POOL", 5)
-    monkeypatch.setattr(batch_set, "BLOCK", 2)
+    monkeypatch.setattr(offline, "CHUNK", 3)  # many small chunks, finishing out of order
+    monkeypatch.setattr(offline, "MIN_PER_WORKER", 2)
     params = [
         _cfg(HEAVY, solver__t_max=t, receiver__charge_pressure_gauge=g)
         for t, g in ((0.3, 2.9e6), (0.8, 2.0e6), (0.5, 2.9e6), (1.2, 1.5e6), (0.7, 2.5e6), (0.9, 2.9e6), (0.6, 1.0e6), (0.8, 2.2e6))
     ]
     params.append(_cfg(HEAVY, receiver__charge_pressure_gauge=1.0e3, solver__t_max=0.5))  # leaves at release
-    got = simulate_batch(params)
-    for i, p in enumerate(params):
-        want = simulate(p, series=False).result
-        assert got.outcome[i] == want.outcome, f"config {i}: outcome"
-        for name in NUMERIC_FIELDS:
-            np.testing.assert_allclose(getattr(got, name)[i], getattr(want, name), rtol=RTOL, atol=ATOL.get(name, 0.0),
-                                       equal_nan=True, err_msg=f"config {i}: {name}")  # fmt: skip
-    sep = simulate_batch(params, until="separation")
-    np.testing.assert_allclose(np.where(sep.separated, sep.launch_speed, 0.0), [launch_speed(p) for p in params], rtol=1e-9)
+    for until in ("settled", "separation"):
+        serial = simulate_batch(params, until=until, workers=1)
+        done = []
+        parallel = simulate_batch(params, until=until, workers=2, progress=done.append)
+        assert sum(done) == len(params)
+        for name in serial.__dataclass_fields__:
+            a, b = getattr(serial, name), getattr(parallel, name)
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (until, name)

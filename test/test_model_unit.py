@@ -12,9 +12,8 @@ from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
 from catapult_twin.model import CatapultParams
-from catapult_twin.model.backend import ARRAY
 from catapult_twin.model.gas import leak_rate, minor_loss
-from catapult_twin.model.geometry import cable, cable_exact, cable_paper, piston_travel
+from catapult_twin.model.geometry import cable, cable_exact, cable_paper, piston_travel, vectorised
 
 R_PULLEY, H = 0.075, 0.3
 
@@ -77,7 +76,7 @@ def test_paper_geometry_error_is_small_far_from_the_pulley():
 
 def test_geometry_vectorises():
     xs = np.array([4.5, 0.2, -0.3])
-    arr = cable_exact(xs, R_PULLEY, H, ARRAY)
+    arr = vectorised().cable_exact(xs, R_PULLEY, H)
     for i, x in enumerate(xs):
         assert arr.beta[i] == pytest.approx(cable_exact(float(x), R_PULLEY, H).beta, abs=1e-14)
 

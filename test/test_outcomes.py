@@ -164,7 +164,8 @@ def test_slack_cable_is_reported_how_often_and_how_long():
 def test_batch_outcomes_and_new_fields_match_the_single_runs(runs):
     batch = simulate_batch(list(CASES.values()))
     for i, name in enumerate(CASES):
-        want = runs[name].result
+        want = simulate(CASES[name], series=False).result  # the same (adaptive) path, one at a time
+        assert want.outcome == runs[name].result.outcome, name  # and the fixed-step run ends the same way
         got = batch.result(i)
         assert got.outcome == want.outcome, name
         assert got.slack_cable_intervals == want.slack_cable_intervals, name

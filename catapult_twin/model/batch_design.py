@@ -23,9 +23,9 @@ class DesignBatch:
     params: tuple[CatapultParams, ...]  #: the inputs with the pressure applied (unchanged when unreachable)
 
 
-def _speeds(params_list: Sequence[CatapultParams], gauges: np.ndarray) -> np.ndarray:
+def _speeds(params_list: Sequence[CatapultParams], gauges: np.ndarray, workers: int | None = None) -> np.ndarray:
     """Launch speed at each gauge pressure, m/s (0 if the UAV never leaves, as design.launch_speed)."""
-    res = simulate_batch([with_pressure(p, g) for p, g in zip(params_list, gauges, strict=True)], until="separation")
+    res = simulate_batch([with_pressure(p, g) for p, g in zip(params_list, gauges, strict=True)], until="separation", workers=workers)
     return np.where(res.separated, res.launch_speed, 0.0)
 
 
@@ -35,6 +35,7 @@ def design_batch(
     xtol: float = 1.0,
     max_iter: int = 100,
     progress: Callable[[int], None] | None = None,
+    workers: int | None = None,
 ) -> DesignBatch:
     """Charge pressure (Pa gauge, to ``xtol`` Pa) giving ``target_speed`` (m/s, scalar or per config).
 
@@ -42,6 +43,7 @@ def design_batch(
     each iteration one batch run to separation of the configurations not yet converged.
     The scalar counterpart is ``design.design_pressure`` (which raises where this gives NaN).
     ``progress(k)`` is called with the number of configurations settled (solved or out of reach) per iteration.
+    ``workers``: processes per batch run (``simulate_batch``).
     """
     params_list = list(params_list)
     n = len(params_list)
@@ -50,9 +52,9 @@ def design_batch(
         raise ValueError(f"target speed {target[~(target > 0.0)][0]!r} m/s: must be > 0")
     lo = np.full(n, LOWEST_PRESSURE)
     hi = np.array([p.receiver.max_pressure_gauge for p in params_list])
-    f_hi = _speeds(params_list, hi) - target
+    f_hi = _speeds(params_list, hi, workers) - target
     reachable = f_hi >= 0.0
-    f_lo = _speeds(params_list, lo) - target
+    f_lo = _speeds(params_list, lo, workers) - target
     root = np.where(reachable, hi, np.nan)
     exact = reachable & (f_lo >= 0.0)  # already fast enough at the lowest pressure
     root[exact] = lo[exact]
@@ -66,7 +68,7 @@ def design_batch(
         a, b, fa, fb = lo[todo], hi[todo], f_lo[todo], f_hi[todo]
         x = (a * fb - b * fa) / (fb - fa)
         x = np.where((a < x) & (x < b), x, 0.5 * (a + b))
-        fx = _speeds([params_list[i] for i in todo], x) - target[todo]
+        fx = _speeds([params_list[i] for i in todo], x, workers) - target[todo]
         below = fx < 0.0  # root above x
         s = side[todo]
         lo[todo] = np.where(below, x, a)
@@ -88,7 +90,7 @@ def design_batch(
     speeds = np.full(n, np.nan)
     ok = np.nonzero(reachable)[0]
     if ok.size:
-        speeds[ok] = _speeds([params_list[i] for i in ok], root[ok])
+        speeds[ok] = _speeds([params_list[i] for i in ok], root[ok], workers)
     return DesignBatch(root, speeds, reachable, designed)
 
 

@@ -1,17 +1,18 @@
 """The results of a batch: ``BatchResult`` (one array per LaunchResult field) and its assembly
-from the raw per-configuration values the active set leaves behind (``stepper.launch_result``
-elementwise)."""
+from the raw per-configuration values the runs leave behind (``stepper.launch_result``
+elementwise); a single offline run is assembled the same way, as a batch of one."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from .backend import ARRAY
+from .adaptive import EVENT_FIELDS
 from .constants import GRAVITY
-from .geometry import cable
+from .geometry import vectorised
 from .params import CatapultParams
 from .results import OUTCOMES, RESULT_FIELDS, LaunchResult
 
@@ -71,32 +72,45 @@ class BatchResult:
 
 
 class Outputs:
-    """Raw per-configuration values collected as configurations finish (global index)."""
+    """Raw per-configuration values of finished runs: the events, the extrema, the final state."""
+
+    #: The raw values, by the names of ``adaptive.EVENT_FIELDS`` where they come from there.
+    NAMES = (
+        "sep_t", "sep_s", "sep_v", "sep_p", "end_stop", "rear_stop", "settle_start", "slack_time", "slack_intervals",
+        "launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after",
+    )  # fmt: skip
+    _FROM_EVENTS: ClassVar[dict[str, str]] = {"end_stop": "end_stop_t", "rear_stop": "rear_t"}
 
     def __init__(self, n: int):
         nan = np.full(n, np.nan)
-        self.values = {
-            name: nan.copy()
-            for name in (
-                "sep_t", "sep_s", "sep_v", "sep_p", "end_stop", "rear_stop", "settle_start", "slack_time", "slack_intervals",
-                "launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after",
-            )
-        }  # fmt: skip
+        self.values = {name: nan.copy() for name in self.NAMES}
         self.y = [nan.copy() for _ in range(10)]
         self.values["slack_intervals"] = np.zeros(n, dtype=np.int64)
         self.settled = np.zeros(n, dtype=bool)
 
-    def collect(self, run, idx: np.ndarray) -> None:
-        """Copy the finished local configurations ``idx`` of ``run`` (a ``batch_set.ActiveSet``) out."""
-        gid = run.ids[idx]
-        for name in self.values:
-            if name == "settle_start":
-                self.values[name][gid] = np.where(run.settled_now[idx], run.window[idx], np.nan)
-            else:
-                self.values[name][gid] = getattr(run, name)[idx]
-        for a, b in zip(self.y, run.y, strict=True):
-            a[gid] = b[idx]
-        self.settled[gid] = run.settled_now[idx]
+    def put_events(self, idx, events: np.ndarray, y_end: np.ndarray) -> None:
+        """Rows ``idx`` from the kernel's ``events`` (n x EVENT_FIELDS) and ``y_end`` (n x 10)."""
+        col = {name: j for j, name in enumerate(EVENT_FIELDS)}
+        for name in self.NAMES:
+            self.values[name][idx] = events[:, col[self._FROM_EVENTS.get(name, name)]]
+        for j, a in enumerate(self.y):
+            a[idx] = y_end[:, j]
+        self.settled[idx] = ~np.isnan(events[:, col["settle_start"]])
+
+    def put_stepper(self, i: int, st) -> None:
+        """Row ``i`` from a finished ``LaunchStepper`` (the fixed-step path)."""
+        v, pk, sep = self.values, st._peaks, st.separation
+        if sep is not None:
+            v["sep_t"][i], v["sep_s"][i], v["sep_v"][i], v["sep_p"][i] = sep.t, sep.s, sep.v, sep.p
+        v["end_stop"][i] = st.end_stop.t if st.end_stop is not None else np.nan
+        v["rear_stop"][i] = st.rear_stop.t if st.rear_stop is not None else np.nan
+        v["settle_start"][i] = st.settle_start if st.settle_start is not None else np.nan
+        v["slack_time"][i], v["slack_intervals"][i] = st.slack_time, st.slack_intervals
+        for name in ("launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after"):
+            v[name][i] = getattr(pk, name)
+        for a, b in zip(self.y, st._final or st.y, strict=True):
+            a[i] = b
+        self.settled[i] = st.settle_start is not None
 
 
 def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool = False) -> BatchResult:
@@ -119,7 +133,7 @@ def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool =
             r = np.array([params[i].pulley_radius for i in np.nonzero(rows)[0]])
             h = np.array([params[i].trolley.attach_height for i in np.nonzero(rows)[0]])
             x = np.array([params[i].trolley.start_distance for i in np.nonzero(rows)[0]]) - o.y[0][rows]
-            sin_b[rows] = cable(x, r, h, geometry, ARRAY).sin_beta
+            sin_b[rows] = vectorised().cable(x, r, h, geometry).sin_beta
         ke = np.where(mp > 0.0, ke + 0.5 * mp * (v_end * sin_b) ** 2, ke)
     residual = w_gas + w_thrust - ke - w_fric - w_drag - w_grav
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -1,13 +1,14 @@
 """The numbers the equations use, computed once from the parameters.
 
 A ``Coefficients`` holds floats for one configuration, or numpy arrays (one element per
-configuration) for a batch: ``stack`` builds the latter.
+configuration) for a batch: ``stack`` builds the latter. It is a named tuple so that the
+compiled kernel (numba) takes it as it is.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,8 +22,7 @@ from .geometry import cable
 from .params import CatapultParams
 
 
-@dataclass(frozen=True)
-class Coefficients:
+class Coefficients(NamedTuple):
     """Per-configuration constants of the equations, SI (floats, or arrays for a batch)."""
 
     r: float  #: pulley radius, m
@@ -51,8 +51,10 @@ class Coefficients:
     xi_minor: float  #: xi_1 + xi_2
     substeps: int  #: RK4 substeps per step for the stiff friction mode (spec §11)
     has_leak: bool  #: any gap > 0
-    geometry: str  #: exact | paper (uniform over a batch)
-    separation: str  #: contact | paper (uniform over a batch)
+    #: solver.geometry == "paper" (uniform over a batch). Flags, not the option's text: a string
+    #: in the tuple costs the compiled kernel reference counting on every call (measured 2.3x).
+    paper_geometry: bool
+    contact_separation: bool  #: solver.separation == "contact" (uniform over a batch)
 
 
 def _substeps(p: CatapultParams, dt: float) -> int:
@@ -102,28 +104,28 @@ def coefficients(p: CatapultParams, dt: float | None = None) -> Coefficients:
         xi_minor=minor_loss(p.cylinder.labyrinth_grooves, p.cylinder.groove_width, gap),
         substeps=_substeps(p, dt),
         has_leak=gap > 0.0,
-        geometry=p.solver.geometry,
-        separation=p.solver.separation,
+        paper_geometry=p.solver.geometry == "paper",
+        contact_separation=p.solver.separation == "contact",
     )
 
 
-_UNIFORM = ("geometry", "separation")
+_UNIFORM = ("paper_geometry", "contact_separation")
 
 
 def stack(items: list[Coefficients]) -> Coefficients:
     """Coefficients of a batch: each numeric field an array over the configurations."""
     values = {}
-    for f in fields(Coefficients):
-        column = [getattr(c, f.name) for c in items]
-        if f.name in _UNIFORM:
+    for name in Coefficients._fields:
+        column = [getattr(c, name) for c in items]
+        if name in _UNIFORM:
             if len(set(column)) != 1:
-                raise ValueError(f"solver.{f.name} must be the same for every configuration of a batch, got {sorted(set(column))}")
-            values[f.name] = column[0]
-        elif f.name == "has_leak":
-            values[f.name] = any(column)
-        elif f.name == "substeps":
-            values[f.name] = np.asarray(column, dtype=int)
+                raise ValueError(f"{name} must be the same for every configuration of a batch, got {sorted(set(column))}")
+            values[name] = column[0]
+        elif name == "has_leak":
+            values[name] = any(column)
+        elif name == "substeps":
+            values[name] = np.asarray(column, dtype=int)
         else:
-            values[f.name] = np.asarray(column, dtype=float)
+            values[name] = np.asarray(column, dtype=float)
     return Coefficients(**values)
 

@@ -7,7 +7,6 @@ from dataclasses import dataclass, replace
 from scipy.optimize import brentq
 
 from .params import CatapultParams
-from .stepper import ATTACHED, LaunchStepper
 
 #: Lowest charge pressure tried, Pa gauge: it launches nothing, so it brackets the root.
 LOWEST_PRESSURE = 1.0e3
@@ -32,14 +31,11 @@ def with_pressure(params: CatapultParams, gauge: float) -> CatapultParams:
 
 
 def launch_speed(params: CatapultParams) -> float:
-    """Launch speed, m/s: steps only until separation (0 if the UAV never leaves by t_max)."""
-    stepper = LaunchStepper(params)
-    steps = round(params.solver.t_max / stepper.dt)
-    for _ in range(steps):
-        if stepper.phase != ATTACHED:
-            break
-        stepper.step()
-    return stepper.separation.v if stepper.separation else 0.0
+    """Launch speed, m/s: a run only to separation (0 if the UAV never leaves by t_max)."""
+    from .simulate import simulate
+
+    sep = simulate(params, series=False, until="separation").separation
+    return sep.v if sep is not None else 0.0
 
 
 def design_pressure(params: CatapultParams, target_speed: float, xtol: float = 1.0) -> Design:

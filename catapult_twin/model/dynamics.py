@@ -3,18 +3,22 @@
 The state is the tuple ``(s, v, p, T, leaked, w_gas, w_thrust, w_friction, w_drag, w_gravity)``:
 trolley travel s (m) and speed v (m/s), gas pressure p (Pa, absolute) and temperature T (K),
 then quadratures for the report: leaked air mass (kg) and the work of the gas, thrust,
-friction, drag and gravity (J). Every function is pure and works on floats or arrays.
+friction, drag and gravity (J). Every function is pure; ``compiled.py`` compiles this module
+with numba (``backend.variant``), so what is here is all the kernel knows.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-from .backend import SCALAR
+from . import backend
+from . import gas as _gas
+from . import geometry as _geometry
 from .coefficients import Coefficients
 from .constants import FRICTION_SIGN_VELOCITY, GAS_CONSTANT
-from .gas import gas_rates, leak_rate
-from .geometry import cable
+
+_settings = backend.preset(globals(), xp=backend.SCALAR, jit=backend.identity, geometry=_geometry, gas=_gas)
+xp, jit, geometry, gas = _settings["xp"], _settings["jit"], _settings["geometry"], _settings["gas"]
 
 #: Names of the state's entries, in order.
 STATE_FIELDS = ("s", "v", "p", "T", "leaked", "w_gas", "w_thrust", "w_friction", "w_drag", "w_gravity")
@@ -49,17 +53,12 @@ class Derived(NamedTuple):
     separation_margin: float  #: event function: contact force / M (contact) or a (paper), m/s^2
 
 
-def evaluate(y, c: Coefficients, attached, xp=SCALAR, full: bool = False, cable_intact=1.0):
-    """State derivative (and with ``full`` the ``Derived`` values) in a phase.
-
-    ``attached`` is 1.0 while the UAV rides the trolley, 0.0 for the trolley alone
-    (floats or arrays, so a batch can mix phases). ``cable_intact`` 0.0 models a parted
-    cable (fault injection): no gas force reaches the trolley and the piston is taken to
-    rest against its end-stop, so the gas volume no longer changes.
-    """
+@jit
+def _forces(y, c, attached, cable_intact):
+    """The forces and rates at state ``y`` (the one body of ``rates`` and ``derive``)."""
     s, v, p, temp = y[0], y[1], y[2], y[3]
     x = c.start_distance - s
-    cab = cable(x, c.r, c.h, c.geometry, xp)
+    cab = geometry.cable_paper(x, c.r, c.h) if c.paper_geometry else geometry.cable_exact(x, c.r, c.h)
     sin_b, cos_b = cab.sin_beta, cab.cos_beta
     dbeta_ds = -cab.dbeta_dx
     x_p = c.length0 - cab.length
@@ -86,56 +85,57 @@ def evaluate(y, c: Coefficients, attached, xp=SCALAR, full: bool = False, cable_
 
     volume = c.receiver_volume + (c.dead_length + x_p) * c.piston_area
     if c.has_leak:
-        mdot = leak_rate(p, temp, c.p0, GAS_CONSTANT, c.gap_area, c.hydraulic_diameter, c.friction_length, c.xi_minor, xp)
+        mdot = gas.leak_rate(p, temp, c.p0, GAS_CONSTANT, c.gap_area, c.hydraulic_diameter, c.friction_length, c.xi_minor)
     else:
         mdot = 0.0 * p
-    dp, dtemp = gas_rates(p, temp, volume, c.piston_area * v_p, mdot, GAS_CONSTANT)
-    rates = (v, accel, dp, dtemp, mdot, f_p * v_p, thrust * v, friction * v, drag * v, gravity * v)
-    if not full:
-        return rates
+    dp, dtemp = gas.gas_rates(p, temp, volume, c.piston_area * v_p, mdot, GAS_CONSTANT)
+    out = (v, accel, dp, dtemp, mdot, f_p * v_p, thrust * v, friction * v, drag * v, gravity * v)
+    return out, (x, cab.beta, sin_b, cos_b, dbeta_ds, x_p, v_p, f_p, lift, drag, thrust, friction, normal, volume, mdot)
 
-    a_p = accel * sin_b + vv * cos_b * dbeta_ds
-    uav_accel = (thrust - drag) / c.uav_mass - c.g_sin
-    margin = accel - uav_accel if c.separation == "contact" else accel
-    derived = Derived(
-        s=s,
-        v=v,
-        a=accel,
-        x=x,
-        beta=cab.beta,
-        x_p=x_p,
-        v_p=v_p,
-        a_p=a_p,
-        p=p,
-        T=temp,
-        air_mass=p * volume / (GAS_CONSTANT * temp),
-        mdot=mdot,
-        f_p=f_p,
-        tension=f_p - c.piston_mass * a_p,
-        lift=lift,
-        drag=drag,
-        thrust=thrust,
-        friction=friction,
-        normal_load=normal,
-        uav_accel=uav_accel,
-        separation_margin=margin,
+
+@jit
+def rates(y, c, attached, cable_intact=1.0):
+    """d(state)/dt in a phase: ``attached`` 1.0 while the UAV rides the trolley, 0.0 for the
+    trolley alone; ``cable_intact`` 0.0 models a parted cable (fault injection: no gas force
+    reaches the trolley and the piston rests against its end stop, so the gas volume stays)."""
+    return _forces(y, c, attached, cable_intact)[0]
+
+
+@jit
+def derive(y, c, attached, cable_intact=1.0):
+    """``(rates, Derived)``: the derivative and every derived quantity at ``y`` (as ``rates``)."""
+    out, (x, beta, sin_b, cos_b, dbeta_ds, x_p, v_p, f_p, lift, drag, thrust, friction, normal, volume, mdot) = _forces(
+        y, c, attached, cable_intact
     )
-    return rates, derived
+    v, accel, p, temp = y[1], out[1], y[2], y[3]
+    a_p = accel * sin_b + v * v * cos_b * dbeta_ds
+    uav_accel = (thrust - drag) / c.uav_mass - c.g_sin
+    margin = accel - uav_accel if c.contact_separation else accel
+    derived = Derived(
+        y[0], v, accel, x, beta, x_p, v_p, a_p, p, temp, p * volume / (GAS_CONSTANT * temp), mdot, f_p,
+        f_p - c.piston_mass * a_p, lift, drag, thrust, friction, normal, uav_accel, margin,
+    )  # fmt: skip  (positional, in the Derived field order)
+    return out, derived
 
 
-def attached_rates(y, c: Coefficients, xp=SCALAR):
+def evaluate(y, c: Coefficients, attached, full: bool = False, cable_intact=1.0):
+    """State derivative (with ``full``: ``(rates, Derived)``) in a phase; see ``rates``, ``derive``."""
+    return derive(y, c, attached, cable_intact) if full else _forces(y, c, attached, cable_intact)[0]
+
+
+def attached_rates(y, c: Coefficients):
     """d(state)/dt while the UAV rides the trolley (M_sum = M + m)."""
-    return evaluate(y, c, 1.0, xp)
+    return rates(y, c, 1.0)
 
 
-def free_rates(y, c: Coefficients, xp=SCALAR):
+def free_rates(y, c: Coefficients):
     """d(state)/dt of the trolley alone after separation (M_sum = m, no lift, drag or thrust)."""
-    return evaluate(y, c, 0.0, xp)
+    return rates(y, c, 0.0)
 
 
-def separation_margin(y, c: Coefficients, xp=SCALAR):
+def separation_margin(y, c: Coefficients):
     """Event function of separation (spec §7), m/s^2: the UAV leaves when it is <= 0.
 
     contact: a - a_uav (the contact force over M); paper: a.
     """
-    return evaluate(y, c, 1.0, xp, full=True)[1].separation_margin
+    return derive(y, c, 1.0)[1].separation_margin

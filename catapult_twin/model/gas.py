@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .backend import SCALAR
+from . import backend
 from .constants import (
     ADIABATIC_INDEX,
     AIR_VISCOSITY,
@@ -14,6 +14,9 @@ from .constants import (
     TURBULENT_REYNOLDS,
     XI_PRIME,
 )
+
+_settings = backend.preset(globals(), xp=backend.SCALAR, jit=backend.identity)
+xp, jit = _settings["xp"], _settings["jit"]
 
 _K = ADIABATIC_INDEX
 #: (2/(k+1))^(1/(k-1)) sqrt(2k/(k+1)): the choked flow function times sqrt(R T) (eq. 30).
@@ -32,7 +35,8 @@ def minor_loss(labyrinth_grooves: int, groove_width: float, gap: float) -> float
     return xi_1 + labyrinth_grooves * (a0 + XI_PRIME * b0)
 
 
-def flow_function(p, temperature, p0, gas_constant, xp=SCALAR):
+@jit
+def flow_function(p, temperature, p0, gas_constant):
     """psi = mdot / (mu A_g p), s/m: choked above the critical ratio, subsonic below, 0 at p <= p0."""
     rt = gas_constant * temperature
     ratio = p0 / p
@@ -40,12 +44,13 @@ def flow_function(p, temperature, p0, gas_constant, xp=SCALAR):
     return xp.where(p >= CRITICAL_PRESSURE_RATIO * p0, _CHOKED / xp.sqrt(rt), xp.sqrt(sub))
 
 
-def leak_rate(p, temperature, p0, gas_constant, gap_area, hydraulic_diameter, friction_length, xi_minor, xp=SCALAR):
+@jit
+def leak_rate(p, temperature, p0, gas_constant, gap_area, hydraulic_diameter, friction_length, xi_minor):
     """Leak mass flow out of the system through the piston gap, kg/s (eqs. 30-32, spec §5).
 
     u = R T psi does not depend on mu, so Re, lambda and mu follow without iteration.
     """
-    psi = flow_function(p, temperature, p0, gas_constant, xp)
+    psi = flow_function(p, temperature, p0, gas_constant)
     # Re = rho_g u d_g / mu_air with rho_g = p/(R T), u = R T psi.
     reynolds = xp.maximum(p * psi * hydraulic_diameter / AIR_VISCOSITY, 1e-9)
     turbulent = (1.8 * xp.log10(xp.maximum(reynolds, TURBULENT_REYNOLDS)) - 1.64) ** -2
@@ -54,6 +59,7 @@ def leak_rate(p, temperature, p0, gas_constant, gap_area, hydraulic_diameter, fr
     return mu * gap_area * p * psi
 
 
+@jit
 def gas_rates(p, temperature, volume, volume_rate, mdot, gas_constant):
     """dp/dt, Pa/s and dT/dt, K/s of the adiabatic volume (spec §4, eq. 29 with the erratum).
 

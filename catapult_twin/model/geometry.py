@@ -1,16 +1,21 @@
 """Cable and pulley kinematics (spec §3, paper eqs. 1-5).
 
 ``x`` is the paper's coordinate: horizontal distance of the cable attachment behind the
-pulley's vertical tangent, m (positive before the pulley). All functions are pure and
-work on floats (``xp=SCALAR``) or numpy arrays (``xp=ARRAY``).
+pulley's vertical tangent, m (positive before the pulley). All functions are pure; as
+imported they work on floats, ``vectorised()`` is the same module over numpy arrays
+(``backend.variant``), and ``compiled.py`` compiles it with numba.
 """
 
 from __future__ import annotations
 
+import sys
 from typing import NamedTuple
 
-from .backend import SCALAR
+from . import backend
 from .constants import HALF_PI
+
+_settings = backend.preset(globals(), xp=backend.SCALAR, jit=backend.identity)
+xp, jit = _settings["xp"], _settings["jit"]
 
 
 class Cable(NamedTuple):
@@ -23,7 +28,8 @@ class Cable(NamedTuple):
     dbeta_dx: float  #: d beta / d x, rad/m
 
 
-def cable_exact(x, r, h, xp=SCALAR) -> Cable:
+@jit
+def cable_exact(x, r, h) -> Cable:
     """Exact tangent geometry: pulley centre at (r, 0), attachment at (x, h).
 
     beta = arccos(-r/R) - atan2(h, x - r); sin and cos follow algebraically, and
@@ -38,7 +44,8 @@ def cable_exact(x, r, h, xp=SCALAR) -> Cable:
     return Cable(beta, sin_b, cos_b, l1 + r * (HALF_PI + beta), cos_b / l1)
 
 
-def cable_paper(x, r, h, xp=SCALAR) -> Cable:
+@jit
+def cable_paper(x, r, h) -> Cable:
     """The paper's approximation, eq. 3: tan beta = [x + r (sqrt(1 + (x/h)^2) - 1)] / h.
 
     The cable length follows the paper's eqs. 4-5, l1 = (h - r sin beta) / cos beta.
@@ -53,11 +60,17 @@ def cable_paper(x, r, h, xp=SCALAR) -> Cable:
     return Cable(beta, sin_b, cos_b, l1 + r * (HALF_PI + beta), cos_b * cos_b * dtan_dx)
 
 
-def cable(x, r, h, geometry: str = "exact", xp=SCALAR) -> Cable:
+@jit
+def cable(x, r, h, geometry="exact") -> Cable:
     """Dispatch on the ``solver.geometry`` option."""
-    return cable_paper(x, r, h, xp) if geometry == "paper" else cable_exact(x, r, h, xp)
+    return cable_paper(x, r, h) if geometry == "paper" else cable_exact(x, r, h)
 
 
-def piston_travel(x, start_distance, r, h, geometry: str = "exact", xp=SCALAR):
+def piston_travel(x, start_distance, r, h, geometry: str = "exact"):
     """Piston travel x_p from its start (rearward positive), m: the cable is inextensible."""
-    return cable(start_distance, r, h, geometry, xp).length - cable(x, r, h, geometry, xp).length
+    return cable(start_distance, r, h, geometry).length - cable(x, r, h, geometry).length
+
+
+def vectorised():
+    """This module over numpy arrays (elementwise): ``vectorised().cable(xs, r, h)``."""
+    return backend.variant(sys.modules[__name__], __name__ + "_array", xp=backend.ARRAY)

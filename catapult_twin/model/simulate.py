@@ -1,14 +1,25 @@
-"""The offline run: one launch to completion, with its time series (RocketPy-style Flight)."""
+"""The offline run: one launch to completion (RocketPy-style Flight), with its time series or fast.
+
+``simulate(params, series=False)`` runs the adaptive Dormand-Prince kernel (``adaptive``;
+compiled by numba where installed): the accurate and fast answer. With ``series=True`` (the
+time series for plots), an explicit ``dt`` or ``solver.method = heun`` it runs the
+fixed-step stepper of the real-time loop and samples every step.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import offline
+from .adaptive import EVENT_FIELDS
+from .batch_result import Outputs, assemble
+from .batch_run import UNTIL, fixed_run, uses_adaptive
 from .dynamics import Derived
 from .params import CatapultParams
-from .results import EndStop, LaunchResult, RearStop, Separation
+from .results import EndStop, LaunchResult, RearStop, Separation, outcome
 from .stepper import ATTACHED, LaunchStepper, Sample
 
 #: Columns of the time series: t, attached (0/1), every Derived field, leaked, gas_work.
@@ -24,30 +35,76 @@ class Run:
     separation: Separation | None
     end_stop: EndStop | None
     settled: bool  #: the trolley settled (spec §8) before solver.t_max (not at the rear stop)
-    series: dict[str, np.ndarray]
+    series: dict[str, np.ndarray]  #: empty unless asked for (fixed steps)
     rear_stop: RearStop | None = None
+    stats: dict[str, float] | None = None  #: the adaptive kernel's counts: steps, rejected, evaluations
 
 
 def _row(sample: Sample) -> tuple:
     return (sample.t, 1.0 if sample.phase == ATTACHED else 0.0, *sample.d, sample.leaked, sample.gas_work)
 
 
-def simulate(params: CatapultParams, dt: float | None = None, series: bool = True) -> Run:
-    """Run one launch from release to settling (or ``solver.t_max``).
+def _to_separation(result: LaunchResult) -> LaunchResult:
+    """A fixed-step result read at separation: what comes after is not known (NaN)."""
+    end = outcome(result.launch_speed, False, False, False) if result.outcome != "end_stop" else result.outcome
+    return replace(result, braking_distance=math.nan, peak_trolley_decel=math.nan, settle_time=math.nan, outcome=end)
 
-    ``dt`` overrides ``solver.dt`` (s); ``series=False`` skips the time series (faster).
+
+def simulate(
+    params: CatapultParams,
+    dt: float | None = None,
+    series: bool = True,
+    until: str = "settled",
+    compiled: bool | None = None,
+) -> Run:
+    """Run one launch from release to the end of the run (or, ``until="separation"``, to separation).
+
+    ``series=False`` gives the result alone from the adaptive kernel (``compiled``: None = the
+    numba-compiled kernel when available, False = interpreted); ``series=True`` (default), an
+    explicit ``dt`` (s, overrides ``solver.dt``) or ``solver.method = heun`` run the fixed-step
+    stepper and, with ``series``, record every step. ``until="separation"``: the launch fields
+    only (braking fields NaN), as ``simulate_batch(until="separation")``.
     """
+    if until not in UNTIL:
+        raise ValueError(f"until = {until!r}: must be one of {' | '.join(UNTIL)}")
+    if not series and uses_adaptive(params, dt):
+        return _adaptive(params, until, compiled)
+    if until == "separation" and not series:
+        st = fixed_run(params, dt, until)
+        return Run(params, _to_separation(st.result()), st.separation, st.end_stop, False, {}, st.rear_stop)
     stepper = LaunchStepper(params, dt)
     rows = [_row(stepper.sample)] if series else None
-    result = stepper.run(record=(lambda s: rows.append(_row(s))) if series else None)
+    record = (lambda s: rows.append(_row(s))) if series else None
+    if until == "settled":
+        result = stepper.run(record=record)
+    else:
+        for _ in range(round(params.solver.t_max / stepper.dt)):
+            if stepper.phase != ATTACHED:
+                break
+            sample = stepper.step()
+            if record is not None:
+                record(sample)
+        result = _to_separation(stepper.result())
+    columns = {}
     if series:
         table = np.array(rows, dtype=float)
         columns = {name: table[:, i] for i, name in enumerate(SERIES_FIELDS)}
-    else:
-        columns = {}
     return Run(params, result, stepper.separation, stepper.end_stop, stepper.settle_start is not None, columns, stepper.rear_stop)
 
 
+def _adaptive(params: CatapultParams, until: str, compiled: bool | None) -> Run:
+    events, y_end = offline.run_many([params], until == "separation", compiled, workers=1)
+    out = Outputs(1)
+    out.put_events(np.arange(1), events, y_end)
+    result = assemble([params], out, to_separation=until == "separation").result(0)
+    e = dict(zip(EVENT_FIELDS, events[0].tolist(), strict=True))
+    sep = Separation(e["sep_t"], e["sep_s"], e["sep_v"], e["sep_p"]) if not math.isnan(e["sep_t"]) else None
+    end_stop = EndStop(e["end_stop_t"], e["end_stop_xp"], e["end_stop_vp"]) if not math.isnan(e["end_stop_t"]) else None
+    rear = RearStop(e["rear_t"], e["rear_v"]) if not math.isnan(e["rear_t"]) else None
+    stats = {k: e[k] for k in ("t_end", "steps", "rejected", "evaluations")}
+    return Run(params, result, sep, end_stop, not math.isnan(e["settle_start"]), {}, rear, stats)
+
+
 def reference(params: CatapultParams, refinement: int = 16) -> Run:
-    """The reference solution: the same equations at a step ``refinement`` times finer."""
+    """The reference solution: the same equations, fixed RK4 steps ``refinement`` times finer."""
     return simulate(params, dt=params.solver.dt / refinement, series=False)
