@@ -29,9 +29,10 @@ from . import dynamics as _dynamics
 from .coefficients import Coefficients
 from .constants import SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 
-#: Relative tolerance of the offline steps (error per step over the state's size). Chosen by
-#: bench_physics: 1e-9 keeps the launch speed within 1e-8 of the step-refined reference.
-RTOL = 1.0e-9
+#: Relative tolerance of the steps up to separation (error per step over the state's size).
+#: Measured on 24 configurations of the wide set (studies.random_set) against the step-refined
+#: reference: 1e-9 gave launch speeds within 1.1e-7, 3e-10 within 2.3e-8, 1e-10 within 6.9e-9.
+RTOL = 3.0e-10
 
 #: Dormand-Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Norsett & Wanner, Solving ODEs I, Table 5.2).
 C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -58,8 +59,9 @@ FIRST_STEP = 1.0e-4
 EVENT_TOL = 1.0e-10
 #: Most iterations of an event search.
 EVENT_ITER = 80
-#: Golden-section iterations when an extreme lies between two samples (0.618^20: 1e-4 of the step).
-PEAK_ITER = 20
+#: Golden-section iterations when an extreme lies between two samples (0.618^16: 5e-4 of the step;
+#: the extreme's value is then within ~1e-7 of the top).
+PEAK_ITER = 16
 #: Most steps of one run (a guard against a stalled step size; never reached in the ranges).
 MAX_STEPS = 5_000_000
 
@@ -416,10 +418,17 @@ def run(c, y0, t_max, until_separation, rtol, rtol_free):
                 window = nan
         t, y, k1, d = t1, y5, k7, d7
         if sep_t == sep_t and att == 1.0:  # separated in this step: the free phase from here
-            for j in range(5):  # a running maximum at the separation sample: search the step before it
+            # A running maximum at the separation sample that was falling there: the extreme lies
+            # inside the step before it (one probe just before the end tells)
+            probe = (nan, nan, nan, nan, nan)
+            for j in range(5):
                 if qb[j] == qb[j] and qb[j] >= peaks[j] and ph > 0.0:
-                    peaks = with_item(peaks, j, max(peaks[j], golden_max(py0, py1, pk1, pk3, pk4, pk5, pk6, pk7, ph, c, 1.0, j)))
-                    n_eval += 2 + PEAK_ITER
+                    if probe[j] != probe[j]:
+                        probe = sample_values(derive(dense_state(py0, py1, pk1, pk3, pk4, pk5, pk6, pk7, ph, 1.0 - 1e-3), c, 1.0)[1], 1.0)
+                        n_eval += 1
+                    if probe[j] > qb[j]:
+                        peaks = with_item(peaks, j, max(peaks[j], golden_max(py0, py1, pk1, pk3, pk4, pk5, pk6, pk7, ph, c, 1.0, j)))
+                        n_eval += 2 + PEAK_ITER
             att = 0.0
             k1, d = derive(y, c, att)
             n_eval += 1

@@ -1,7 +1,9 @@
-"""The arm check: will the predicted launch fly, and can the airframe take it?
+"""The arm-time prediction and check: will the launch fly, and can the airframe take it?
 
-The node calls ``arm_check`` on its arm-time prediction (a run to separation); the limits
-are the node's ``uav.max_accel_g``, ``uav.min_speed_margin`` and ``uav.min_launch_speed``.
+``predict(params, limits)`` runs the launch to separation through the adaptive kernel,
+interpreted (the node must not import numba: ~1 s), and returns the run and the reason to
+refuse arming (None: fine). The limits are the node's ``uav.max_accel_g``,
+``uav.min_speed_margin`` and ``uav.min_launch_speed``.
 """
 
 from __future__ import annotations
@@ -11,6 +13,11 @@ from dataclasses import dataclass
 
 from .params import CatapultParams
 from .results import LaunchResult
+from .simulate import Run, simulate
+
+#: Kernel tolerance of the arm-time prediction: the launch speed within ~1e-7 of the exact
+#: solution (bench_physics), in about half the steps of ``adaptive.RTOL``.
+RTOL_PREDICTION = 1.0e-8
 
 #: Default least launch speed over lift-off speed, - (spec §12: a catapult launch is usually
 #: wanted at >= 1.1, i.e. 10 % above the speed at which the lift carries the weight).
@@ -63,4 +70,15 @@ def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = 
     return None
 
 
-__all__ = ["DEFAULT_MAX_ACCEL_G", "DEFAULT_MIN_LAUNCH_SPEED", "DEFAULT_MIN_SPEED_MARGIN", "ArmLimits", "arm_check"]
+def predict(params: CatapultParams, limits: ArmLimits = ArmLimits()) -> tuple[Run, str | None]:
+    """The launch to separation (interpreted kernel, ~1-2 ms) and the reason to refuse it (None: fine).
+
+    Refused besides ``arm_check``: a piston end-stop impact before separation.
+    """
+    run = simulate(params, series=False, until="separation", compiled=False, rtol=RTOL_PREDICTION)
+    if run.end_stop is not None and (run.separation is None or run.end_stop.t <= run.separation.t):
+        return run, f"predicted piston end-stop impact at t = {run.end_stop.t:.3f} s before separation"
+    return run, arm_check(params, run.result, limits)
+
+
+__all__ = ["DEFAULT_MAX_ACCEL_G", "DEFAULT_MIN_LAUNCH_SPEED", "DEFAULT_MIN_SPEED_MARGIN", "RTOL_PREDICTION", "ArmLimits", "arm_check", "predict"]

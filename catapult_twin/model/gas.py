@@ -40,7 +40,9 @@ def flow_function(p, temperature, p0, gas_constant):
     """psi = mdot / (mu A_g p), s/m: choked above the critical ratio, subsonic below, 0 at p <= p0."""
     rt = gas_constant * temperature
     ratio = p0 / p
-    sub = _SUBSONIC / rt * xp.maximum(ratio ** (2.0 / _K) - ratio ** ((_K + 1.0) / _K), 0.0)
+    # ratio^(2/k) - ratio^((k+1)/k) from one power: r^(1/k) squared, and times r
+    root_k = ratio ** (1.0 / _K)
+    sub = _SUBSONIC / rt * xp.maximum(root_k * root_k - ratio * root_k, 0.0)
     return xp.where(p >= CRITICAL_PRESSURE_RATIO * p0, _CHOKED / xp.sqrt(rt), xp.sqrt(sub))
 
 

@@ -14,13 +14,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import offline
-from .adaptive import EVENT_FIELDS
-from .batch_result import Outputs, assemble
+from .adaptive import EVENT_FIELDS, RTOL
 from .batch_run import UNTIL, fixed_run, uses_adaptive
+from .coefficients import coefficients
 from .dynamics import Derived
 from .params import CatapultParams
 from .results import EndStop, LaunchResult, RearStop, Separation, outcome
-from .stepper import ATTACHED, LaunchStepper, Sample
+from .stepper import ATTACHED, LaunchStepper, Peaks, Sample, initial_state, launch_result
 
 #: Columns of the time series: t, attached (0/1), every Derived field, leaked, gas_work.
 SERIES_FIELDS = ("t", "attached", *Derived._fields, "leaked", "gas_work")
@@ -56,6 +56,7 @@ def simulate(
     series: bool = True,
     until: str = "settled",
     compiled: bool | None = None,
+    rtol: float = RTOL,
 ) -> Run:
     """Run one launch from release to the end of the run (or, ``until="separation"``, to separation).
 
@@ -63,12 +64,13 @@ def simulate(
     numba-compiled kernel when available, False = interpreted); ``series=True`` (default), an
     explicit ``dt`` (s, overrides ``solver.dt``) or ``solver.method = heun`` run the fixed-step
     stepper and, with ``series``, record every step. ``until="separation"``: the launch fields
-    only (braking fields NaN), as ``simulate_batch(until="separation")``.
+    only (braking fields NaN), as ``simulate_batch(until="separation")``. ``rtol``: the
+    kernel's tolerance up to separation (``adaptive.RTOL``; after it ``offline.RTOL_FREE``).
     """
     if until not in UNTIL:
         raise ValueError(f"until = {until!r}: must be one of {' | '.join(UNTIL)}")
     if not series and uses_adaptive(params, dt):
-        return _adaptive(params, until, compiled)
+        return _adaptive(params, until, compiled, rtol)
     if until == "separation" and not series:
         st = fixed_run(params, dt, until)
         return Run(params, _to_separation(st.result()), st.separation, st.end_stop, False, {}, st.rear_stop)
@@ -92,17 +94,24 @@ def simulate(
     return Run(params, result, stepper.separation, stepper.end_stop, stepper.settle_start is not None, columns, stepper.rear_stop)
 
 
-def _adaptive(params: CatapultParams, until: str, compiled: bool | None) -> Run:
-    events, y_end = offline.run_many([params], until == "separation", compiled, workers=1)
-    out = Outputs(1)
-    out.put_events(np.arange(1), events, y_end)
-    result = assemble([params], out, to_separation=until == "separation").result(0)
-    e = dict(zip(EVENT_FIELDS, events[0].tolist(), strict=True))
+def _adaptive(params: CatapultParams, until: str, compiled: bool | None, rtol: float = RTOL) -> Run:
+    """One run through the kernel, assembled by the stepper's own ``launch_result`` (scalar)."""
+    module = offline.kernel_module(compiled)
+    events, y_end = module.run(coefficients(params), initial_state(params), params.solver.t_max, until == "separation", rtol, offline.RTOL_FREE)
+    e = dict(zip(EVENT_FIELDS, events, strict=True))
     sep = Separation(e["sep_t"], e["sep_s"], e["sep_v"], e["sep_p"]) if not math.isnan(e["sep_t"]) else None
     end_stop = EndStop(e["end_stop_t"], e["end_stop_xp"], e["end_stop_vp"]) if not math.isnan(e["end_stop_t"]) else None
     rear = RearStop(e["rear_t"], e["rear_v"]) if not math.isnan(e["rear_t"]) else None
+    settled = not math.isnan(e["settle_start"])
+    peaks = Peaks()
+    for name in ("launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after"):
+        setattr(peaks, name, e[name])
+    end = outcome(sep.v if sep else math.nan, end_stop is not None, rear is not None, settled)
+    result = launch_result(params, sep, e["settle_start"] if settled else None, peaks, tuple(y_end), e["slack_time"], int(e["slack_intervals"]), end)
+    if until == "separation":
+        result = _to_separation(result)
     stats = {k: e[k] for k in ("t_end", "steps", "rejected", "evaluations")}
-    return Run(params, result, sep, end_stop, not math.isnan(e["settle_start"]), {}, rear, stats)
+    return Run(params, result, sep, end_stop, settled, {}, rear, stats)
 
 
 def reference(params: CatapultParams, refinement: int = 16) -> Run:

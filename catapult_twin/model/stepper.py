@@ -99,7 +99,7 @@ class LaunchStepper:
         self.slack_intervals = 0
         self._slack = False
         self._rates, d = evaluate(self.y, self.c, 1.0, full=True)
-        self._peaks = _Peaks()
+        self._peaks = Peaks()
         if d.separation_margin <= 0.0 and not self.faults.uav_hang_up:
             # The gas cannot push the trolley ahead of the UAV: it leaves at once (no launch).
             self._separate(0.0, self.y)
@@ -239,7 +239,7 @@ class LaunchStepper:
         return self.result()
 
 
-class _Peaks:
+class Peaks:
     """Running extrema of the LaunchResult (spec §12), updated from samples."""
 
     def __init__(self):
@@ -264,7 +264,7 @@ class _Peaks:
 
 
 def launch_result(
-    p: CatapultParams, sep: Separation | None, settle_start, peaks: _Peaks, y: tuple,
+    p: CatapultParams, sep: Separation | None, settle_start, peaks: Peaks, y: tuple,
     slack_time: float = 0.0, slack_intervals: int = 0, end: str | None = None,
 ) -> LaunchResult:
     """Assemble the LaunchResult from the separation event, the extrema, the final state, the
