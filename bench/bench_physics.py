@@ -1,13 +1,38 @@
 #!/usr/bin/env python3
 """Physics core benchmark: accuracy and CPU per launch, side by side, on the same equations.
 
-Methods: this project's real-time stepper (RK4, 1 ms, event inside the step), the paper's
-improved Euler (Heun) at 0.01 s, scipy's solve_ivp (LSODA and DOP853 at rtol 1e-8, with
-events), all against the reference run (RK4 at 1/16 ms). Errors: launch speed and braking
-path relative to the reference. CPU: process time per launch, best of N, to separation and
-to settling. Figures are printed, never asserted (machines are noisy).
+Methods, all on ``dynamics.rates`` (the one derivative):
+- the offline kernel (``adaptive``: Dormand-Prince 5(4), events inside the step), compiled by
+  numba and interpreted; ``simulate(params, series=False)``;
+- the real-time stepper (fixed RK4 at 1 ms, the node's);
+- the paper's improved Euler (Heun) at 0.01 s;
+- scipy's solve_ivp LSODA and DOP853 at rtol 1e-8 (two phases, separation as a terminal event;
+  to settling they are given the reference's end time, which they cannot find themselves).
+
+Errors against the reference (fixed RK4 at 1/16 ms): launch speed, separation time, braking
+distance, settle time (relative), energy balance (absolute). CPU: process time per launch,
+best of ``--repeat``. Then the inverse design (``design --target-speed``) and the node's
+arm-time prediction (``arm.predict``, interpreted). Figures are printed, never asserted.
 
 Run: .venv/bin/python bench/bench_physics.py [--repeat 5]
+
+Notes on what was tried (issue 17), measured with this script and bench_batch on this 2-core VM:
+- numpy-vectorised fixed-step batch (the previous batch API): 152 launches/s to separation,
+  19/s to settling on the wide set: every member stepped at 1 ms until the slowest settled.
+- the adaptive kernel interpreted: ~100 ms to settling for the 50 kg case, 3x under LSODA,
+  not the 5x asked; compiled by numba the same code runs in ~1-3 ms (cold compile ~20-30 s,
+  cached on disk afterwards; numba's import ~1 s, so one-shot CLI runs stay interpreted).
+- strings in the coefficient tuple (geometry, separation): 2.3x slower compiled
+  evaluations (reference counting on every call): replaced by flags.
+- rtol 1e-9 to separation gave launch speeds within 1.1e-7 of the reference on the wide set,
+  3e-10 within 2.3e-8 (chosen), 1e-10 within 6.9e-9 at 15 % more evaluations.
+- after separation rtol 1e-7 (chosen): braking within ~2e-7, settle time ~1e-5; 1e-6 and 1e-5
+  save 20-45 % of the evaluations but the energy balance drifts towards 1e-6.
+- a PI step controller (Hairer's beta = 0.04) cut rejected steps by 40 % at friction reversals,
+  where tanh(v / 0.01 m/s) switches the friction within ~0.1 ms.
+- peaks: samples at step ends missed |a_p| by 0.7 %; a parabola through three samples
+  overshot at friction kinks (0.5 %); a golden-section search on the dense state of the two
+  steps around a running maximum is within ~1e-6 of the reference.
 """
 
 from __future__ import annotations
@@ -22,11 +47,12 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from catapult_twin.model import LaunchStepper, simulate
+from catapult_twin.model import LaunchStepper, reference, simulate
+from catapult_twin.model.arm import predict
 from catapult_twin.model.coefficients import coefficients
 from catapult_twin.model.config import build, load
-from catapult_twin.model.design import launch_speed
-from catapult_twin.model.dynamics import evaluate
+from catapult_twin.model.design import design_pressure
+from catapult_twin.model.dynamics import derive, rates
 from catapult_twin.model.stepper import initial_state
 
 
@@ -40,18 +66,18 @@ def cpu(fn, repeat: int) -> tuple[float, object]:
     return best, value
 
 
-def scipy_launch(p, method: str, rtol: float, t_end: float):
-    """Launch speed and braking path with solve_ivp on the same derivative (two phases, events)."""
+def scipy_launch(p, method: str, rtol: float, t_end: float | None):
+    """(launch speed, separation time, braking distance) with solve_ivp on the same derivative."""
     c = coefficients(p)
 
     def attached(t, y):
-        return evaluate(y, c, 1.0)
+        return rates(y, c, 1.0)
 
     def free(t, y):
-        return evaluate(y, c, 0.0)
+        return rates(y, c, 0.0)
 
     def separation(t, y):
-        return evaluate(y, c, 1.0, full=True)[1].separation_margin
+        return derive(y, c, 1.0)[1].separation_margin
 
     separation.terminal, separation.direction = True, -1
 
@@ -61,11 +87,11 @@ def scipy_launch(p, method: str, rtol: float, t_end: float):
     peak.direction = -1
     atol = np.array([1e-9, 1e-9, 1e-3, 1e-6, 1e-12, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
     one = solve_ivp(attached, (0, p.solver.t_max), initial_state(p), method=method, rtol=rtol, atol=atol, events=separation)
-    assert one.success, one.message
     t_sep, y_sep = one.t_events[0][0], one.y_events[0][0]
+    if t_end is None:
+        return y_sep[1], t_sep, float("nan")
     two = solve_ivp(free, (t_sep, t_end), y_sep, method=method, rtol=rtol, atol=atol, events=peak)
-    assert two.success, two.message
-    return y_sep[1], two.y_events[0][0][0] - y_sep[0]
+    return y_sep[1], t_sep, two.y_events[0][0][0] - y_sep[0]
 
 
 def heun_paper(p):
@@ -75,28 +101,42 @@ def heun_paper(p):
 def bench_case(name: str, repeat: int) -> None:
     """Print the comparison table of one preset."""
     p = load(Path(__file__).resolve().parents[1] / "config" / f"{name}.yaml")
-    ref = simulate(p, dt=p.solver.dt / 16, series=False)
+    c_ref, ref = cpu(lambda: reference(p), 1)
     r = ref.result
-    t_end = r.separation_time + (r.settle_time if r.settle_time == r.settle_time else p.solver.t_max)
+    t_end = r.separation_time + r.settle_time
     rows = []
 
-    def add(label, speed, brake, cpu_sep, cpu_full, steps):
-        rows.append((label, abs(speed / r.launch_speed - 1), abs(brake / r.braking_distance - 1), cpu_sep, cpu_full, steps))
+    def add(label, res, c_sep, c_full):
+        err = (
+            abs(res.launch_speed / r.launch_speed - 1),
+            abs(res.separation_time / r.separation_time - 1),
+            abs(res.braking_distance / r.braking_distance - 1),
+            abs(res.settle_time / r.settle_time - 1),
+            abs(res.energy_balance_rel - r.energy_balance_rel),
+        )
+        rows.append((label, *err, c_sep, c_full))
 
-    c_full, run = cpu(lambda p=p: simulate(p, series=False), repeat)
-    c_sep, _ = cpu(lambda p=p: launch_speed(p), repeat)
-    add("stepper RK4 1 ms (real-time)", run.result.launch_speed, run.result.braking_distance, c_sep, c_full, round(t_end / 1e-3))
+    simulate(p, series=False, compiled=True)  # the compiled kernel loaded (or compiled once) before timing
+    for label, comp in (("offline kernel, compiled (numba)", True), ("offline kernel, interpreted", False)):
+        c_full, run = cpu(lambda comp=comp: simulate(p, series=False, compiled=comp), repeat)
+        c_sep, _ = cpu(lambda comp=comp: simulate(p, series=False, until="separation", compiled=comp), repeat)
+        add(label, run.result, c_sep, c_full)
+    stats = simulate(p, series=False).stats
+    c_full, run = cpu(lambda: simulate(p, dt=p.solver.dt, series=False), repeat)
+    c_sep, _ = cpu(lambda: simulate(p, dt=p.solver.dt, series=False, until="separation"), repeat)
+    add("stepper RK4 1 ms (real-time)", run.result, c_sep, c_full)
     hp = heun_paper(p)
-    c_full, run = cpu(lambda hp=hp: simulate(hp, series=False), repeat)
-    c_sep, _ = cpu(lambda hp=hp: launch_speed(hp), repeat)
-    add("paper: Heun 10 ms", run.result.launch_speed, run.result.braking_distance, c_sep, c_full, round(t_end / 1e-2))
+    c_full, run = cpu(lambda: simulate(hp, series=False), repeat)
+    c_sep, _ = cpu(lambda: simulate(hp, series=False, until="separation"), repeat)
+    add("paper: Heun 10 ms", run.result, c_sep, c_full)
+    scipy_cpu = {}
     for method in ("LSODA", "DOP853"):
-        c_full, (speed, brake) = cpu(lambda m=method, p=p: scipy_launch(p, m, 1e-8, t_end), repeat)
-        c_sep, _ = cpu(lambda m=method, p=p: scipy_launch(p, m, 1e-8, r.separation_time + 0.2), repeat)
-        add(f"solve_ivp {method} rtol 1e-8", speed, brake, c_sep, c_full, 0)
-    c_ref, _ = cpu(lambda p=p: simulate(p, dt=p.solver.dt / 16, series=False), 1)
+        c_full, (speed, t_sep, brake) = cpu(lambda m=method: scipy_launch(p, m, 1e-8, t_end), repeat)
+        c_sep, _ = cpu(lambda m=method: scipy_launch(p, m, 1e-8, None), repeat)
+        scipy_cpu[method] = (c_sep, c_full)
+        rows.append((f"solve_ivp {method} rtol 1e-8", abs(speed / r.launch_speed - 1), abs(t_sep / r.separation_time - 1),
+                     abs(brake / r.braking_distance - 1), float("nan"), float("nan"), c_sep, c_full))  # fmt: skip
 
-    # One stepper step, for the real-time budget.
     st = LaunchStepper(p)
     t0 = time.process_time()
     for _ in range(2000):
@@ -105,37 +145,32 @@ def bench_case(name: str, repeat: int) -> None:
 
     print(f"\n## {name}: launch {r.launch_speed:.4f} m/s, braking {r.braking_distance:.4f} m, "
           f"separation {r.separation_time:.3f} s, settled {r.settle_time:.2f} s later "
-          f"(reference RK4 1/16 ms: {c_ref:.2f} s CPU)")
-    print(f"{'method':<30} {'speed err':>10} {'brake err':>10} {'CPU to sep':>11} {'CPU to settle':>14}")
-    for label, e_v, e_b, c1, c2, _ in rows:
-        print(f"{label:<30} {e_v:>10.2e} {e_b:>10.2e} {c1 * 1e3:>8.1f} ms {c2 * 1e3:>11.1f} ms")
-    ours = rows[0]
-    for label, _, _, c1, c2, _ in rows[2:]:
-        print(f"speed-up of the stepper over {label}: {c1 / ours[3]:.1f}x to separation, {c2 / ours[4]:.1f}x to settling")
+          f"(reference RK4 1/16 ms: {c_ref:.2f} s CPU)")  # fmt: skip
+    print(f"{'method':<34} {'speed':>8} {'t_sep':>8} {'brake':>8} {'settle':>8} {'energy':>8} {'CPU to sep':>11} {'CPU to settle':>14}")
+    for label, e_v, e_t, e_b, e_s, e_e, c1, c2 in rows:
+        print(f"{label:<34} {e_v:>8.1e} {e_t:>8.1e} {e_b:>8.1e} {e_s:>8.1e} {e_e:>8.1e} {c1 * 1e3:>8.2f} ms {c2 * 1e3:>11.2f} ms")
+    lsoda_sep, lsoda_full = scipy_cpu["LSODA"]
+    for label, *_, c1, c2 in rows[:2]:
+        print(f"{label}: {lsoda_sep / c1:.1f}x faster than LSODA to separation, {lsoda_full / c2:.1f}x to settling (goal >= 5x)")
+    print(f"offline kernel: {stats['steps']:.0f} steps, {stats['rejected']:.0f} rejected, {stats['evaluations']:.0f} derivative evaluations")
     print(f"stepper cost per 1 ms step: {per_step * 1e6:.1f} us CPU ({per_step / 1e-3 * 100:.1f} % of one core at 1 kHz)")
+
+    design_pressure(p, 17.5)  # compiled loaded
+    c_design, d = cpu(lambda: design_pressure(p, 17.5), repeat)
+    c_design_i, _ = cpu(lambda: design_pressure(p, 17.5, compiled=False), repeat)
+    c_pred, (run, why) = cpu(lambda: predict(p), max(repeat, 5))
+    print(f"design --target-speed 17.5: {d.charge_pressure_gauge / 1e6:.4f} MPa in {c_design * 1e3:.1f} ms compiled, "
+          f"{c_design_i * 1e3:.1f} ms interpreted (goal <= 20 ms)")  # fmt: skip
+    print(f"arm-time prediction (arm.predict, interpreted, to separation): {c_pred * 1e3:.2f} ms (goal <= 2 ms), "
+          f"launch speed {run.result.launch_speed:.4f} m/s, {'accepted' if why is None else 'refused: ' + why}")  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-
     for name in ("paper_50kg", "paper_250kg"):
         bench_case(name, args.repeat)
-
-    try:
-        from catapult_twin.model import simulate_batch  # issue 2 item 6 (batch API)
-    except ImportError:
-        return
-    base = load(Path(__file__).resolve().parents[1] / "config" / "paper_250kg.yaml")
-    rng = np.random.default_rng(1)
-    n = 2000
-    configs = [build({"receiver.charge_pressure_gauge": float(pg), "uav.mass": float(m), "uav.wing_area": 3.8 * float(m) / 50}, base)
-               for pg, m in zip(rng.uniform(2.0e6, 3.0e6, n), rng.uniform(150.0, 250.0, n))]
-    t0 = time.process_time()
-    simulate_batch(configs)
-    el = time.process_time() - t0
-    print(f"\nbatch API: {n} configurations (150-250 kg, 2-3 MPa) to settling in {el:.2f} s CPU = {n / el:.0f} launches/s")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
-"""The batch API agrees with the scalar reference run, configuration by configuration.
+"""The batch API agrees with single runs, configuration by configuration.
 
-The scalar ``simulate()`` (``LaunchStepper``) is the independent computation here: the batch
-is a separate implementation of the same algorithm over numpy arrays (sorted by substep
-count, compacted as configurations finish, event location vectorised).
+Each configuration of a batch runs the same kernel as ``simulate(params, series=False)``; what
+differs is the path: coefficient rows unpacked inside the kernel, chunks, worker processes,
+and the LaunchResult assembled over arrays (``batch_result.assemble``) instead of by the
+stepper's scalar ``launch_result``. Fixed-step members (``solver.method = heun``) run the
+stepper. The kernel's accuracy against the step-refined reference: test_offline_accuracy.py.
 """
 
 from __future__ import annotations
@@ -48,13 +50,10 @@ VARIED = [
     _cfg(HEAVY, receiver__volume=0.02, cylinder__piston_gap=0.3e-3),
 ]
 
-#: Relative tolerance batch vs scalar. Both run the same float operations in the same order;
-#: numpy's elementary functions (tanh, arctan2, ...) may differ from libm's in the last bit,
-#: which the ~7,000 steps of a run to settling carry along at the 1e-12 level, so 1e-7 is tight
-#: and still robust. Fields that are 0 or ~1e-8 by nature (leak with no gap, the energy residual)
-#: get an absolute floor.
-RTOL = 1e-7
-ATOL = {"leaked_air_mass": 1e-15, "energy_balance_rel": 1e-10}
+#: Relative tolerance batch vs single run: the same floating-point operations, so only the
+#: assembly differs (numpy vs math in the energy balance): 1e-12.
+RTOL = 1e-12
+ATOL = {"leaked_air_mass": 1e-15, "energy_balance_rel": 1e-12}
 
 
 @pytest.fixture(scope="module")

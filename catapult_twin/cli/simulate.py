@@ -18,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
     from .prints import result_table
 
     params = load_params(args)
-    run_ = simulate(params, series=False)
+    run_ = simulate(params, series=False, compiled=False)  # one launch: interpreted beats importing numba (~1 s)
     if args.json:
         print(json.dumps(run_.result.to_dict(), indent=2, allow_nan=False))  # strict JSON: null where undefined
     else:

@@ -11,6 +11,16 @@ from pathlib import Path
 PROGRESS_FROM = 200
 
 
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--workers = {text!r}: a whole number >= 1") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--workers = {n}: out of range, allowed >= 1")
+    return n
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "items",
@@ -24,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--until", choices=("settled", "separation"), default="settled",
         help="run each launch to settling (every field) or only to separation (launch fields; much faster)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--workers", type=_workers, default=None, metavar="N",
+        help="worker processes for the launches (default: every core; the results do not depend on it)",
     )  # fmt: skip
     parser.add_argument("--no-plot", action="store_true", help="write only the CSV")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -59,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     show = not args.quiet and total >= PROGRESS_FROM
     start = time.perf_counter()
     try:
-        sweep = run_sweep(base, axes, args.target_speed, until=args.until, progress=progress if show else None)
+        sweep = run_sweep(base, axes, args.target_speed, until=args.until, progress=progress if show else None, workers=args.workers)
     finally:
         for bar in bars.values():
             bar.close()

@@ -77,7 +77,7 @@ def coefficients(p: CatapultParams, dt: float | None = None) -> Coefficients:
     r, h = p.pulley_radius, p.trolley.attach_height
     v0 = p.zero_thrust_speed
     gap = p.cylinder.piston_gap
-    return Coefficients(
+    c = Coefficients(
         r=r,
         h=h,
         start_distance=p.trolley.start_distance,
@@ -107,7 +107,12 @@ def coefficients(p: CatapultParams, dt: float | None = None) -> Coefficients:
         paper_geometry=p.solver.geometry == "paper",
         contact_separation=p.solver.separation == "contact",
     )
+    # One type per field (float, int, bool), whatever the parameters were given as: the
+    # compiled kernel is specialised on the types, an int in a float field would recompile it.
+    return Coefficients(*(_TYPES[i](v) for i, v in enumerate(c)))
 
+
+_TYPES = tuple(int if n == "substeps" else bool if n in ("has_leak", "paper_geometry", "contact_separation") else float for n in Coefficients._fields)
 
 _UNIFORM = ("paper_geometry", "contact_separation")
 

@@ -2,10 +2,13 @@
 
 The same source as the interpreted kernel: ``geometry``, ``gas``, ``dynamics`` and
 ``adaptive`` executed once more (``backend.variant``) over a numba backend, each function
-wrapped by ``numba.njit``. Compiled code is cached on disk (numba's cache: beside the
-sources, or the user-wide cache when the package directory is read-only), so only the first
-run on a machine pays the compilation (about 30 s); later processes load it in well under
-a second.
+wrapped by ``numba.njit``. Compiled code is cached on disk, so only the first run on a
+machine pays the compilation (about 30 s; ``make venv`` does it); later processes load it in
+well under a second. The cache lives in ``$CATAPULT_TWIN_CACHE`` (default
+``~/.cache/catapult_twin``), in a folder named by a hash of the kernel's sources and of the
+numba and Python versions: numba's own cache checks only each function's file, not the
+files of the functions it calls, so an edit of ``gas.py`` would otherwise leave a stale
+``dynamics`` in the cache.
 
 Only offline code imports this module: the node steps the interpreted stepper, and its
 arm-time prediction runs the interpreted kernel (numba's import alone costs ~0.3 s).
@@ -24,6 +27,26 @@ from .backend import namespace, variant
 
 #: Set (to anything but "" or "0") to run the interpreted kernel even where numba is installed.
 NO_JIT_ENV = "CATAPULT_TWIN_NO_JIT"
+#: Directory of the compiled cache (default ~/.cache/catapult_twin).
+CACHE_ENV = "CATAPULT_TWIN_CACHE"
+
+
+def cache_dir() -> str:
+    """Where the compiled kernel is cached: a folder per version of its sources."""
+    import hashlib
+    import sys
+    from pathlib import Path
+
+    import numba
+
+    from . import backend, coefficients, constants
+
+    digest = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
+    for mod in (backend, constants, coefficients, geometry, gas, dynamics, adaptive):
+        digest.update(Path(mod.__file__).read_bytes())
+    digest.update(Path(__file__).read_bytes())
+    base = os.environ.get(CACHE_ENV) or os.path.join(os.path.expanduser("~"), ".cache", "catapult_twin")
+    return os.path.join(base, f"numba-{digest.hexdigest()[:16]}")
 
 
 @functools.cache
@@ -52,12 +75,15 @@ def _where(cond, a, b):
 @functools.cache
 def module():
     """The compiled variant of ``adaptive`` (numba must be available): ``module().run``."""
+    import numba
+
+    numba.config.CACHE_DIR = cache_dir()  # read when each dispatcher's cache is set up, below
     xp = namespace(
         "catapult_twin.model.compiled.NUMBA",
         sqrt=math.sqrt, atan=math.atan, atan2=math.atan2, acos=math.acos, cos=math.cos, sin=math.sin,
         tanh=math.tanh, exp=math.exp, log10=math.log10, abs=abs, maximum=max, minimum=min, where=_jit(_where),
     )  # fmt: skip
-    pkg = __name__.rpartition(".")[0]
+    pkg = geometry.__name__.rpartition(".")[0]
     geo = variant(geometry, f"{pkg}._jit_geometry", xp=xp, jit=_jit)
     gas_ = variant(gas, f"{pkg}._jit_gas", xp=xp, jit=_jit)
     dyn = variant(dynamics, f"{pkg}._jit_dynamics", xp=xp, jit=_jit, geometry=geo, gas=gas_)
@@ -69,4 +95,35 @@ def kernel():
     return module().run
 
 
-__all__ = ["NO_JIT_ENV", "available", "kernel", "module"]
+def warm() -> float:
+    """Compile (or load from the cache) every kernel entry the offline paths call; wall s taken."""
+    import time
+
+    import numpy as np
+
+    from .coefficients import coefficients
+    from .offline import RTOL_FREE, coefficient_rows
+    from .params import CatapultParams
+    from .stepper import initial_state
+
+    start = time.perf_counter()
+    p = CatapultParams()
+    mod = module()
+    c = coefficients(p)
+    mod.run(c, initial_state(p), 0.01, True, adaptive.RTOL, RTOL_FREE)
+    rows = coefficient_rows([c])
+    events, y_end = np.empty((1, len(adaptive.EVENT_FIELDS))), np.empty((1, 10))
+    mod.run_rows(rows, np.array([initial_state(p)]), np.array([0.01]), True, adaptive.RTOL, RTOL_FREE, events, y_end)
+    return time.perf_counter() - start
+
+
+if __name__ == "__main__":  # python -m catapult_twin.model.compiled: build the cache (make venv does)
+    from catapult_twin.model import compiled as _installed  # the package's module, not this __main__ copy
+
+    if _installed.available():
+        print(f"catapult_twin: compiled offline kernel ready in {_installed.warm():.1f} s ({_installed.cache_dir()})")
+    else:
+        print("catapult_twin: numba not available (or CATAPULT_TWIN_NO_JIT set): offline runs interpreted")
+
+
+__all__ = ["CACHE_ENV", "NO_JIT_ENV", "available", "cache_dir", "kernel", "module", "warm"]

@@ -1,4 +1,7 @@
-"""Receiver + cylinder gas as one adiabatic volume with leakage (spec §4-5, paper eqs. 22-32)."""
+"""Receiver + cylinder gas as one adiabatic volume with leakage (spec §4-5, paper eqs. 22-32).
+
+The functions take floats (the interpreted stepper and kernel, and numba's compiled variant).
+"""
 
 from __future__ import annotations
 
@@ -39,11 +42,12 @@ def minor_loss(labyrinth_grooves: int, groove_width: float, gap: float) -> float
 def flow_function(p, temperature, p0, gas_constant):
     """psi = mdot / (mu A_g p), s/m: choked above the critical ratio, subsonic below, 0 at p <= p0."""
     rt = gas_constant * temperature
+    if p >= CRITICAL_PRESSURE_RATIO * p0:
+        return _CHOKED / xp.sqrt(rt)
     ratio = p0 / p
     # ratio^(2/k) - ratio^((k+1)/k) from one power: r^(1/k) squared, and times r
     root_k = ratio ** (1.0 / _K)
-    sub = _SUBSONIC / rt * xp.maximum(root_k * root_k - ratio * root_k, 0.0)
-    return xp.where(p >= CRITICAL_PRESSURE_RATIO * p0, _CHOKED / xp.sqrt(rt), xp.sqrt(sub))
+    return xp.sqrt(_SUBSONIC / rt * xp.maximum(root_k * root_k - ratio * root_k, 0.0))
 
 
 @jit
@@ -55,8 +59,11 @@ def leak_rate(p, temperature, p0, gas_constant, gap_area, hydraulic_diameter, fr
     psi = flow_function(p, temperature, p0, gas_constant)
     # Re = rho_g u d_g / mu_air with rho_g = p/(R T), u = R T psi.
     reynolds = xp.maximum(p * psi * hydraulic_diameter / AIR_VISCOSITY, 1e-9)
-    turbulent = (1.8 * xp.log10(xp.maximum(reynolds, TURBULENT_REYNOLDS)) - 1.64) ** -2
-    friction_factor = xp.where(reynolds >= TURBULENT_REYNOLDS, turbulent, 64.0 / reynolds)
+    if reynolds >= TURBULENT_REYNOLDS:
+        colebrook = 1.8 * xp.log10(reynolds) - 1.64
+        friction_factor = 1.0 / (colebrook * colebrook)  # (1.8 lg Re - 1.64)^-2, without a pow() call
+    else:
+        friction_factor = 64.0 / reynolds
     mu = 1.0 / xp.sqrt(1.0 + xi_minor + friction_factor * friction_length / hydraulic_diameter)
     return mu * gap_area * p * psi
 

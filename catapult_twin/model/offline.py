@@ -20,9 +20,10 @@ from .coefficients import Coefficients, coefficients
 from .params import CatapultParams
 from .stepper import initial_state
 
-#: Relative tolerance after separation: the braking swings need less than the launch
-#: (bench_physics: braking distance within 1e-6, settle time within 1e-4 of the reference).
-RTOL_FREE = 1.0e-7
+#: Relative tolerance after separation: the braking swings need less than the launch. On the
+#: wide set 1e-7 let one leaking run's braking distance (its largest travel, reached 5 s in as the
+#: gas drained) stray 6e-5 from the reference; 5e-8 keeps it within 6e-6 (7 % more evaluations).
+RTOL_FREE = 5.0e-8
 
 #: Fewest configurations per worker process worth a pool (a fork, a pickle of the rows and
 #: of the results cost about 10-30 ms); smaller batches run in this process.

@@ -139,8 +139,9 @@ def run_sweep(
     target_speed: float | None = None,
     until: str = "settled",
     progress: Callable[[str, int, int], None] | None = None,
+    workers: int | None = None,
 ) -> Sweep:
-    """Run the grid through the batch API.
+    """Run the grid through the batch API (``workers`` processes, default every core).
 
     With ``target_speed`` (m/s) each point's charge pressure is first solved (``design_batch``);
     points out of reach at ``receiver.max_pressure_gauge`` get NaN results.
@@ -168,13 +169,13 @@ def run_sweep(
 
     pressure = None
     if target_speed is not None:
-        design = design_batch(params, target_speed, progress=reporter("design"))
+        design = design_batch(params, target_speed, progress=reporter("design"), workers=workers)
         pressure = design.charge_pressure_gauge
         run_idx = np.nonzero(design.reachable)[0]
         params = [design.params[i] for i in run_idx]
     else:
         run_idx = np.arange(n)
-    res = simulate_batch(params, until=until, progress=reporter("simulate"))
+    res = simulate_batch(params, until=until, progress=reporter("simulate"), workers=workers)
     if len(run_idx) < n:
         res = _expand(res, run_idx, n)
     return Sweep(axes, points, res, pressure, target_speed)

@@ -1,0 +1,82 @@
+"""The adaptive offline kernel against the step-refined reference, on configurations drawn across the
+documented ranges (issue 17), and its paths against each other.
+
+The reference is the fixed-step RK4 stepper at 1/16 of ``solver.dt`` (``model.reference``): a
+different integrator (fixed steps, Illinois event location per substep, sampling every
+step) on the same equations. Tolerances are the issue's: launch speed 1e-7 relative,
+separation time 1e-6, braking distance 1e-5, settle time 1e-3, energy balance 1e-6.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from catapult_twin.model import config, reference, simulate, simulate_batch
+from catapult_twin.model.results import NUMERIC_FIELDS
+from catapult_twin.studies.random_set import wide_set
+
+#: 24 draws of the wide set, cut at 6 s (settled or not, a reference run stays under ~2 s of CPU).
+CASES = [config.build({"solver.t_max": 6.0}, p) for p in wide_set(24, seed=17)]
+
+TOLERANCE = {"launch_speed": 1e-7, "separation_time": 1e-6, "braking_distance": 1e-5, "settle_time": 1e-3}
+
+
+@pytest.fixture(scope="module")
+def pairs():
+    return [(simulate(p, series=False).result, reference(p).result) for p in CASES]
+
+
+def test_the_set_covers_the_outcomes_and_options(pairs):
+    ends = {ref.outcome for _, ref in pairs}
+    assert {"settled", "not_settled"} <= ends, ends
+    assert any(p.solver.separation == "paper" for p in CASES)
+    assert any(p.cylinder.piston_gap > 0 for p in CASES) and any(p.cylinder.piston_gap == 0 for p in CASES)
+
+
+@pytest.mark.parametrize("i", range(len(CASES)))
+def test_within_the_tolerances_of_the_reference(pairs, i):
+    got, ref = pairs[i]
+    assert got.outcome == ref.outcome
+    for name, tol in TOLERANCE.items():
+        want = getattr(ref, name)
+        if math.isnan(want):
+            assert math.isnan(getattr(got, name)), name
+            continue
+        assert getattr(got, name) == pytest.approx(want, rel=tol, abs=1e-12), name
+    assert abs(got.energy_balance_rel - ref.energy_balance_rel) <= 1e-6
+
+
+def test_batch_equals_single_runs():
+    batch = simulate_batch(CASES, workers=1)
+    for i, p in enumerate(CASES):
+        one = simulate(p, series=False).result
+        got = batch.result(i)
+        assert got.outcome == one.outcome
+        for name in NUMERIC_FIELDS:
+            np.testing.assert_allclose(getattr(got, name), getattr(one, name), rtol=1e-12, atol=1e-15, equal_nan=True, err_msg=name)
+
+
+def test_to_separation_equals_the_launch_fields_of_the_full_run():
+    for p in CASES[:8]:
+        full = simulate(p, series=False).result
+        sep = simulate(p, series=False, until="separation").result
+        for name in ("launch_speed", "separation_time", "separation_travel", "pressure_at_separation"):
+            assert getattr(sep, name) == getattr(full, name) or (math.isnan(getattr(sep, name)) and math.isnan(getattr(full, name)))
+        assert math.isnan(sep.braking_distance) and math.isnan(sep.settle_time)
+
+
+def test_compiled_and_interpreted_kernels_agree():
+    """The same source run by numba and by CPython: equal to rounding (libm vs LLVM's functions)."""
+    from catapult_twin.model import compiled
+
+    if not compiled.available():
+        pytest.skip("numba not installed")
+    for p in CASES[:6]:
+        a = simulate(p, series=False, compiled=True).result
+        b = simulate(p, series=False, compiled=False).result
+        assert a.outcome == b.outcome
+        for name in NUMERIC_FIELDS:
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12, equal_nan=True, err_msg=name)
