@@ -25,10 +25,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench_physics import scipy_launch  # noqa: E402
+from bench_physics import scipy_launch
 
-from catapult_twin.model.batch import simulate_batch  # noqa: E402
-from catapult_twin.studies.random_set import WIDE_SET, wide_set  # noqa: E402
+from catapult_twin.model.batch import simulate_batch
+from catapult_twin.studies.random_set import WIDE_SET, wide_set
 
 
 def timed(fn):
@@ -58,7 +58,7 @@ def main() -> None:
         print(f"{'run (wide set)':<30} {'n':>7} {'workers':>8} {'wall s':>8} {'CPU s':>8} {'launches/s':>11}")
         for until in ("separation", "settled"):
             for w in args.workers:
-                res, wall, cpu = timed(lambda w=w, until=until: simulate_batch(params, until=until, workers=w))
+                res, wall, cpu = timed(lambda w=w, until=until, params=params: simulate_batch(params, until=until, workers=w))
                 results[(until, w)] = res
                 rate = n / cpu if w == 1 else n / wall
                 what = "per core (CPU)" if w == 1 else "(wall)"
