@@ -24,7 +24,7 @@ def run(faults: PhysicsFaults, preset="paper_250kg", **overrides):
 def test_no_fault_is_the_normal_launch():
     p = load("config/paper_250kg.yaml")
     st = LaunchStepper(p, faults=PhysicsFaults())
-    assert st.run() == simulate(p, series=False).result
+    assert st.run() == simulate(p, dt=p.solver.dt, series=False).result  # the same fixed-step run
 
 
 def test_cable_break_is_located_and_the_trolley_coasts():

@@ -254,6 +254,11 @@ def test_leaking_launcher_on_a_slope_ends_on_the_rear_buffer():
     assert stepper.settled and stepper.y[0] < 0.0  # the run has ended ...
     assert res.outcome == "rear_stop" and math.isnan(res.settle_time)  # ... at the buffer, not settled
     assert abs(res.energy_balance_rel) < 1e-6  # the impact energy is the trolley's final KE
+    fast = simulate(p, series=False)  # the adaptive kernel ends there too
+    assert fast.result.outcome == "rear_stop" and fast.rear_stop.v < 0
+    assert fast.rear_stop.t == pytest.approx(stepper.rear_stop.t, abs=2e-3)  # the stepper sees it at its 1 ms step
+    assert abs(fast.result.energy_balance_rel) < 1e-6
+    res = fast.result
     batch = simulate_batch([p]).result(0)
     for name, value in res.to_dict().items():
         if value is None:
