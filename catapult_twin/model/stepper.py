@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 from .coefficients import Coefficients, coefficients
 from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
-from .dynamics import N_DYNAMIC, Derived, evaluate
+from .dynamics import N_DYNAMIC, Derived, derive, rates
 from .integrators import METHODS
 from .params import CatapultParams
 from .results import CableBreak, EndStop, LaunchResult, PhysicsFaults, RearStop, Separation, outcome, speed_margin
@@ -98,19 +98,19 @@ class LaunchStepper:
         self.slack_time = 0.0  # s with the cable slack (gas below ambient), at the step's resolution
         self.slack_intervals = 0
         self._slack = False
-        self._rates, d = evaluate(self.y, self.c, 1.0, full=True)
+        self._rates, d = derive(self.y, self.c, 1.0)
         self._peaks = Peaks()
         if d.separation_margin <= 0.0 and not self.faults.uav_hang_up:
             # The gas cannot push the trolley ahead of the UAV: it leaves at once (no launch).
             self._separate(0.0, self.y)
-            self._rates, d = evaluate(self.y, self.c, 0.0, full=True)
+            self._rates, d = derive(self.y, self.c, 0.0)
         self.sample = Sample(0.0, self.phase, d, 0.0, 0.0)
         self._peaks.add(self.sample, self.phase == ATTACHED)
 
     # --- stepping ---------------------------------------------------------------------
     def _f(self, attached: float):
         c, cable = self.c, self.cable_intact
-        return lambda y: evaluate(y, c, attached, cable_intact=cable)
+        return lambda y: rates(y, c, attached, cable)
 
     @property
     def _watch_separation(self) -> bool:
@@ -151,23 +151,23 @@ class LaunchStepper:
             if self.cable_intact == 1.0 and y_new[0] >= self.faults.cable_break_at:
                 y_new = self._break_cable(method, y, h, y_new, self.t + i * h)
             elif self._watch_separation:
-                rates, d = evaluate(y_new, c, 1.0, full=True)
+                k_new, d = derive(y_new, c, 1.0)
                 if d.separation_margin <= 0.0:
-                    g0 = evaluate(y, c, 1.0, full=True)[1].separation_margin
+                    g0 = derive(y, c, 1.0)[1].separation_margin
                     tau, y_sep = locate_event(
                         lambda y0, tau, f=f: method(f, y0, tau, None, N_DYNAMIC),
-                        lambda yy: evaluate(yy, c, 1.0, full=True)[1].separation_margin,
+                        lambda yy: derive(yy, c, 1.0)[1].separation_margin,
                         y, h, g0, d.separation_margin, y_new,
                     )
                     self._separate(self.t + i * h + tau, y_sep)
                     y_new = method(self._f(0.0), y_sep, h - tau, None, N_DYNAMIC) if h - tau > 0.0 else y_sep
                 elif i == n - 1:
-                    k1 = rates
+                    k1 = k_new
             y = y_new
         self.y = y
         self.t += self.dt
         if k1 is None:
-            k1, d = evaluate(y, c, 0.0 if self.phase != ATTACHED else 1.0, full=True, cable_intact=self.cable_intact)
+            k1, d = derive(y, c, 0.0 if self.phase != ATTACHED else 1.0, self.cable_intact)
         self._rates = k1
         self._after_step(d)
         return self.sample
