@@ -80,3 +80,19 @@ def test_compiled_and_interpreted_kernels_agree():
         assert a.outcome == b.outcome
         for name in NUMERIC_FIELDS:
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12, equal_nan=True, err_msg=name)
+
+
+def test_the_node_side_never_imports_numba():
+    """The arm-time prediction and the stepper run interpreted: the node's start stays fast."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from catapult_twin.model import LaunchStepper, config; from catapult_twin.model.arm import predict;"
+        "p = config.load(None); run, why = predict(p); LaunchStepper(p).step();"
+        "assert why is None and run.result.launch_speed > 17, (why, run.result);"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite')))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]", done.stdout

@@ -65,6 +65,8 @@ def test_bad_axis_names_what_is_wrong(spec, words):
         (["sweep", "uav.mass=50:250:3", "trolley.mass=5:10:2", "pulley.diameter=0.1:0.2:2"], ["1 to 2"]),
         (["sweep", "receiver.charge_pressure_gauge=1e6:2e6:2", "--target-speed", "17"], ["cannot be swept with --target-speed"]),
         (["sweep", "receiver.charge_pressure_gauge=1e6:4e6:2"], ["above the rated maximum", "at the sweep point"]),
+        (["sweep", "uav.mass=50:250:3", "--workers", "0"], ["--workers = 0", "allowed >= 1"]),
+        (["sweep", "uav.mass=50:250:3", "--workers", "two"], ["--workers = 'two'"]),
     ],
 )
 def test_cli_errors_are_one_line_exit_2(argv, words, capsys, tmp_path):
@@ -131,3 +133,12 @@ def test_target_out_of_reach_points_are_nan(tmp_path, capsys):
     assert float(rows[0]["receiver.charge_pressure_gauge"]) < 3.0e6  # 50 kg reaches 20 m/s
     assert math.isnan(float(rows[1]["receiver.charge_pressure_gauge"]))  # 250 kg does not, under 3.0 MPa
     assert math.isnan(float(rows[1]["launch_speed"])) and rows[1]["separated"] == "false"
+
+
+def test_workers_write_the_same_csv(tmp_path, capsys):
+    """--workers 2 (two processes: 128 points, 64 a worker at least) writes the serial CSV byte for byte."""
+    grid = ["sweep", "uav.mass=50:250:16", "receiver.volume=0.03:0.05:8", "--until", "separation", "--no-plot", "--quiet"]
+    assert main([*grid, "--workers", "1", "--out", str(tmp_path / "one")]) == 0, capsys.readouterr().err
+    assert main([*grid, "--workers", "2", "--out", str(tmp_path / "two")]) == 0, capsys.readouterr().err
+    one, two = (tmp_path / "one" / "sweep.csv").read_bytes(), (tmp_path / "two" / "sweep.csv").read_bytes()
+    assert one == two and one.count(b"\n") == 129

@@ -1,6 +1,8 @@
 """The pneumatic catapult model (Khrulev 2023; spec ``shared/spec/model.md``).
 
 Pure Python + numpy (+ scipy for root finding): nothing here imports ROS, MAVLink or MCAP.
+numba compiles the offline kernel where it is installed (``compiled.py``, imported by the
+offline paths only: the stepper and the arm-time prediction never import it).
 """
 
 from .batch import BatchResult, DesignBatch, design_batch, simulate_batch
