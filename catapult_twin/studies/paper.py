@@ -237,6 +237,11 @@ def claims(st: Study) -> list[Claim]:
         f"{int(m)} kg: " + ", ".join(f"{v:g} m/s at {_mpa(g)}" for v, g in d[m].items()) + f"; {at_rating[m]:.2f} m/s at 3.0 MPa"
         for m in MASSES
     )
+    # Will it fly (issue 14 item 20): the design speed over the lift-off speed sqrt(2 M g cos phi / (rho S Cy))
+    text += "; lift-off " + ", ".join(
+        f"{st.cases[m].params.lift_off_speed:.1f} m/s ({int(m)} kg), margin {TARGET_SPEED / st.cases[m].params.lift_off_speed:.2f} at {TARGET_SPEED:g} m/s"
+        for m in MASSES
+    )
     short_of_18 = [m for m in MASSES if d[m][18.0] > RATING]
     out.append(Claim(
         1, "17-18 m/s for a 50 kg and a 250 kg UAV by the receiver pressure alone, within 0.5-3.0 MPa", text,
