@@ -76,7 +76,9 @@ def main() -> None:
     params = wide_set(args.n[0], args.seed)[:k]
     full = simulate_batch(params, workers=1)
     launched = [i for i in range(k) if full.launch_speed[i] > 0]
-    t_end = full.separation_time + np.where(np.isnan(full.settle_time), np.nan, full.settle_time + 0.1)
+    # where each batch run ended: the close of the settling window, the rear stop, or t_max
+    t_end = full.separation_time + full.settle_time + 0.1
+    t_end = np.where(np.isnan(t_end), full.rear_stop_time, t_end)
     t_end = np.where(np.isnan(t_end), [p.solver.t_max for p in params], t_end)
     _, _, c_sep = timed(lambda: [scipy_launch(params[i], "LSODA", 1e-8, None) for i in launched])
     got, _, c_full = timed(lambda: [scipy_launch(params[i], "LSODA", 1e-8, float(t_end[i])) for i in launched])
