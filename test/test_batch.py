@@ -1,8 +1,10 @@
-"""The batch API agrees with the scalar reference run, configuration by configuration.
+"""The batch API agrees with single runs, configuration by configuration.
 
-The scalar ``simulate()`` (``LaunchStepper``) is the independent computation here: the batch
-is a separate implementation of the same algorithm over numpy arrays (sorted by substep
-count, compacted as configurations finish, event location vectorised).
+Each configuration of a batch runs the same kernel as ``simulate(params, series=False)``; what
+differs is the path: coefficient rows unpacked inside the kernel, chunks, worker processes,
+and the LaunchResult assembled over arrays (``batch_result.assemble``) instead of by the
+stepper's scalar ``launch_result``. Fixed-step members (``solver.method = heun``) run the
+stepper. The kernel's accuracy against the step-refined reference: test_offline_accuracy.py.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from catapult_twin.model import LaunchResult, config, simulate
 from catapult_twin.model.batch import BatchResult, design_batch, simulate_batch
 from catapult_twin.model.coefficients import coefficients
 from catapult_twin.model.design import design_pressure, launch_speed
-from catapult_twin.model.results import RESULT_FIELDS
+from catapult_twin.model.results import NUMERIC_FIELDS
 
 BASE = config.load(config.config_dir() / "paper_50kg.yaml")
 HEAVY = config.load(config.config_dir() / "paper_250kg.yaml")
@@ -48,13 +50,10 @@ VARIED = [
     _cfg(HEAVY, receiver__volume=0.02, cylinder__piston_gap=0.3e-3),
 ]
 
-#: Relative tolerance batch vs scalar. Both run the same float operations in the same order;
-#: numpy's elementary functions (tanh, arctan2, ...) may differ from libm's in the last bit,
-#: which the ~7,000 steps of a run to settling carry along at the 1e-12 level, so 1e-7 is tight
-#: and still robust. Fields that are 0 or ~1e-8 by nature (leak with no gap, the energy residual)
-#: get an absolute floor.
-RTOL = 1e-7
-ATOL = {"leaked_air_mass": 1e-15, "energy_balance_rel": 1e-10}
+#: Relative tolerance batch vs single run: the same floating-point operations, so only the
+#: assembly differs (numpy vs math in the energy balance): 1e-12.
+RTOL = 1e-12
+ATOL = {"leaked_air_mass": 1e-15, "energy_balance_rel": 1e-12}
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +72,8 @@ def test_batch_matches_scalar_field_by_field(varied):
     for i, run in enumerate(runs):
         got = batch.result(i)
         assert isinstance(got, LaunchResult)
-        for name in RESULT_FIELDS:
+        assert got.outcome == run.result.outcome, f"config {i}: outcome"
+        for name in NUMERIC_FIELDS:
             want = getattr(run.result, name)
             np.testing.assert_allclose(
                 getattr(got, name), want, rtol=RTOL, atol=ATOL.get(name, 0.0), equal_nan=True, err_msg=f"config {i}: {name}"
@@ -148,24 +148,23 @@ def test_design_batch_out_of_reach_is_nan():
         design_batch([BASE], 0.0)
 
 
-def test_small_pool_refills_and_agrees(monkeypatch):
-    """With an active set smaller than the batch, configurations queue and are admitted as others
-    finish (different start times inside one array), and a step runs in blocks: results still
-    match the scalar runs."""
-    from catapult_twin.model import batch_run, batch_set
+def test_workers_equal_serial_exactly(monkeypatch):
+    """Chunks run by worker processes give the serial results bit for bit (each configuration
+    is computed by the same code alone), in the input order, with progress counting every one."""
+    from catapult_twin.model import offline
 
-    monkeypatch.setattr(batch_run, "POOL", 5)
-    monkeypatch.setattr(batch_set, "BLOCK", 2)
+    monkeypatch.setattr(offline, "CHUNK", 3)  # many small chunks, finishing out of order
+    monkeypatch.setattr(offline, "MIN_PER_WORKER", 2)
     params = [
         _cfg(HEAVY, solver__t_max=t, receiver__charge_pressure_gauge=g)
         for t, g in ((0.3, 2.9e6), (0.8, 2.0e6), (0.5, 2.9e6), (1.2, 1.5e6), (0.7, 2.5e6), (0.9, 2.9e6), (0.6, 1.0e6), (0.8, 2.2e6))
     ]
     params.append(_cfg(HEAVY, receiver__charge_pressure_gauge=1.0e3, solver__t_max=0.5))  # leaves at release
-    got = simulate_batch(params)
-    for i, p in enumerate(params):
-        want = simulate(p, series=False).result
-        for name in RESULT_FIELDS:
-            np.testing.assert_allclose(getattr(got, name)[i], getattr(want, name), rtol=RTOL, atol=ATOL.get(name, 0.0),
-                                       equal_nan=True, err_msg=f"config {i}: {name}")  # fmt: skip
-    sep = simulate_batch(params, until="separation")
-    np.testing.assert_allclose(np.where(sep.separated, sep.launch_speed, 0.0), [launch_speed(p) for p in params], rtol=1e-9)
+    for until in ("settled", "separation"):
+        serial = simulate_batch(params, until=until, workers=1)
+        done = []
+        parallel = simulate_batch(params, until=until, workers=2, progress=done.append)
+        assert sum(done) == len(params)
+        for name in serial.__dataclass_fields__:
+            a, b = getattr(serial, name), getattr(parallel, name)
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (until, name)

@@ -12,7 +12,7 @@ from catapult_twin.cli import main
 from catapult_twin.model import config, simulate
 from catapult_twin.model.config import ConfigError
 from catapult_twin.model.design import design_pressure
-from catapult_twin.model.results import RESULT_FIELDS
+from catapult_twin.model.results import NUMERIC_FIELDS
 from catapult_twin.studies.sweep import parse_axis
 
 PRESET_250 = str(config.config_dir() / "paper_250kg.yaml")
@@ -65,6 +65,8 @@ def test_bad_axis_names_what_is_wrong(spec, words):
         (["sweep", "uav.mass=50:250:3", "trolley.mass=5:10:2", "pulley.diameter=0.1:0.2:2"], ["1 to 2"]),
         (["sweep", "receiver.charge_pressure_gauge=1e6:2e6:2", "--target-speed", "17"], ["cannot be swept with --target-speed"]),
         (["sweep", "receiver.charge_pressure_gauge=1e6:4e6:2"], ["above the rated maximum", "at the sweep point"]),
+        (["sweep", "uav.mass=50:250:3", "--workers", "0"], ["--workers = 0", "allowed >= 1"]),
+        (["sweep", "uav.mass=50:250:3", "--workers", "two"], ["--workers = 'two'"]),
     ],
 )
 def test_cli_errors_are_one_line_exit_2(argv, words, capsys, tmp_path):
@@ -87,7 +89,8 @@ def test_one_key_csv_rows_match_scalar_runs(tmp_path, capsys):
     for row, mass in zip(rows, (150.0, 200.0, 250.0), strict=True):
         assert float(row["uav.mass"]) == mass
         want = simulate(config.build({"uav.mass": mass}, base), series=False)
-        for name in RESULT_FIELDS:
+        assert row["outcome"] == want.result.outcome
+        for name in NUMERIC_FIELDS:
             np.testing.assert_allclose(float(row[name]), getattr(want.result, name), rtol=1e-7, atol=1e-12, equal_nan=True, err_msg=name)
         assert row["settled"] == str(want.settled).lower()
     png = (out / "sweep.png").read_bytes()
@@ -130,3 +133,12 @@ def test_target_out_of_reach_points_are_nan(tmp_path, capsys):
     assert float(rows[0]["receiver.charge_pressure_gauge"]) < 3.0e6  # 50 kg reaches 20 m/s
     assert math.isnan(float(rows[1]["receiver.charge_pressure_gauge"]))  # 250 kg does not, under 3.0 MPa
     assert math.isnan(float(rows[1]["launch_speed"])) and rows[1]["separated"] == "false"
+
+
+def test_workers_write_the_same_csv(tmp_path, capsys):
+    """--workers 2 (two processes: 128 points, 64 a worker at least) writes the serial CSV byte for byte."""
+    grid = ["sweep", "uav.mass=50:250:16", "receiver.volume=0.03:0.05:8", "--until", "separation", "--no-plot", "--quiet"]
+    assert main([*grid, "--workers", "1", "--out", str(tmp_path / "one")]) == 0, capsys.readouterr().err
+    assert main([*grid, "--workers", "2", "--out", str(tmp_path / "two")]) == 0, capsys.readouterr().err
+    one, two = (tmp_path / "one" / "sweep.csv").read_bytes(), (tmp_path / "two" / "sweep.csv").read_bytes()
+    assert one == two and one.count(b"\n") == 129

@@ -137,8 +137,9 @@ def run_sweep(
     until: str = "settled",
     progress: Callable[[str, int, int], None] | None = None,
     runner=None,
+    workers: int | None = None,
 ) -> Sweep:
-    """Run the grid through the batch API.
+    """Run the grid through the batch API (``workers`` processes, default every core).
 
     With ``target_speed`` (m/s) each point's charge pressure is first solved (``design_batch``);
     points out of reach at ``receiver.max_pressure_gauge`` get NaN results.
@@ -170,13 +171,13 @@ def run_sweep(
 
     pressure = None
     if target_speed is not None:
-        design = design_batch(params, target_speed, progress=reporter("design"))
+        design = design_batch(params, target_speed, progress=reporter("design"), workers=workers)
         pressure = design.charge_pressure_gauge
         run_idx = np.nonzero(design.reachable)[0]
         params = [design.params[i] for i in run_idx]
     else:
         run_idx = np.arange(n)
-    res = simulate_batch(params, until=until, progress=reporter("simulate"))
+    res = simulate_batch(params, until=until, progress=reporter("simulate"), workers=workers)
     if len(run_idx) < n:
         res = _expand(res, run_idx, n)
     return Sweep(axes, points, res, pressure, target_speed)
@@ -213,11 +214,16 @@ def _run_chunked(axes, points, params, target_speed, until, progress, runner) ->
 
 
 def _expand(res: BatchResult, idx: np.ndarray, n: int) -> BatchResult:
-    """A BatchResult over ``n`` points from one over the points ``idx`` (NaN / False elsewhere)."""
+    """A BatchResult over ``n`` points from one over the points ``idx`` (NaN / False / "" elsewhere)."""
     values = {}
     for name in res.__dataclass_fields__:
         col = getattr(res, name)
-        full = np.zeros(n, dtype=bool) if col.dtype == bool else np.full(n, np.nan)
+        if col.dtype == bool:
+            full = np.zeros(n, dtype=bool)
+        elif col.dtype.kind == "U":  # outcome: empty where not run
+            full = np.full(n, "", dtype=col.dtype)
+        else:
+            full = np.full(n, np.nan)
         full[idx] = col
         values[name] = full
     return BatchResult(**values)
@@ -244,7 +250,8 @@ def column_units(sweep: Sweep) -> dict[str, str]:
 
 
 def write_csv(sweep: Sweep, path: str | Path) -> Path:
-    """CSV with a header row of column names (units in msg_docs / UNITS); NaN written as ``nan``."""
+    """CSV with a header row of column names (units in msg_docs / UNITS); NaN written as ``nan``,
+    ``outcome`` as its name (empty for a point out of reach with ``--target-speed``)."""
     path = Path(path)
     cols = columns(sweep)
     with path.open("w", newline="") as fh:
@@ -254,7 +261,12 @@ def write_csv(sweep: Sweep, path: str | Path) -> Path:
             row = []
             for v in cols.values():
                 x = v[i]
-                row.append(str(bool(x)).lower() if v.dtype == bool else repr(float(x)))
+                if v.dtype == bool:
+                    row.append(str(bool(x)).lower())
+                elif v.dtype.kind == "U":
+                    row.append(str(x))
+                else:
+                    row.append(repr(float(x)))
             w.writerow(row)
     return path
 
