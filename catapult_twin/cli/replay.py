@@ -28,7 +28,7 @@ import time
 
 from ..log import mavlink_channel
 from ..log.reader import BadLogFileError, LaunchLogFile, read
-from ..log.replay import ReplayError
+from ..log.replay import OneLineParser, ReplayError
 
 EXIT_USAGE = 2
 EXIT_NO_GCS = 1
@@ -40,13 +40,8 @@ SPIN_WINDOW = 0.0003
 WAIT_KINDS = ("udpin", "udp", "tcpin", "tcp")
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise ReplayError(f"{self.prog}: {message}")
-
-
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="replay", description="Send a launch log's recorded MAVLink stream to a ground station.")
+    p = OneLineParser(prog="replay", description="Send a launch log's recorded MAVLink stream to a ground station.")
     p.add_argument("file", help="launch log, FILE.mcap")
     p.add_argument("--mavlink", required=True, metavar="URL", help="ground station connection string, e.g. udpout:127.0.0.1:14550")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (> 0), default 1")

@@ -95,18 +95,7 @@ def read(path: str | Path, with_messages: bool = True) -> LaunchLogFile:
                 raise BadLogFileError(truncated(path)) from None
             if summary is None:
                 raise BadLogFileError(truncated(path))
-            channels = {}
-            for cid, ch in summary.channels.items():
-                schema = summary.schemas.get(ch.schema_id)
-                channels[cid] = ChannelInfo(
-                    cid,
-                    ch.topic,
-                    schema.name if schema else "",
-                    schema.encoding if schema else "",
-                    schema.data.decode("utf-8", "replace") if schema else "",
-                    ch.message_encoding,
-                    dict(ch.metadata),
-                )
+            channels = {cid: _channel_info(cid, ch, summary.schemas.get(ch.schema_id)) for cid, ch in summary.channels.items()}
             metadata: dict[str, list[dict[str, str]]] = {}
             for record in reader.iter_metadata():
                 metadata.setdefault(record.name, []).append(dict(record.metadata))
@@ -164,18 +153,7 @@ def read_unfinished(path: str | Path) -> LaunchLogFile:
     header, schemas, channels, messages, metadata = read_records(data)
     if header is None or header.profile != "ros2":
         raise BadLogFileError(f"{path}: no readable ros2 MCAP header")
-    infos = {}
-    for cid, ch in channels.items():
-        schema = schemas.get(ch.schema_id)
-        infos[cid] = ChannelInfo(
-            cid,
-            ch.topic,
-            schema.name if schema else "",
-            schema.encoding if schema else "",
-            schema.data.decode("utf-8", "replace") if schema else "",
-            ch.message_encoding,
-            dict(ch.metadata),
-        )
+    infos = {cid: _channel_info(cid, ch, schemas.get(ch.schema_id)) for cid, ch in channels.items()}
     records: dict[str, list[dict[str, str]]] = {}
     for record in metadata:
         records.setdefault(record.name, []).append(dict(record.metadata))
@@ -183,3 +161,16 @@ def read_unfinished(path: str | Path) -> LaunchLogFile:
     kept = [(m.log_time, m.publish_time, m.channel_id, bytes(m.data)) for m in messages if m.channel_id in infos]
     out.messages = sorted(kept, key=lambda m: m[0])  # log-time order, file order within a time
     return out
+
+
+def _channel_info(cid: int, ch, schema) -> ChannelInfo:
+    """A ChannelInfo from mcap's Channel record and its Schema record (None: no schema)."""
+    return ChannelInfo(
+        cid,
+        ch.topic,
+        schema.name if schema else "",
+        schema.encoding if schema else "",
+        schema.data.decode("utf-8", "replace") if schema else "",
+        ch.message_encoding,
+        dict(ch.metadata),
+    )

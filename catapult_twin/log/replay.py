@@ -48,13 +48,15 @@ class ReplayError(Exception):
     """A bad file or argument: one line, exit status 2."""
 
 
-class _Parser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are ReplayError (one line, exit status 2), no usage dump."""
+
     def error(self, message):
         raise ReplayError(f"{self.prog}: {message}")
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="replay", description="Republish a catapult_twin launch log (MCAP) into ROS 2.")
+    p = OneLineParser(prog="replay", description="Republish a catapult_twin launch log (MCAP) into ROS 2.")
     p.add_argument("file", help="launch log, FILE.mcap")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (> 0), default 1")
     p.add_argument("--loop", action="store_true", help="start over at the end, until interrupted")
