@@ -18,6 +18,11 @@ Goals from the issue: p99 < 2 ms with zero lost steps, release -> motion < 5 ms 
 < 15 % of one core, time_scale >= 20.
 
     .venv/bin/python bench/bench_node.py [--domain 11] [--trials 3] [--scales 10,20,40,60,80,100]
+    .venv/bin/python bench/bench_node.py --only-plugin-launches [--plugin-launches 10]
+
+The last table (issue 14 item 22): pairs of launches, one alone and one with MAVLink + MCAP
+on, each in a fresh node with the empty loop beside it; every launch's p99 with the plug-ins
+on beside the alone launch run just before it, and how many are within 0.5 ms of it.
 
 DDS stays on this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, private domain).
 """
@@ -167,16 +172,65 @@ def bench_time_scale(domain: int, scales: list[float], extra: list[str], tries: 
     return rows
 
 
+def bench_plugin_launches(domain: int, launches: int, plugins_on: list[str]) -> list[tuple[dict[str, float], dict[str, float]]]:
+    """``launches`` pairs of 50 kg launches (issue 14 item 22), each in a fresh node: one alone,
+    then one with MAVLink + MCAP on, defaults otherwise (2 ms loop_period, CPU latency request),
+    each with the empty fixed-step loop beside it. Interleaved, so a noisy minute hits both."""
+    pairs = []
+    for i in range(launches):
+        alone = bench_realtime(domain, QUIET, 0.002)
+        plugins = bench_realtime(domain, plugins_on, 0.002)
+        pairs.append((alone, plugins))
+        print(
+            f"plug-in launch {i + 1}/{launches}: p99 alone {alone['p99']:.2f} ms, plug-ins on {plugins['p99']:.2f} ms",
+            file=sys.stderr,
+        )
+    return pairs
+
+
+def print_plugin_launches(pairs: list[tuple[dict[str, float], dict[str, float]]]) -> None:
+    """Every launch's p99 with the plug-ins on beside the alone launch run just before it."""
+    alone_median = statistics.median(a["p99"] for a, _ in pairs)
+    print(
+        f"Step lateness per launch, 50 kg at time_scale 1 (~7,200 steps each), loop_period 2 ms, fresh node per launch; "
+        f"load average {os.getloadavg()[0]:.2f} at the end. Alone column median p99: {alone_median:.2f} ms."
+    )
+    print()
+    print(
+        "| launch | alone: p99 / max ms / overruns | MAVLink + MCAP on: p99 / max ms / overruns | on - alone p99, ms "
+        "| on - alone median p99, ms | empty loop beside p99, ms (alone / on) | wake-ups stalled > 2 ms (alone / on) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for i, (a, p) in enumerate(pairs, 1):
+        print(
+            f"| {i} | {a['p99']:.2f} / {a['max']:.1f} / {a['overruns']:.0f} | {p['p99']:.2f} / {p['max']:.1f} / {p['overruns']:.0f} "
+            f"| {p['p99'] - a['p99']:+.2f} | {p['p99'] - alone_median:+.2f} | {a['probe_p99']:.2f} / {p['probe_p99']:.2f} "
+            f"| {a['stalls']:.0f} / {p['stalls']:.0f} |"
+        )
+    within = sum(1 for a, p in pairs if p["p99"] - a["p99"] <= 0.5)
+    overruns = sum(p["overruns"] for _, p in pairs)
+    print()
+    print(
+        f"Plug-ins on: {within} of {len(pairs)} launches within 0.5 ms of the alone launch beside them; "
+        f"{overruns:.0f} overruns in all (alone: {sum(a['overruns'] for a, _ in pairs):.0f})."
+    )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", type=int, default=int(os.environ.get("CATAPULT_TEST_DOMAIN", "42")))
     parser.add_argument("--trials", type=int, default=3, help="launches per variant (fresh node each), and release latency launches")
     parser.add_argument("--scales", default="10,20,40,60,80,100")
     parser.add_argument("--rt-priority", type=int, default=0, help="add a column with realtime_priority at this value")
+    parser.add_argument("--plugin-launches", type=int, default=10, help="pairs of launches alone / with the plug-ins on (0: none)")
+    parser.add_argument("--only-plugin-launches", action="store_true", help="run only the alone / plug-ins-on launch pairs")
     args = parser.parse_args()
     scales = [float(s) for s in args.scales.split(",")]
     logs = tempfile.TemporaryDirectory(prefix="bench_node_logs_")
     plugins_on = ["-p", f"log.directory:={logs.name}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
+    if args.only_plugin_launches:
+        print_plugin_launches(bench_plugin_launches(args.domain, args.plugin_launches, plugins_on))
+        return 0
     no_qos = ["-p", "cpu_latency_limit_us:=-1"]
     variants = [  # (column, ROS arguments, loop_period s); the baselines: no CPU latency request, and 1 ms
         ("alone, 2 ms, no CPU latency request", [*QUIET, *no_qos], 0.002),
@@ -251,6 +305,9 @@ def main() -> int:
             _, c, wall = scale_rows[n][0][i]
             cells.append(f"{wall:.2f} / {c['overruns']:.0f} / {c['lost']:.0f} / {c['p99']:.2f} / {c['tries']:.0f}")
         print(f"| {scale:g} | " + " | ".join(cells) + " |")
+    if args.plugin_launches > 0:
+        print()
+        print_plugin_launches(bench_plugin_launches(args.domain, args.plugin_launches, plugins_on))
     return 0
 
 
