@@ -23,7 +23,7 @@ $(STAMP): requirements.txt constraints.txt setup.py setup.cfg package.xml
 	$(PY) -m pip install --quiet "pip==26.3"
 	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
-	$(PY) -m catapult_twin.model.compiled  # numba's on-disk cache of the offline kernel (~30 s once)
+	$(PY) -m catapult_twin.model.build_cache  # numba's on-disk cache of the offline kernel (~30 s once)
 	touch $(STAMP)
 
 # The node with the default preset (the paper's 50 kg case); ARGS are more ROS arguments,

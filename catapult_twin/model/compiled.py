@@ -95,35 +95,4 @@ def kernel():
     return module().run
 
 
-def warm() -> float:
-    """Compile (or load from the cache) every kernel entry the offline paths call; wall s taken."""
-    import time
-
-    import numpy as np
-
-    from .coefficients import coefficients
-    from .offline import RTOL_FREE, coefficient_rows
-    from .params import CatapultParams
-    from .stepper import initial_state
-
-    start = time.perf_counter()
-    p = CatapultParams()
-    mod = module()
-    c = coefficients(p)
-    mod.run(c, initial_state(p), 0.01, True, adaptive.RTOL, RTOL_FREE)
-    rows = coefficient_rows([c])
-    events, y_end = np.empty((1, len(adaptive.EVENT_FIELDS))), np.empty((1, 10))
-    mod.run_rows(rows, np.array([initial_state(p)]), np.array([0.01]), True, adaptive.RTOL, RTOL_FREE, events, y_end)
-    return time.perf_counter() - start
-
-
-if __name__ == "__main__":  # python -m catapult_twin.model.compiled: build the cache (make venv does)
-    from catapult_twin.model import compiled as _installed  # the package's module, not this __main__ copy
-
-    if _installed.available():
-        print(f"catapult_twin: compiled offline kernel ready in {_installed.warm():.1f} s ({_installed.cache_dir()})")
-    else:
-        print("catapult_twin: numba not available (or CATAPULT_TWIN_NO_JIT set): offline runs interpreted")
-
-
-__all__ = ["CACHE_ENV", "NO_JIT_ENV", "available", "cache_dir", "kernel", "module", "warm"]
+__all__ = ["CACHE_ENV", "NO_JIT_ENV", "available", "cache_dir", "kernel", "module"]

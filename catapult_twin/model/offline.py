@@ -122,3 +122,26 @@ def run_many(
 
 
 __all__ = ["CHUNK", "MIN_PER_WORKER", "RTOL_FREE", "coefficient_rows", "default_workers", "kernel_module", "run_many"]
+
+
+def warm() -> float:
+    """Compile (or load from the cache) every kernel entry the offline paths call; wall s taken."""
+    import time
+
+    import numpy as np
+
+    from . import adaptive
+    from . import compiled as jit
+    from .coefficients import coefficients
+    from .params import CatapultParams
+    from .stepper import initial_state
+
+    start = time.perf_counter()
+    p = CatapultParams()
+    mod = jit.module()
+    c = coefficients(p)
+    mod.run(c, initial_state(p), 0.01, True, adaptive.RTOL, RTOL_FREE)
+    rows = coefficient_rows([c])
+    events, y_end = np.empty((1, len(adaptive.EVENT_FIELDS))), np.empty((1, 10))
+    mod.run_rows(rows, np.array([initial_state(p)]), np.array([0.01]), True, adaptive.RTOL, RTOL_FREE, events, y_end)
+    return time.perf_counter() - start
