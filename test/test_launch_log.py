@@ -204,6 +204,9 @@ def test_metadata_record_has_parameters_version_and_result(full_launch):
         assert (float(text) == value) if isinstance(value, float) else (text == str(value)), key
     assert meta["end_reason"] == "settled"
     for key, value in pub.result.to_dict().items():
+        if isinstance(value, str):  # the outcome: text (docs/model.md)
+            assert meta[f"result.{key}"] == value, key
+            continue
         got = float(meta[f"result.{key}"])
         assert same_float(got, math.nan if value is None else value), key
     # rosbag2's own record: bag metadata version 9 with every topic

@@ -239,6 +239,9 @@ def test_launch_telemetry_is_the_models_sample_at_its_physics_stamp(live):
     assert report.name == f"{NODE}: launch report" and report.hardware_id == "catapult"
     got = report_values(report_msg)
     for name, value in st.result().to_dict().items():
+        if isinstance(value, str):  # the outcome (docs/model.md)
+            assert got[name] == value, name
+            continue
         assert got[name] == pytest.approx(value if value is not None else math.nan, rel=1e-12, nan_ok=True), name
 
 

@@ -18,7 +18,7 @@ import pytest
 from launch_driver import context, drive
 from mcap.reader import make_reader
 
-from catapult_twin.log import background_file, launch_log
+from catapult_twin.log import background_file, launch_file, launch_log
 from catapult_twin.node.twin_loop import TwinLoopMixin
 
 #: Long enough for any launch driven here on a loaded machine (a deadline, not a timing).
@@ -44,7 +44,7 @@ class GatedFile:
 def test_a_blocked_disk_does_not_hold_up_the_launch(tmp_path, monkeypatch):
     gate, entered = threading.Event(), threading.Event()
     real_open = builtins.open
-    monkeypatch.setattr(launch_log, "open", lambda *a, **k: GatedFile(real_open(*a, **k), gate, entered), raising=False)
+    monkeypatch.setattr(launch_file, "open", lambda *a, **k: GatedFile(real_open(*a, **k), gate, entered), raising=False)
     log = launch_log.create({"log.directory": str(tmp_path)}, context())
     done = threading.Event()
     published = {}

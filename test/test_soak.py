@@ -27,7 +27,9 @@ WARMUP = 50  #: launches before the memory and descriptor baseline (the issue's 
 SOAK_TIME_SCALE = 20.0
 
 
-def same(a: float, b: float) -> bool:
+def same(a: float | str, b: float | str) -> bool:
+    if isinstance(a, str) or isinstance(b, str):  # the outcome
+        return a == b
     return (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-9, abs=1e-12)
 
 

@@ -28,9 +28,13 @@ class DiagnosticStatus:
     values: dict[str, str] = field(default_factory=dict)
 
 
-def float_or_none(text: str) -> float | None:
-    """A report value (Python repr of a float, ``nan``) as float; None for nan (as the CLI's JSON)."""
-    value = float(text)
+def float_or_none(text: str) -> float | str | None:
+    """A report value (Python repr of a float, ``nan``) as float; None for nan (as the CLI's JSON);
+    a value that is no number (``outcome``: ``settled``, ...) as its text."""
+    try:
+        value = float(text)
+    except ValueError:
+        return text
     return None if math.isnan(value) else value
 
 

@@ -294,8 +294,9 @@ class TwinClient:
         """
         return self._since_launch(self._rec.launch_speeds, timeout, "the launch speed (~/launch_speed)")
 
-    def report(self, timeout: float = 30.0) -> dict[str, float | None]:
-        """The current launch's report: every LaunchResult field (SI; None where NaN, as the CLI's JSON)."""
+    def report(self, timeout: float = 30.0) -> dict[str, float | str | None]:
+        """The current launch's report: every LaunchResult field (SI; None where NaN, as the CLI's
+        JSON; ``outcome`` as its text)."""
         msg = self._since_launch(self._rec.reports, timeout, "the launch report (~/launch_report)")
         values = {kv.key: kv.value for kv in msg.status[0].values}
         return {name: float_or_none(values[name]) for name in RESULT_FIELDS}
