@@ -12,7 +12,8 @@
       propeller_rpm: 6000.0   # rpm
       propeller_diameter: 0.0   # m
       max_accel_g: 10.0   # g (node: arm refuses a predicted peak above this)
-      min_launch_speed: 12.0   # m/s (node: arm refuses a predicted launch speed below this)
+      min_speed_margin: 1.1   # - (node: arm refuses a predicted launch speed / lift-off speed below this)
+      min_launch_speed: 0.0   # m/s (node: arm refuses a predicted launch speed below this; 0 = off)
     trolley:
       mass: 10.0   # kg
       start_distance: 4.5   # m

@@ -12,6 +12,6 @@ steps:
   - call: release
   - expect: {launch_speed: [17.52, 0.05], within: 5}
   - expect: {state: LAUNCHED, within: 15}
-  - expect: {report: {launch_speed: [17.52, 0.05], peak_launch_accel_g: [5.42, 0.05]}}
+  - expect: {report: {launch_speed: [17.52, 0.05], peak_launch_accel_g: [5.42, 0.05], speed_margin: [1.122, 0.005], outcome: settled}}
   - call: reset
   - expect: {state: SAFE, within: 2}

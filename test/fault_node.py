@@ -91,10 +91,10 @@ def wait_status(ros: RosClient, suffix: str, predicate, timeout: float, what: st
     return ros.wait_for(find, timeout, what)
 
 
-def report_values(msg: DiagnosticArray) -> dict[str, float]:
-    """~/launch_report (one status) as field -> float."""
+def report_values(msg: DiagnosticArray) -> dict[str, float | str]:
+    """~/launch_report (one status) as field -> float; ``outcome`` stays text (msg_docs/topics.md)."""
     (st,) = msg.status
-    return {kv.key: float(kv.value) for kv in st.values}
+    return {kv.key: kv.value if kv.key == "outcome" else float(kv.value) for kv in st.values}
 
 
 def launch(ros: RosClient, timeout: float = 30.0) -> None:

@@ -275,7 +275,9 @@ def test_parameter_validation(ros_domain, tmp_path):
         assert not res.successful
         assert ros.get_parameters("/catapult", ["uav.mass"])["uav.mass"] == 50.0
         # a good value in SAFE is taken and used by the next prediction
-        assert ros.set_parameters("/catapult", {"uav.mass": 70.0, "uav.wing_area": 0.0})[0].successful
+        # (70 kg on the scaled wing: 15.4 m/s against a 18.5 m/s lift-off speed, refused at the
+        # default speed margin 1.1; the margin is lowered so the prediction can be read)
+        assert ros.set_parameters("/catapult", {"uav.mass": 70.0, "uav.wing_area": 0.0, "uav.min_speed_margin": 0.5})[0].successful
         assert ros.get_parameters("/catapult", ["uav.mass"])["uav.mass"] == 70.0
         expected = offline(**{"uav.mass": 70.0, "uav.wing_area": 0.0})
         assert ros.trigger("/catapult/arm").success

@@ -99,7 +99,8 @@ def live(twin):
     if command:
         assert ros.trigger(f"{NODE}/{command}").success
     ros.wait_for_state(f"{NODE}/state", "SAFE", 10.0)
-    results = ros.set_parameters(NODE, {"solver.t_max": 30.0, "compressor.free_air_flow": FLOW})
+    restore = {"solver.t_max": 30.0, "compressor.free_air_flow": FLOW, "receiver.charge_pressure_gauge": 0.7e6, "uav.min_speed_margin": 1.1}
+    results = ros.set_parameters(NODE, restore)
     assert all(r.successful for r in results), [r.reason for r in results]
     assert proc.alive(), proc.stderr()
 
@@ -238,8 +239,12 @@ def test_launch_telemetry_is_the_models_sample_at_its_physics_stamp(live):
     assert report.level == b"\x00" and re.fullmatch(r"launch \d+", report.message), (report.level, report.message)
     assert report.name == f"{NODE}: launch report" and report.hardware_id == "catapult"
     got = report_values(report_msg)
+    assert list(got) == list(st.result().to_dict()), "every LaunchResult field, in its order"
     for name, value in st.result().to_dict().items():
-        assert got[name] == pytest.approx(value if value is not None else math.nan, rel=1e-12, nan_ok=True), name
+        if name == "outcome":  # text: one of settled, rear_stop, end_stop, not_settled, no_launch
+            assert got[name] == value == "settled", got[name]
+        else:
+            assert got[name] == pytest.approx(value if value is not None else math.nan, rel=1e-12, nan_ok=True), name
 
 
 def test_reset_vents_and_holds_nothing(live):
@@ -274,7 +279,7 @@ def test_launch_report_warns_when_t_max_passes_unsettled(live):
     assert report.level == b"\x01", report.level  # WARN
     assert report.message.endswith(": not settled by solver.t_max"), report.message
     got = report_values(msg)
-    assert math.isnan(got["settle_time"])
+    assert math.isnan(got["settle_time"]) and got["outcome"] == "not_settled", got["outcome"]
     st, _ = expected_samples()
     assert got["launch_speed"] == st.separation.v
     # the physics ran exactly to t_max: the held sample is the model's at t = 1.000 s
@@ -313,14 +318,52 @@ def test_predicted_launch_carries_the_documented_values(live):
     v = values(st)
     documented = [
         "launch_speed", "peak_launch_accel_g", "separation_time", "separation_travel", "pressure_at_separation",
-        "peak_cable_tension", "peak_piston_accel", "min_temperature", "accepted", "receiver.charge_pressure_gauge",
-        "uav.max_accel_g", "uav.min_launch_speed",
+        "peak_cable_tension", "peak_piston_accel", "min_temperature", "lift_off_speed", "speed_margin", "accepted",
+        "receiver.charge_pressure_gauge", "uav.max_accel_g", "uav.min_speed_margin", "uav.min_launch_speed",
     ]  # fmt: skip
     assert list(v) == documented
+    # The prediction is the adaptive kernel's (model.arm.predict), the launch the fixed 1 ms
+    # steps: they agree to the offline model's accuracy, not to the bit. Launch speed: 1e-7
+    # relative to the exact solution documented, 2.8e-7 measured against the 1 ms steps for
+    # this preset (the kernel's RTOL_PREDICTION); separation time within the step's location
+    # (8e-7); peaks and the lowest temperature are read on the 1 ms grid by the stepper and
+    # inside the step by the kernel (1e-5..1e-4).
+    tolerance = {"launch_speed": 1e-6, "speed_margin": 1e-6, "separation_time": 1e-5, "separation_travel": 1e-6,
+                 "pressure_at_separation": 1e-6, "peak_launch_accel_g": 1e-6, "peak_cable_tension": 1e-6,
+                 "peak_piston_accel": 1e-3, "min_temperature": 1e-3, "lift_off_speed": 1e-12}  # fmt: skip
     result = to_separation().result()
-    for key in documented[:8]:
-        assert float(v[key]) == pytest.approx(getattr(result, key), rel=1e-12), key
-    assert (v["accepted"], float(v["receiver.charge_pressure_gauge"]), float(v["uav.max_accel_g"]), float(v["uav.min_launch_speed"])) == ("true", 0.7e6, 10.0, 12.0)
+    for key in documented[:10]:
+        assert float(v[key]) == pytest.approx(getattr(result, key), rel=tolerance[key]), key
+    # spec §12: lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)), here from the preset's numbers
+    # (M 50 kg, S 3.8 m^2, Cy 0.865, rho 1.225 kg/m^3, phi 0)
+    lift_off = math.sqrt(2.0 * 50.0 * G * math.cos(0.0) / (1.225 * 3.8 * 0.865))
+    assert float(v["lift_off_speed"]) == pytest.approx(lift_off, rel=1e-12)
+    assert float(v["speed_margin"]) == pytest.approx(float(v["launch_speed"]) / lift_off, rel=1e-12)
+    assert (v["accepted"], float(v["receiver.charge_pressure_gauge"]), float(v["uav.max_accel_g"])) == ("true", 0.7e6, 10.0)
+    assert (float(v["uav.min_speed_margin"]), float(v["uav.min_launch_speed"])) == (1.1, 0.0)
+
+
+def test_arm_is_refused_below_the_speed_margin(live):
+    # msg_docs/services.md: ~/arm (refused: predicted speed margin below uav.min_speed_margin,
+    # default 1.1; the absolute floor uav.min_launch_speed is off by default)
+    ros, logs = live
+    set_ok(ros, {"receiver.charge_pressure_gauge": 0.4e6})  # the default UAV flies at 15.6 m/s; this gives ~13 m/s
+    t0 = time.monotonic()
+    r = ros.trigger(f"{NODE}/arm")
+    speed = to_separation(**{"receiver.charge_pressure_gauge": 0.4e6}).separation.v
+    lift_off = math.sqrt(2.0 * 50.0 * G / (1.225 * 3.8 * 0.865))
+    assert speed / lift_off < 1.0
+    assert not r.success
+    assert r.message == (
+        f"arm refused: predicted speed margin {speed / lift_off:.3f} (launch speed {speed:.2f} m/s over "
+        f"lift-off speed {lift_off:.2f} m/s) is below uav.min_speed_margin = 1.1"
+    ), r.message
+    pred = values(ros.wait_for(lambda: since(logs["predicted_launch"], t0), 5.0, "the refused prediction")[-1].status[0])
+    assert pred["accepted"] == "false" and float(pred["speed_margin"]) == pytest.approx(speed / lift_off, rel=1e-6)
+    # the margin is a setting: 0.8 lets this launch through
+    set_ok(ros, {"uav.min_speed_margin": 0.8})
+    r = ros.trigger(f"{NODE}/arm")
+    assert r.success, r.message
 
 
 def test_a_fault_set_while_charging_or_armed_applies_to_the_next_launch_only(live):
@@ -328,7 +371,8 @@ def test_a_fault_set_while_charging_or_armed_applies_to_the_next_launch_only(liv
     # applies to the next launch (fault.valve_stuck_closed set while CHARGING, fault.cable_break_at
     # and fault.piston_gap set while ARMED)
     ros, logs = live
-    set_ok(ros, {"compressor.free_air_flow": 0.01})  # a 28 s charge of node time: CHARGING lasts ~2.8 s wall
+    # the worn seal's launch (16.3 m/s) is below the default speed margin 1.1 (17.2 m/s): let it through
+    set_ok(ros, {"compressor.free_air_flow": 0.01, "uav.min_speed_margin": 1.0})  # a 28 s charge of node time: CHARGING lasts ~2.8 s wall
     assert ros.trigger(f"{NODE}/arm").success
     ros.wait_for_state(f"{NODE}/state", "CHARGING", 5.0)
     set_ok(ros, {"fault.valve_stuck_closed": True})
@@ -356,7 +400,8 @@ def test_a_fault_set_while_charging_or_armed_applies_to_the_next_launch_only(liv
     assert ros.trigger(f"{NODE}/arm").success
     pred = values(ros.wait_for(lambda: since(logs["predicted_launch"], t3), 5.0, "the prediction")[-1].status[0])
     leaky = to_separation(**{"cylinder.piston_gap": 0.5e-3})
-    assert float(pred["launch_speed"]) == pytest.approx(leaky.separation.v, rel=1e-12)
+    # the adaptive prediction against the 1 ms launch: the model's accuracy (1e-7 measured here)
+    assert float(pred["launch_speed"]) == pytest.approx(leaky.separation.v, rel=1e-6)
     assert leaky.separation.v < 0.97 * st.separation.v
     ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)
     assert ros.trigger(f"{NODE}/release").success

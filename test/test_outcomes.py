@@ -191,3 +191,30 @@ def test_arm_check_refuses_a_short_margin():
     assert accel is not None and "uav.max_accel_g" in accel
     none = simulate(CASES["no_launch_release"], series=False).result
     assert "no launch" in arm_check(CASES["no_launch_release"], none)
+
+
+def test_arm_predict_names_value_and_limit_for_every_refusal():
+    """model.arm.predict (the node's arm check): each refusal a sentence with the value and the
+    limit. The rollback case ends at the rear stop at once, not at solver.t_max (30 s), so
+    "no separation within solver.t_max" would be untrue."""
+    from catapult_twin.model.arm import predict
+
+    run, why = predict(CASES["no_launch_rollback"])
+    assert run.separation is None and run.rear_stop is not None and run.rear_stop.t < 0.01
+    assert why.startswith("predicted no launch: the trolley rolls back onto its start buffer (travel below 0 m) at t = 0.000 s"), why
+    assert "launcher.elevation_deg = 30 deg" in why and "solver.t_max" not in why, why
+    _, why = predict(CASES["no_launch_release"])
+    assert why.startswith("predicted no launch: launch speed 0.00 m/s at separation is not above 0 m/s"), why
+    _, why = predict(config.build({"solver.t_max": 0.2}, BASE))
+    assert why == "predicted no separation within solver.t_max = 0.2 s", why
+    # 0.4 MPa: launch speed ~13.2 m/s against the 15.6 m/s lift-off speed of spec §12
+    low = config.build({"receiver.charge_pressure_gauge": 0.4e6}, BASE)
+    run, why = predict(low)
+    lift_off = math.sqrt(2 * 50 * GRAVITY / (1.225 * 3.8 * 0.865))
+    margin = run.result.launch_speed / lift_off
+    assert margin < 1.0 and run.result.speed_margin == pytest.approx(margin, rel=1e-12)
+    assert why == (
+        f"predicted speed margin {margin:.3f} (launch speed {run.result.launch_speed:.2f} m/s over "
+        f"lift-off speed {lift_off:.2f} m/s) is below uav.min_speed_margin = 1.1"
+    ), why
+    assert predict(low, ArmLimits(min_speed_margin=0.8))[1] is None

@@ -23,10 +23,13 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from ..model.results import RESULT_FIELDS
+from ..model.results import NUMERIC_FIELDS, RESULT_FIELDS
 from ..node.ros_interfaces import LATCHED, SERVICES, STREAM
 from .errors import ParameterRefusedError, TwinError, TwinFaultError, TwinTimeoutError
 from .records import CommandResult, DiagnosticStatus, Recorder, float_or_none, level_of
+
+#: LaunchResult fields that are text on ~/launch_report (the rest are numbers).
+TEXT_FIELDS = tuple(f for f in RESULT_FIELDS if f not in NUMERIC_FIELDS)
 
 __all__ = [
     "CommandResult",
@@ -294,11 +297,12 @@ class TwinClient:
         """
         return self._since_launch(self._rec.launch_speeds, timeout, "the launch speed (~/launch_speed)")
 
-    def report(self, timeout: float = 30.0) -> dict[str, float | None]:
-        """The current launch's report: every LaunchResult field (SI; None where NaN, as the CLI's JSON)."""
+    def report(self, timeout: float = 30.0) -> dict[str, float | str | None]:
+        """The current launch's report: every LaunchResult field (SI; None where NaN, as the CLI's
+        JSON; ``outcome`` as its text, e.g. ``settled``)."""
         msg = self._since_launch(self._rec.reports, timeout, "the launch report (~/launch_report)")
         values = {kv.key: kv.value for kv in msg.status[0].values}
-        return {name: float_or_none(values[name]) for name in RESULT_FIELDS}
+        return {name: values[name] if name in TEXT_FIELDS else float_or_none(values[name]) for name in RESULT_FIELDS}
 
     def prediction(self, timeout: float = 5.0) -> dict[str, Any]:
         """The arm-time prediction (``~/predicted_launch``): its values (floats, ``accepted`` bool)

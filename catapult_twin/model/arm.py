@@ -51,7 +51,10 @@ def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = 
     if math.isnan(result.launch_speed):
         return f"predicted no separation within solver.t_max = {t_max:g} s"
     if not result.launch_speed > 0.0:
-        return "predicted no launch: the UAV leaves the trolley at release (the gas cannot push it ahead)"
+        return (
+            f"predicted no launch: launch speed {result.launch_speed:.2f} m/s at separation is not above 0 m/s "
+            "(the UAV leaves the trolley at release: the gas cannot push it ahead)"
+        )
     if result.peak_launch_accel_g > limits.max_accel_g:
         return (
             f"predicted peak launch acceleration {result.peak_launch_accel_g:.2f} g exceeds "
@@ -73,11 +76,22 @@ def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = 
 def predict(params: CatapultParams, limits: ArmLimits = ArmLimits()) -> tuple[Run, str | None]:
     """The launch to separation (interpreted kernel, ~1-2 ms) and the reason to refuse it (None: fine).
 
-    Refused besides ``arm_check``: a piston end-stop impact before separation.
+    Refused besides ``arm_check``: a piston end-stop impact before separation; the trolley
+    rolling back onto its start buffer before separation (no launch; the run ends there).
     """
     run = simulate(params, series=False, until="separation", compiled=False, rtol=RTOL_PREDICTION)
     if run.end_stop is not None and (run.separation is None or run.end_stop.t <= run.separation.t):
-        return run, f"predicted piston end-stop impact at t = {run.end_stop.t:.3f} s before separation"
+        stroke = params.cylinder.stroke
+        return run, (
+            f"predicted piston end-stop impact at t = {run.end_stop.t:.3f} s before separation: piston travel "
+            f"{run.end_stop.x_p:.3f} m reaches cylinder.stroke = {stroke:g} m at {run.end_stop.v_p:.2f} m/s"
+        )
+    if run.separation is None and run.rear_stop is not None:  # the run ended there, not at t_max
+        return run, (
+            f"predicted no launch: the trolley rolls back onto its start buffer (travel below 0 m) at "
+            f"t = {run.rear_stop.t:.3f} s, {run.rear_stop.v:.2f} m/s, before separation (the gas cannot hold it "
+            f"at launcher.elevation_deg = {params.launcher.elevation_deg:g} deg)"
+        )
     return run, arm_check(params, run.result, limits)
 
 

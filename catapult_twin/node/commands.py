@@ -12,7 +12,8 @@ import traceback
 
 from std_msgs.msg import String
 
-from ..model import LaunchResult, LaunchStepper
+from ..model import LaunchResult, LaunchStepper, arm
+from ..model.arm import ArmLimits
 from ..plugin_api.events import CommandResult
 from .charging import charge_for
 from .faults import charge_timeout
@@ -142,32 +143,15 @@ class CommandsMixin:
     def predict(self) -> tuple[LaunchResult, str | None]:
         """The offline prediction of the armed launch, and the reason to refuse it (None: fine).
 
-        Steps a LaunchStepper only to separation (~450 steps, ~10 ms) — everything the
-        arm checks need is known by then — so the service answers without stalling the loop.
+        ``model.arm.predict``: the adaptive kernel, interpreted (never numba: the node's start
+        stays fast), to separation only (~1-2 ms) — everything the arm checks need is known by
+        then — so the service answers without stalling the loop. The launch speed equals the
+        fixed-step launch's to ~1e-7 relative (README, the offline model's accuracy), not to the bit.
         """
         p = self._launch_params = self.launch_params()
-        stepper = LaunchStepper(p, self._physics_dt)
-        limit = round(p.solver.t_max / self._physics_dt)
-        for _ in range(limit):
-            if stepper.separation is not None or stepper.end_stop is not None:
-                break
-            stepper.step()
-        result = stepper.result()
-        if stepper.end_stop is not None and stepper.separation is None:
-            return result, f"predicted piston end-stop impact at t = {stepper.end_stop.t:.3f} s before separation"
-        if stepper.separation is None:
-            return result, f"predicted no separation within solver.t_max = {p.solver.t_max:g} s"
-        if result.peak_launch_accel_g > self._max_accel_g:
-            return result, (
-                f"predicted peak launch acceleration {result.peak_launch_accel_g:.2f} g exceeds "
-                f"uav.max_accel_g = {self._max_accel_g:g} g"
-            )
-        if result.launch_speed < self._min_launch_speed:
-            return result, (
-                f"predicted launch speed {result.launch_speed:.2f} m/s is below "
-                f"uav.min_launch_speed = {self._min_launch_speed:g} m/s"
-            )
-        return result, None
+        limits = ArmLimits(self._max_accel_g, self._min_speed_margin, self._min_launch_speed)
+        run, reason = arm.predict(p, limits)
+        return run.result, reason
 
     def _release(self, now: int) -> None:
         self._charge = None

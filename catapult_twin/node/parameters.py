@@ -149,6 +149,7 @@ class ParametersMixin:
         self._loop_period = float(self.get_parameter("loop_period").value)
         self._max_accel_g = float(self.get_parameter("uav.max_accel_g").value)
         self._min_launch_speed = float(self.get_parameter("uav.min_launch_speed").value)
+        self._min_speed_margin = float(self.get_parameter("uav.min_speed_margin").value)
         self._charge_instant = bool(self.get_parameter("charge.instant").value)
 
     def set_parameters_atomically(self, parameter_list):

@@ -18,6 +18,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from ..model import config
+from ..model.arm import DEFAULT_MAX_ACCEL_G, DEFAULT_MIN_LAUNCH_SPEED, DEFAULT_MIN_SPEED_MARGIN
 from ..model.config import ConfigError, Key
 from .charging import PAPER_FREE_AIR_FLOW
 from .cpu_latency import MAX_LIMIT_US
@@ -69,14 +70,10 @@ class NodeKey:
         return self.type(value)
 
 
-#: Default floor on the predicted launch speed, m/s. A generic "the charge failed" floor,
-#: not an aircraft's number: set it to ~1.1x your UAV's stall speed (for the paper's 50 kg
-#: UAV, sqrt(2 M g / (rho S Cy)) = 15.6 m/s, so about 17 m/s). See msg_docs/parameters.md.
-DEFAULT_MIN_LAUNCH_SPEED = 12.0
-
-#: Default ceiling on the predicted peak launch acceleration, g (a common limit for
-#: catapult-launched fixed-wing UAVs' airframe and avionics; the paper's case peaks at 5.4 g).
-DEFAULT_MAX_ACCEL_G = 10.0
+# The arm limits' defaults are model.arm's (the one source for the node and the studies):
+# uav.min_speed_margin 1.1 (launch speed / lift-off speed, spec §12), uav.max_accel_g 10 g,
+# uav.min_launch_speed 0 m/s = off (issue 14 item 20: the margin decides; the absolute floor
+# stays as an option). See msg_docs/parameters.md.
 
 NODE_KEYS: tuple[NodeKey, ...] = (
     NodeKey(
@@ -95,7 +92,15 @@ NODE_KEYS: tuple[NodeKey, ...] = (
         "node-clock seconds per wall second; != 1 makes the node the /clock source", 0.01, 100.0, settable=AT_START,
     ),
     NodeKey("uav.max_accel_g", DEFAULT_MAX_ACCEL_G, "g", "arm refuses a predicted peak launch acceleration above this", 0.0, 100.0, lo_open=True),
-    NodeKey("uav.min_launch_speed", DEFAULT_MIN_LAUNCH_SPEED, "m/s", "arm refuses a predicted launch speed below this", 0.0, 200.0),
+    NodeKey(
+        "uav.min_speed_margin", DEFAULT_MIN_SPEED_MARGIN, "-",
+        "arm refuses a predicted speed margin (launch speed / lift-off speed sqrt(2 M g cos(elevation) / (rho S Cy))) "
+        "below this", 0.0, 10.0,
+    ),
+    NodeKey(
+        "uav.min_launch_speed", DEFAULT_MIN_LAUNCH_SPEED, "m/s",
+        "arm refuses a predicted launch speed below this (0 = off: uav.min_speed_margin decides)", 0.0, 200.0,
+    ),
     NodeKey(
         "charge.instant", False, "-",
         "skip the compressor's time: arm reaches ARMED at once (tests, scenario runs; the charge timeout is then "

@@ -15,7 +15,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ..log.cdr import serialize_exact
-from ..model import LaunchResult, Sample
+from ..model import RESULT_FIELDS, LaunchResult, Sample
 from .diagnostics import _fmt
 from .faults import sensor_full_scale
 from .state_machine import COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
@@ -40,6 +40,8 @@ PREDICTION_KEYS = (
     "peak_cable_tension",
     "peak_piston_accel",
     "min_temperature",
+    "lift_off_speed",
+    "speed_margin",
 )
 
 
@@ -61,7 +63,7 @@ class TelemetryMixin:
     Sets ``_listeners``, ``_listeners_due``, ``_matched_counted``, ``_last_clock_ns``. Relies on the
     node for ``_pubs``, ``_topic_names``, ``_telemetry_layouts``, ``_hooked``, ``_matched_events``,
     ``_params``, ``_stepper``, ``_schedule``, ``_sensor``, ``_pressure``, ``_temperature``,
-    ``_launch_number``, ``_transitions`` (count), ``_max_accel_g``, ``_min_launch_speed``, ``_time_scale``, ``_running``, and
+    ``_launch_number``, ``_transitions`` (count), ``_max_accel_g``, ``_min_speed_margin``, ``_min_launch_speed``, ``_time_scale``, ``_running``, and
     on ``_notify``, ``now_ns`` and rclpy's ``Node``.
     """
 
@@ -144,18 +146,18 @@ class TelemetryMixin:
             self._publish(key, data, stamp_ns, to_dds=listeners > 0)
 
     def _publish_prediction(self, prediction: LaunchResult, reason: str | None, now: int) -> None:
-        values = prediction.to_dict()
         status = DiagnosticStatus(
             name=f"{self.get_fully_qualified_name()}: predicted launch",
             hardware_id=self.get_name(),
             level=DiagnosticStatus.OK if reason is None else DiagnosticStatus.ERROR,
             message="arm accepted" if reason is None else f"arm refused: {reason}",
         )
-        status.values = [KeyValue(key=k, value=_fmt(float("nan") if values[k] is None else values[k])) for k in PREDICTION_KEYS]
+        status.values = [KeyValue(key=k, value=_fmt(getattr(prediction, k))) for k in PREDICTION_KEYS]
         status.values += [
             KeyValue(key="accepted", value="true" if reason is None else "false"),
             KeyValue(key="receiver.charge_pressure_gauge", value=_fmt(self._params.receiver.charge_pressure_gauge)),
             KeyValue(key="uav.max_accel_g", value=_fmt(self._max_accel_g)),
+            KeyValue(key="uav.min_speed_margin", value=_fmt(self._min_speed_margin)),
             KeyValue(key="uav.min_launch_speed", value=_fmt(self._min_launch_speed)),
         ]
         msg = DiagnosticArray(status=[status])
@@ -191,7 +193,9 @@ class TelemetryMixin:
             level=DiagnosticStatus.OK if self._stepper.settled else DiagnosticStatus.WARN,
             message=f"launch {self._launch_number}" + ("" if self._stepper.settled else ": not settled by solver.t_max"),
         )
-        status.values = [KeyValue(key=k, value=_fmt(float("nan") if v is None else v)) for k, v in result.to_dict().items()]
+        # every field generically, from the dataclass itself (not to_dict, which maps inf to
+        # None): floats as repr (nan, inf kept), the integer and the outcome text as they are
+        status.values = [KeyValue(key=k, value=_fmt(getattr(result, k))) for k in RESULT_FIELDS]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = _stamp(sep_ns)
         self._publish("launch_report", msg, sep_ns)
