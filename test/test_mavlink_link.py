@@ -192,8 +192,15 @@ def test_full_launch_over_mavlink(rig):
     assert np.float32(nvf[0]["value"]) == np.float32(twin.launch_speed)
     assert nvf[0]["time_boot_ms"] == (twin.separation_stamp - twin.boot_ns) // 1_000_000
     assert 10.0 < twin.launch_speed < 30.0  # a physical launch: the values on the wire come from the model
-    want = f"Launch: takeoff at {twin.launch_speed:.2f} m/s, peak {twin.peak_g:.1f} g"
-    assert (mav2.MAV_SEVERITY_NOTICE, want) in texts(gcs) and len(want) <= 50
+    # with the speed margin: launch speed / lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)) of
+    # spec §12, from the default UAV's numbers (50 kg, 3.8 m^2, Cy 0.865, 1.225 kg/m^3, phi 0)
+    lift_off = math.sqrt(2.0 * 50.0 * 9.80665 * math.cos(0.0) / (1.225 * 3.8 * 0.865))
+    margin = twin.launch_speed / lift_off
+    assert 1.2 < margin < 1.3  # CatapultParams(): 19.9 m/s at its 0.9 MPa default
+    want = f"Launch: takeoff {twin.launch_speed:.2f} m/s, peak {twin.peak_g:.1f} g, margin {margin:.2f}"
+    assert (mav2.MAV_SEVERITY_NOTICE, want) in texts(gcs), texts(gcs)
+    assert len(want) == 50, "one STATUSTEXT, no chunks, at this launch"
+    assert sum(r["text"] == want for r in gcs.of("STATUSTEXT")) == 1, "sent whole in one STATUSTEXT"
     # msg_docs STATUSTEXT "arm accepted (the prediction)": INFO, from an offline run of its own here.
     predicted = simulate(twin.params, series=False).result
     want = f"Launch 1: predicted {predicted.launch_speed:.2f} m/s, {predicted.peak_launch_accel_g:.1f} g"

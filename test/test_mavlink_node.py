@@ -108,7 +108,7 @@ def test_launch_commanded_over_mavlink_matches_launch_speed_topic(rig):
     launch_speed = speeds[-1][1].data
     assert value["name"] == "LAUNCH_SPD"
     assert np.float32(value["value"]) == np.float32(launch_speed)
-    text = f"Launch: takeoff at {launch_speed:.2f} m/s, peak "
+    text = f"Launch: takeoff {launch_speed:.2f} m/s, peak "
     # Sent right after LAUNCH_SPD, then EXTENDED_SYS_STATE IN_AIR: wait for them, they may still be in flight.
     _wait(gcs, ros, lambda: any(r["text"].startswith(text) for r in gcs.of("STATUSTEXT")), f"STATUSTEXT {text!r}...")
     assert all(r["severity"] == mav2.MAV_SEVERITY_NOTICE for r in gcs.of("STATUSTEXT") if r["text"].startswith(text))

@@ -20,12 +20,14 @@ parameters), ``messages`` (what is sent), ``commands`` (what is received), ``sig
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mav2
 
 from ..model import CatapultParams, LaunchResult, Sample, Separation
+from ..model.results import speed_margin
 from ..plugin_api.events import CommandResult, DiagnosticEntry, TwinObserver
 from ..plugin_api.observers import ObserverContext
 from .commands import CommandHandler
@@ -282,7 +284,8 @@ class MavlinkLink(TwinObserver):
             self._takeoff_sent = True
             # The takeoff-speed event first: it is what the benchmark's latency measures.
             self._send(self._mav.named_value_float_encode(self._boot_ms(stamp_ns), b"LAUNCH_SPD", float(separation.v)))
-            self.statustext(mav2.MAV_SEVERITY_NOTICE, launch_text(separation.v, peak_accel_g))
+            lift_off = self._params.lift_off_speed if self._params is not None else math.nan
+            self.statustext(mav2.MAV_SEVERITY_NOTICE, launch_text(separation.v, peak_accel_g, speed_margin(separation.v, lift_off)))
             self._separation = separation
             self._separation_ns = stamp_ns
             self._set_landed(mav2.MAV_LANDED_STATE_IN_AIR)

@@ -98,9 +98,12 @@ def flight_sw_version(version: str) -> int:
     return (major << 24) | (minor << 16) | (patch << 8) | FIRMWARE_VERSION_TYPE_DEV
 
 
-def launch_text(speed: float, peak_g: float) -> str:
-    """The takeoff STATUSTEXT, e.g. ``Launch: takeoff at 17.52 m/s, peak 5.4 g``."""
-    return f"Launch: takeoff at {speed:.2f} m/s, peak {peak_g:.1f} g"
+def launch_text(speed: float, peak_g: float, margin: float) -> str:
+    """The takeoff STATUSTEXT, e.g. ``Launch: takeoff 17.52 m/s, peak 5.4 g, margin 1.12``:
+    launch speed (m/s), peak acceleration while attached (g), speed margin (launch speed /
+    lift-off speed, -). 50 characters up to 99.99 m/s and 9.9 g, so one STATUSTEXT; longer
+    ones go out in chunks (``statustext_chunks``)."""
+    return f"Launch: takeoff {speed:.2f} m/s, peak {peak_g:.1f} g, margin {margin:.2f}"
 
 
 def statustext_chunks(text: str) -> list[bytes]:
