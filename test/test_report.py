@@ -59,6 +59,11 @@ def test_report_renders_a_real_png_and_summary(launches, tmp_path):
     assert f"| launch_speed | {settled.result.launch_speed:.6g} | m/s |" in text
     assert f"| braking_distance | {settled.result.braking_distance:.6g} | m |" in text
     assert "end: **settled**" in text and png.name in text
+    # will it fly (issue 14 item 20): the outcome and the speed margin, in the table and on top
+    r = settled.result
+    assert r.outcome == "settled" and 1.0 < r.speed_margin < 2.0
+    assert f"| speed_margin | {r.speed_margin:.6g} | - |" in text and "| outcome | settled | |" in text
+    assert f"- outcome: **settled**, speed margin {r.speed_margin:.6g} (launch speed over the lift-off speed {r.lift_off_speed:.6g} m/s)" in text
 
 
 def test_separation_comes_from_the_log(launches):

@@ -323,6 +323,13 @@ def summary(launch: Launch, png_name: str | None = None) -> str:
     speed, source = launch_speed(launch)
     if not math.isnan(speed):
         lines.append(f"- launch speed: **{speed:.6g} m/s** ({source})")
+    outcome = m.get("result.outcome") or launch.logged.get("result.outcome")
+    margin, lift_off = launch.value("result.speed_margin"), launch.value("result.lift_off_speed")
+    if outcome or not math.isnan(margin):  # will it fly: how the run ended, and the margin over lift-off
+        lines.append(
+            f"- outcome: **{outcome or '—'}**, speed margin {_num(margin, '-')} "
+            f"(launch speed over the lift-off speed {_num(lift_off, 'm/s')} m/s)"
+        )
     if any(k.startswith("result.") for k in launch.logged):
         lines.append("- LaunchResult: from the logged `launch_report` message (the file has no closing record)")
     if launch.series:
@@ -331,7 +338,7 @@ def summary(launch: Launch, png_name: str | None = None) -> str:
     for name in RESULT_FIELDS:
         unit = UNITS.get(name, "")
         if name == "outcome":  # text, not a number (absent from files written before it existed)
-            lines.append(f"| {name} | {m.get('result.outcome', '—')} | |")
+            lines.append(f"| {name} | {outcome or '—'} | |")
         else:
             lines.append(f"| {name} | {_num(launch.value(f'result.{name}'), unit)} | {unit} |")
     if png_name:
