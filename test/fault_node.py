@@ -20,6 +20,10 @@ from catapult_twin.model import LaunchResult, config, simulate
 PRESET = REPO / "config" / "paper_250kg.yaml"
 #: m^3/s of free air: 2.92 MPa gauge into 40 L in ~0.12 s (test speed, not physics).
 FAST_FLOW = 10.0
+#: The paper's 250 kg UAV launches at 16.25 m/s over a 15.61 m/s lift-off speed: a speed margin
+#: of 1.04, below the node's default uav.min_speed_margin 1.1 (the arm would be refused).
+#: These tests drive the paper's case, so its node takes a margin of 1.0.
+MIN_SPEED_MARGIN = 1.0
 TIME_SCALE = 10.0
 START_TIMEOUT = 30.0  # s: node start + discovery on a loaded 2-core machine
 QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]
@@ -38,7 +42,7 @@ def offline(**overrides: Any) -> LaunchResult:
 
 def params_file(directory: Path, **extra: Any) -> Path:
     """A ROS params file with the 250 kg preset, the fast compressor and ``extra`` keys."""
-    values = {**preset_flat(), "compressor.free_air_flow": FAST_FLOW, **extra}
+    values = {**preset_flat(), "compressor.free_air_flow": FAST_FLOW, "uav.min_speed_margin": MIN_SPEED_MARGIN, **extra}
     path = directory / "catapult_250kg.params.yaml"
     path.write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
     return path

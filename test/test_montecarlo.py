@@ -180,7 +180,8 @@ def test_limit_keys_agree_with_the_node():
     pytest.importorskip("rclpy")
     from catapult_twin.node.ros_params import NODE_KEY
 
-    for name in ("uav.min_launch_speed", "uav.max_accel_g"):
+    assert set(mc.LIMIT_KEYS) == {"uav.min_launch_speed", "uav.max_accel_g", "uav.min_speed_margin"}
+    for name in mc.LIMIT_KEYS:  # the three arm-check keys, the margin among them
         node, ours = NODE_KEY[name], mc.LIMIT_KEYS[name]
         assert (node.default, node.lo, node.hi, node.lo_open, node.unit) == (ours.default, ours.lo, ours.hi, ours.lo_open, ours.unit), name
 

@@ -6,10 +6,9 @@ each chunk through ``model.simulate_batch`` on the runner (``runners``), and ret
 statistics of launch speed, speed margin, peak g, braking distance and settle time, and the
 probabilities of an unsafe launch, each with a 95 % Wilson interval.
 
-Safety limits: ``uav.min_launch_speed`` and ``uav.max_accel_g`` are the node's keys (not
-physics keys: ``--set`` takes them here, with the node's defaults and ranges);
-``uav.min_speed_margin`` is read from the configuration when the model has that key, else
-from ``--set`` or its default 1.1 (spec §12).
+Safety limits: ``uav.min_speed_margin``, ``uav.max_accel_g`` and ``uav.min_launch_speed`` are
+the node's arm-check keys (not physics keys: ``--set`` takes them here, all three alike), with
+the node's defaults and ranges (``model.arm``: margin 1.1 of spec §12, 10 g, 0 m/s = off).
 """
 
 from __future__ import annotations
@@ -22,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from ..model import CatapultParams
+from ..model import CatapultParams, arm
+from ..model import results as model_results
 from ..model.batch import BatchResult, simulate_batch
-from ..model.config import SCHEMA, ConfigError
-from ..model.constants import GRAVITY
+from ..model.config import ConfigError
 from . import sampling
 from .runners import SerialRunner
 
@@ -58,9 +57,12 @@ class LimitKey:
 LIMIT_KEYS = {
     k.name: k
     for k in (
-        LimitKey("uav.min_launch_speed", 12.0, "m/s", 0.0, 200.0, False, "a launch below this speed is unsafe"),
-        LimitKey("uav.max_accel_g", 10.0, "g", 0.0, 100.0, True, "a peak launch acceleration above this is unsafe"),
-        LimitKey("uav.min_speed_margin", 1.1, "-", 0.0, 10.0, False, "a launch below this launch_speed / lift_off_speed is unsafe (spec §12)"),
+        LimitKey("uav.min_launch_speed", arm.DEFAULT_MIN_LAUNCH_SPEED, "m/s", 0.0, 200.0, False, "a launch below this speed is unsafe (0: off)"),
+        LimitKey("uav.max_accel_g", arm.DEFAULT_MAX_ACCEL_G, "g", 0.0, 100.0, True, "a peak launch acceleration above this is unsafe"),
+        LimitKey(
+            "uav.min_speed_margin", arm.DEFAULT_MIN_SPEED_MARGIN, "-", 0.0, 10.0, False,
+            "a launch below this launch_speed / lift_off_speed is unsafe (spec §12)",
+        ),
     )
 }
 
@@ -78,7 +80,7 @@ def split_limits(overrides: dict[str, Any], base: CatapultParams | None = None) 
     """(physics overrides, limit overrides): limit keys that are not physics keys are taken out."""
     physics, limits = {}, {}
     for key, value in overrides.items():
-        if key in LIMIT_KEYS and key not in SCHEMA:
+        if key in LIMIT_KEYS:
             limits[key] = LIMIT_KEYS[key].check(value)
         else:
             physics[key] = value
@@ -86,15 +88,11 @@ def split_limits(overrides: dict[str, Any], base: CatapultParams | None = None) 
 
 
 def limits_for(base: CatapultParams, given: dict[str, float]) -> Limits:
-    """The limits: from the configuration where the model has the key, else ``given`` or the default."""
-    values = {}
-    for name, key in LIMIT_KEYS.items():
-        section, field = name.split(".")
-        if name in SCHEMA:
-            values[field] = float(getattr(getattr(base, section), field))
-        else:
-            values[field] = given.get(name, key.default)
-    return Limits(**values)
+    """The limits: each from ``given`` (``--set``) or its default, as the node reads its keys.
+
+    (``base`` stays in the signature: the limits are not physics, so no configuration holds them.)
+    """
+    return Limits(**{name.split(".")[1]: float(given.get(name, key.default)) for name, key in LIMIT_KEYS.items()})
 
 
 def run_chunk(params: Sequence[CatapultParams], until: str = "settled", progress: Callable[[int], None] | None = None) -> BatchResult:
@@ -109,51 +107,8 @@ def concat(results: Sequence[BatchResult]) -> BatchResult:
     return BatchResult(**{f.name: np.concatenate([getattr(r, f.name) for r in results]) for f in fields(BatchResult)})
 
 
-# --- quantities the model may not report yet ------------------------------------------------
-
-
-def lift_off_speed(params: Sequence[CatapultParams]) -> np.ndarray:
-    """FALLBACK (delete when BatchResult has lift_off_speed, issue 17): spec §12,
-    sqrt(2 M g cos phi / (rho S Cy)), m/s (inf when Cy = 0)."""
-    out = np.empty(len(params))
-    for i, p in enumerate(params):
-        denom = p.environment.air_density * p.wing_area * p.uav.lift_coefficient
-        out[i] = math.sqrt(2.0 * p.uav.mass * GRAVITY * math.cos(p.elevation) / denom) if denom > 0.0 else math.inf
-    return out
-
-
-def speed_margin(result: BatchResult, params: Sequence[CatapultParams]) -> tuple[np.ndarray, str]:
-    """launch_speed / lift_off_speed per sample, and where it came from."""
-    margin = getattr(result, "speed_margin", None)
-    if margin is not None:
-        return np.asarray(margin, dtype=float), "LaunchResult.speed_margin"
-    # FALLBACK (delete with lift_off_speed above): the spec's formula, here
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return result.launch_speed / lift_off_speed(params), "computed from spec §12 (fallback: the model has no speed_margin yet)"
-
-
-#: How a run ended (spec §12).
-OUTCOMES = ("settled", "rear_stop", "end_stop", "not_settled", "no_launch")
-
-
-def outcomes(result: BatchResult) -> tuple[np.ndarray, str]:
-    """Each sample's outcome name (OUTCOMES; "unknown" where it cannot be told) and the source."""
-    raw = getattr(result, "outcome", None)
-    if raw is not None:
-        raw = np.asarray(raw)
-        if raw.dtype.kind in "UO":
-            return raw.astype(str), "LaunchResult.outcome"
-        from ..model import results as model_results
-
-        names = getattr(model_results, "OUTCOMES", None)
-        if names is not None:
-            return np.asarray(names, dtype=str)[raw.astype(int)], "LaunchResult.outcome"
-    # FALLBACK (delete when BatchResult has outcome, issue 17): a rear stop counts as settled
-    # in today's batch, so it cannot be told apart.
-    out = np.where(result.settled, "settled", "not_settled").astype("<U11")
-    out = np.where(~np.isnan(result.end_stop_time), "end_stop", out)
-    out = np.where(~result.separated, "no_launch", out)
-    return out, "fallback from settled/separated/end_stop_time (no outcome field yet: rear stops count as settled)"
+#: How a run ended (spec §12; model.results.OUTCOMES).
+OUTCOMES = model_results.OUTCOMES
 
 
 # --- the study ------------------------------------------------------------------------------
@@ -167,7 +122,7 @@ class MonteCarlo:
     result: BatchResult
     limits: Limits
     speed_margin: np.ndarray  #: -
-    outcome: np.ndarray  #: names (OUTCOMES or "unknown")
+    outcome: np.ndarray  #: names (OUTCOMES)
     sources: dict[str, str]  #: where speed_margin and outcome came from
     runner: str
     elapsed: float  #: wall s of the runs (not the drawing)
@@ -193,11 +148,10 @@ def run_montecarlo(
     tasks = [(samples.params[sl], "settled") for sl in samples.chunks()]
     result = concat(runner.map(run_chunk, tasks, progress))
     elapsed = time.perf_counter() - start
-    margin, margin_src = speed_margin(result, samples.params)
-    outcome, outcome_src = outcomes(result)
+    sources = {"speed_margin": "LaunchResult.speed_margin", "outcome": "LaunchResult.outcome"}
     return MonteCarlo(
-        samples, result, limits_for(base, limits or {}), margin, outcome,
-        {"speed_margin": margin_src, "outcome": outcome_src}, runner.name, elapsed,
+        samples, result, limits_for(base, limits or {}), np.asarray(result.speed_margin, dtype=float),
+        np.asarray(result.outcome).astype(str), sources, runner.name, elapsed,
     )  # fmt: skip
 
 
@@ -246,14 +200,13 @@ def wilson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float
     return float(ci.low), float(ci.high)
 
 
-def events(mc: MonteCarlo) -> dict[str, tuple[np.ndarray | None, str]]:
-    """Each unsafe event as a boolean per sample (None: cannot be told) and its definition."""
+def events(mc: MonteCarlo) -> dict[str, tuple[np.ndarray, str]]:
+    """Each unsafe event as a boolean per sample and its definition."""
     lim = mc.limits
     speed = mc.result.launch_speed
     no_launch = mc.outcome == "no_launch"
     slow = np.nan_to_num(speed, nan=0.0) < lim.min_launch_speed
     low_margin = np.nan_to_num(mc.speed_margin, nan=0.0) < lim.min_speed_margin
-    rear_known = not mc.sources["outcome"].startswith("fallback")
     return {
         "below_safe_speed": (
             no_launch | slow | low_margin,
@@ -264,19 +217,16 @@ def events(mc: MonteCarlo) -> dict[str, tuple[np.ndarray | None, str]]:
         "below_min_speed_margin": (low_margin, f"speed_margin < {lim.min_speed_margin:g} (no launch counts as 0)"),
         "peak_above_max_accel": (mc.result.peak_launch_accel_g > lim.max_accel_g, f"peak_launch_accel_g > uav.max_accel_g = {lim.max_accel_g:g} g"),
         "end_stop": (mc.outcome == "end_stop", "the run ended on a piston end stop"),
-        "rear_stop": (mc.outcome == "rear_stop" if rear_known else None, "the trolley ran back onto its start buffer"),
+        "rear_stop": (mc.outcome == "rear_stop", "the trolley ran back onto its start buffer"),
         "no_launch": (no_launch, "the UAV never left the trolley"),
     }
 
 
 def probabilities(mc: MonteCarlo) -> dict[str, dict[str, Any]]:
-    """Each event's count, probability and 95 % Wilson interval (None when it cannot be told)."""
+    """Each event's count, probability and 95 % Wilson interval."""
     n = len(mc)
     out = {}
     for name, (hit, definition) in events(mc).items():
-        if hit is None:
-            out[name] = {"k": None, "n": n, "p": None, "ci95": None, "definition": definition + " (needs the model's outcome field)"}
-            continue
         k = int(np.count_nonzero(hit))
         out[name] = {"k": k, "n": n, "p": k / n, "ci95": list(wilson(k, n)), "definition": definition}
     return out
@@ -290,6 +240,6 @@ def outcome_counts(mc: MonteCarlo) -> dict[str, int]:
 
 __all__ = [
     "LIMIT_KEYS", "OUTCOMES", "PERCENTILES", "QUANTITIES", "Limits", "MonteCarlo", "concat", "events", "limits_for",
-    "outcome_counts", "outcomes", "probabilities", "run_chunk", "run_montecarlo", "speed_margin", "split_limits",
+    "outcome_counts", "probabilities", "run_chunk", "run_montecarlo", "split_limits",
     "statistics", "values", "wilson",
 ]  # fmt: skip
