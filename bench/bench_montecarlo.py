@@ -11,8 +11,8 @@ settle time are summarised), in chunks of sampling.CHUNK_SIZE.
 Printed: wall time of the drawing (validation of every sample) and of the runs, serial and on N
 worker processes (``--workers``), launches/s, and beside them the baseline measured in the same
 run: a loop of scalar ``simulate()`` over the first ``--scalar`` samples, extrapolated to n.
-The 10 s goal depends on the fast batch of issue 17; on today's batch a 10,000-sample run takes
-minutes, so try ``--n 1000`` first.
+On the compiled offline kernel (issue 17) a 10,000-sample serial run took 9.7 s wall against
+56.2 s for the scalar loop (docs/studies.md, Speed).
 """
 
 from __future__ import annotations
