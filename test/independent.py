@@ -93,7 +93,8 @@ class Physics:
         beta, length, dbeta_dx = self.geometry(x)
         sb, cb = math.sin(beta), math.cos(beta)
         dbeta_ds = -dbeta_dx
-        f_gas = (pr - self.p0) * self.area
+        # below ambient the cable goes slack: it cannot push (spec §6, turn 2: tension clamped at 0)
+        f_gas = max(pr - self.p0, 0.0) * self.area
         mass = self.m + (self.big_m if attached else 0.0)
         lift = self.lift_k * v * v if attached else 0.0
         c_load = max(0.0, self.big_m * G * math.cos(self.phi) - lift) if attached else 0.0

@@ -109,6 +109,10 @@ def test_each_peak_of_the_stepper_is_the_independent_solutions_peak_on_the_same_
         assert getattr(res, name) == pytest.approx(expected[name], rel=PEAK_RTOL), name
 
 
+#: min_temperature of a leaking run: the end time's bound (2 ms x ~2 K/s over ~233 K, x2.5 margin).
+LEAK_END_TEMPERATURE_RTOL = 5e-5
+
+
 @pytest.mark.parametrize("case", CASES)
 def test_each_peak_of_the_offline_run_lies_between_the_grid_and_the_refined_peak(case):
     ind, _, samples = reference(case)
@@ -117,7 +121,13 @@ def test_each_peak_of_the_offline_run_lies_between_the_grid_and_the_refined_peak
     for name in PEAK_FIELDS:
         top = refined_peak(ind, samples, name, params(case).solver.dt)
         lo, hi = sorted((grid[name], top))
-        assert lo * (1 - PEAK_RTOL) <= getattr(res, name) <= hi * (1 + PEAK_RTOL), (name, getattr(res, name), lo, hi)
+        rtol = PEAK_RTOL
+        if name == "min_temperature" and params(case).cylinder.piston_gap > 0:
+            # a leaking receiver is coldest at the run's very end, which the adaptive kernel
+            # locates to issue 17's settle-time bound (1e-3 s, measured ~2 ms here) while the leak
+            # cools the gas by ~2 K/s: 2e-5 of 233 K, so the end-time bound, not the peak's
+            rtol = LEAK_END_TEMPERATURE_RTOL
+        assert lo * (1 - rtol) <= getattr(res, name) <= hi * (1 + rtol), (name, getattr(res, name), lo, hi)
 
 
 @pytest.mark.parametrize("case", ["250 kg", "250 kg, piston 3 kg"])
