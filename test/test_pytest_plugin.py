@@ -62,28 +62,28 @@ def test_fixture_listed_and_switched_off(tmp_path):
 
 @pytest.mark.ros
 def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
-    speeds = {m: simulate(config.load(overrides={"uav.mass": m}), series=False).result.launch_speed for m in (80.0, 50.0)}
+    speeds = {m: simulate(config.load(overrides={"uav.mass": m}), series=False).result.launch_speed for m in (40.0, 50.0)}
     source = f"""
         import json, os
         from pathlib import Path
 
         def test_two(catapult_twin, tmp_path):
-            heavy = catapult_twin(params={{"uav.mass": 80}}, mavlink_url="udpout:127.0.0.1:9", time_scale=10.0,
+            light = catapult_twin(params={{"uav.mass": 40}}, mavlink_url="udpout:127.0.0.1:9", time_scale=10.0,
                                   charge="instant", log_dir=tmp_path / "logs")
             pad2 = catapult_twin(node="pad2", time_scale=10.0, charge="instant")
-            assert heavy.domain != pad2.domain and heavy.node_name == "/catapult" and pad2.node_name == "/pad2"
-            assert heavy.get_params("uav.mass", "charge.instant") == {{"uav.mass": 80.0, "charge.instant": True}}
-            assert heavy.arm().success and pad2.arm().success
+            assert light.domain != pad2.domain and light.node_name == "/catapult" and pad2.node_name == "/pad2"
+            assert light.get_params("uav.mass", "charge.instant") == {{"uav.mass": 40.0, "charge.instant": True}}
+            assert light.arm().success and pad2.arm().success
             # instant: ARMED long before the {REAL_CHARGE_WALL_S:.0f} s wall a real charge takes at time_scale 10
-            heavy.wait_for_state("ARMED", timeout=5.0)
+            light.wait_for_state("ARMED", timeout=5.0)
             pad2.wait_for_state("ARMED", timeout=5.0)
-            assert heavy.release().success
-            v_heavy = heavy.launch_speed(timeout=10.0)
+            assert light.release().success
+            v_light = light.launch_speed(timeout=10.0)
             assert pad2.state == "ARMED", "the twins are independent"
             assert pad2.release().success
             v_pad2 = pad2.launch_speed(timeout=10.0)
-            heavy.wait_for_state("LAUNCHED", timeout=15.0)
-            Path(os.environ["TINY_OUT"]).write_text(json.dumps({{"heavy": v_heavy, "pad2": v_pad2,
+            light.wait_for_state("LAUNCHED", timeout=15.0)
+            Path(os.environ["TINY_OUT"]).write_text(json.dumps({{"light": v_light, "pad2": v_pad2,
                 "logs": str(tmp_path / "logs")}}))  # complete once the twin has stopped (teardown)
         """
     out = tmp_path / "out.json"
@@ -91,7 +91,7 @@ def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
     run = run_pytest(tmp_path, source)
     assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-3000:]
     got = json.loads(out.read_text())
-    assert got["heavy"] == pytest.approx(speeds[80.0], rel=0.005)
+    assert got["light"] == pytest.approx(speeds[40.0], rel=0.005)
     assert got["pad2"] == pytest.approx(speeds[50.0], rel=0.005)
     logs = sorted(Path(got["logs"]).iterdir())
     assert [p.suffix for p in logs] == [".mcap"], logs
@@ -157,8 +157,8 @@ def test_the_first_test_of_docs_testing_md_passes(tmp_path):
     # the page's fixed port, swapped for one that is free here
     run = run_pytest(tmp_path, source.replace("14551", str(free_udp_port())))
     assert run.returncode == 0 and "1 passed" in run.stdout, run.stdout[-6000:] + run.stderr[-3000:]
-    expected = simulate(config.load(overrides={"uav.mass": 80.0}), series=False).result.launch_speed
-    assert 14.0 < expected < 15.2, "the page's bounds bracket the offline model"
+    expected = simulate(config.load(overrides={"uav.mass": 40.0}), series=False).result.launch_speed
+    assert 18.5 < expected < 19.5, "the page's bounds bracket the offline model"
 
 
 @pytest.mark.ros

@@ -42,6 +42,9 @@ def record_launch(domain: int, log_dir: Path, params: dict[str, Any], time_scale
         "compressor.free_air_flow": FAST_COMPRESSOR,
         "time_scale": time_scale,
         "publish_rate": publish_rate,
+        # a calibration log is a record of what happened, not a launch decision: a launcher off
+        # its nominal (here a worn seal and friction) may fly below the 1.1 arm margin
+        "uav.min_speed_margin": 0.0,
         **params,
     }
     args: list[str] = []

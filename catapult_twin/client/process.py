@@ -40,7 +40,7 @@ def _float_keys() -> set[str]:
 
     return {k.name for k in config.SCHEMA.values() if k.type is float} | {
         "time_scale", "publish_rate", "physics_dt", "loop_period", "compressor.free_air_flow",
-        "uav.max_accel_g", "uav.min_launch_speed", "mavlink.vfr_hud_rate",
+        "uav.max_accel_g", "uav.min_launch_speed", "uav.min_speed_margin", "mavlink.vfr_hud_rate",
         "fault.piston_gap", "fault.compressor_flow_factor", "fault.pressure_noise_std", "fault.cable_break_at",
     }  # fmt: skip
 
