@@ -17,7 +17,8 @@ Discovery takes a moment (~0.2 s here): messages published before a subscriber h
 are lost to it. So by default the replay first waits, at most ``DEFAULT_WAIT`` s, until
 every replayed topic has a subscriber, or until subscribers have been found and no new
 one matched for ``DISCOVERY_QUIET`` s (discovery is over); it says so on stderr, and what
-it found. ``--wait-for-subscribers 0`` starts at once.
+it found. ``--wait-for-subscribers S`` waits up to S s for a subscriber on every topic (no
+early start: the caller knows who subscribes); ``--wait-for-subscribers 0`` starts at once.
 
 Bad files (not MCAP, not profile ros2, truncated, unknown schema, no such topic): one
 line on stderr, exit status 2.
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import signal
 import sys
 import time
@@ -69,11 +71,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--wait-for-subscribers",
         type=float,
-        default=DEFAULT_WAIT,
+        default=None,
         metavar="S",
         help=(
-            f"before replaying, wait up to S seconds (default {DEFAULT_WAIT:g}) until every replayed topic has a subscriber, "
-            f"or subscribers were found and none new matched for {DISCOVERY_QUIET:g} s; 0: start at once"
+            f"before replaying, wait up to S seconds until every replayed topic has a subscriber; by default up to "
+            f"{DEFAULT_WAIT:g} s, starting early once subscribers were found and none new matched for {DISCOVERY_QUIET:g} s; "
+            f"0: start at once"
         ),
     )
     p.add_argument("--keep-alive", action="store_true", help="after the end, keep the publishers (latched topics) until interrupted")
@@ -259,11 +262,14 @@ def _run(argv, args, chosen: list[ChannelInfo], events, sinks=None) -> int:
             from rosgraph_msgs.msg import Clock
 
             clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1))
-        if args.wait_for_subscribers > 0:
+        explicit = args.wait_for_subscribers is not None
+        wait_s = args.wait_for_subscribers if explicit else DEFAULT_WAIT
+        if wait_s > 0:
             waited = {c.topic: publishers[c.id] for c in chosen}
             if clock_pub is not None:
                 waited["/clock"] = clock_pub
-            wait_for_subscribers(node.get_logger(), waited, args.wait_for_subscribers, stop)
+            # an explicit wait is for every topic (no early start on a quiet discovery)
+            wait_for_subscribers(node.get_logger(), waited, wait_s, stop, math.inf if explicit else DISCOVERY_QUIET)
         if args.delay > 0:
             time.sleep(args.delay)
         publishers.update(sinks or {})  # after the subscriber wait: a sink is no ROS publisher
