@@ -28,13 +28,10 @@ class DiagnosticStatus:
     values: dict[str, str] = field(default_factory=dict)
 
 
-def float_or_none(text: str) -> float | str | None:
-    """A report value (Python repr of a float, ``nan``) as float; None for nan (as the CLI's JSON);
-    a value that is no number (``outcome``: ``settled``, ...) as its text."""
-    try:
-        value = float(text)
-    except ValueError:
-        return text
+def float_or_none(text: str) -> float | None:
+    """A report value (Python repr of a float, ``nan``) as float; None for nan (as the CLI's JSON).
+    The text fields (``outcome``) are kept apart by the caller (``twin_client.TEXT_FIELDS``)."""
+    value = float(text)
     return None if math.isnan(value) else value
 
 
