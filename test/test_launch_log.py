@@ -274,6 +274,10 @@ KILL_SCRIPT = textwrap.dedent(
     from catapult_twin.log import launch_log
     log = launch_log.create({{"log.directory": sys.argv[1]}}, context())
     drive(log, max_steps=int(sys.argv[2]), end=False)
+    # A real launch hands a chunk to the file's writer thread every 0.25 s of node time, and the
+    # writer has it written within ~1 ms; this script makes its 3 s of node time in a fraction of
+    # a second, so it gives the writer the time real timing would before the kill.
+    assert log._file.stream.drain(10.0), "the writer thread did not write the chunks handed to it"
     print("written", flush=True)
     os.kill(os.getpid(), signal.SIGKILL)
     """
