@@ -50,6 +50,7 @@ from node_process import NodeProcess, RosClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+WORK_PARTS = ("steps", "jobs", "poll", "diagnostics")  # the loop status's longest_<part>_ms (step_schedule.WORK_PARTS)
 QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]  # the node without its plug-ins
 FAST_FLOW = "compressor.free_air_flow:=5.0"  # charge in well under a second (not what is measured)
 HEAVY = [  # the paper's 250 kg case (config/paper_250kg.yaml): settles 1.3 s after separation
@@ -112,6 +113,7 @@ def bench_realtime(domain: int, extra: list[str], loop_period: float) -> dict[st
         "probe_p99": base["p99_ms"],
         "probe_max": base["max_ms"],
         "probe_cpu": base["cpu_pct"],
+        **{f"longest_{part}": float(loop[f"longest_{part}_ms"]) for part in WORK_PARTS},
     }
 
 
@@ -207,6 +209,18 @@ def print_plugin_launches(pairs: list[tuple[dict[str, float], dict[str, float]]]
             f"| {p['p99'] - a['p99']:+.2f} | {p['p99'] - alone_median:+.2f} | {a['probe_p99']:.2f} / {p['probe_p99']:.2f} "
             f"| {a['stalls']:.0f} / {p['stalls']:.0f} |"
         )
+    print()
+    print(
+        "The twin thread's own timings (loop status longest_<part>_ms): the longest single run of each part "
+        "in a launch, median over the launches / worst, ms; a host freeze that lands in a part counts there."
+    )
+    print()
+    print("| part | alone: median / worst | MAVLink + MCAP on: median / worst |")
+    print("|---|---|---|")
+    for part in WORK_PARTS:
+        a = [x[f"longest_{part}"] for x, _ in pairs]
+        p = [x[f"longest_{part}"] for _, x in pairs]
+        print(f"| {part} | {statistics.median(a):.2f} / {max(a):.2f} | {statistics.median(p):.2f} / {max(p):.2f} |")
     within = sum(1 for a, p in pairs if p["p99"] - a["p99"] <= 0.5)
     overruns = sum(p["overruns"] for _, p in pairs)
     print()

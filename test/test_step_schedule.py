@@ -83,3 +83,38 @@ def test_cpu_billed_inside_sleeps_is_summed_over_wake_ups():
     s.woke(0.0, 54 * MS)  # no figure given: nothing added
     assert s.sleep_cpu == pytest.approx(0.03004)
     assert s.wake_stalls == 1
+
+
+def test_the_lateness_window_keeps_the_last_samples_and_their_percentiles_as_numpy():
+    import numpy as np
+
+    from catapult_twin.node.step_schedule import LatenessWindow
+
+    rng = np.random.default_rng(7)
+    w = LatenessWindow(size=1000)
+    assert len(w) == 0 and all(map(np.isnan, w.percentiles((50.0, 99.0))))
+    values = rng.exponential(1e-3, 2537)
+    for x in values[:10]:
+        w.append(float(x))
+    assert list(w) == values[:10].tolist()  # not full yet: what was added, in order
+    for x in values[10:]:
+        w.append(float(x))
+    kept = values[-1000:]  # wrapped twice and a half: the newest 1000, oldest first
+    assert len(w) == 1000 and list(w) == kept.tolist()
+    for qs in ((50.0, 99.0), (0.0, 100.0), (12.5, 99.9)):
+        assert w.percentiles(qs) == pytest.approx(tuple(np.percentile(kept, qs)), rel=1e-12, abs=0)
+
+
+def test_the_longest_run_of_each_part_is_kept_per_launch():
+    from catapult_twin.node.step_schedule import WORK_PARTS
+
+    s = StepSchedule(0.001, max_per_tick=20, max_backlog=250)
+    s.start(0)
+    assert s.longest_work == dict.fromkeys(WORK_PARTS, 0.0)
+    for part, seconds in (("steps", 0.0004), ("steps", 0.0011), ("steps", 0.0007), ("diagnostics", 0.0025), ("poll", 0.0002)):
+        s.worked(part, seconds)
+    assert s.longest_work == {"steps": 0.0011, "jobs": 0.0, "poll": 0.0002, "diagnostics": 0.0025}
+    with pytest.raises(KeyError):
+        s.worked("no_such_part", 1.0)
+    s.start(5_000 * MS)  # a new launch: its own longest runs
+    assert s.longest_work == dict.fromkeys(WORK_PARTS, 0.0)

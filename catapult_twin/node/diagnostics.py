@@ -76,6 +76,7 @@ class DiagnosticsMixin:
                 KeyValue(key="wake_stalls", value=str(s.wake_stalls)),
                 KeyValue(key="wake_stall_max_ms", value=_fmt(s.max_wake_stall * 1e3)),
                 KeyValue(key="sleep_cpu_ms", value=_fmt(s.sleep_cpu * 1e3)),
+                *(KeyValue(key=f"longest_{part}_ms", value=_fmt(sec * 1e3)) for part, sec in s.longest_work.items()),
                 KeyValue(key="cpu_latency", value=self._cpu_latency.status),
                 KeyValue(key="observer_errors", value=str(hook_errors)),
                 KeyValue(key="internal_errors", value=str(self._internal_errors)),

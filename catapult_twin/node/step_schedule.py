@@ -21,7 +21,6 @@ woken, are billed to the sleeping thread, so this is CPU the loop's own work did
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 
@@ -30,6 +29,59 @@ LATENESS_WINDOW = 10_000
 #: A wake-up this much later than asked for is a stall, wall s: the lateness goal itself
 #: (issue 3: p99 < 2 ms), so a step late by less still counts as the loop's own.
 WAKE_STALL = 0.002
+#: The parts of the twin thread's work whose longest run is timed (issue 14 item 22: what on
+#: the stepping path can hold the steps up): the due steps with their telemetry and observers'
+#: per-sample hooks, the jobs from the executor (services, parameters), the observers' 100 Hz
+#: poll, the 1 Hz /diagnostics.
+WORK_PARTS = ("steps", "jobs", "poll", "diagnostics")
+
+
+class LatenessWindow:
+    """The last ``size`` lateness samples, wall s, in a preallocated ring (what /diagnostics reads).
+
+    Not a deque: reading 10,000 samples out of a deque for the percentiles (``np.fromiter``)
+    and ``np.percentile`` cost ~0.9 ms on the twin thread at every 1 Hz /diagnostics, twice
+    (all and own lateness), steps due meanwhile waiting (issue 14 item 22). The ring is
+    sorted in place of a copy instead: ~0.12 ms for 10,000 samples.
+    """
+
+    def __init__(self, size: int = LATENESS_WINDOW):
+        self._ring = np.zeros(size)
+        self._next = 0  # where the next sample goes
+        self._count = 0
+
+    def append(self, value: float) -> None:
+        self._ring[self._next] = value
+        self._next = (self._next + 1) % self._ring.size
+        if self._count < self._ring.size:
+            self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def values(self) -> np.ndarray:
+        """The samples, oldest first (a copy)."""
+        if self._count < self._ring.size:
+            return self._ring[: self._count].copy()
+        return np.concatenate((self._ring[self._next :], self._ring[: self._next]))
+
+    def __iter__(self):
+        return iter(self.values().tolist())
+
+    def percentiles(self, qs: tuple[float, ...]) -> tuple[float, ...]:
+        """The ``qs`` percentiles (0-100) as ``np.percentile``'s default (linear between the two
+        nearest ranks); nan with no samples."""
+        n = self._count
+        if n == 0:
+            return tuple(math.nan for _ in qs)
+        ordered = np.sort(self._ring[:n])
+        out = []
+        for q in qs:
+            rank = (n - 1) * q / 100.0
+            lo = math.floor(rank)
+            hi = min(lo + 1, n - 1)
+            out.append(float(ordered[lo] + (ordered[hi] - ordered[lo]) * (rank - lo)))
+        return tuple(out)
 
 
 class StepSchedule:
@@ -46,18 +98,21 @@ class StepSchedule:
         self.total_steps = 0  #: steps run since start
         self.overruns = 0  #: ticks with more steps due than max_per_tick
         self.lost_steps = 0  #: steps given up (anchor moved forward)
-        self.lateness = deque(maxlen=LATENESS_WINDOW)  #: wall seconds each step ran after its due time
-        self.own_lateness = deque(maxlen=LATENESS_WINDOW)  #: the same, without the steps a stall delayed
+        self.lateness = LatenessWindow()  #: wall seconds each step ran after its due time
+        self.own_lateness = LatenessWindow()  #: the same, without the steps a stall delayed
         self.max_lateness = 0.0  #: wall s
         self.wake_stalls = 0  #: wake-ups more than WAKE_STALL late
         self.max_wake_stall = 0.0  #: wall s
         self.sleep_cpu = 0.0  #: thread CPU s billed inside the loop's sleeps (wake-up path, host)
+        #: the longest run of each part of the stepping loop in this launch, wall s (``WORK_PARTS``)
+        self.longest_work = dict.fromkeys(WORK_PARTS, 0.0)
         self._stalled_until_ns = -math.inf  # node clock of the last stalled wake-up
 
     def start(self, anchor_ns: int) -> None:
         """A launch starts: t = 0 of the physics is ``anchor_ns``."""
         self.anchor_ns = anchor_ns
         self.steps = 0
+        self.longest_work = dict.fromkeys(WORK_PARTS, 0.0)
         self._stalled_until_ns = -math.inf
 
     def stop(self) -> None:
@@ -111,11 +166,13 @@ class StepSchedule:
             self.max_wake_stall = max(self.max_wake_stall, overshoot)
             self._stalled_until_ns = now_ns
 
+    def worked(self, part: str, seconds: float) -> None:
+        """The twin thread spent ``seconds`` (wall) on ``part`` (one of ``WORK_PARTS``) in one go."""
+        if seconds > self.longest_work[part]:
+            self.longest_work[part] = seconds
+
     def lateness_percentiles(self, own: bool = False) -> tuple[float, float]:
         """(p50, p99) of the recent steps' lateness, wall s (nan with no steps yet); ``own``:
         without the steps a stalled wake-up delayed."""
-        samples = self.own_lateness if own else self.lateness
-        if not samples:
-            return math.nan, math.nan
-        p50, p99 = np.percentile(np.fromiter(samples, float), [50.0, 99.0])
-        return float(p50), float(p99)
+        p50, p99 = (self.own_lateness if own else self.lateness).percentiles((50.0, 99.0))
+        return p50, p99

@@ -211,12 +211,16 @@ class TwinLoopMixin:
             check.observe(self.get_fully_qualified_node_names().count(check.fqn), now)
             if check.refusal is not None:  # main() sees it and exits with status 2
                 self.get_logger().error(check.refusal)
+        mono, schedule = time.monotonic, self._schedule
         if now >= self._next_poll:
             self._poll()
             self._next_poll = _next_time(self._next_poll, now, POLL_PERIOD)
+            schedule.worked("poll", mono() - now)
         if now >= self._next_diag:
+            start = mono()
             self._publish_diagnostics()
             self._next_diag = _next_time(self._next_diag, now, DIAGNOSTICS_PERIOD)
+            schedule.worked("diagnostics", mono() - start)
 
     def _run_stepping(self) -> None:
         """While the physics runs: the stepping loop, with the CPU latency request held (cheap
@@ -252,13 +256,18 @@ class TwinLoopMixin:
         """
         mono, sleep, thread_cpu = time.monotonic, time.sleep, time.thread_time
         clock = "clock" in self._pubs
+        schedule = self._schedule
         while self._running and self._stepping():
+            start = mono()
             self._run_due_steps()
             if clock:
                 self._publish_clock()
+            now = mono()
+            schedule.worked("steps", now - start)
             if not self._jobs.empty():
                 self._run_jobs()
-            now = mono()
+                start, now = now, mono()
+                schedule.worked("jobs", now - start)
             if now >= self._next_poll:
                 if not self.context.ok():  # shut down under us (checked at 100 Hz, not every pass)
                     return
