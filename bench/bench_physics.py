@@ -32,7 +32,20 @@ Notes on what was tried (issue 17), measured with this script and bench_batch on
   where tanh(v / 0.01 m/s) switches the friction within ~0.1 ms.
 - peaks: samples at step ends missed |a_p| by 0.7 %; a parabola through three samples
   overshot at friction kinks (0.5 %); a golden-section search on the dense state of the two
-  steps around a running maximum is within ~1e-6 of the reference.
+  steps around a running maximum is within ~1e-6 of the reference; then (session 5) the
+  parabola only guesses where the extreme lies, and a search from the guess on that one step
+  (three points, Brent's parabolic / golden rule, the other step too when the largest value
+  lies at the shared sample) finds the same values (within 4e-7 on 61 wide-set runs to
+  settling) in 4-8 evaluations instead of 36: the prediction 249 -> 219 evaluations.
+- step control tried for the arm-time prediction (41 wide-set runs to separation, rtol 1e-8):
+  PI beta 0 / 0.04 / 0.08 / 0.12 with safety 0.9 or 0.8 gave 199-1143 mean evaluations, the
+  chosen beta 0.04 / 0.9 among the fewest (214); Gustafsson's predictive controller as a cap
+  on the PI step (min of the two) gave 194 (rejections 254 -> 110; the 50 kg prediction 219 ->
+  195) and halved the launch speed error at RTOL; full runs +1 %: chosen. Applied only where
+  the error grows, 200.
+- design: brentq on v - v_target over [1 kPa, rating] took ~12 runs (36 ms interpreted);
+  secant steps on v^2 - v_target^2 (near-linear in the charge) at rtol 1e-8, then one run at
+  RTOL to correct, take 5-7 runs (the root within 0.15 Pa of brentq's to 1e-4 Pa).
 """
 
 from __future__ import annotations

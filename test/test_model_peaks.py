@@ -163,7 +163,11 @@ def test_a_heavy_pistons_cable_tension_peaks_near_the_pulley_above_the_gas_force
 def test_min_temperature_is_the_adiabat_at_the_largest_gas_volume(case):
     """Without leak T V^(k-1) is constant: the coldest gas is at the largest volume, with the
     trolley over the pulley (x = 0, where the cable length is shortest); by hand from spec §3-§4.
-    The 1 ms samples come within ~9 mm of x = 0, so within 2e-5 of it, never below."""
+    The 1 ms samples come within ~9 mm of x = 0, so within 2e-5 of it, never below (by more
+    than rounding). The offline run finds the extreme inside its step, on a solution held to
+    ``offline.RTOL_FREE`` = 5e-8 per step after separation (the trolley reaches the pulley
+    after it): its lowest temperature may lie that solution's error below, up to 1e-8 (3e-9
+    seen for the 250 kg case)."""
     p = params(case)
     r, h, big_l = p.pulley.diameter / 2, p.trolley.attach_height, p.trolley.start_distance
 
@@ -179,8 +183,8 @@ def test_min_temperature_is_the_adiabat_at_the_largest_gas_volume(case):
     p_charge = p.receiver.charge_pressure_gauge + p.environment.ambient_pressure
     p_min = p_charge * (v0 / v_max) ** K
     assert p.environment.temperature * (p_min / p_charge) ** ((K - 1) / K) == pytest.approx(t_min, rel=1e-12)
-    for res in (stepped(case)[1], simulate(p, series=False).result):
-        assert t_min * (1 - 1e-9) <= res.min_temperature <= t_min * (1 + 2e-5), (res.min_temperature, t_min)
+    for res, below in ((stepped(case)[1], 1e-9), (simulate(p, series=False).result, 1e-8)):
+        assert t_min * (1 - below) <= res.min_temperature <= t_min * (1 + 2e-5), (res.min_temperature, t_min)
 
 
 @pytest.mark.parametrize("case", ["250 kg", "250 kg, piston 3 kg, 10 deg, leak"])

@@ -68,18 +68,37 @@ def test_to_separation_equals_the_launch_fields_of_the_full_run():
         assert math.isnan(sep.braking_distance) and math.isnan(sep.settle_time)
 
 
+#: The LaunchResult fields settled by separation (the rest may come after it).
+AT_SEPARATION = (
+    "launch_speed", "separation_time", "separation_travel", "pressure_at_separation", "peak_launch_accel_g",
+    "lift_off_speed", "speed_margin", "propeller_diameter", "engine_power",
+)  # fmt: skip
+
+
 def test_compiled_and_interpreted_kernels_agree():
-    """The same source run by numba and by CPython: equal to rounding (libm vs LLVM's functions)."""
+    """The same source run by numba and by CPython: to separation equal to rounding (libm vs
+    LLVM's functions). After it, within the run's own sensitivity to rounding, not to the bit:
+    through the braking swings the friction reverses at every turn and a step's fate can turn
+    on the last bit (in this set, a change of 1e-15 in the charge pressure moves one run from
+    597 to 586 or 610 steps and its settle time by up to 1e-5 s), so the whole runs are held
+    to the issue's tolerances there and 1e-4 for the other values."""
     from catapult_twin.model import compiled
 
     if not compiled.available():
         pytest.skip("numba not installed")
     for p in CASES[:6]:
+        a = simulate(p, series=False, compiled=True, until="separation").result
+        b = simulate(p, series=False, compiled=False, until="separation").result
+        assert a.outcome == b.outcome
+        for name in NUMERIC_FIELDS:
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12, equal_nan=True, err_msg=name)
         a = simulate(p, series=False, compiled=True).result
         b = simulate(p, series=False, compiled=False).result
         assert a.outcome == b.outcome
         for name in NUMERIC_FIELDS:
-            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12, equal_nan=True, err_msg=name)
+            rtol = 1e-9 if name in AT_SEPARATION else TOLERANCE.get(name, 1e-4)
+            atol = 1e-6 if name == "energy_balance_rel" else 1e-12
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=rtol, atol=atol, equal_nan=True, err_msg=name)
 
 
 def test_the_node_side_never_imports_numba():

@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..model.design import design_pressure
 
-    # one design: the interpreted kernel (~20 runs to separation) beats importing numba (~1 s)
+    # one design: the interpreted kernel (5-7 runs to separation, ~15 ms) beats importing numba (~1 s)
     design = design_pressure(load_params(args), args.target_speed, compiled=False)
     if args.json:
         print(json.dumps({"charge_pressure_gauge": design.charge_pressure_gauge, "launch_speed": design.launch_speed}, allow_nan=False))
