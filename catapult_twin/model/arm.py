@@ -15,8 +15,9 @@ from .params import CatapultParams
 from .results import LaunchResult
 from .simulate import Run, simulate
 
-#: Kernel tolerance of the arm-time prediction: the launch speed within ~1e-7 of the exact
-#: solution (bench_physics), in about half the steps of ``adaptive.RTOL``.
+#: Kernel tolerance of the arm-time prediction: the launch speed within 5.2e-7 of a run at
+#: rtol 1e-13 on 41 configurations of the wide set, in a little over half the evaluations of
+#: ``adaptive.RTOL`` (195 against 320 for the 50 kg preset; 1.8 ms interpreted, bench_physics).
 RTOL_PREDICTION = 1.0e-8
 
 #: Default least launch speed over lift-off speed, - (spec §12: a catapult launch is usually
