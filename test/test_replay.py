@@ -341,3 +341,51 @@ def test_bad_files_exit_2_with_one_line(short_launch, tmp_path):
     assert proc.returncode == 2 and "log-only" in proc.stderr
     proc = run_cli(str(path), "--rate", "0")
     assert proc.returncode == 2 and "--rate" in proc.stderr
+
+
+class _FakePublisher:
+    """``get_subscription_count`` as a publisher sees it: 0, then 1 from ``match_at`` s on."""
+
+    def __init__(self, start: float, match_at: float | None):
+        self.start, self.match_at = start, match_at
+
+    def get_subscription_count(self) -> int:
+        return int(self.match_at is not None and time.monotonic() - self.start >= self.match_at)
+
+
+class _Logger:
+    def __init__(self):
+        self.lines: list[str] = []
+
+    def info(self, text: str) -> None:
+        self.lines.append(text)
+
+
+@pytest.mark.parametrize(
+    ("matches", "explicit", "least"),
+    [
+        # every topic matched at 0.1 s: start then, after the grace for the subscriber's side
+        ((0.1, 0.1), False, 0.1 + 0.2),
+        # one of two subscribed (0.1 s), the other never: discovery quiet for 1 s, then the grace
+        # from the last match: it is inside the quiet time already
+        ((0.1, None), False, 0.1 + 1.0),
+        # explicit: no early start, the limit (0.8 s) is the end
+        ((0.1, None), True, 0.8),
+    ],
+)
+def test_the_wait_for_subscribers_ends_as_documented(matches, explicit, least):
+    import math
+
+    from catapult_twin.log import replay
+
+    start = time.monotonic()
+    pubs = {f"/t{i}": _FakePublisher(start, m) for i, m in enumerate(matches)}
+    log = _Logger()
+    timeout = 0.8 if explicit else replay.DEFAULT_WAIT
+    waited = replay.wait_for_subscribers(log, pubs, timeout, lambda: False, math.inf if explicit else replay.DISCOVERY_QUIET)
+    assert waited >= least - 0.02, (waited, log.lines)  # the clock's and the 10 ms poll's slack
+    assert waited <= timeout + 2.0, (waited, log.lines)  # never far past its limit (slack for a loaded host)
+    if None in matches:
+        assert "no subscriber on 1 of 2 topics (/t1): replaying anyway" in log.lines[-1], log.lines
+    else:
+        assert "every replayed topic has a subscriber" in log.lines[-1], log.lines

@@ -16,8 +16,8 @@ then not replayed.
 Discovery takes a moment (~0.2 s here): messages published before a subscriber has matched
 are lost to it. So by default the replay first waits, at most ``DEFAULT_WAIT`` s, until
 every replayed topic has a subscriber, or until subscribers have been found and no new
-one matched for ``DISCOVERY_QUIET`` s (discovery is over); it says so on stderr, and what
-it found. ``--wait-for-subscribers S`` waits up to S s for a subscriber on every topic (no
+one matched for ``DISCOVERY_QUIET`` s (discovery is over), then ``MATCH_GRACE`` s after the
+last match (the subscriber's side of it); it says so on stderr, and what it found. ``--wait-for-subscribers S`` waits up to S s for a subscriber on every topic (no
 early start: the caller knows who subscribes); ``--wait-for-subscribers 0`` starts at once.
 
 Bad files (not MCAP, not profile ros2, truncated, unknown schema, no such topic): one
@@ -43,7 +43,14 @@ DEFAULT_CLOCK_HZ = 100.0
 #: Longest wait for subscribers before the replay starts (--wait-for-subscribers), s.
 DEFAULT_WAIT = 3.0
 #: Subscribers found and none new for this long: discovery is over, the replay starts, s.
-DISCOVERY_QUIET = 0.5
+#: 0.5 s lost a subscriber's first messages once in a full test run on 2 loaded cores: its
+#: second topic matched later than that after its first.
+DISCOVERY_QUIET = 1.0
+#: After the last subscriber matched, wait this much more before the first message, s: the
+#: publisher counts a subscriber when it has discovered it, and the subscriber may discover
+#: the publisher a moment later; what is sent between is lost to it unless the history keeps
+#: it (a latched topic keeps only its last message).
+MATCH_GRACE = 0.2
 
 
 class ReplayError(Exception):
@@ -192,6 +199,10 @@ def wait_for_subscribers(logger, publishers: dict[str, object], timeout: float, 
         if all(counts.values()) or (total and now - changed >= quiet) or now - start >= timeout:
             break
         time.sleep(0.01)
+    if seen:  # the other side of the last match (MATCH_GRACE), within the timeout
+        end = min(changed + MATCH_GRACE, start + timeout)
+        while not stop() and time.monotonic() < end:
+            time.sleep(0.01)
     waited = time.monotonic() - start
     missing = sorted(topic for topic, n in counts.items() if n == 0)
     if not missing:

@@ -1,7 +1,7 @@
 """The launch kernel compiled by numba, for the offline paths (simulate, batch, design, sweep).
 
-The same source as the interpreted kernel: ``geometry``, ``gas``, ``dynamics`` and
-``adaptive`` executed once more (``backend.variant``) over a numba backend, each function
+The same source as the interpreted kernel: ``geometry``, ``gas``, ``dynamics``,
+``dense_output`` and ``adaptive`` executed once more (``backend.variant``) over a numba backend, each function
 wrapped by ``numba.njit``. Compiled code is cached on disk, so only the first run on a
 machine pays the compilation (about 30 s; ``make venv`` does it); later processes load it in
 well under a second. The cache lives in ``$CATAPULT_TWIN_CACHE`` (default
@@ -22,7 +22,7 @@ import functools
 import math
 import os
 
-from . import adaptive, dynamics, gas, geometry
+from . import adaptive, dense_output, dynamics, gas, geometry
 from .backend import namespace, variant
 
 #: Set (to anything but "" or "0") to run the interpreted kernel even where numba is installed.
@@ -42,7 +42,7 @@ def cache_dir() -> str:
     from . import backend, coefficients, constants
 
     digest = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
-    for mod in (backend, constants, coefficients, geometry, gas, dynamics, adaptive):
+    for mod in (backend, constants, coefficients, geometry, gas, dynamics, dense_output, adaptive):
         digest.update(Path(mod.__file__).read_bytes())
     digest.update(Path(__file__).read_bytes())
     base = os.environ.get(CACHE_ENV) or os.path.join(os.path.expanduser("~"), ".cache", "catapult_twin")
@@ -87,7 +87,8 @@ def module():
     geo = variant(geometry, f"{pkg}._jit_geometry", xp=xp, jit=_jit)
     gas_ = variant(gas, f"{pkg}._jit_gas", xp=xp, jit=_jit)
     dyn = variant(dynamics, f"{pkg}._jit_dynamics", xp=xp, jit=_jit, geometry=geo, gas=gas_)
-    return variant(adaptive, f"{pkg}._jit_adaptive", jit=_jit, dynamics=dyn)
+    dense = variant(dense_output, f"{pkg}._jit_dense_output", jit=_jit, dynamics=dyn)
+    return variant(adaptive, f"{pkg}._jit_adaptive", jit=_jit, dynamics=dyn, dense_output=dense)
 
 
 def kernel():
