@@ -528,10 +528,10 @@ def test_diagnostics_statuses_and_rate_as_documented(live):
         "longest_steps_ms", "longest_jobs_ms", "longest_poll_ms", "longest_diagnostics_ms",
     ]  # fmt: skip
     assert sorted(values(loop)) == sorted(documented_loop)
-    # the longest run of each part in this launch: the steps ran (up to 20 steps catch-up at
-    # once) and /diagnostics was built at least once since release; none took a whole second
+    # the longest run of each part in this launch (~0.7 s of wall time at time_scale 10): the
+    # steps and the 100 Hz poll ran; /diagnostics (1 Hz) maybe not; none took a whole second
     longest = {part: float(values(loop)[f"longest_{part}_ms"]) for part in ("steps", "jobs", "poll", "diagnostics")}
-    assert longest["steps"] > 0.0 and longest["diagnostics"] > 0.0 and longest["poll"] > 0.0, longest
+    assert longest["steps"] > 0.0 and longest["poll"] > 0.0, longest
     assert all(0.0 <= ms < 1000.0 for ms in longest.values()), longest
     assert int(values(loop)["steps"]) > 7000 and int(values(loop)["internal_errors"]) == 0
     assert loop.level == (b"\x01" if int(values(loop)["overruns"]) or int(values(loop)["lost_steps"]) else b"\x00")

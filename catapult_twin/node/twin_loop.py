@@ -212,15 +212,18 @@ class TwinLoopMixin:
             if check.refusal is not None:  # main() sees it and exits with status 2
                 self.get_logger().error(check.refusal)
         mono, schedule = time.monotonic, self._schedule
+        timed = self._stepping()  # the longest runs are those of a launch (the loop status's longest_*)
         if now >= self._next_poll:
             self._poll()
             self._next_poll = _next_time(self._next_poll, now, POLL_PERIOD)
-            schedule.worked("poll", mono() - now)
+            if timed:
+                schedule.worked("poll", mono() - now)
         if now >= self._next_diag:
             start = mono()
             self._publish_diagnostics()
             self._next_diag = _next_time(self._next_diag, now, DIAGNOSTICS_PERIOD)
-            schedule.worked("diagnostics", mono() - start)
+            if timed:
+                schedule.worked("diagnostics", mono() - start)
 
     def _run_stepping(self) -> None:
         """While the physics runs: the stepping loop, with the CPU latency request held (cheap
@@ -263,7 +266,8 @@ class TwinLoopMixin:
             if clock:
                 self._publish_clock()
             now = mono()
-            schedule.worked("steps", now - start)
+            if self._stepping():  # the pass that ended the launch (report, log file) held up no step
+                schedule.worked("steps", now - start)
             if not self._jobs.empty():
                 self._run_jobs()
                 start, now = now, mono()
