@@ -97,7 +97,25 @@ class Subscriber:
                     return list(self.received)
             time.sleep(0.02)
         with self.lock:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}; got {len(self.received)} messages")
+            per_topic: dict[str, int] = {}
+            for topic, _msg, _ns in self.received:
+                per_topic[topic] = per_topic.get(topic, 0) + 1
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}; got {len(self.received)} messages: {per_topic}")
+
+    def settled(self, quiet: float) -> list:
+        """What was received, once nothing new came for ``quiet`` s (at most 5 s)."""
+        deadline = time.monotonic() + 5.0
+        n, since = -1, time.monotonic()
+        while time.monotonic() < deadline:
+            with self.lock:
+                now_n = len(self.received)
+            if now_n != n:
+                n, since = now_n, time.monotonic()
+            elif time.monotonic() - since >= quiet:
+                break
+            time.sleep(0.02)
+        with self.lock:
+            return list(self.received)
 
     def close(self):
         self.running = False
@@ -154,10 +172,20 @@ def replay_once(path, domain, rate, expected):
     topics = [(t, ty, subscriber_qos(q)) for t, ty, q in TOPICS]
     sub = Subscriber(topics)
     proc = start_replay(path, domain, "--rate", str(rate), "--start-offset", str(OFFSET), "--wait-for-subscribers", "15", "--delay", "0.5")
+    want: dict[str, int] = {}
+    for topic, _m, _ns in expected:
+        want[topic] = want.get(topic, 0) + 1
+    reliable = {t for t, _ty, q in TOPICS if q.reliability == ReliabilityPolicy.RELIABLE}
+    n_reliable = sum(n for t, n in want.items() if t in reliable)
     try:
-        got = sub.wait_for(lambda r: len(r) >= len(expected), 30 + STEPS / 1000 / rate, f"{len(expected)} replayed messages")
+        # every message of a reliable topic arrives; a best-effort one may be lost (DDS allows it,
+        # and on 2 loaded cores it happens): those are judged by the caller
+        sub.wait_for(
+            lambda r: sum(t in reliable for t, _, _ in r) >= n_reliable, 30 + STEPS / 1000 / rate, f"{n_reliable} replayed messages {want}"
+        )
         proc.wait(timeout=15)
         assert proc.returncode == 0, proc.stderr.read()
+        got = sub.settled(0.3)  # the best-effort stragglers
     finally:
         stop(proc)
         sub.close()
@@ -186,12 +214,17 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
         probe = SleepProbe()
         got, err, slope = replay_once(path, ros_domain, rate, expected)
         host_p99, host_max = probe.stop()
-        assert len(got) == len(expected)
-        # per topic, the same messages in the same order (DDS orders per writer only)
-        for topic, _type, _qos in TOPICS:
+        # per topic, the same messages in the same order (DDS orders per writer only); of a
+        # best-effort topic, what arrived in order and at most 2 % lost
+        for topic, _type, qos in TOPICS:
             want = [plain(m) for t, m, _ in expected if t == topic]
             have = [plain(m) for t, m, _ in got if t == topic]
-            assert have == want, topic
+            if qos.reliability == ReliabilityPolicy.RELIABLE:
+                assert have == want, topic
+            else:
+                it = iter(want)
+                assert all(any(h == w for w in it) for h in have), f"{topic}: out of order or not sent"
+                assert len(have) >= 0.98 * len(want), f"{topic}: {len(want) - len(have)} of {len(want)} lost"
         a = np.abs(err) * 1e3
         r = {k: round(float(np.percentile(a, q)), 3) for k, q in (("p50", 50), ("p90", 90), ("p99", 99))}
         # intervals scaled by 1/rate: the slope of reception time over recorded time, per recorded second
@@ -389,3 +422,31 @@ def test_the_wait_for_subscribers_ends_as_documented(matches, explicit, least):
         assert "no subscriber on 1 of 2 topics (/t1): replaying anyway" in log.lines[-1], log.lines
     else:
         assert "every replayed topic has a subscriber" in log.lines[-1], log.lines
+
+
+class _AckingPublisher:
+    """``wait_for_all_acked`` as rclpy's: True once acknowledged, else False after the timeout."""
+
+    def __init__(self, acked: bool):
+        self.acked, self.timeouts = acked, []
+
+    def wait_for_all_acked(self, timeout) -> bool:
+        self.timeouts.append(timeout.nanoseconds * 1e-9)
+        if not self.acked:
+            time.sleep(self.timeouts[-1])
+        return self.acked
+
+
+def test_the_replay_waits_for_the_acknowledgements_within_one_budget_and_names_the_late_topics():
+    from catapult_twin.log import replay
+
+    pubs = {"/a": _AckingPublisher(True), "/b": _AckingPublisher(False), "/c": _AckingPublisher(False), "/d": object()}
+    log = _Logger()
+    start = time.monotonic()
+    assert replay.wait_for_acks(log, pubs, 0.3, lambda: False) is False
+    assert time.monotonic() - start >= 0.3 - 0.02
+    # one budget for all: /b used it up, /c was given what was left (nothing); /d has no acks (a sink)
+    assert pubs["/a"].timeouts[0] == pytest.approx(0.3, abs=0.05)
+    assert pubs["/c"].timeouts[0] <= 0.02
+    assert log.lines == ["not acknowledged within 0.3 s by every subscriber: /b, /c"]
+    assert replay.wait_for_acks(_Logger(), {"/a": _AckingPublisher(True)}, 0.3, lambda: False) is True

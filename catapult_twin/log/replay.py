@@ -19,6 +19,8 @@ every replayed topic has a subscriber, or until subscribers have been found and 
 one matched for ``DISCOVERY_QUIET`` s (discovery is over), then ``MATCH_GRACE`` s after the
 last match (the subscriber's side of it); it says so on stderr, and what it found. ``--wait-for-subscribers S`` waits up to S s for a subscriber on every topic (no
 early start: the caller knows who subscribes); ``--wait-for-subscribers 0`` starts at once.
+At the end, the reliable publishers wait (``ACK_WAIT`` s at most) until their messages are
+acknowledged, as ``ros2 bag play --wait-for-all-acked`` does.
 
 Bad files (not MCAP, not profile ros2, truncated, unknown schema, no such topic): one
 line on stderr, exit status 2.
@@ -46,6 +48,9 @@ DEFAULT_WAIT = 3.0
 #: 0.5 s lost a subscriber's first messages once in a full test run on 2 loaded cores: its
 #: second topic matched later than that after its first.
 DISCOVERY_QUIET = 1.0
+#: At the end, wait at most this long for the subscribers to acknowledge what the reliable
+#: publishers sent (``wait_for_acks``), s.
+ACK_WAIT = 2.0
 #: After the last subscriber matched, wait this much more before the first message, s: the
 #: publisher counts a subscriber when it has discovered it, and the subscriber may discover
 #: the publisher a moment later; what is sent between is lost to it unless the history keeps
@@ -213,6 +218,26 @@ def wait_for_subscribers(logger, publishers: dict[str, object], timeout: float, 
     return waited
 
 
+def wait_for_acks(logger, publishers: dict[str, object], timeout: float, stop) -> bool:
+    """Before the publishers go: wait until every reliable one's messages are acknowledged by
+    its subscribers, at most ``timeout`` s in all (as ``ros2 bag play --wait-for-all-acked``).
+    A message lost on the way is resent only while its writer lives; on a loaded host the
+    last few were lost to a replay that exited at once. True when all were acknowledged."""
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + timeout
+    late = []
+    for topic, pub in publishers.items():
+        left = end - time.monotonic()
+        if stop() or not hasattr(pub, "wait_for_all_acked"):
+            continue
+        if not pub.wait_for_all_acked(Duration(nanoseconds=max(int(left * 1e9), 0))):
+            late.append(topic)
+    if late:
+        logger.info(f"not acknowledged within {timeout:g} s by every subscriber: {', '.join(late)}")
+    return not late
+
+
 def main(argv: list[str] | None = None, extra=None) -> int:
     """Entry point (``ros2 run catapult_twin replay``); returns the exit status.
 
@@ -289,6 +314,8 @@ def _run(argv, args, chosen: list[ChannelInfo], events, sinks=None) -> int:
             node.get_logger().info(f"replayed {sent} messages from {args.file}")
             if not args.loop or not events:
                 break
+        if not stopping:
+            wait_for_acks(node.get_logger(), {c.topic: publishers[c.id] for c in chosen}, ACK_WAIT, stop)
         while args.keep_alive and not stopping:
             time.sleep(0.05)
     except KeyboardInterrupt:
