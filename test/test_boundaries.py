@@ -7,6 +7,7 @@ issue, the documents (msg_docs/) and the offline model, never from the node's ow
 
 from __future__ import annotations
 
+import re
 import time
 from typing import ClassVar
 
@@ -162,7 +163,13 @@ def test_sim_clock_missing_stopped_or_back_is_reported_and_arm_needs_it_running(
         sim.ns -= 2_000_000_000 + sim.step_ns  # the next tick is 2.000 s before the last stamp
         sim.running = True
         t2 = time.monotonic()
-        st = clock_status(ros, lambda s: s.level == WARN and "went back 2.000 s" in s.message, 6.0, "clock WARN: went back", after=t2)
+        # the node's /clock subscription is rclpy's (best effort, depth 1): on a loaded host its
+        # executor may take the second stamp after the jump first, a jump of 1.995 s, not 2.000
+        def went_back(s):
+            return s.level == WARN and "went back" in s.message and 1.9 <= float(values(s)["last_jump_back_s"]) <= 2.0
+
+        st = clock_status(ros, went_back, 6.0, "clock WARN: went back about 2 s", after=t2)
+        assert re.search(r"went back (1\.9\d\d|2\.000) s", st.message), st.message
         assert int(values(st)["backwards_jumps"]) == 1, values(st)
         assert 0.0 < float(values(st)["behind_highest_s"]) <= 2.0, values(st)
         # in SAFE the switch is taken
