@@ -28,14 +28,12 @@ import time
 
 from ..log import mavlink_channel
 from ..log.reader import BadLogFileError, LaunchLogFile, read
-from ..log.replay import OneLineParser, ReplayError
+from ..log.replay import OneLineParser, ReplayError, sleep_until
 
 EXIT_USAGE = 2
 EXIT_NO_GCS = 1
 #: Default wait for a ground station on the kinds where it must connect first, s.
 DEFAULT_WAIT_FOR_GCS = 10.0
-#: The last part of a wait is a busy spin (time.sleep wakes up late by up to ~0.1 ms), s.
-SPIN_WINDOW = 0.0003
 #: Connection kinds where the replay can send only after the ground station showed up.
 WAIT_KINDS = ("udpin", "udp", "tcpin", "tcp")
 
@@ -158,15 +156,6 @@ class Resender:
             self.send_frame(frame)
 
 
-def _sleep_until(deadline: float) -> None:
-    while True:
-        left = deadline - time.perf_counter()
-        if left <= 0:
-            return
-        if left > SPIN_WINDOW:
-            time.sleep(left - SPIN_WINDOW)
-
-
 def play(frames: list[tuple[int, bytes]], resender: Resender, rate: float, stop) -> int:
     """Send the frames at their recorded intervals divided by ``rate``; returns how many went out."""
     if not frames:
@@ -177,7 +166,7 @@ def play(frames: list[tuple[int, bytes]], resender: Resender, rate: float, stop)
     for t, frame in frames:
         if stop():
             break
-        _sleep_until(wall0 + (t - t_first) / rate * 1e-9)
+        sleep_until(wall0 + (t - t_first) / rate * 1e-9)
         resender.send_frame(frame)
     return resender.sent - before
 

@@ -144,7 +144,7 @@ def schedule(log: LaunchLogFile, channel_ids: set[int], start_offset: float, clo
     return events
 
 
-def _sleep_until(deadline: float) -> None:
+def sleep_until(deadline: float) -> None:
     """Wait until ``time.perf_counter() >= deadline``: sleep, then spin the last SPIN_WINDOW."""
     while True:
         left = deadline - time.perf_counter()
@@ -171,7 +171,7 @@ def play(events, publishers: dict[int, object], clock_pub, rate: float, stop, la
     for t, cid, data in events:
         if stop():
             break
-        _sleep_until(wall0 + (t - t_first) / rate * 1e-9)
+        sleep_until(wall0 + (t - t_first) / rate * 1e-9)
         if cid == -1:
             if clock_pub is not None and t != last_clock:
                 sec, nsec = divmod(t, 1_000_000_000)

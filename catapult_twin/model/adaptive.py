@@ -56,6 +56,8 @@ FIRST_STEP = 1.0e-4
 EVENT_TOL = 1.0e-10
 #: Most iterations of an event search.
 EVENT_ITER = 80
+#: ``crossing``'s component index meaning the separation margin, not a state component.
+SEPARATION_MARGIN = -1
 #: Most steps of one run (a guard against a stalled step size; never reached in the ranges).
 MAX_STEPS = 5_000_000
 
@@ -127,19 +129,28 @@ def error_norm(y, y5, k1, k3, k4, k5, k6, k7, h, rtol, scale):
 
 
 @jit
-def root(y0, y1, k1, k3, k4, k5, k6, k7, h, i, level):
-    """theta in (0, 1] where dense component ``i`` crosses ``level`` (Illinois; its sign at 0 and 1 differ)."""
+def crossing(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level, g_lo, g_hi):
+    """``(theta, evaluations)``: theta in (0, 1] where an event function changes sign inside the
+    step (Illinois on the dense state; ``g_lo``, ``g_hi`` its values at the step's ends) and the
+    derivative evaluations that took. The function: dense component ``i`` minus ``level``, or
+    for ``i = SEPARATION_MARGIN`` the separation margin (spec §7; at the step's end <= 0)."""
     lo, hi = 0.0, 1.0
-    g_lo, g_hi = y0[i] - level, y1[i] - level
     side = 0
+    n = 0
     for _ in range(EVENT_ITER):
         if (hi - lo) * h <= EVENT_TOL:
             break
         th = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
         if not lo < th < hi:
             th = 0.5 * (lo + hi)
-        g = dense(y0, y1, k1, k3, k4, k5, k6, k7, h, th, i) - level
-        if (g < 0.0) == (g_hi < 0.0):
+        if i == SEPARATION_MARGIN:
+            g = derive(dense_state(y0, y1, k1, k3, k4, k5, k6, k7, h, th), c, 1.0)[1].separation_margin
+            n += 1
+            past = g <= 0.0
+        else:
+            g = dense(y0, y1, k1, k3, k4, k5, k6, k7, h, th, i) - level
+            past = (g < 0.0) == (g_hi < 0.0)
+        if past:
             hi, g_hi = th, g
             if side == -1:
                 g_lo *= 0.5
@@ -149,7 +160,13 @@ def root(y0, y1, k1, k3, k4, k5, k6, k7, h, i, level):
             if side == 1:
                 g_hi *= 0.5
             side = 1
-    return hi
+    return hi, n
+
+
+@jit
+def root(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level):
+    """theta in (0, 1] where dense component ``i`` crosses ``level`` (its sign at 0 and 1 differ)."""
+    return crossing(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level, y0[i] - level, y1[i] - level)[0]
 
 
 @jit
@@ -256,28 +273,9 @@ def run(c, y0, t_max, until_separation, rtol, rtol_free):
         t1 = t + h
         # --- separation inside the step: locate, retake the step to it, change phase
         if att == 1.0 and d7.separation_margin <= 0.0:
-            lo, hi = 0.0, 1.0
-            g_lo, g_hi = d.separation_margin, d7.separation_margin
-            side = 0
-            for _ in range(EVENT_ITER):
-                if (hi - lo) * h <= EVENT_TOL:
-                    break
-                th = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-                if not lo < th < hi:
-                    th = 0.5 * (lo + hi)
-                g = derive(dense_state(y, y5, k1, k3, k4, k5, k6, k7, h, th), c, 1.0)[1].separation_margin
-                n_eval += 1
-                if g <= 0.0:
-                    hi, g_hi = th, g
-                    if side == -1:
-                        g_lo *= 0.5
-                    side = -1
-                else:
-                    lo, g_lo = th, g
-                    if side == 1:
-                        g_hi *= 0.5
-                    side = 1
-            tau = hi * h
+            th, n = crossing(y, y5, k1, k3, k4, k5, k6, k7, h, c, SEPARATION_MARGIN, 0.0, d.separation_margin, d7.separation_margin)
+            n_eval += n
+            tau = th * h
             k3, k4, k5, k6, y5 = stages(y, k1, tau, c, 1.0)  # exact step to the separation instant
             k7, d7 = derive(y5, c, 1.0)
             n_eval += 6
@@ -286,14 +284,14 @@ def run(c, y0, t_max, until_separation, rtol, rtol_free):
         # --- events of the step [t, t1] on the dense state (phase of the step: att)
         if es_t != es_t and (y5[0] > s_end_stop or d7.x_p > c.stroke):
             # x_p grows with s up to the pulley: the crossing of s_end_stop (past the pulley: the step's end)
-            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, 0, s_end_stop) if y5[0] > s_end_stop else 1.0
+            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, c, 0, s_end_stop) if y5[0] > s_end_stop else 1.0
             de = derive(dense_state(y, y5, k1, k3, k4, k5, k6, k7, h, th), c, att)[1]
             n_eval += 1
             es_t, es_xp, es_vp = t + th * h, de.x_p, de.v_p
         was_slack = y[2] < c.p0
         now_slack = y5[2] < c.p0
         if now_slack != was_slack:
-            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, 2, c.p0)
+            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, c, 2, c.p0)
             if now_slack:
                 slack_since = t + th * h
                 slack_n += 1
@@ -301,10 +299,10 @@ def run(c, y0, t_max, until_separation, rtol, rtol_free):
                 slack_time += t + th * h - slack_since
                 slack_since = nan
         if att == 0.0 and y[1] > 0.0 and y5[1] <= 0.0:  # a forward swing ends: the braking peak candidate
-            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, 1, 0.0)
+            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, c, 1, 0.0)
             max_s_after = max(max_s_after, dense(y, y5, k1, k3, k4, k5, k6, k7, h, th, 0))
         if y5[0] < 0.0:  # back on the start buffer: the run ends there
-            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, 0, 0.0)
+            th = root(y, y5, k1, k3, k4, k5, k6, k7, h, c, 0, 0.0)
             h = th * h
             k3, k4, k5, k6, y5 = stages(y, k1, h, c, att)
             k7, d7 = derive(y5, c, att)
