@@ -12,9 +12,6 @@ LOWEST_PRESSURE = 1.0e3
 #: Kernel tolerance of the search's first runs (the arm-time prediction's, ``arm.RTOL_PREDICTION``:
 #: launch speed within ~5e-7, i.e. the charge within ~1e-6 relative, about half the steps).
 SEARCH_RTOL = 1.0e-8
-#: Once the iterates move by less than this, Pa, the runs are at the model's own tolerance
-#: (a launch-speed error of 5e-7 moves the root by ~1e-6 of the charge: 0.3-3 Pa).
-FULL_TOLERANCE_WITHIN = 1.0e3
 #: Most runs of one search (it takes 4-7).
 MAX_ITER = 60
 

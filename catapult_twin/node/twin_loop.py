@@ -214,10 +214,11 @@ class TwinLoopMixin:
         mono, schedule = time.monotonic, self._schedule
         timed = self._stepping()  # the longest runs are those of a launch (the loop status's longest_*)
         if now >= self._next_poll:
+            start = mono()  # not from ``now``: the name check above is no part of the poll
             self._poll()
             self._next_poll = _next_time(self._next_poll, now, POLL_PERIOD)
             if timed:
-                schedule.worked("poll", mono() - now)
+                schedule.worked("poll", mono() - start)
         if now >= self._next_diag:
             start = mono()
             self._publish_diagnostics()
