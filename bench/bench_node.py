@@ -50,7 +50,8 @@ from node_process import NodeProcess, RosClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-WORK_PARTS = ("steps", "jobs", "poll", "diagnostics")  # the loop status's longest_<part>_ms (step_schedule.WORK_PARTS)
+from catapult_twin.node.step_schedule import WORK_PARTS  # noqa: E402  (the loop status's longest_<part>_ms)
+
 QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]  # the node without its plug-ins
 FAST_FLOW = "compressor.free_air_flow:=5.0"  # charge in well under a second (not what is measured)
 HEAVY = [  # the paper's 250 kg case (config/paper_250kg.yaml): settles 1.3 s after separation

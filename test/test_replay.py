@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -97,9 +98,7 @@ class Subscriber:
                     return list(self.received)
             time.sleep(0.02)
         with self.lock:
-            per_topic: dict[str, int] = {}
-            for topic, _msg, _ns in self.received:
-                per_topic[topic] = per_topic.get(topic, 0) + 1
+            per_topic = dict(Counter(topic for topic, _msg, _ns in self.received))
             raise AssertionError(f"timed out after {timeout} s waiting for {what}; got {len(self.received)} messages: {per_topic}")
 
     def settled(self, quiet: float) -> list:
@@ -172,9 +171,7 @@ def replay_once(path, domain, rate, expected):
     topics = [(t, ty, subscriber_qos(q)) for t, ty, q in TOPICS]
     sub = Subscriber(topics)
     proc = start_replay(path, domain, "--rate", str(rate), "--start-offset", str(OFFSET), "--wait-for-subscribers", "15", "--delay", "0.5")
-    want: dict[str, int] = {}
-    for topic, _m, _ns in expected:
-        want[topic] = want.get(topic, 0) + 1
+    want = dict(Counter(topic for topic, _m, _ns in expected))
     reliable = {t for t, _ty, q in TOPICS if q.reliability == ReliabilityPolicy.RELIABLE}
     n_reliable = sum(n for t, n in want.items() if t in reliable)
     try:
