@@ -52,6 +52,13 @@ class HostStallProbe:
         """The longest overshoot of a probe sleep overlapping [t0, t1], s (0 without samples)."""
         return max(self._overshoots(t0, t1), default=0.0)
 
+    def percentile(self, q: float, t0: float = -float("inf"), t1: float = float("inf")) -> float:
+        """The ``q`` percentile (0-100) of the overshoots of the probe sleeps overlapping [t0, t1], s (0 without samples)."""
+        import numpy as np
+
+        overshoots = self._overshoots(t0, t1)
+        return float(np.percentile(overshoots, q)) if overshoots else 0.0
+
     def lost(self, t0: float = -float("inf"), t1: float = float("inf"), beyond: float = 0.002) -> float:
         """Time the host took away in [t0, t1], s: the sum of the overshoots longer than ``beyond``."""
         return sum(o for o in self._overshoots(t0, t1) if o > beyond)

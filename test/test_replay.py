@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import rclpy
 from conftest import ros_environment
+from host_probe import HostStallProbe
 from launch_driver import T0_NS, TOPICS, context, drive, plain
 from mcap.writer import CompressionType, Writer
 from rclpy.executors import SingleThreadedExecutor
@@ -142,30 +143,6 @@ TIMING_ATTEMPTS = 3
 QUIET_HOST_MAX_MS = 10.0
 
 
-class SleepProbe:
-    """The host's own wake-up delay (time.sleep(1 ms) overshoot, ms), sampled on a thread."""
-
-    def __init__(self):
-        self.samples: list[float] = []
-        self.running = True
-        self.thread = threading.Thread(target=self._loop, daemon=True)
-        self.thread.start()
-
-    def _loop(self):
-        while self.running:
-            t = time.perf_counter()
-            time.sleep(0.001)
-            self.samples.append((time.perf_counter() - t - 0.001) * 1e3)
-
-    def stop(self) -> tuple[float, float]:
-        """p99 and max of the overshoot, ms."""
-        self.running = False
-        self.thread.join(timeout=2)
-        if not self.samples:
-            return 0.0, 0.0
-        return float(np.percentile(self.samples, 99)), float(np.max(self.samples))
-
-
 def replay_once(path, domain, rate, expected):
     """Replay to a fresh subscriber: (received, timing errors in s less the constant latency, s of reception per s of log)."""
     topics = [(t, ty, subscriber_qos(q)) for t, ty, q in TOPICS]
@@ -208,9 +185,9 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
     expected = expected_after(pub, OFFSET)
     results = []
     for _ in range(TIMING_ATTEMPTS):
-        probe = SleepProbe()
-        got, err, slope = replay_once(path, ros_domain, rate, expected)
-        host_p99, host_max = probe.stop()
+        with HostStallProbe() as probe:
+            got, err, slope = replay_once(path, ros_domain, rate, expected)
+        host_p99, host_max = probe.percentile(99) * 1e3, probe.max_stall() * 1e3  # ms
         # per topic, the same messages in the same order (DDS orders per writer only); of a
         # best-effort topic, what arrived in order and at most 2 % lost
         for topic, _type, qos in TOPICS:

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import free_udp_port
+from host_probe import HostStallProbe
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.log import launch_log
@@ -163,27 +164,6 @@ class Listener:
         self.sock.close()
 
 
-class SleepProbe:
-    """The host's own wake-up delay (time.sleep(1 ms) overshoot, ms), sampled on a thread."""
-
-    def __init__(self):
-        self.samples: list[float] = []
-        self.running = True
-        self.thread = threading.Thread(target=self._loop, daemon=True)
-        self.thread.start()
-
-    def _loop(self):
-        while self.running:
-            t = time.perf_counter()
-            time.sleep(0.001)
-            self.samples.append((time.perf_counter() - t - 0.001) * 1e3)
-
-    def stop(self) -> float:
-        self.running = False
-        self.thread.join(timeout=2)
-        return float(max(self.samples, default=0.0))
-
-
 def run_replay(path: Path, *extra: str, timeout: float = 60) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), *extra]
     env = {k: v for k, v in os.environ.items() if k != "ROS_LOCALHOST_ONLY"}
@@ -203,14 +183,14 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
     results = []
     for _ in range(TIMING_ATTEMPTS):
         listener = Listener()
-        probe = SleepProbe()
         try:
-            done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "1")
-            deadline = time.monotonic() + 5
-            while len(listener.frames) < len(log_frames) and time.monotonic() < deadline:
-                time.sleep(0.01)
+            with HostStallProbe() as probe:
+                done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "1")
+                deadline = time.monotonic() + 5
+                while len(listener.frames) < len(log_frames) and time.monotonic() < deadline:
+                    time.sleep(0.01)
+            host_max = probe.max_stall() * 1e3  # ms
         finally:
-            host_max = probe.stop()
             listener.close()
         assert done.returncode == 0, done.stderr
         got = listener.frames
