@@ -50,7 +50,7 @@ from node_process import NodeProcess, RosClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-from catapult_twin.node.step_schedule import WORK_PARTS  # noqa: E402  (the loop status's longest_<part>_ms)
+from catapult_twin.twin.step_schedule import WORK_PARTS  # noqa: E402  (the loop status's longest_<part>_ms)
 
 QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]  # the node without its plug-ins
 FAST_FLOW = "compressor.free_air_flow:=5.0"  # charge in well under a second (not what is measured)

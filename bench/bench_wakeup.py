@@ -35,7 +35,7 @@ sys.path[:0] = [str(REPO / "test"), str(REPO)]
 from conftest import claim_domain, release_domain, ros_environment  # noqa: E402
 
 from catapult_twin.model import LaunchStepper, config  # noqa: E402
-from catapult_twin.node.cpu_latency import DEVICE, CpuLatencyRequest  # noqa: E402
+from catapult_twin.twin.cpu_latency import DEVICE, CpuLatencyRequest  # noqa: E402
 
 SLEEP = 0.002  # s: the node's default loop_period
 BLOCK = 50  # samples per mode before switching to the next

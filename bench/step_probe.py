@@ -21,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from catapult_twin.node.step_schedule import StepSchedule
+from catapult_twin.twin.step_schedule import StepSchedule
 
 #: Catch-up without a cap: an empty step costs nothing, so every due step runs at once.
 NO_CAP = 10**9

@@ -285,7 +285,7 @@ def test_a_taken_name_refuses_to_start_and_a_later_clash_is_an_error(ros_domain,
 def test_a_noisy_pressure_sensor_reads_within_its_range():
     from statistics import NormalDist
 
-    from catapult_twin.node.faults import PressureSensor
+    from catapult_twin.twin.faults import PressureSensor
 
     ambient, max_gauge = 101325.0, 3.0e6
     full_scale = 1.5 * (ambient + max_gauge)  # msg_docs/faults.md: 1.5 x the rated maximum, absolute

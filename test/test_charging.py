@@ -1,4 +1,4 @@
-"""Charging the receiver (node/charging.py) against the isothermal mass balance, by hand.
+"""Charging the receiver (catapult_twin/twin/charging.py) against the isothermal mass balance, by hand.
 
 The compressor delivers Q m^3/s of free air (at p0, T0): dm/dt = rho0 Q with rho0 = p0 / (R T0);
 the gas stays at T0 (assumed: a slow charge through an aftercooler), so p = m R T0 / V and
@@ -12,7 +12,7 @@ import math
 import pytest
 
 from catapult_twin.model import config
-from catapult_twin.node.charging import PAPER_FREE_AIR_FLOW, charge_for
+from catapult_twin.twin.charging import PAPER_FREE_AIR_FLOW, charge_for
 
 GAS_R = 287.3  # J/(kg K), spec §9
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from catapult_twin.node.cpu_latency import DEVICE, NO_LIMIT_US, CpuLatencyRequest
+from catapult_twin.twin.cpu_latency import DEVICE, NO_LIMIT_US, CpuLatencyRequest
 
 
 def written(path: Path) -> list[int]:

@@ -9,7 +9,7 @@ from dataclasses import fields
 
 import pytest
 
-from catapult_twin.node.faults import FAULT_KEYS, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
+from catapult_twin.twin.faults import FAULT_KEYS, FaultConfig, FaultError, PressureSensor, charge_timeout, check_fault
 
 
 def test_defaults_are_no_fault():

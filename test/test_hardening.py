@@ -26,8 +26,8 @@ from node_process import REPO, RosClient
 from catapult_twin.log import files as log_files
 from catapult_twin.log.reader import read
 from catapult_twin.model import config
-from catapult_twin.node.faults import FAULT_KEYS
-from catapult_twin.node.ros_params import AT_START, NODE_KEYS
+from catapult_twin.twin.faults import FAULT_KEYS
+from catapult_twin.twin.keys import AT_START, NODE_KEYS
 
 pytestmark = [pytest.mark.ros]
 

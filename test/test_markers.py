@@ -17,8 +17,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
 from catapult_twin.model import CatapultParams, LaunchStepper, config
-from catapult_twin.node import scene
-from catapult_twin.node.markers import encode_markers, marker_array
+from catapult_twin.topics.markers import encode_markers, marker_array
+from catapult_twin.twin import scene
 
 
 def spec_cable_length(x: float, r: float, h: float) -> float:

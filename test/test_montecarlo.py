@@ -178,7 +178,7 @@ def test_statistics_and_probabilities_against_independent_computations(serial):
 
 def test_limit_keys_agree_with_the_node():
     pytest.importorskip("rclpy")
-    from catapult_twin.node.ros_params import NODE_KEY
+    from catapult_twin.twin.keys import NODE_KEY
 
     assert set(mc.LIMIT_KEYS) == {"uav.min_launch_speed", "uav.max_accel_g", "uav.min_speed_margin"}
     for name in mc.LIMIT_KEYS:  # the three arm-check keys, the margin among them

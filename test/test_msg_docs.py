@@ -12,8 +12,8 @@ from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 
 from catapult_twin.model import RESULT_FIELDS, config
 from catapult_twin.node.ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
-from catapult_twin.node.ros_params import NODE_KEYS
-from catapult_twin.node.state_machine import STATES
+from catapult_twin.twin.keys import NODE_KEYS
+from catapult_twin.twin.state_machine import STATES
 
 DOCS = Path(__file__).resolve().parents[1] / "msg_docs"
 #: Parameters every rclpy node has; documented by ROS itself.

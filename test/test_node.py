@@ -26,7 +26,7 @@ from std_msgs.msg import Float64, String
 from test_cpu_latency import deep_idle_entries
 
 from catapult_twin.model import LaunchResult, config, simulate
-from catapult_twin.node.cpu_latency import DEVICE
+from catapult_twin.twin.cpu_latency import DEVICE
 
 pytestmark = [pytest.mark.ros]
 

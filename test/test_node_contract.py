@@ -92,7 +92,7 @@ def live(twin):
         ros.wait_for(lambda: logs["state"][-1][1].data in ("LAUNCHED", "FAULT"), 30.0, "the launch to end")
         state = logs["state"][-1][1].data
     command = {"FAULT": "clear_fault", "LAUNCHED": "reset", "CHARGING": "abort", "ARMED": "abort"}.get(state)
-    from catapult_twin.node.faults import FAULT_KEYS
+    from catapult_twin.twin.faults import FAULT_KEYS
 
     results = ros.set_parameters(NODE, {k.name: k.default for k in FAULT_KEYS})
     assert all(r.successful for r in results), [r.reason for r in results]
@@ -517,7 +517,7 @@ def test_diagnostics_statuses_and_rate_as_documented(live):
     assert list(values(state)) == ["state", "launch_number", "pressure_gauge", "faults"]
     assert values(state)["state"] == state.message == "SAFE" and values(state)["faults"] == "none"
     assert float(values(state)["pressure_gauge"]) == 0.0 and int(values(state)["launch_number"]) >= 1
-    from catapult_twin.node.ros_params import NODE_KEYS
+    from catapult_twin.twin.keys import NODE_KEYS
 
     cfg_keys = ["uav.mass", "receiver.charge_pressure_gauge", "receiver.volume", "trolley.mass", "launcher.elevation_deg"]
     assert list(values(cfg)) == cfg_keys + [k.name for k in NODE_KEYS]

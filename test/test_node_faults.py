@@ -29,7 +29,7 @@ from mavlink_gcs import Gcs
 from node_process import RosClient
 
 from catapult_twin.log.reader import read
-from catapult_twin.node.faults import CHARGE_TIMEOUT_FACTOR, CHARGE_TIMEOUT_MARGIN, FAULT_KEYS, LOCK_RELEASE_TIMEOUT
+from catapult_twin.twin.faults import CHARGE_TIMEOUT_FACTOR, CHARGE_TIMEOUT_MARGIN, FAULT_KEYS, LOCK_RELEASE_TIMEOUT
 
 pytestmark = [pytest.mark.ros]
 

@@ -18,9 +18,9 @@ from node_process import NodeProcess, RosClient
 from test_node import FAST_FLOW, QUIET, START_TIMEOUT, start_client
 
 from catapult_twin.model import config
-from catapult_twin.node.faults import FAULT_KEYS
-from catapult_twin.node.ros_params import NODE_KEYS
 from catapult_twin.plugin_api.observers import load_plugins
+from catapult_twin.twin.faults import FAULT_KEYS
+from catapult_twin.twin.keys import NODE_KEYS
 
 pytestmark = [pytest.mark.ros]
 

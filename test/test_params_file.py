@@ -8,7 +8,7 @@ from pathlib import Path
 import yaml
 
 from catapult_twin.model import config
-from catapult_twin.node.ros_params import NODE_KEYS
+from catapult_twin.twin.keys import NODE_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 

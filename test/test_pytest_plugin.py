@@ -20,10 +20,10 @@ import pytest
 from catapult_twin.client.process import _float_keys
 from catapult_twin.client.scenario import free_udp_port
 from catapult_twin.model import config, simulate
-from catapult_twin.node.charging import charge_for
-from catapult_twin.node.faults import FAULT_KEYS
-from catapult_twin.node.ros_params import NODE_KEYS
 from catapult_twin.plugin_api.observers import load_plugins
+from catapult_twin.twin.charging import charge_for
+from catapult_twin.twin.faults import FAULT_KEYS
+from catapult_twin.twin.keys import NODE_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 #: A real charge at the paper's 150 L/min takes 111 s of node time: 11 s of wall time at time_scale 10.

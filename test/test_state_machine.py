@@ -6,7 +6,8 @@ import itertools
 
 import pytest
 
-from catapult_twin.node.state_machine import (
+from catapult_twin.plugin_api.events import COMMANDS
+from catapult_twin.twin.state_machine import (
     ARMED,
     BRAKING,
     CHARGING,
@@ -17,7 +18,6 @@ from catapult_twin.node.state_machine import (
     STATES,
     StateMachine,
 )
-from catapult_twin.plugin_api.events import COMMANDS
 
 # The issue: arm from SAFE (-> CHARGING), release only from ARMED, abort from CHARGING/ARMED
 # vents to SAFE, reset from LAUNCHED to SAFE; clear_fault leaves FAULT to SAFE.

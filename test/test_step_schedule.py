@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from catapult_twin.node.step_schedule import WAKE_STALL, StepSchedule
+from catapult_twin.twin.step_schedule import WAKE_STALL, StepSchedule
 
 MS = 1_000_000  # ns
 
@@ -88,7 +88,7 @@ def test_cpu_billed_inside_sleeps_is_summed_over_wake_ups():
 def test_the_lateness_window_keeps_the_last_samples_and_their_percentiles_as_numpy():
     import numpy as np
 
-    from catapult_twin.node.step_schedule import LatenessWindow
+    from catapult_twin.twin.step_schedule import LatenessWindow
 
     rng = np.random.default_rng(7)
     w = LatenessWindow(size=1000)
@@ -106,7 +106,7 @@ def test_the_lateness_window_keeps_the_last_samples_and_their_percentiles_as_num
 
 
 def test_the_longest_run_of_each_part_is_kept_per_launch():
-    from catapult_twin.node.step_schedule import WORK_PARTS
+    from catapult_twin.twin.step_schedule import WORK_PARTS
 
     s = StepSchedule(0.001, max_per_tick=20, max_backlog=250)
     s.start(0)

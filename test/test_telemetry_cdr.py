@@ -9,9 +9,9 @@ from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import FluidPressure, JointState, Temperature
 
-from catapult_twin.node import telemetry_cdr as tc
 from catapult_twin.plugin_api.events import TwinObserver
 from catapult_twin.plugin_api.observers import hook_table
+from catapult_twin.topics import telemetry_cdr as tc
 
 STAMP_NS = 1_765_548_123_456_789_012  # 2025-12-12, every digit of the nanoseconds significant
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from catapult_twin.node.ros_params import markdown_tables
+from catapult_twin.twin.keys import markdown_tables
 
 BEGIN = "<!-- BEGIN GENERATED: tools/gen_parameters_md.py -->"
 END = "<!-- END GENERATED -->"

@@ -35,10 +35,6 @@ EXIT_USAGE = 2
 #: node notices within 0.25 s, for four extra wake-ups a second (~0.1 ms of CPU each here).
 SPIN_TIMEOUT = 0.25
 
-#: Executor: rclpy 7.1.6's experimental EventsExecutor never fires timers here and spins a
-#: core at 100 % (measured); the node has no timers (its twin thread does the timing), so
-#: the SingleThreadedExecutor only answers services and parameters and is idle otherwise.
-USE_EVENTS_EXECUTOR = False
 
 
 class StopSignals:
@@ -62,13 +58,9 @@ class StopSignals:
 
 
 def _executor(context):
-    if USE_EVENTS_EXECUTOR:
-        try:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor(context=context)
-        except ImportError:  # older rclpy: no experimental executor
-            pass
+    """The SingleThreadedExecutor: the node has no timers (its twin thread does the timing), so
+    it only answers services and parameters and is idle otherwise. (rclpy 7.1.6's experimental
+    EventsExecutor was measured spinning a core at 100 % here.)"""
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor(context=context)

@@ -1,26 +1,22 @@
 """``~/markers``: the launcher to scale as a ``visualization_msgs/MarkerArray`` (RViz, Foxglove 3D).
 
-The shapes come from ``scene.py`` (ROS-free); here they become markers in frame ``guides``,
-published at ``MARKERS_RATE_LAUNCHING`` (wall Hz) while the physics runs and
-``MARKERS_RATE_AT_REST`` otherwise, riding on the telemetry rounds (so at most
-``publish_rate``), stamped like the telemetry, and logged by the MCAP log like every topic.
-Built only when someone listens (a subscriber, or an observer that logs).
+The shapes come from ``twin/scene.py``; here they become markers in frame ``guides``, as a
+message (``marker_array``) or its exact CDR written directly (``encode_markers``). When they go
+out (``MARKERS_RATE_LAUNCHING`` while the physics runs, ``MARKERS_RATE_AT_REST`` otherwise,
+riding on the telemetry rounds) is ``outlet.py``'s.
 """
 
 from __future__ import annotations
 
-import math
 import struct
-import time
 
 from geometry_msgs.msg import Point
 from visualization_msgs.msg import Marker, MarkerArray
 
-from . import scene
-from .telemetry import FRAME_GUIDES
-from .timing import _next_time, _stamp
+from ..twin import scene
+from .frames import FRAME_GUIDES, stamp
 
-#: Marker rates, wall Hz (issue 16): while launching / braking, and at rest.
+#: Marker rates, wall Hz: while launching / braking (smooth in RViz / Foxglove), and at rest.
 MARKERS_RATE_LAUNCHING = 30.0
 MARKERS_RATE_AT_REST = 1.0
 
@@ -29,11 +25,11 @@ _KINDS = {"cube": Marker.CUBE, "cylinder": Marker.CYLINDER, "line_strip": Marker
 
 def marker_array(shapes: list[scene.Shape], stamp_ns: int, frame_id: str = FRAME_GUIDES) -> MarkerArray:
     """The MarkerArray of ``shapes`` (a hidden shape becomes a DELETE of its ns/id)."""
-    stamp = _stamp(stamp_ns)
+    stamp_msg = stamp(stamp_ns)
     out = MarkerArray()
     for sh in shapes:
         m = Marker()
-        m.header.stamp = stamp
+        m.header.stamp = stamp_msg
         m.header.frame_id = frame_id
         m.ns, m.id = sh.ns, sh.id
         if not sh.visible:
@@ -106,38 +102,3 @@ def encode_markers(shapes: list[scene.Shape], stamp_ns: int, frame_id: str = FRA
             buf += struct.pack(f"<{3 * len(points)}d", *(c for p in points for c in p))
         buf += _TAIL
     return bytes(buf)
-
-
-class MarkersMixin:
-    """Publishing ``~/markers`` (a part of ``CatapultNode``).
-
-    Sets ``_markers_due`` (monotonic s). Relies on the node for ``_pubs``, ``_hooked``, ``_params``,
-    ``_launch_params``, ``_stepper``, ``_stepping`` and ``_publish``.
-    """
-
-    _markers_due = -math.inf
-    _markers_stepping = False
-
-    def _publish_markers_if_due(self, sample, stamp_ns: int) -> None:
-        """At a telemetry round: the markers, when their period (30 Hz launching, 1 Hz at rest) is
-        up, and at once when the physics starts or ends (the picture follows the release)."""
-        now = time.monotonic()
-        stepping = self._stepping()
-        if now < self._markers_due and stepping == self._markers_stepping:
-            return
-        period = 1.0 / (MARKERS_RATE_LAUNCHING if stepping else MARKERS_RATE_AT_REST)
-        switched = stepping != self._markers_stepping or not math.isfinite(self._markers_due)
-        self._markers_due = now + period if switched else _next_time(self._markers_due, now, period)
-        self._markers_stepping = stepping
-        listeners = self._pubs["markers"].get_subscription_count()
-        if not listeners and not self._hooked.get("on_publish"):
-            return
-        stepper = self._stepper
-        params = self._launch_params if stepper is not None else self._params
-        if sample is None:
-            shapes = scene.scene(params, 0.0, 0.0, 0.0)
-        else:
-            d = sample.d
-            travel = scene.uav_travel(float(d.s), float(sample.t), stepper.separation if stepper is not None else None)
-            shapes = scene.scene(params, float(d.s), float(d.x_p), travel)
-        self._publish("markers", encode_markers(shapes, stamp_ns), stamp_ns, to_dds=listeners > 0)

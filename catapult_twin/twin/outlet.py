@@ -1,0 +1,71 @@
+"""``Outlet``: what the core gives to be published, and when (ROS-free).
+
+The core calls these at the moment each thing happens, with the node-clock stamp it must carry.
+The ROS node's outlet turns them into messages on its topics (``topics/``, the same bytes for
+the MCAP log); the MAVLink-only twin's gives the bytes to the plug-ins only; a test's records
+them. The base class ignores everything.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from ..model import LaunchResult, Sample
+from .state_machine import Transition
+
+if TYPE_CHECKING:  # the core hands itself in: an outlet reads what it needs of it
+    from .core import Twin
+
+
+class Outlet:
+    """No-op publisher of the core's outputs; override what you publish."""
+
+    def state(self, state: str, stamp_ns: int) -> None:
+        """The state now (``~/state``)."""
+
+    def transition(self, t: Transition, sequence: int, launch_number: int, stamp_ns: int) -> None:
+        """One state change, numbered from 1 (``~/transitions``)."""
+
+    def telemetry(self, twin: Twin, sample: Sample | None, stamp_ns: int) -> None:
+        """One telemetry round: ``sample`` (None at rest before a release) and the twin's pressure,
+        temperature and sensor, stamped ``stamp_ns``."""
+
+    def launch_speed(self, speed: float, stamp_ns: int) -> None:
+        """The UAV left the trolley at ``speed`` m/s; ``stamp_ns`` is the separation instant."""
+
+    def prediction(self, twin: Twin, result: LaunchResult, reason: str | None, stamp_ns: int) -> None:
+        """The arm-time prediction, and why the arm is refused (None: accepted)."""
+
+    def report(self, twin: Twin, result: LaunchResult, stamp_ns: int) -> None:
+        """The launch's report (every LaunchResult field), stamped at separation."""
+
+
+class RecordingOutlet(Outlet):
+    """Keeps what the core gave, in order, as ``(kind, stamp_ns, value)`` (tests, the in-process twin)."""
+
+    def __init__(self, telemetry: bool = False):
+        self.items: list[tuple[str, int, Any]] = []
+        self._telemetry = telemetry  # telemetry rounds are many: kept only when asked for
+
+    def state(self, state: str, stamp_ns: int) -> None:
+        self.items.append(("state", stamp_ns, state))
+
+    def transition(self, t: Transition, sequence: int, launch_number: int, stamp_ns: int) -> None:
+        self.items.append(("transition", stamp_ns, (t, sequence, launch_number)))
+
+    def telemetry(self, twin: Twin, sample: Sample | None, stamp_ns: int) -> None:
+        if self._telemetry:
+            self.items.append(("telemetry", stamp_ns, sample))
+
+    def launch_speed(self, speed: float, stamp_ns: int) -> None:
+        self.items.append(("launch_speed", stamp_ns, speed))
+
+    def prediction(self, twin: Twin, result: LaunchResult, reason: str | None, stamp_ns: int) -> None:
+        self.items.append(("prediction", stamp_ns, (result, reason)))
+
+    def report(self, twin: Twin, result: LaunchResult, stamp_ns: int) -> None:
+        self.items.append(("report", stamp_ns, result))
+
+    def of(self, kind: str) -> list[tuple[int, Any]]:
+        """``(stamp_ns, value)`` of every item of ``kind``."""
+        return [(stamp, value) for k, stamp, value in self.items if k == kind]
