@@ -185,7 +185,7 @@ def test_sim_clock_missing_stopped_or_back_is_reported_and_arm_needs_it_running(
 
 # --- 3: an answer says what happened to the request -----------------------------------------------
 def stalled_node(domain: int, directory, stall: str):
-    """The node with the test-only stall of its twin thread (node/injected_stall.py)."""
+    """The node with the test-only stall of its twin thread (twin/injected_stall.py)."""
     proc = node(domain, directory)
     proc.env["CATAPULT_TWIN_TEST_STALL"] = stall
     return proc

@@ -1,7 +1,7 @@
 """What the twin thread may not wait for while the physics runs (issue 14 item 22, "Real time with
 the plug-ins on"): the launch log's chunk writes go to a writer thread of the file's own
 (``log/background_file.py``), so a disk that blocks holds up only that writer; no garbage
-collection while the physics runs (``twin_loop._run_stepping``).
+collection while the physics runs (``realtime.TwinThread._run_stepping``).
 
 No timings here: a disk that never answers (a write gated on an Event) must not stop a launch
 driven through the launch log's hooks, and once it answers the file is complete and valid.
@@ -15,11 +15,11 @@ import threading
 from pathlib import Path
 
 import pytest
+from catapult_twin.twin.realtime import TwinThread
 from launch_driver import context, drive
 from mcap.reader import make_reader
 
 from catapult_twin.log import background_file, launch_file, launch_log
-from catapult_twin.node.twin_loop import TwinLoopMixin
 
 #: Long enough for any launch driven here on a loaded machine (a deadline, not a timing).
 DEADLINE = 60.0
@@ -111,11 +111,11 @@ class _Latency:
         pass
 
 
-class _FakeTwin(TwinLoopMixin):
+class _FakeTwin(TwinThread):
     """Only what ``_run_stepping`` uses: the stepping loop records what it ran under."""
 
     def __init__(self, fail: bool = False):
-        self._cpu_latency = _Latency()
+        self.cpu_latency = _Latency()
         self.fail = fail
         self.seen = None
 

@@ -21,7 +21,7 @@ COMMANDS = {
     "sweep": ("catapult_twin.cli.sweep", "grid over one or two parameters: CSV of every LaunchResult field and a PNG"),
     "montecarlo": ("catapult_twin.cli.montecarlo", "Monte-Carlo dispersion: launch speed, peak g, unsafe-launch probabilities, sensitivity"),
     "calibrate": ("catapult_twin.cli.calibrate", "fit model parameters to recorded launches (MCAP): values, intervals, a params file"),
-    "sim": ("catapult_twin.node.main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`)"),
+    "sim": ("catapult_twin.node.main", "start the ROS 2 node (same as `ros2 run catapult_twin sim`); with --no-ros the MAVLink-only twin"),
     "replay": (
         "catapult_twin.cli.replay",
         "republish a launch log (MCAP) into ROS 2, or (--mavlink URL) its MAVLink stream to a ground station (same as `ros2 run catapult_twin replay`)",
@@ -60,6 +60,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sim"] and "--no-ros" in argv[1:]:  # the MAVLink-only twin: never imports rclpy
+        return importlib.import_module("catapult_twin.standalone.main").main(argv[1:])
     if argv and argv[0] in PASSTHROUGH:
         return importlib.import_module(COMMANDS[argv[0]][0]).main(argv[1:]) or 0
     from ..model.config import ConfigError

@@ -1,20 +1,19 @@
-"""The ROS 2 node (``ros2 run catapult_twin sim``): parameters, the twin loop, telemetry, commands.
+"""The ROS 2 node (``ros2 run catapult_twin sim``): the core (``twin``) with ROS around it.
 
-Imports ``plugin_api``, ``log`` (CDR encoding), ``model`` and rclpy; plug-ins (``mavlink``, ``log``)
-are loaded by name at start (``plugin_api.observers.PLUGINS``), never imported here.
+Imports ``twin``, ``topics``, ``plugin_api``, ``log`` (CDR encoding), ``model`` and rclpy;
+plug-ins (``mavlink``, ``log``) are loaded by name at start (``plugin_api.observers.PLUGINS``),
+never imported here. Only ROS work lives here; the launch logic is the core's.
 
-- ``main``: the ``sim`` entry point: rclpy init, the executor, signals, shutdown.
-- ``twin_node``: ``CatapultNode`` (construction, observer hooks, close) from the mixins below; the threads and timing.
-- ``parameters``: declaring, validating (in the twin thread) and applying parameters and faults; ``StartupError``.
-- ``commands``: service handlers, ``request``, arm (with ``predict``) / release / vent / abort, entering FAULT.
-- ``twin_loop``: the twin thread: clock, jobs, the idle and stepping loops, due steps, separation, settling.
-- ``telemetry``: ``_publish``, the seven telemetry streams, /clock, the prediction and the launch report.
-- ``markers``: ``~/markers`` (visualization_msgs/MarkerArray) from ``scene`` (the launcher to scale, ROS-free).
-- ``diagnostics``: the /diagnostics message (state, config, loop, faults, observers' entries).
-- ``timing``: the twin thread's periods and budgets, and the ROS time helpers.
-- ``sim_clock``: the /clock door (bad stamps refused and counted) and the watch on a stopped or backwards clock.
-- ``name_check``: one name, one twin (a taken name at start: exit 2; a clash later: ERROR).
-- ``injected_stall``: test only, a stall of the twin thread from the environment.
-- ``state_machine``, ``step_schedule``, ``charging``, ``faults``, ``cpu_latency``: the controller's parts, ROS-free.
-- ``ros_interfaces``, ``ros_params``, ``telemetry_cdr``: topic / service / parameter definitions, CDR layouts.
+| file | concern |
+|---|---|
+| ``main.py`` | the ``sim`` entry point: rclpy init, the executor, signals, shutdown |
+| ``twin_node.py`` | ``CatapultNode``: its parts put together; its docstring explains the threads and the timing |
+| ``parameters.py`` | declaring the parameters, the start values checked, the on-set / post-set callbacks; ``StartupError`` |
+| ``commands.py`` | the services and ``request`` (ROS and plug-ins alike) into the twin thread |
+| ``node_clock.py`` | the twin's clock on the node: ROS time (``use_sim_time``) or its own scaled clock |
+| ``telemetry.py`` | ``RosPublisher``: the publishers, every message to the observers as CDR bytes, ``/clock`` |
+| ``diagnostics.py`` | ``/diagnostics``: the core's statuses, the clock, the name, the observers' entries |
+| ``sim_clock.py`` | the ``/clock`` door: bad stamps refused and counted; a stopped or backwards clock reported |
+| ``name_check.py`` | one name, one twin (a taken name at start: exit 2; a clash later: ERROR) |
+| ``ros_interfaces.py``, ``ros_params.py`` | the topic table with rclpy QoS profiles; the parameter descriptors |
 """

@@ -13,7 +13,8 @@ from collections.abc import Callable
 
 from ..plugin_api.events import CommandResult
 from ..twin.core import Twin
-from .twin_loop import JobWithdrawnError, NodeClock, TwinThread
+from ..twin.realtime import JobWithdrawnError, TwinThread
+from .node_clock import NodeClock
 
 
 class NodeCommands:

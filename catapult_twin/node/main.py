@@ -17,8 +17,9 @@ ends an open launch as ``crashed``, a signal as ``shutdown``.
 from __future__ import annotations
 
 import gc
-import signal
 import sys
+
+from ..twin.signals import StopSignals
 
 USAGE = """usage: sim [--ros-args ...]
 
@@ -35,26 +36,6 @@ EXIT_USAGE = 2
 #: node notices within 0.25 s, for four extra wake-ups a second (~0.1 ms of CPU each here).
 SPIN_TIMEOUT = 0.25
 
-
-
-class StopSignals:
-    """SIGINT and SIGTERM ask the node to stop (``requested``); a second one takes the default action.
-
-    Python runs the handler in the main thread between two bytecodes, so the spin loop sees
-    the request at its next turn (within ``SPIN_TIMEOUT``); nothing is done inside the handler.
-    """
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self):
-        self.requested: int | None = None  # the signal that asked
-        for sig in self.SIGNALS:
-            signal.signal(sig, self._handle)
-
-    def _handle(self, signum, frame) -> None:
-        self.requested = signum
-        for sig in self.SIGNALS:  # a second signal while closing: the user insists, end now
-            signal.signal(sig, signal.SIG_DFL)
 
 
 def _executor(context):

@@ -20,8 +20,15 @@ from ..log.cdr import serialize_exact
 from ..topics.frames import stamp
 from ..topics.outlet import Publisher
 from ..twin.core import Twin
+from ..twin.timing import CLOCK_PERIOD
 from .ros_interfaces import CLOCK_TOPIC, STREAM, TOPICS, message_class
-from .timing import CLOCK_PERIOD, LISTENER_REFRESH
+
+#: Wall period of the telemetry topics' subscriber counts, s: each count is a call into the
+#: middleware that costs 5-10 µs of CPU here, seven of them 200 times a second otherwise.
+#: A subscriber matching or leaving (the publishers' matched event) forces a recount at the
+#: next telemetry round, so a new subscriber gets its first message one round after it
+#: matched; this period is the fallback.
+LISTENER_REFRESH = 0.1
 
 RCLError = _rclpy.RCLError
 
@@ -41,6 +48,7 @@ class RosPublisher(Publisher):
             self.pubs[topic.key] = node.create_publisher(message_class(topic.type_name), topic.name, topic.qos, event_callbacks=events)
         if clock_source:
             self.pubs["clock"] = node.create_publisher(ClockMsg, CLOCK_TOPIC.name, CLOCK_TOPIC.qos)
+        self.clock_source = clock_source
         self.topic_names = {key: pub.topic_name for key, pub in self.pubs.items()}
         self.type_names = {t.key: t.type_name for t in TOPICS} | {"clock": CLOCK_TOPIC.type_name}
         self._matched_events = 0  # matched events seen (executor thread), and counted (twin thread)

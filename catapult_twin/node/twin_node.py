@@ -2,7 +2,7 @@
 
 The node does only ROS work: parameters to the core's configuration (``parameters.py``),
 services to commands (``commands.py``), the twin thread calling the core on the node clock
-(``twin_loop.py``), publishing what the core produced (``telemetry.py``, messages from
+(``twin/realtime.py``, on ``node_clock.py``), publishing what the core produced (``telemetry.py``, messages from
 ``topics/``), /diagnostics (``diagnostics.py``), the /clock door (``sim_clock.py``) and the
 name check (``name_check.py``). Each part is an object that receives what it uses.
 
@@ -44,15 +44,16 @@ from ..topics.outlet import TopicOutlet
 from ..twin.core import Twin
 from ..twin.cpu_latency import CpuLatencyRequest
 from ..twin.faults import FaultError
+from ..twin.injected_stall import ENV as STALL_ENV
+from ..twin.injected_stall import InjectedStall
+from ..twin.realtime import TwinThread
 from .commands import NodeCommands
 from .diagnostics import node_diagnostics
-from .injected_stall import ENV as STALL_ENV
-from .injected_stall import InjectedStall
 from .name_check import NameCheck
+from .node_clock import NodeClock
 from .parameters import NodeParameters, StartupError, declare
 from .ros_interfaces import SERVICES
-from .telemetry import RosPublisher
-from .twin_loop import NodeClock, TwinThread
+from .telemetry import RCLError, RosPublisher
 
 __all__ = ["CatapultNode", "StartupError"]
 
@@ -93,9 +94,10 @@ class CatapultNode(Node):
                 "wake-ups while launching cost more CPU (msg_docs/parameters.md)"
             )
         self.thread = TwinThread(
-            self.twin, self.clock, self.publisher, self.context, log,
+            self.twin, self.clock, self.publisher, self.context.ok, log,
             name_check=self._check_name, diagnostics=lambda: node_diagnostics(self),
             stall=stall, cpu_latency=cpu_latency, realtime_priority=int(values["realtime_priority"]),
+            stop_errors=(RCLError,),
         )
         self.parameters = NodeParameters(self, self.twin, self.thread, self.clock, specs)
         self.commands = NodeCommands(self.twin, self.thread, self.clock, lambda: self.parameters.pending, log)

@@ -17,9 +17,3 @@ NS_PER_S = 1_000_000_000
 def stamp(ns: int) -> Time:
     """``builtin_interfaces/Time`` of a node-clock time in ns."""
     return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
-
-
-def next_time(due: float, now: float, period: float) -> float:
-    """The next due time of a periodic job that ran at ``now`` (due at ``due``), s: one period on,
-    or one period from now after a stall (no burst of missed runs)."""
-    return due + period if now - due < period else now + period

@@ -23,8 +23,9 @@ from ..twin import scene
 from ..twin.faults import sensor_full_scale
 from ..twin.outlet import Outlet
 from ..twin.state_machine import COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
+from ..twin.timing import next_time
 from . import telemetry_cdr
-from .frames import FRAME_GUIDES, FRAME_RECEIVER, FRAME_UAV, JOINTS, KELVIN, next_time, stamp
+from .frames import FRAME_GUIDES, FRAME_RECEIVER, FRAME_UAV, JOINTS, KELVIN, stamp
 from .markers import MARKERS_RATE_AT_REST, MARKERS_RATE_LAUNCHING, encode_markers
 
 if TYPE_CHECKING:

@@ -34,11 +34,7 @@ from .launch import LaunchRecord
 from .outlet import Outlet
 from .state_machine import BRAKING, CHARGING, LAUNCHING, SAFE, StateMachine, Transition
 from .step_schedule import StepSchedule
-
-#: Catch-up per tick, wall s: more than this many steps due in one tick is an overrun.
-MAX_CATCH_UP = 0.02
-#: Backlog beyond which steps are given up (lost), wall s.
-MAX_BACKLOG = 0.25
+from .timing import MAX_BACKLOG, MAX_CATCH_UP
 
 
 class PrintLog:

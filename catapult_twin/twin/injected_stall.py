@@ -5,8 +5,8 @@ thread sleep ``before`` s before it takes each of the first ``jobs`` jobs handed
 the executor (a busy or stopped twin thread: the caller's wait runs out first), and
 ``during`` s after taking one, before running it (a slow job: the caller's wait runs out
 while it runs); ``answer_timeout`` replaces how long the executor waits for the twin thread
-to take a job (``timing.JOB_TIMEOUT``). The tests of issue 13 ("a command answered 'try
-again' must not run later") use it; msg_docs/services.md documents it as test-only.
+to take a job (``timing.JOB_TIMEOUT``). The tests that a command answered "try again" never
+runs later use it; msg_docs/services.md documents it as test-only.
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
-"""The twin thread: the node's clock, the jobs from the executor, the loop that drives the core.
+"""``TwinThread``: the real-time driver of the core, on a wall clock, in a thread of its own.
 
-``NodeClock`` is the twin's clock on the node (ROS time, so ``use_sim_time`` is honoured, or
-the node's own scaled clock when ``time_scale != 1``). ``TwinThread`` hands jobs over from
-the executor thread (``run``), runs the idle loop (charge updates, telemetry at
-``publish_rate``, the observers' poll, /diagnostics) and, while the physics runs, the lean
-stepping loop that wakes every ``loop_period`` and asks the core for the steps due
-(``Twin.run_due_steps``). The module docstring of ``twin_node.py`` describes the timing.
+It hands jobs over from other threads (``run``: a ROS service or parameter request), runs the
+idle loop (charge updates, telemetry at ``publish_rate``, the observers' poll, /diagnostics)
+and, while the physics runs, the lean stepping loop that wakes every ``loop_period`` and asks
+the core for the steps due (``Twin.run_due_steps``). The ROS node and the MAVLink-only twin
+both drive their core with it; the node's docstring (``node/twin_node.py``) describes the timing.
+The clock (``now_ns``) and the publisher (subscriber counts, ``/clock``) are the driver's.
 """
 
 from __future__ import annotations
@@ -19,55 +19,34 @@ import time
 import traceback
 from collections.abc import Callable
 from concurrent.futures import Future
+from typing import Protocol
 
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-
-from ..twin.core import Twin
-from ..twin.cpu_latency import CpuLatencyRequest
-from ..twin.state_machine import FAULT
+from .core import Twin
+from .cpu_latency import CpuLatencyRequest
 from .injected_stall import InjectedStall
-from .sim_clock import ClockMonitor, guard_time_source
-from .telemetry import RosPublisher
-from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, POLL_PERIOD, _next_time
-
-RCLError = _rclpy.RCLError
+from .state_machine import FAULT
+from .timing import CHARGE_TICK, CLOCK_PERIOD, DIAGNOSTICS_PERIOD, POLL_PERIOD
+from .timing import next_time as _next_time
 
 
 class JobWithdrawnError(TimeoutError):
     """A job the twin thread did not take in time: withdrawn, it never runs."""
 
 
-class NodeClock:
-    """The twin's clock on a node: ROS time (``/clock`` with ``use_sim_time``), or its own scaled clock."""
+class Clock(Protocol):
+    """The driver's clock: ``now_ns()``, node-clock ns."""
 
-    def __init__(self, node, time_scale: float):
-        self._clock = node.get_clock()
-        self.time_scale = time_scale
-        self.monitor = ClockMonitor()
-        guard_time_source(node, self.monitor)  # a bad /clock is refused, never fatal
-        self.monitor.activated(self._clock.ros_time_is_active)
-        self._clock_base_ns = self._clock.now().nanoseconds
-        self._mono_base_ns = time.monotonic_ns()
-        self.boot_ns = self._clock_base_ns
+    def now_ns(self) -> int: ...
 
-    def sim_time(self) -> bool:
-        """The node follows /clock (use_sim_time, and not its own scaled clock)."""
-        return self.time_scale == 1.0 and self._clock.ros_time_is_active
 
-    def now_ns(self) -> int:
-        """The twin's clock, ns: the node clock (ROS time), or the node's own scaled clock."""
-        if self.time_scale == 1.0:
-            clock = self._clock
-            if clock.ros_time_is_active:  # use_sim_time: /clock
-                return clock.now().nanoseconds
-            # ROS time without /clock is the system clock (rcutils: CLOCK_REALTIME), read
-            # here without building an rclpy Time (a few µs, several times per wake-up)
-            return time.time_ns()
-        return self._clock_base_ns + int((time.monotonic_ns() - self._mono_base_ns) * self.time_scale)
+class LoopPublisher(Protocol):
+    """What the loop asks of the driver's publisher."""
 
-    def switched(self) -> None:
-        """``use_sim_time`` was set: the clock monitor follows."""
-        self.monitor.activated(self._clock.ros_time_is_active)
+    clock_source: bool  #: the driver publishes /clock (its own scaled clock)
+
+    def refresh_if_due(self) -> None: ...
+
+    def publish_clock(self, now_ns: int) -> None: ...
 
 
 class TwinThread:
@@ -76,20 +55,23 @@ class TwinThread:
     def __init__(
         self,
         twin: Twin,
-        clock: NodeClock,
-        publisher: RosPublisher,
-        context,
+        clock: Clock,
+        publisher: LoopPublisher,
+        ok: Callable[[], bool],
         logger,
         name_check: Callable[[float], None],
         diagnostics: Callable[[], None],
         stall: InjectedStall,
         cpu_latency: CpuLatencyRequest,
         realtime_priority: int,
+        stop_errors: tuple[type[Exception], ...] = (),
     ):
         """``name_check(now)``: the node's name check (it keeps its own due time; monotonic s);
-        ``diagnostics()``: publish /diagnostics (called at ``DIAGNOSTICS_PERIOD``)."""
+        ``diagnostics()``: publish /diagnostics (called at ``DIAGNOSTICS_PERIOD``); ``ok()``: the
+        driver still runs (False: the loop ends); ``stop_errors``: exceptions that end the loop
+        quietly when ``ok()`` is False (a middleware shut down under a publish)."""
         self.twin, self.clock, self.pub = twin, clock, publisher
-        self._context, self._log = context, logger
+        self._ok, self._log, self._stop_errors = ok, logger, stop_errors
         self._name_check, self._diagnostics = name_check, diagnostics
         self.stall = stall
         self.stalled_jobs = 0
@@ -101,7 +83,7 @@ class TwinThread:
         self.running = False
         self.thread: threading.Thread | None = None
         self.next_poll = self.next_diag = 0.0
-        self._clock_source = "clock" in publisher.pubs
+        self._clock_source = publisher.clock_source
 
     # --- start, stop, jobs --------------------------------------------------------------
     def start(self) -> None:
@@ -192,7 +174,7 @@ class TwinThread:
         mono = time.monotonic
         twin = self.twin
         next_pub = self.next_poll = self.next_diag = mono()
-        while self.running and self._context.ok():
+        while self.running and self._ok():
             try:
                 if twin.stepping:
                     self._run_stepping()  # until the physics ends (or the node stops)
@@ -217,13 +199,13 @@ class TwinThread:
                 if twin.stepping:  # released meanwhile (a job): no waiting
                     deadline = 0.0
             except Exception as exc:  # a bug must not silently stop the twin: fault and go on
-                if isinstance(exc, RCLError) and not self._context.ok():
+                if isinstance(exc, self._stop_errors) and not self._ok():
                     break  # SIGINT/SIGTERM shut the context down under a middleware call: stopping
                 self.internal_errors += 1
                 if self.internal_errors <= 3:
                     self._log.error(f"twin thread error: {exc!r}\n{traceback.format_exc()}")
                 try:
-                    if twin.state != FAULT and self._context.ok():
+                    if twin.state != FAULT and self._ok():
                         twin.fault("internal", repr(exc), self.clock.now_ns())
                 except Exception:
                     pass
@@ -301,7 +283,7 @@ class TwinThread:
                 start, now = now, mono()
                 schedule.worked("jobs", now - start)
             if now >= self.next_poll:
-                if not self._context.ok():  # shut down under us (checked at 100 Hz, not every pass)
+                if not self._ok():  # shut down under us (checked at 100 Hz, not every pass)
                     return
                 self._run_periodic(now)
             if twin.stepping:
