@@ -1,6 +1,7 @@
 # Two commands do all the set-up on a fresh machine:
 #   make sim   - create .venv if missing, install, start the ROS 2 node with the default preset
 #   make test  - create .venv if missing, install, run the whole test suite
+#   make check - the fast tier for contributors: ruff + the tests that start no process (<= 60 s)
 # DDS stays on this host: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (not ROS_LOCALHOST_ONLY).
 
 PYTHON ?= python3
@@ -14,7 +15,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 unexport ROS_LOCALHOST_ONLY
 export AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 
-.PHONY: sim test lint bench venv clean
+.PHONY: sim test check lint bench venv clean
 
 venv: $(STAMP)
 
@@ -34,6 +35,11 @@ sim: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m pytest $(ARGS)
+
+# The contributors' fast tier: ruff and every test that starts no process and no DDS (<= 60 s).
+check: $(STAMP)
+	$(PY) -m ruff check .
+	CATAPULT_TWIN_FAST_TIER=1 $(PY) -m pytest -q -m "not ros and not process" $(ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

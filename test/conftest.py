@@ -11,8 +11,11 @@ claim lives in the package (``catapult_twin.client.domains``, also used by the p
 from __future__ import annotations
 
 import atexit
+import multiprocessing
+import os
 import shutil
 import socket
+import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator
@@ -28,6 +31,24 @@ __all__ = ["claim_domain", "free_tcp_port", "free_udp_port", "next_domain_id", "
 #: ~/.ros, which follows ROS_HOME) and rcl logs stay out of the user's home; removed at exit.
 _ROS_HOME = tempfile.mkdtemp(prefix="catapult_test_ros_home_")
 atexit.register(shutil.rmtree, _ROS_HOME, True)
+
+
+#: ``make check`` sets it: the fast tier, where no test may start a process (``process`` marker).
+FAST_TIER = os.environ.get("CATAPULT_TWIN_FAST_TIER") == "1"
+
+
+@pytest.fixture(autouse=True)
+def _no_process_in_the_fast_tier(request, monkeypatch):
+    """In the fast tier a test that starts a process fails, naming the marker it lacks: the tier
+    stays what ``make check`` promises (no process, no DDS), whoever adds a test."""
+    if not FAST_TIER:
+        return
+
+    def refuse(*args, **kwargs):
+        raise RuntimeError(f"{request.node.nodeid} starts a process: mark it `process` (pytest.ini) or keep it in-process")
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
+    monkeypatch.setattr(multiprocessing.Process, "start", refuse)
 
 
 def next_domain_id() -> int:

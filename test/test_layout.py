@@ -1,10 +1,10 @@
 """The package's architecture, read from the source (ast): folders as layers, imports pointing down.
 
-Layers (README "Layout"): ``model`` < ``plugin_api`` < ``mavlink`` / ``log`` < ``node`` / ``studies``
-< ``client`` < ``cli``. A module may import its own folder and any lower layer, never a higher
+Layers (README "Layout"): ``model`` < ``plugin_api`` < ``twin`` / ``mavlink`` / ``log`` <
+``topics`` / ``studies`` < ``node`` / ``standalone`` < ``client`` < ``cli``. A module may import its own folder and any lower layer, never a higher
 one or a sibling of its own layer; no import cycle between modules; ``model`` imports nothing of
 the package outside itself and only numpy/scipy outside the standard library; the ROS-free parts
-never import ROS; no module over ~500 lines; every package says in its docstring what lives there.
+never import ROS, the MAVLink-only twin never rclpy; no module over ~500 lines; every package says in its docstring what lives there.
 """
 
 from __future__ import annotations
@@ -19,14 +19,23 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "catapult_twin"
 PKG = "catapult_twin"
 
 #: folder -> layer; a module imports only its own folder and lower layers.
-LAYERS = {"model": 0, "plugin_api": 1, "mavlink": 2, "log": 2, "node": 3, "studies": 3, "client": 4, "cli": 5}
+LAYERS = {
+    "model": 0, "plugin_api": 1, "twin": 2, "mavlink": 2, "log": 2, "topics": 3, "studies": 3,
+    "node": 4, "standalone": 4, "client": 5, "cli": 6,
+}
 #: Top-level distributions that are ROS 2 (rclpy and generated interface packages).
 ROS_TOPS = {
     "rclpy", "rcl_interfaces", "std_msgs", "sensor_msgs", "geometry_msgs", "std_srvs", "diagnostic_msgs",
     "rosgraph_msgs", "builtin_interfaces", "visualization_msgs", "rosidl_runtime_py", "launch", "launch_ros",
 }
 #: Modules that must run without ROS (the offline model, the studies, the log reader and its helpers).
-ROS_FREE_PREFIXES = ("catapult_twin.model", "catapult_twin.studies", "catapult_twin.log.reader")
+ROS_FREE_PREFIXES = ("catapult_twin.model", "catapult_twin.studies", "catapult_twin.log.reader", "catapult_twin.twin")
+#: Modules that use ROS message classes but never rclpy (the MAVLink-only twin runs without it).
+RCLPY_FREE_PREFIXES = ("catapult_twin.topics", "catapult_twin.standalone", "catapult_twin.client.in_process")
+#: The named exception: ``serialize_exact`` falls back to rclpy (imported then) only for the IDL
+#: types its packers do not write (wchar, wstring, long double), which no topic of the twin has;
+#: test_standalone.py runs the MAVLink-only twin with rclpy unimportable.
+RCLPY_FALLBACKS = {"catapult_twin.log.cdr"}
 #: Outside the standard library, what the physics core may import (brief: "numpy/scipy only").
 MODEL_EXTERNAL = {"numpy", "scipy"}
 #: The named exceptions: the presets are YAML, and an installed package finds its share/ folder
@@ -202,6 +211,15 @@ def test_ros_free_parts_never_import_ros(name):
     for module in _closure(name):
         ros = GRAPH[module][1] & ROS_TOPS
         assert not ros, f"{name} reaches {module}, which imports {sorted(ros)}: it must run without ROS"
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith(RCLPY_FREE_PREFIXES)))
+def test_the_ros_free_adapters_never_import_rclpy(name):
+    # the MAVLink-only twin and the in-process twin use message classes, never the middleware
+    for module in _closure(name):
+        if module in RCLPY_FALLBACKS:
+            continue
+        assert "rclpy" not in GRAPH[module][1], f"{name} reaches {module}, which imports rclpy: it must run without it"
 
 
 @pytest.mark.parametrize("name", sorted(MODULES))

@@ -15,11 +15,11 @@ import threading
 from pathlib import Path
 
 import pytest
-from catapult_twin.twin.realtime import TwinThread
 from launch_driver import context, drive
 from mcap.reader import make_reader
 
 from catapult_twin.log import background_file, launch_file, launch_log
+from catapult_twin.twin.realtime import TwinThread
 
 #: Long enough for any launch driven here on a loaded machine (a deadline, not a timing).
 DEADLINE = 60.0

@@ -28,7 +28,7 @@ from std_msgs.msg import Float64
 from catapult_twin.log.reader import read
 from catapult_twin.model import LaunchStepper, config
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
+pytestmark = [pytest.mark.slow, pytest.mark.process, pytest.mark.timeout(120)]
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "config" / "catapult.params.yaml"

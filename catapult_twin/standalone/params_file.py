@@ -78,6 +78,11 @@ def configuration(files: list[str], sets: list[str], plugin_specs: dict, node_na
     for text in sets:
         key, value = parse_set(text)
         given[key] = value
+    return validate(given, plugin_specs)
+
+
+def validate(given: dict[str, Any], plugin_specs: dict) -> dict[str, Any]:
+    """Each key known and its value checked (in its key's type); ROS's own keys dropped or refused."""
     known = known_keys(plugin_specs)
     out: dict[str, Any] = {}
     for name in sorted(given):  # sorted: the same key is named first on every start

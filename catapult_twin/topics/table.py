@@ -31,7 +31,7 @@ class Qos:
     depth: int
     history: int = KEEP_LAST
     reliability: int = RELIABLE
-    durability: int = SYSTEM_DEFAULT  #: Fast DDS resolves it to volatile
+    durability: int = VOLATILE  #: rclpy QoSProfile's default
     deadline: Duration = Duration()
     lifespan: Duration = Duration()
     liveliness: int = SYSTEM_DEFAULT  #: automatic on Fast DDS

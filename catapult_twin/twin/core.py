@@ -1,10 +1,10 @@
 """``Twin``: the launch controller, driven by explicit time and commands (ROS-free).
 
-What a launcher does lives here and nowhere else: the state machine, the charge and its
-timeout, the arm-time prediction and its checks, the lock release, the physics steps on their
-fixed grid, separation, settling, the faults and the launch report. It owns no thread, no
-clock and no sleep: its driver (the ROS node's twin thread, the MAVLink-only twin's loop, or a
-test in virtual time) calls
+What a launcher does lives here and nowhere else: the state machine, the charge and its timeout,
+the arm-time prediction and its checks, the lock release, the physics steps on their fixed grid,
+separation, settling, the faults and the launch report. It owns no thread, clock or sleep: its
+driver (``realtime.TwinThread`` in the node and the MAVLink-only twin, or a test's virtual clock)
+calls
 
 - ``advance(now_ns)``: run everything due by ``now_ns`` (charge, timeouts, physics steps);
 - ``command(name, source, now_ns)``: take or refuse an operator command;
@@ -28,31 +28,21 @@ from ..model.arm import ArmLimits
 from ..plugin_api import observers as plugins
 from ..plugin_api.events import CommandResult, TwinObserver
 from .charging import charge_for
-from .faults import FAULT_KEYS, LOCK_RELEASE_TIMEOUT, FaultConfig, PressureSensor, charge_timeout
-from .keys import AT_START, NODE_KEY, NODE_KEYS, SAFE_ONLY, check_value, preset_values
+from .faults import (
+    FAULT_KEYS,
+    LOCK_RELEASE_TIMEOUT,
+    FaultConfig,
+    PressureSensor,
+    charge_timeout,
+    charge_timeout_fault,
+    clear_fault_refusal,
+)
+from .keys import AT_START, NODE_KEY, NODE_KEYS, SAFE_ONLY, check_value, default_values
 from .launch import LaunchRecord
-from .outlet import Outlet
+from .outlet import NullLog, Outlet
 from .state_machine import BRAKING, CHARGING, LAUNCHING, SAFE, StateMachine, Transition
 from .step_schedule import StepSchedule
 from .timing import MAX_BACKLOG, MAX_CATCH_UP
-
-
-class PrintLog:
-    """The logger a core gets when none is given: lines to nowhere (tests read the outlet)."""
-
-    def info(self, text: str) -> None:
-        """An INFO line."""
-
-    def warning(self, text: str) -> None:
-        """A WARN line."""
-
-    def error(self, text: str) -> None:
-        """An ERROR line."""
-
-
-def default_values() -> dict[str, Any]:
-    """Every key's default: the preset's physics, the node keys' and the fault keys' defaults."""
-    return {**preset_values(), **{k.name: k.default for k in NODE_KEYS}, **{fk.name: fk.default for fk in FAULT_KEYS}}
 
 
 class Twin:
@@ -67,15 +57,13 @@ class Twin:
         time_scale: float = 1.0,
         observers: Iterable[TwinObserver] = (),
     ):
-        """``values``: key -> value (checked: ``keys.check_value``); missing keys take their defaults.
-
-        ``time_scale``: node-clock seconds per wall second (the telemetry grid and the loop's
-        budgets are in wall time). ConfigError / FaultError on a bad set of values.
-        """
+        """``values``: key -> value (``keys.check_value``), missing keys at their defaults;
+        ``time_scale``: node-clock s per wall s (the telemetry grid and the budgets are wall time).
+        ConfigError / FaultError on a bad set of values."""
         self.values = default_values()
         self.values.update(values or {})
         self.out = outlet or Outlet()
-        self.log = log or PrintLog()
+        self.log = log or NullLog()
         self.time_scale = float(time_scale)
         self.sm = StateMachine(on_change=self._on_transition)
         self.flat = {name: self.values[name] for name in config.SCHEMA}
@@ -297,21 +285,8 @@ class Twin:
 
     def _clear_fault_guard(self) -> str | None:
         """Why FAULT cannot be left yet: the injected fault that caused it is still switched on."""
-        cause, cfg = self.fault_cause, self.faults_cfg
-        still = {
-            "fault.valve_stuck_closed": cfg.valve_stuck_closed,
-            "fault.lock_release_fails": cfg.lock_release_fails,
-            "fault.cable_break_at": cfg.cable_break_at > 0.0,
-            "fault.uav_hang_up": cfg.uav_hang_up,
-        }.get(cause, False)
-        if cause == "fault.compressor_flow_factor":
-            flow0 = float(self.values["compressor.free_air_flow"])
-            nominal = charge_for(self.params, flow0).duration
-            flow = flow0 * cfg.compressor_flow_factor
-            still = flow <= 0.0 or charge_for(self.params, flow).duration >= charge_timeout(nominal)
-        if still:
-            return f"the cause is still present ({cause} = {self.values[cause]!r}); set it back to its default first"
-        return None
+        flow = float(self.values["compressor.free_air_flow"])
+        return clear_fault_refusal(self.fault_cause, self.faults_cfg, self.values, self.params, flow)
 
     def _after_command(self, command: str, now: int) -> None:
         if command == "release":
@@ -405,18 +380,8 @@ class Twin:
     def _charge_timed_out(self, elapsed: float, now: int) -> None:
         rec = self.launch
         gauge = self.pressure - self.params.environment.ambient_pressure
-        if rec.faults.valve_stuck_closed:
-            cause = "fault.valve_stuck_closed"
-            why = "receiver valve stuck closed (fault.valve_stuck_closed): the cylinder did not pressurise"
-        else:
-            cause = "fault.compressor_flow_factor"
-            why = f"compressor at {rec.faults.compressor_flow_factor * 100:.0f} % flow (fault.compressor_flow_factor)"
-        self.fault(
-            "charge_timeout",
-            f"ARMED not reached within {rec.charge_timeout_s:.2f} s of arm ({why}); receiver at {gauge:.0f} Pa gauge after {elapsed:.2f} s",
-            now,
-            cause=cause,
-        )
+        cause, message = charge_timeout_fault(rec.faults, rec.charge_timeout_s, gauge, elapsed)
+        self.fault("charge_timeout", message, now, cause=cause)
 
     def run_due_steps(self, now: int) -> None:
         """The physics steps due by ``now`` (node clock ns), each with its events and telemetry."""

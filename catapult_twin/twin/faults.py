@@ -1,4 +1,4 @@
-"""Fault injection (issue 7): what a test can switch on, and what each one does. ROS-free.
+"""Fault injection: what a test can switch on, and what each one does (msg_docs/faults.md). ROS-free.
 
 The node declares one ROS parameter per ``FAULT_KEYS`` entry (``fault.*``, settable in any
 state) and asks this module what follows: the physics faults go to the stepper as
@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..model.results import PhysicsFaults
+from .charging import charge_for
 
 #: Pressure sensor modes: only what is published changes, never the physics.
 SENSOR_MODES = ("ok", "dropout", "stuck", "noisy")
@@ -128,6 +129,39 @@ class FaultConfig:
 def charge_timeout(nominal_charge_s: float) -> float:
     """Seconds after which a charge that has not completed is a fault."""
     return CHARGE_TIMEOUT_FACTOR * nominal_charge_s + CHARGE_TIMEOUT_MARGIN
+
+
+def charge_timeout_fault(faults: FaultConfig, timeout_s: float, gauge: float, elapsed: float) -> tuple[str, str]:
+    """(the ``fault.*`` key that caused it, the message) of a charge that timed out
+    (``timeout_s`` after arm; the receiver at ``gauge`` Pa gauge after ``elapsed`` s)."""
+    if faults.valve_stuck_closed:
+        cause = "fault.valve_stuck_closed"
+        why = "receiver valve stuck closed (fault.valve_stuck_closed): the cylinder did not pressurise"
+    else:
+        cause = "fault.compressor_flow_factor"
+        why = f"compressor at {faults.compressor_flow_factor * 100:.0f} % flow (fault.compressor_flow_factor)"
+    return cause, f"ARMED not reached within {timeout_s:.2f} s of arm ({why}); receiver at {gauge:.0f} Pa gauge after {elapsed:.2f} s"
+
+
+def clear_fault_refusal(cause: str | None, cfg: FaultConfig, values: dict[str, Any], params, free_air_flow: float) -> str | None:
+    """Why FAULT cannot be left yet: the injected fault ``cause`` is still switched on (None: it can).
+
+    A real launcher does not leave FAULT before the valve, lock, cable or hook is repaired; a
+    compressor still too slow to charge within the timeout counts as not repaired.
+    """
+    still = {
+        "fault.valve_stuck_closed": cfg.valve_stuck_closed,
+        "fault.lock_release_fails": cfg.lock_release_fails,
+        "fault.cable_break_at": cfg.cable_break_at > 0.0,
+        "fault.uav_hang_up": cfg.uav_hang_up,
+    }.get(cause, False)
+    if cause == "fault.compressor_flow_factor":
+        nominal = charge_for(params, free_air_flow).duration
+        flow = free_air_flow * cfg.compressor_flow_factor
+        still = flow <= 0.0 or charge_for(params, flow).duration >= charge_timeout(nominal)
+    if still:
+        return f"the cause is still present ({cause} = {values[cause]!r}); set it back to its default first"
+    return None
 
 
 #: Full scale of the receiver's pressure transducer (absolute), as a multiple of the receiver's

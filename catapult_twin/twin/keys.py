@@ -230,6 +230,11 @@ def check_value(name: str, value: Any, plugin_specs: dict) -> Any:
     return value
 
 
+def default_values() -> dict[str, Any]:
+    """Every key's default: the preset's physics, the node keys' and the fault keys' defaults."""
+    return {**preset_values(), **{k.name: k.default for k in NODE_KEYS}, **{fk.name: fk.default for fk in FAULT_KEYS}}
+
+
 def known_keys(plugin_specs: dict) -> list[str]:
     """Every key the twin takes: physics, node, plug-in and fault keys."""
     return [*config.SCHEMA, *NODE_KEY, *plugin_specs, *(fk.name for fk in FAULT_KEYS)]

@@ -8,13 +8,26 @@ them. The base class ignores everything.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ..model import LaunchResult, Sample
 from .state_machine import Transition
 
-if TYPE_CHECKING:  # the core hands itself in: an outlet reads what it needs of it
-    from .core import Twin
+#: The core hands itself in (``twin``): an outlet reads what it needs of it (``core.Twin``).
+Twin = Any
+
+
+class NullLog:
+    """The logger a core gets when none is given: lines to nowhere (tests read the outlet)."""
+
+    def info(self, text: str) -> None:
+        """An INFO line."""
+
+    def warning(self, text: str) -> None:
+        """A WARN line."""
+
+    def error(self, text: str) -> None:
+        """An ERROR line."""
 
 
 class Outlet:
