@@ -2,14 +2,14 @@
 
     .venv/bin/python bench/bench_batch.py [--n 1000 10000] [--lsoda 20] [--seed 1] [--workers 1 2]
 
-Configurations: ``studies.random_set.wide_set`` (issue 17's wide set, printed below as
+Configurations: ``studies.random_set.wide_set`` (the wide set, printed below as
 "distribution"), every figure with its n. Launches/s per core are over CPU time: of this
 process with one worker; with N workers the wall time is shown (the figure that scales).
 The baseline in the same run: scipy's solve_ivp LSODA (rtol 1e-8) on the same derivative, one
 launch at a time, on the first ``--lsoda`` configurations (separation as a terminal event;
 to settling it is given the batch's end time of each run, which it cannot find itself).
 
-A run ends when the trolley settles (spec §8), rolls back onto its start buffer (the rear
+A run ends when the trolley settles (docs/model.md §9), rolls back onto its start buffer (the rear
 stop), or at ``solver.t_max``: the outcome counts are printed. Results with N workers are
 checked equal to the serial ones, bit for bit.
 """

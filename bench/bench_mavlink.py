@@ -1,6 +1,6 @@
 """Benchmark: separation instant (node clock) -> LAUNCH_SPD packet at a ground station.
 
-Issue 4's goal: < 5 ms median, < 20 ms p99 over 50 launches at time_scale 1.
+Goal (docs/performance.md): < 5 ms median, < 20 ms p99 over 50 launches at time_scale 1.
 
 Arrival = the kernel's receive stamp of the datagram at the ground station's socket
 (SO_TIMESTAMPNS; CLOCK_REALTIME like the node clock at time_scale 1), so the figure does

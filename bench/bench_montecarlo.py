@@ -1,4 +1,4 @@
-"""Benchmark: a Monte-Carlo study of the 50 kg preset (issue 18's goal: 10,000 samples, 6 keys, <= 10 s wall).
+"""Benchmark: a Monte-Carlo study of the 50 kg preset (goal: 10,000 samples, 6 keys, <= 10 s wall; docs/studies.md).
 
     .venv/bin/python bench/bench_montecarlo.py [--n 10000] [--workers 1 2] [--scalar 100] [--seed 1]
 
@@ -11,7 +11,7 @@ settle time are summarised), in chunks of sampling.CHUNK_SIZE.
 Printed: wall time of the drawing (validation of every sample) and of the runs, serial and on N
 worker processes (``--workers``), launches/s, and beside them the baseline measured in the same
 run: a loop of scalar ``simulate()`` over the first ``--scalar`` samples, extrapolated to n.
-On the compiled offline kernel (issue 17) a 10,000-sample serial run took 9.7 s wall against
+On the compiled offline kernel (docs/model.md §12) a 10,000-sample serial run took 9.7 s wall against
 56.2 s for the scalar loop (docs/studies.md, Speed).
 """
 
@@ -40,7 +40,7 @@ VARY = (
     "environment.temperature=normal:288:10",
     "launcher.elevation_deg=uniform:0:5",
 )
-#: The goal of issue 18, s of wall time for 10,000 samples.
+#: The goal, s of wall time for 10,000 samples (docs/studies.md, Speed).
 GOAL_S = 10.0
 
 

@@ -1,4 +1,4 @@
-"""Benchmark of the real-time node (issue 3 "Benchmark"): prints a table, asserts nothing.
+"""Benchmark of the real-time node: prints a table, asserts nothing.
 
 - physics-step lateness p50/p99/max and overruns/lost steps at 1 kHz (the node's own
   /diagnostics "loop" status over a whole 50 kg launch: ~7 200 steps);
@@ -14,13 +14,13 @@ on the same schedule (``step_probe.py``): what this host does to any such loop a
 moment, in lateness and in the CPU that waking this often costs before any work (a virtual machine here freezes both vCPUs for up to ~100 ms several times a
 minute; no process inside can step through that on time).
 
-Goals from the issue: p99 < 2 ms with zero lost steps, release -> motion < 5 ms median,
+Goals (docs/performance.md): p99 < 2 ms with zero lost steps, release -> motion < 5 ms median,
 < 15 % of one core, time_scale >= 20.
 
     .venv/bin/python bench/bench_node.py [--domain 11] [--trials 3] [--scales 10,20,40,60,80,100]
     .venv/bin/python bench/bench_node.py --only-plugin-launches [--plugin-launches 10]
 
-The last table (issue 14 item 22): pairs of launches, one alone and one with MAVLink + MCAP
+The last table (the plug-ins must not cost the launch its timing): pairs of launches, one alone and one with MAVLink + MCAP
 on, each in a fresh node with the empty loop beside it; every launch's p99 with the plug-ins
 on beside the alone launch run just before it, and how many are within 0.5 ms of it.
 
@@ -176,7 +176,7 @@ def bench_time_scale(domain: int, scales: list[float], extra: list[str], tries: 
 
 
 def bench_plugin_launches(domain: int, launches: int, plugins_on: list[str]) -> list[tuple[dict[str, float], dict[str, float]]]:
-    """``launches`` pairs of 50 kg launches (issue 14 item 22), each in a fresh node: one alone,
+    """``launches`` pairs of 50 kg launches, each in a fresh node: one alone,
     then one with MAVLink + MCAP on, defaults otherwise (2 ms loop_period, CPU latency request),
     each with the empty fixed-step loop beside it. Interleaved, so a noisy minute hits both."""
     pairs = []

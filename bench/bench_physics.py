@@ -16,7 +16,7 @@ arm-time prediction (``arm.predict``, interpreted). Figures are printed, never a
 
 Run: .venv/bin/python bench/bench_physics.py [--repeat 5]
 
-Notes on what was tried (issue 17), measured with this script and bench_batch on this 2-core VM:
+Notes on what was tried for the offline kernel (docs/model.md §12), measured with this script and bench_batch on this 2-core VM:
 - numpy-vectorised fixed-step batch (the previous batch API): 152 launches/s to separation,
   19/s to settling on the wide set: every member stepped at 1 ms until the slowest settled.
 - the adaptive kernel interpreted: ~100 ms to settling for the 50 kg case, 3x under LSODA,

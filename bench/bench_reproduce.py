@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_reproduce.py [--n 100] [--skip-reproduce] [--skip-design]
 
-Goals (issue 6): the whole ``reproduce`` in < 60 s; the 10,000-point sweep in < 20 s on one
+Goals (docs/performance.md): the whole ``reproduce`` in < 60 s; the 10,000-point sweep in < 20 s on one
 core. The sweep grid is UAV mass 50-250 kg (wing scaled with mass) x charge pressure
 0.5-3.0 MPa on the paper's 250 kg preset, run through ``sweep.run_sweep`` (grid building
 and validation included), to settling and to separation only; the design sweep solves each

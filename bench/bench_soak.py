@@ -1,6 +1,6 @@
-"""Benchmark of the soak and the MAVLink flood (issue 7 "Benchmark"): prints a table, asserts nothing.
+"""Benchmark of the soak and the MAVLink flood: prints a table, asserts nothing.
 
-- the soak: ``--launches`` (default 1 000, the issue's count) launches back to back on the
+- the soak: ``--launches`` (default 1 000: a season of launches) launches back to back on the
   250 kg preset at ``--time-scale`` (default 20) with the MCAP launch log on: launches per
   minute, resident memory (psutil RSS of the node PID) at launch 50 and at the end, open
   file descriptors, and whether every ~/launch_report equals the offline ``simulate()``;

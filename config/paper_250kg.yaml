@@ -1,4 +1,4 @@
-# The paper's case (Khrulev 2023 §3.2, spec §9) with a 250 kg UAV (wing scaled 3.8 m^2 * M / 50 kg, spec §9).
+# The paper's case (Khrulev 2023 §3.2, docs/model.md §2) with a 250 kg UAV (wing scaled 3.8 m^2 * M / 50 kg, docs/model.md §2).
 # Charge pressure: `catapult-twin design --target-speed 17.5` gives about 2.9 MPa.
 uav:
   mass: 250.0                # kg

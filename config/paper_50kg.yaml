@@ -1,4 +1,4 @@
-# The paper's case (Khrulev 2023 §3.2, spec §9) with a 50 kg UAV.
+# The paper's case (Khrulev 2023 §3.2, docs/model.md §2) with a 50 kg UAV.
 # Charge pressure: `catapult-twin design --target-speed 17.5` gives about 0.70 MPa.
 uav:
   mass: 50.0                 # kg

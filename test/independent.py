@@ -1,12 +1,14 @@
-"""An independent implementation of the launch physics (spec §3-§8) for the tests.
+"""An independent implementation of the launch physics (docs/model.md §3-§9) for the tests.
 
-Written from the spec page, not from ``catapult_twin.model``: only the configuration's raw
-values are read (``p.cylinder.bore``, never ``p.piston_area``); the geometry is the closed form
-beta = atan2(x - r, H) + asin(r / R) with its derivative by hand, the cable length
-l1 = sqrt(R^2 - r^2); the piston mass by Newton on the piston and the trolley separately (the
-cable tension T between them eliminated); the leak from spec §5 as printed. scipy's DOP853 at
-rtol 1e-11 integrates it through separation (a terminal event) and, on request, on through the
-braking until the settling criterion of spec §8 holds on the sampling grid.
+Written from docs/model.md, not from ``catapult_twin.model``: only the configuration's raw
+values are read (``p.cylinder.bore``, never ``p.piston_area``); the geometry is the second form
+of eq. 3.2, beta = atan2(x - r, H) + asin(r / R), with its derivative by hand (the model uses the
+first form and eq. 3.7), the cable length eqs. 3.3-3.5 with l1 = sqrt(R^2 - r^2); the piston mass
+by Newton on the piston and the trolley separately (the cable tension between them eliminated,
+the derivation above eq. 7.10, not eq. 7.10 itself); the leak of eqs. 5.1-5.11. scipy's DOP853 at
+rtol 1e-11 integrates it through separation (a terminal event on eq. 8.2 or 8.3) and, on
+request, on through the braking until the settling criterion eq. 9.2 holds on the sampling grid.
+Equations are cited as "eq. N.k" of docs/model.md below.
 
 ``solve(p)`` returns an ``IndependentRun``: the separation event, dense output of both phases
 and ``sample(t)`` with every quantity the LaunchResult reports on.
@@ -20,16 +22,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-G, K, GAS_R = 9.80665, 1.4, 287.3  # m/s^2 (standard), - and J/(kg K) (spec §9)
-MU_AIR = 1.81e-5  # Pa s (spec §5)
+G, K, GAS_R = 9.80665, 1.4, 287.3  # m/s^2 (standard), - and J/(kg K) (docs/model.md §2, constants)
+MU_AIR = 1.81e-5  # Pa s (docs/model.md §2, constants; used in eq. 5.11)
 RTOL, ATOL = 1e-11, 1e-12
-SETTLE_SPEED, SETTLE_ACCEL, SETTLE_WINDOW = 0.05, 0.5, 0.1  # m/s, m/s^2, s: spec §8, typed from the page
+SETTLE_SPEED, SETTLE_ACCEL, SETTLE_WINDOW = 0.05, 0.5, 0.1  # m/s, m/s^2, s: docs/model.md eq. 9.2, typed from the page
 #: State: s, v, p, T, then the quadratures leaked mass and the works of gas, thrust, friction, drag, gravity.
 N = 10
 
 
 class Physics:
-    """Right-hand sides of one configuration (spec §3-§7)."""
+    """Right-hand sides of one configuration (docs/model.md §3-§8); parameters as the table of §2."""
 
     def __init__(self, p):
         self.r, self.h, self.l0 = p.pulley.diameter / 2, p.trolley.attach_height, p.trolley.start_distance
@@ -40,16 +42,16 @@ class Physics:
         self.t0_gas = p.environment.temperature
         self.p_charge = p.receiver.charge_pressure_gauge + p.environment.ambient_pressure
         self.v_r, self.dead = p.receiver.volume, p.cylinder.dead_length
-        s_wing = p.uav.wing_area or 3.8 * self.big_m / 50
+        s_wing = p.uav.wing_area or 3.8 * self.big_m / 50  # docs/model.md §2: S scaled with M
         cy = p.uav.lift_coefficient
         self.lift_k, self.drag_k = 0.5 * cy * self.rho * s_wing, 0.5 * cy / p.uav.lift_to_drag * self.rho * s_wing
         self.k_f, self.k_fp = p.trolley.roller_friction, p.pulley.bearing_friction
         self.thrust0 = p.uav.static_thrust_ratio * self.big_m * G
         n_rev = p.uav.propeller_rpm / 60
         dia = p.uav.propeller_diameter or ((self.thrust0 / (0.1 * self.rho * n_rev**2)) ** 0.25 if self.thrust0 > 0 else 0.0)
-        self.v_zero = 0.8 * n_rev * dia
+        self.v_zero = 0.8 * n_rev * dia  # D of eq. 6.3, the zero-thrust speed J0 f D of eq. 6.4
         self.contact = p.solver.separation == "contact"
-        # leak (spec §5): gap area, hydraulic diameter, friction length, the minor losses
+        # leak (docs/model.md §5): gap area eq. 5.1, hydraulic diameter eq. 5.2, the minor losses eqs. 5.8-5.9
         delta, bore = p.cylinder.piston_gap, p.cylinder.bore
         self.gap_area = math.pi * bore * delta
         self.d_g = 2 * math.sqrt(bore * delta) if delta > 0 else 1.0
@@ -61,7 +63,7 @@ class Physics:
         self.cable0 = self.geometry(self.l0)[1]
 
     def geometry(self, x):
-        """beta (rad), l1 + l2 (m) and d beta / dx (rad/m) at the paper's coordinate x."""
+        """beta (rad), l1 + l2 (m) and d beta / dx (rad/m) at the paper's coordinate x (docs/model.md eqs. 3.1-3.4, 3.7)."""
         r, h = self.r, self.h
         rr = math.hypot(x - r, h)
         l1 = math.sqrt(rr * rr - r * r)
@@ -71,7 +73,7 @@ class Physics:
         return beta, l1 + r * (math.pi / 2 + beta), dbeta_dx
 
     def leak(self, pr, temp):
-        """Leak mass flow out through the piston gap, kg/s (spec §5; none at or below ambient)."""
+        """Leak mass flow out through the piston gap, kg/s (docs/model.md eqs. 5.3-5.11; none at or below ambient, eq. 5.5)."""
         if self.gap_area == 0.0 or pr <= self.p0:
             return 0.0
         rt = GAS_R * temp
@@ -80,20 +82,20 @@ class Physics:
         else:
             q = self.p0 / pr
             psi = math.sqrt(2 * K / ((K - 1) * rt) * (q ** (2 / K) - q ** ((K + 1) / K)))
-        u = rt * psi  # gap velocity, independent of mu (spec §5)
+        u = rt * psi  # gap velocity, independent of mu (docs/model.md eq. 5.11)
         re = pr / rt * u * self.d_g / MU_AIR
         lam = (1.8 * math.log10(re) - 1.64) ** -2 if re >= 4000 else 64 / re
         mu = 1 / math.sqrt(1 + self.xi_minor + lam * self.l_f / self.d_g)
         return mu * self.gap_area * pr * psi
 
     def forces(self, y, attached: bool) -> dict[str, float]:
-        """Every quantity at state ``y`` = (s, v, p, T, ...) in a phase."""
+        """Every quantity at state ``y`` = (s, v, p, T, ...) in a phase (docs/model.md eqs. 3.5-3.8, 4.2, 6.4, 7.1-7.11, 8.1)."""
         s, v, pr, temp = y[0], y[1], y[2], y[3]
         x = self.l0 - s
         beta, length, dbeta_dx = self.geometry(x)
         sb, cb = math.sin(beta), math.cos(beta)
         dbeta_ds = -dbeta_dx
-        # below ambient the cable goes slack: it cannot push (spec §6, turn 2: tension clamped at 0)
+        # below ambient the cable goes slack: it cannot push (docs/model.md eq. 7.1: tension clamped at 0)
         f_gas = max(pr - self.p0, 0.0) * self.area
         mass = self.m + (self.big_m if attached else 0.0)
         lift = self.lift_k * v * v if attached else 0.0
@@ -121,9 +123,12 @@ class Physics:
         )  # fmt: skip
 
     def rhs(self, attached: bool):
+        """d(state)/dt in a phase: v, a (eq. 7.10), dp/dt and dT/dt (eqs. 4.3-4.5), then the
+        integrands of the leak and of the works of eq. 10.1."""
+
         def f(_t, y):
             q = self.forces(y, attached)
-            flow = self.area * q["v_p"] + GAS_R * q["T"] * q["mdot"] / q["p"]  # volume flow lowering p (spec §4)
+            flow = self.area * q["v_p"] + GAS_R * q["T"] * q["mdot"] / q["p"]  # volume flow lowering p (docs/model.md eq. 4.3)
             v = q["v"]
             return [
                 v, q["a"], -K * q["p"] * flow / q["volume"], -(K - 1) * q["T"] * flow / q["volume"],
@@ -133,7 +138,7 @@ class Physics:
         return f
 
     def margin(self, _t, y):
-        """Separation event function (spec §7): a - a_uav (contact) or a (paper)."""
+        """Separation event function (docs/model.md eqs. 8.2, 8.3): a - a_uav (contact) or a (paper)."""
         q = self.forces(y, True)
         return q["a"] - q["uav_alone"] if self.contact else q["a"]
 
@@ -196,7 +201,7 @@ class IndependentRun:
         return [self.sample(k * dt, attached=(k == 0) or None) for k in range(round(t_end / dt) + 1)]
 
     def settling(self, dt: float, horizon: float) -> tuple[float, list[dict[str, float]]]:
-        """Start of the settled window on the grid of ``dt`` (spec §8: |v| < 0.05 m/s and |a| < 0.5 m/s^2
+        """Start of the settled window on the grid of ``dt`` (docs/model.md eq. 9.2: |v| < 0.05 m/s and |a| < 0.5 m/s^2
         held for 0.1 s, after separation) and the samples from release to the window's end."""
         need = round(SETTLE_WINDOW / dt)  # samples after the window's first one
         t_end, samples, start = self.t_sep + 0.5, [], None
@@ -224,7 +229,7 @@ def solve(p, t_free: float = 0.0) -> IndependentRun:
         return phys.margin(t, y)
 
     event.terminal, event.direction = True, -1
-    y0 = [0.0, 0.0, phys.p_charge, phys.t0_gas] + [0.0] * (N - 4)
+    y0 = [0.0, 0.0, phys.p_charge, phys.t0_gas] + [0.0] * (N - 4)  # docs/model.md eq. 9.1
     first = solve_ivp(phys.rhs(True), (0, 5), y0, method="DOP853", rtol=RTOL, atol=ATOL, events=event, dense_output=True)
     assert first.success and first.t_events[0].size, "no separation within 5 s"
     run = IndependentRun(phys, float(first.t_events[0][0]), first.y_events[0][0], first.sol)
@@ -235,7 +240,7 @@ def solve(p, t_free: float = 0.0) -> IndependentRun:
 
 def release_closed_form(p):
     """Trolley acceleration (m/s^2) and cable tension (N) at release (v = 0: no friction, lift,
-    drag; full static thrust), by hand from spec §6 with the piston mass (§6 extension)."""
+    drag; full static thrust), by hand from docs/model.md eqs. 3.2, 7.1 and 7.10-7.11 (with the piston mass)."""
     r, h, x = p.pulley.diameter / 2, p.trolley.attach_height, p.trolley.start_distance
     beta = math.atan2(x - r, h) + math.asin(r / math.hypot(x - r, h))
     f_p = p.receiver.charge_pressure_gauge * math.pi * p.cylinder.bore**2 / 4

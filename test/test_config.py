@@ -9,7 +9,7 @@ import pytest
 from catapult_twin.model import CatapultParams
 from catapult_twin.model.config import SCHEMA, ConfigError, build, load, load_file, parse_assignment, to_flat
 
-#: The public configuration contract of issue 2: these dotted names must exist exactly so.
+#: The public configuration contract (msg_docs/parameters.md; presets and scripts use them): these dotted names must exist exactly so.
 CONTRACT = """uav.mass uav.wing_area uav.lift_coefficient uav.lift_to_drag uav.static_thrust_ratio uav.propeller_rpm
 trolley.mass trolley.start_distance trolley.attach_height trolley.roller_friction pulley.diameter pulley.bearing_friction
 cylinder.bore cylinder.dead_length cylinder.stroke cylinder.piston_gap cylinder.piston_mass receiver.volume
@@ -83,7 +83,7 @@ def test_charge_above_rated_maximum():
 
 
 def test_start_distance_beyond_the_stroke():
-    # spec §8: x_p(x = 0) must fit the stroke; the default needs 4.25 m of 4.4 m.
+    # docs/model.md §9: x_p(x = 0) must fit the stroke; the default needs 4.25 m of 4.4 m.
     text = bad({"trolley.start_distance": 4.8}, "trolley.start_distance", "4.8", "cylinder.stroke = 4.4 m")
     # The travel it would need: the default's 4.25 m plus ~0.3 m, far from the pulley dx_p ~ ds.
     needed = float(text.split("needs ")[1].split(" m")[0])

@@ -1,7 +1,7 @@
 """Inverse design (``model.design.design_pressure``): the charge for a target launch speed.
 
 Judged two ways, neither by the code's own search: the designed charge, flown by the
-independent solver (test/independent.py, scipy's DOP853 on equations written from the spec),
+independent solver (test/independent.py, scipy's DOP853 on equations written from docs/model.md),
 gives the target speed; and it lies within ``xtol`` of the root scipy's ``brentq`` finds to
 1e-4 Pa on the model's own launch speed (the same model, another root finder).
 """
@@ -18,12 +18,12 @@ from catapult_twin.model import config
 from catapult_twin.model.design import LOWEST_PRESSURE, DesignError, design_pressure, launch_speed, with_pressure
 from catapult_twin.studies.random_set import wide_set
 
-#: The paper's two cases and configurations across the documented ranges (issue 17's wide
+#: The paper's two cases and configurations across the documented ranges (``studies.random_set``'s wide
 #: set) that launch at their rated maximum, each with a target between 40 % and 95 % of it.
 CASES = [(config.load("config/paper_50kg.yaml"), 17.5), (config.load("config/paper_250kg.yaml"), 17.5)]
 for _i, _p in enumerate(wide_set(40, seed=23)):
     if _p.solver.separation != "contact":
-        continue  # the independent solver's separation is the contact one (spec §7)
+        continue  # the independent solver's separation is the contact one (docs/model.md §8)
     _top = launch_speed(with_pressure(_p, _p.receiver.max_pressure_gauge), compiled=False)
     if _top > 5.0:
         CASES.append((_p, round(_top * (0.4 + 0.55 * ((_i * 0.618) % 1.0)), 3)))

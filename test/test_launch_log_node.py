@@ -123,7 +123,7 @@ def test_live_launch_to_mcap_decodes_to_what_subscribers_received(live_launch):
 
 
 def test_live_file_ends_in_launched_with_the_report_logged_when_published(live_launch):
-    """Issue 14: the node's last transition (BRAKING -> LAUNCHED) comes after on_launch_end; the file
+    """A regression test: the node's last transition (BRAKING -> LAUNCHED) comes after on_launch_end; the file
     must still hold it, and the launch report (stamped at separation) is logged at settling."""
     path, _live, _state = live_launch
     log = read(path)  # messages in log-time order

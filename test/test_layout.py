@@ -31,7 +31,7 @@ ROS_FREE_PREFIXES = ("catapult_twin.model", "catapult_twin.studies", "catapult_t
 MODEL_EXTERNAL = {"numpy", "scipy"}
 #: The named exceptions: the presets are YAML, and an installed package finds its share/ folder
 #: through the ament index (pure Python, optional: guarded, with sys.prefix as the fallback);
-#: the offline kernel's compiled variant is built by numba (issue 17; the node never imports it).
+#: the offline kernel's compiled variant is built by numba (docs/model.md §12; the node never imports it).
 MODEL_EXCEPTIONS = {
     "catapult_twin.model.config": {"yaml", "ament_index_python"},
     "catapult_twin.model.compiled": {"numba"},

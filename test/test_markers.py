@@ -1,6 +1,6 @@
 """``~/markers``: the launcher drawn to scale (scene.py), its CDR, and the node publishing it.
 
-Geometry is checked against the spec's cable kinematics computed here (§3: pulley centre at
+Geometry is checked against docs/model.md's cable kinematics computed here (§3: pulley centre at
 x = r behind the tangent, attachment at (x, H), free cable tangent to the pulley, the cable
 inextensible so the piston takes up what the trolley pays out), not against scene.py's own
 numbers; the CDR against rclpy's own deserializer.
@@ -22,7 +22,7 @@ from catapult_twin.node.markers import encode_markers, marker_array
 
 
 def spec_cable_length(x: float, r: float, h: float) -> float:
-    """l1 + l2 at the paper's coordinate x (spec §3, exact geometry)."""
+    """l1 + l2 at the paper's coordinate x (docs/model.md §3, exact geometry)."""
     big_r = math.hypot(x - r, h)
     beta = math.acos(-r / big_r) - math.atan2(h, x - r)
     return math.sqrt(big_r**2 - r**2) + r * (math.pi / 2 + beta)
@@ -68,7 +68,7 @@ def test_shapes_follow_the_parameters_and_the_launch(overrides):
         piston = shapes[("piston", 0)]
         assert cable[-1][2] == pytest.approx(-r) and piston.position[2] == pytest.approx(-r)
         assert piston.position[0] + params.cylinder.piston_length / 2 == pytest.approx(cable[-1][0])
-        # the free cable and the arc are the spec's l1 + l2 (arc to 1e-3 with its segments)
+        # the free cable and the arc are l1 + l2 of docs/model.md eqs. 3.3-3.4 (arc to 1e-3 with its segments)
         free_and_arc = polyline_length(cable[:-1])
         assert free_and_arc == pytest.approx(spec_cable_length(l0 - s, r, h), rel=2e-3)
         # inextensible: what the trolley pays out the piston takes up (x_p from the physics)

@@ -116,7 +116,7 @@ def test_replayed_signed_frame_is_rejected(rig, tmp_path):
     assert twin.calls == [("arm", "mavlink")]
 
 
-# --- issue 14 #9: in udpin mode only a sender of a valid frame is a peer --------------------------
+# --- in udpin mode only a sender of a valid frame is a peer (msg_docs/mavlink.md "Peers in udpin mode") --------------------------
 #: msg_docs/mavlink.md "Peers in udpin mode": silence after which a peer is dropped, s, and the cap.
 DOC_PEER_TIMEOUT_S = 10.0
 DOC_PEER_MAX = 8
@@ -132,7 +132,7 @@ def _udpin(twin, mono: MonoClock, key_file: str = ""):
 
 
 def test_udpin_junk_or_a_corrupted_frame_makes_no_peer(rig):
-    """Junk satisfied the "a GCS has sent to us" health check and received all telemetry (issue 14 #9)."""
+    """Junk satisfied the "a GCS has sent to us" health check and received all telemetry (a regression test: it once did)."""
     _, twin, _ = rig
     mono = MonoClock()
     link, port = _udpin(twin, mono)
@@ -160,7 +160,7 @@ def test_udpin_junk_or_a_corrupted_frame_makes_no_peer(rig):
 
 
 def test_udpin_with_signing_only_the_correctly_signed_sender_is_a_peer(rig, tmp_path):
-    """The rejected unsigned ground station received the ACKs meant for the signed one (issue 14 #9)."""
+    """The rejected unsigned ground station received the ACKs meant for the signed one (a regression test: it once did)."""
     _, twin, _ = rig
     keyfile = tmp_path / "key"
     keyfile.write_text("peers\n")
@@ -248,7 +248,7 @@ def test_udpin_peers_capped_the_longest_silent_replaced(rig):
             w.close()
 
 
-# --- issue 14 #10: signing rejections judged over a recent window ----------------------------
+# --- signing rejections judged over a recent window, not since start (msg_docs/mavlink.md) ----------------------------
 
 
 def test_signing_rejection_warns_for_10_s_then_clears(rig, tmp_path):
@@ -407,7 +407,7 @@ def test_diagnostics_values_are_the_documented_ones(rig, url):
 
 @pytest.mark.parametrize("namespace, want", [("/", "/catapult: mavlink"), ("/pad2", "/pad2/catapult: mavlink"), ("/a/b/", "/a/b/catapult: mavlink")])
 def test_diagnostics_named_with_the_full_node_name(namespace, want):
-    """Issue 14 #11: as the core's "/catapult: state" (rclpy's fully qualified name), enabled or not."""
+    """Named as the core's "/catapult: state" (rclpy's fully qualified name), enabled or not."""
     twin = FakeTwin(FakeClock())
     ctx = twin.context("catapult", namespace)
     off = mavlink_link.create({"mavlink.enabled": False}, ctx)

@@ -193,7 +193,7 @@ def test_full_launch_over_mavlink(rig):
     assert nvf[0]["time_boot_ms"] == (twin.separation_stamp - twin.boot_ns) // 1_000_000
     assert 10.0 < twin.launch_speed < 30.0  # a physical launch: the values on the wire come from the model
     # with the speed margin: launch speed / lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)) of
-    # spec §12, from the default UAV's numbers (50 kg, 3.8 m^2, Cy 0.865, 1.225 kg/m^3, phi 0)
+    # docs/model.md §10, from the default UAV's numbers (50 kg, 3.8 m^2, Cy 0.865, 1.225 kg/m^3, phi 0)
     lift_off = math.sqrt(2.0 * 50.0 * 9.80665 * math.cos(0.0) / (1.225 * 3.8 * 0.865))
     margin = twin.launch_speed / lift_off
     assert 1.2 < margin < 1.3  # CatapultParams(): 19.9 m/s at its 0.9 MPa default
@@ -220,12 +220,12 @@ def test_full_launch_over_mavlink(rig):
     settle_ns = twin.release_ns + round(samples[-1].t * 1e9)
     huds = [r for r in gcs.of("VFR_HUD") if r["groundspeed"] > 0.0 or r["throttle"] > 0]
     assert len(huds) >= 20.0 * (settle_ns - twin.release_ns) * 1e-9 - 1
-    # The first, sent at release with the LAUNCHING heartbeat: at rest, T(0) = T0 (issue 14 #8).
+    # The first, sent at release with the LAUNCHING heartbeat: at rest, T(0) = T0 (docs/model.md eq. 6.4).
     assert (huds[0]["groundspeed"], huds[0]["airspeed"], huds[0]["throttle"], huds[0]["alt"]) == (0.0, 0.0, 100, 0.0)
     speeds = {0.0} | {round(float(np.float32(s.d.v)), 4) for s in samples if s.attached}
     attached = [r for r in huds if r["groundspeed"] < twin.launch_speed - 1e-3]
     assert attached and all(round(r["groundspeed"], 4) in speeds and r["airspeed"] == r["groundspeed"] for r in attached)
-    # Throttle = 100 T(v) / T0 with spec §6's propeller: T(v) = T0 max(0, 1 - v / (J0 f D)).
+    # Throttle = 100 T(v) / T0 with docs/model.md eq. 6.4's propeller: T(v) = T0 max(0, 1 - v / (J0 f D)).
     p = twin.params
     for r in attached:
         want_thr = 100.0 * max(0.0, 1.0 - r["groundspeed"] / p.zero_thrust_speed)
@@ -274,9 +274,9 @@ def _udpout_to(wire: Wire, twin: FakeTwin, **values):
 
 @pytest.mark.parametrize("thrust_ratio, want_throttle", [(0.2, 100), (0.0, 0)])
 def test_release_hud_has_full_throttle_with_the_launching_heartbeat(rig, thrust_ratio, want_throttle):
-    """Issue 14 #8. msg_docs VFR_HUD: throttle = 100 T(v)/T0, "100 at release"; 0 "with thrust off".
+    """msg_docs VFR_HUD: throttle = 100 T(v)/T0, "100 at release"; 0 "with thrust off".
 
-    Spec §6: T(v) = T0 max(0, 1 - v/(J0 f D)), so at release (v = 0) T = T0 whenever T0 > 0.
+    docs/model.md eq. 6.4: T(v) = T0 max(0, 1 - v/(J0 f D)), so at release (v = 0) T = T0 whenever T0 > 0.
     """
     clock, twin, _ = rig
     base = CatapultParams()
@@ -356,7 +356,7 @@ def _doc_mode_table() -> dict[str, tuple[int, str, str]]:
 
 
 def test_mode_names_in_mavproxy_and_qgroundcontrol_as_documented(rig):
-    """Issue 14 #12. msg_docs "Mode names in ground stations": what each twin state shows as, computed the ground stations' way.
+    """msg_docs "Mode names in ground stations": what each twin state shows as, computed the ground stations' way.
 
     MAVProxy names modes with pymavlink's ``mode_string_v10`` (a fixed-wing custom_mode is read as
     an ArduPlane mode); QGroundControl's generic firmware plug-in (``FirmwarePlugin::flightMode``)

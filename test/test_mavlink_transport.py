@@ -207,7 +207,7 @@ def test_missing_serial_device_is_retried_not_fatal(rig):
 
 
 
-# --- issue 15: the reconnect backoff ------------------------------------------------------------
+# --- the reconnect backoff (msg_docs/mavlink.md) ------------------------------------------------------------
 
 
 def test_reconnect_backoff_doubles_from_a_quarter_second_to_4_s(rig):

@@ -1,4 +1,4 @@
-"""Physical faults of the stepper (issue 7): a parted cable and a UAV that hangs up."""
+"""Physical faults of the stepper (docs/model.md §9, fault injection): a parted cable and a UAV that hangs up."""
 
 from __future__ import annotations
 

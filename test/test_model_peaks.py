@@ -1,7 +1,7 @@
 """The LaunchResult's peaks, settling and energy terms against independent computations.
 
-Each field is checked on its own (issue 15): a scaled or offset peak, a cable tension that
-forgets the piston mass or a settling window other than spec §8's 0.1 s fails here even when
+Each field is checked on its own, not only scalar against batch: a scaled or offset peak, a cable tension that
+forgets the piston mass or a settling window other than docs/model.md §9's 0.1 s fails here even when
 the scalar run and the batch agree. The references are the independent derivation of
 test/independent.py (DOP853 at rtol 1e-11; its own samples, peaks, settling and work
 integrals) and closed forms at release and at the largest gas volume.
@@ -66,7 +66,7 @@ def stepped(case: str):
 
 
 def peaks_of(samples, t_sep: float) -> dict[str, float]:
-    """The peak fields from samples (dicts) as spec §12 defines them: attached = release to separation."""
+    """The peak fields from samples (dicts) as docs/model.md §10 defines them: attached = release to separation."""
     attached = [q for q in samples if q["t"] == 0.0 or q["t"] <= t_sep]
     free = [q for q in samples if q["t"] > t_sep]
     return {
@@ -124,7 +124,7 @@ def test_each_peak_of_the_offline_run_lies_between_the_grid_and_the_refined_peak
         rtol = PEAK_RTOL
         if name == "min_temperature" and params(case).cylinder.piston_gap > 0:
             # a leaking receiver is coldest at the run's very end, which the adaptive kernel
-            # locates to issue 17's settle-time bound (1e-3 s, measured ~2 ms here) while the leak
+            # locates to docs/model.md §12's settle-time bound (1e-3 s, measured ~2 ms here) while the leak
             # cools the gas by ~2 K/s: 2e-5 of 233 K, so the end-time bound, not the peak's
             rtol = LEAK_END_TEMPERATURE_RTOL
         assert lo * (1 - rtol) <= getattr(res, name) <= hi * (1 + rtol), (name, getattr(res, name), lo, hi)
@@ -162,7 +162,7 @@ def test_a_heavy_pistons_cable_tension_peaks_near_the_pulley_above_the_gas_force
 @pytest.mark.parametrize("case", ["250 kg", "250 kg, piston 3 kg"])
 def test_min_temperature_is_the_adiabat_at_the_largest_gas_volume(case):
     """Without leak T V^(k-1) is constant: the coldest gas is at the largest volume, with the
-    trolley over the pulley (x = 0, where the cable length is shortest); by hand from spec §3-§4.
+    trolley over the pulley (x = 0, where the cable length is shortest); by hand from docs/model.md §3-§4.
     The 1 ms samples come within ~9 mm of x = 0, so within 2e-5 of it, never below (by more
     than rounding). The offline run finds the extreme inside its step, on a solution held to
     ``offline.RTOL_FREE`` = 5e-8 per step after separation (the trolley reaches the pulley
@@ -189,7 +189,7 @@ def test_min_temperature_is_the_adiabat_at_the_largest_gas_volume(case):
 
 @pytest.mark.parametrize("case", ["250 kg", "250 kg, piston 3 kg, 10 deg, leak"])
 def test_settling_window_is_0_1_s_of_calm_samples(case):
-    """spec §8: settled when |v| < 0.05 m/s and |a| < 0.5 m/s^2 have held for 0.1 s. The stepper
+    """docs/model.md §9: settled when |v| < 0.05 m/s and |a| < 0.5 m/s^2 have held for 0.1 s. The stepper
     stops at the sample 0.1 s after the window's first, every sample of the window calm and the
     one before it not; the window starts where the independent solution's does."""
     p = params(case)
@@ -216,7 +216,7 @@ def test_settling_window_is_0_1_s_of_calm_samples(case):
 
 @pytest.mark.parametrize("case", CASES)
 def test_energy_terms_match_the_independent_work_integrals_and_both_balances_close(case):
-    """spec §11's balance with every term from the independent solution: it closes there (to
+    """docs/model.md §12's balance with every term from the independent solution: it closes there (to
     1e-9), and the stepper's own quadratures (leak, gas, thrust, friction, drag and gravity
     work) and its residual agree with it term by term."""
     p = params(case)

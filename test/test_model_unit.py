@@ -1,4 +1,4 @@
-"""Unit tier: geometry, gas and leak against independent hand computations (spec §3-§5)."""
+"""Unit tier: geometry, gas and leak against independent hand computations (docs/model.md §3-§5)."""
 
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ def test_geometry_vectorises():
 
 
 def test_default_needs_4_25_m_of_stroke():
-    # spec §8: "the default case needs 4.25 m of its 4.4 m"
+    # docs/model.md §9: "the default case needs 4.25 m of its 4.4 m"
     assert piston_travel(0.0, 4.5, R_PULLEY, H) == pytest.approx(4.25, abs=0.005)
 
 

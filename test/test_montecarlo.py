@@ -157,7 +157,7 @@ def test_statistics_and_probabilities_against_independent_computations(serial):
         lo = math.floor(h)
         expected = ranked[lo] + (h - lo) * (ranked[min(lo + 1, N - 1)] - ranked[lo])
         assert math.isclose(st[f"p{q}"], expected, rel_tol=1e-12)
-    # speed margin: spec §12 from the sampled parameters
+    # speed margin: docs/model.md §10 from the sampled parameters
     for i, p in enumerate(serial.samples.params):
         lift_off = math.sqrt(2 * p.uav.mass * GRAVITY * math.cos(math.radians(p.launcher.elevation_deg)) / (p.environment.air_density * p.wing_area * p.uav.lift_coefficient))
         assert math.isclose(serial.speed_margin[i], speed[i] / lift_off, rel_tol=1e-12)

@@ -97,7 +97,7 @@ def test_live_node_interfaces_all_documented(ros_domain):
 
 
 # --- every behaviour row is named by a test -------------------------------------------------
-#: The pages whose tables state behaviour (issue 15), and for each the header of each table
+#: The pages whose tables state behaviour (a table row no test names is a promise nobody checks), and for each the header of each table
 #: whose rows must each be named in a test's ``# msg_docs/<page>: <row>, <row>`` comment; a
 #: table checked row by row by one test that parses it needs that test to say "every row of
 #: the <first header cell> table" instead.

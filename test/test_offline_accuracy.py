@@ -1,9 +1,9 @@
 """The adaptive offline kernel against the step-refined reference, on configurations drawn across the
-documented ranges (issue 17), and its paths against each other.
+documented ranges (``studies.random_set``), and its paths against each other.
 
 The reference is the fixed-step RK4 stepper at 1/16 of ``solver.dt`` (``model.reference``): a
 different integrator (fixed steps, Illinois event location per substep, sampling every
-step) on the same equations. Tolerances are the issue's: launch speed 1e-7 relative,
+step) on the same equations. Tolerances are docs/model.md §12's: launch speed 1e-7 relative,
 separation time 1e-6, braking distance 1e-5, settle time 1e-3, energy balance 1e-6.
 """
 
@@ -81,7 +81,7 @@ def test_compiled_and_interpreted_kernels_agree():
     through the braking swings the friction reverses at every turn and a step's fate can turn
     on the last bit (in this set, a change of 1e-15 in the charge pressure moves one run from
     597 to 586 or 610 steps and its settle time by up to 1e-5 s), so the whole runs are held
-    to the issue's tolerances there and 1e-4 for the other values."""
+    to docs/model.md §12's tolerances there and 1e-4 for the other values."""
     from catapult_twin.model import compiled
 
     if not compiled.available():

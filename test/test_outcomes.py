@@ -1,6 +1,6 @@
-"""How a launch ends, whether it flies, and the slack cable (issue 14, items 17-20).
+"""How a launch ends, whether it flies, and the slack cable (docs/model.md §7, §9, §10).
 
-Expected values come from the spec's closed forms (lift-off speed, forces at a state) or
+Expected values come from docs/model.md's closed forms (lift-off speed, forces at a state) or
 from the time series sample by sample, never from the fields under test.
 """
 
@@ -29,7 +29,7 @@ def _cfg(**values):
     return config.build(values, BASE)
 
 
-#: One configuration per outcome (the issue's cases), with what makes it that outcome.
+#: One configuration per outcome of docs/model.md §10, with what makes it that outcome.
 CASES = {
     "settled": _cfg(),
     # 1 Pa: the gas cannot push the trolley ahead of the UAV, which leaves at release at 0 m/s
@@ -97,7 +97,7 @@ def test_every_run_has_its_outcome(runs, name):
 def test_rolling_back_is_no_end_stop_impact(runs):
     """Item 18: the 250 kg no-launch showed 'piston end-stop impact': x_p < 0 is the rear stop.
 
-    x_p = l(L0) - l(L0 - s) (spec §3) is negative exactly when s < 0, since the cable
+    x_p = l(L0) - l(L0 - s) (docs/model.md §3) is negative exactly when s < 0, since the cable
     length grows with x: the piston's rear end is reached with the trolley's start buffer."""
     run = runs["no_launch_rollback"]
     s = run.series
@@ -207,7 +207,7 @@ def test_arm_predict_names_value_and_limit_for_every_refusal():
     assert why.startswith("predicted no launch: launch speed 0.00 m/s at separation is not above 0 m/s"), why
     _, why = predict(config.build({"solver.t_max": 0.2}, BASE))
     assert why == "predicted no separation within solver.t_max = 0.2 s", why
-    # 0.4 MPa: launch speed ~13.2 m/s against the 15.6 m/s lift-off speed of spec §12
+    # 0.4 MPa: launch speed ~13.2 m/s against the 15.6 m/s lift-off speed of docs/model.md §10
     low = config.build({"receiver.charge_pressure_gauge": 0.4e6}, BASE)
     run, why = predict(low)
     lift_off = math.sqrt(2 * 50 * GRAVITY / (1.225 * 3.8 * 0.865))

@@ -139,7 +139,7 @@ def test_instant_charge_is_at_the_target_at_once():
     params = config.load()
     real = charge_for(params, 150e-3 / 60.0)
     instant = charge_for(params, 150e-3 / 60.0, instant=True)
-    # spec: (p_charge - p0) (V_r + l0 f_p) / (p0 Q), 111 s for the paper's case
+    # docs/model.md eq. 11.2: (p_charge - p0) (V_r + l0 f_p) / (p0 Q), 111 s for the paper's case
     volume = params.receiver.volume + params.cylinder.dead_length * params.piston_area
     p0 = params.environment.ambient_pressure
     assert real.duration == pytest.approx(params.receiver.charge_pressure_gauge * volume / (p0 * 150e-3 / 60.0))

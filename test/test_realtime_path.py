@@ -1,5 +1,5 @@
-"""What the twin thread may not wait for while the physics runs (issue 14 item 22, "Real time with
-the plug-ins on"): the launch log's chunk writes go to a writer thread of the file's own
+"""What the twin thread may not wait for while the physics runs, so that a launch with
+the MAVLink and MCAP plug-ins on keeps the same step timing as one without (docs/performance.md): the launch log's chunk writes go to a writer thread of the file's own
 (``log/background_file.py``), so a disk that blocks holds up only that writer; no garbage
 collection while the physics runs (``twin_loop._run_stepping``).
 

@@ -33,7 +33,7 @@ from catapult_twin.plugin_api.events import CommandResult
 from catapult_twin.plugin_api.observers import ObserverContext
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Median timing error allowed at rate 1 (issue 16), ms.
+#: Median timing error allowed at rate 1, ms (the goal docs/testing.md states for the MAVLink replay).
 MEDIAN_MS = 5.0
 TIMING_ATTEMPTS = 3
 #: The host counts as quiet during an attempt when none of its own 1 ms sleeps overshot by more than this, ms.

@@ -59,7 +59,7 @@ def test_report_renders_a_real_png_and_summary(launches, tmp_path):
     assert f"| launch_speed | {settled.result.launch_speed:.6g} | m/s |" in text
     assert f"| braking_distance | {settled.result.braking_distance:.6g} | m |" in text
     assert "end: **settled**" in text and png.name in text
-    # will it fly (issue 14 item 20): the outcome and the speed margin, in the table and on top
+    # will it fly (docs/model.md eqs. 10.4-10.5): the outcome and the speed margin, in the table and on top
     r = settled.result
     assert r.outcome == "settled" and 1.0 < r.speed_margin < 2.0
     assert f"| speed_margin | {r.speed_margin:.6g} | - |" in text and "| outcome | settled | |" in text
@@ -113,7 +113,7 @@ def test_cli_file_directory_and_bad_file(launches, tmp_path):
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "not an MCAP" in proc.stderr
 
 
-# --- issue 14: unfinished and salvaged files, the stroke panel --------------------------------
+# --- unfinished and salvaged files, the stroke panel --------------------------------
 
 KILL_SCRIPT = textwrap.dedent(
     """

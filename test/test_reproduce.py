@@ -1,4 +1,4 @@
-"""The paper's claims (spec §10) against the model, and the ``reproduce`` command's output.
+"""The paper's claims (docs/model.md §14) against the model, and the ``reproduce`` command's output.
 
 Each claim test computes its numbers with the model directly (scalar runs, inverse design,
 the batch API where many points are needed), not from ``reproduce``'s own tables, and checks
@@ -338,7 +338,7 @@ def test_figures_plot_6_7_8_the_launch_and_braking_of_both_designed_cases(plotte
         label = f"M = {mass:g} kg"
         assert_series(run, *drawn["fig07_acceleration.png"][0][label], "a")
         assert_series(run, *drawn["fig07_acceleration.png"][1][label], "a_p")
-        # Fig. 8: travel over time; travel against the cable angle in degrees (pure kinematics, spec §3)
+        # Fig. 8: travel over time; travel against the cable angle in degrees (pure kinematics, docs/model.md §3)
         ax, by_angle = drawn["fig08_travel.png"]
         t, s = ax[f"trolley s, {label}"]
         assert_series(run, t, s, "s")

@@ -26,7 +26,7 @@ from catapult_twin.model import config, simulate
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "scenarios").glob("*.yaml"))
-#: What issue 16 asks the shipped set to cover (file stem -> the issue's words).
+#: What the shipped set must cover (file stem -> the case, as docs/testing.md lists them).
 REQUIRED = {
     "nominal_launch": "a nominal launch",
     "arm_refused_over_g": "arm refused for over-g",

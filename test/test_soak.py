@@ -1,6 +1,6 @@
-"""Soak (issue 7): many launches back to back at a high time_scale on the 250 kg preset.
+"""Soak: many launches back to back at a high time_scale on the 250 kg preset.
 
-The issue asks for 1 000 launches; that runs in bench/bench_soak.py (the default there).
+The full soak is 1 000 launches; that runs in bench/bench_soak.py (the default there).
 Here CATAPULT_SOAK_LAUNCHES (default 100) keep the suite in its few minutes. Checks: memory
 growth < 5 % after the first 50 launches (psutil RSS of the node PID), no file-descriptor
 growth, every launch logged (one MCAP file each, numbered 1..N, its result in the file's
@@ -23,7 +23,7 @@ from catapult_twin.log.reader import read
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 LAUNCHES = int(os.environ.get("CATAPULT_SOAK_LAUNCHES", "100"))
-WARMUP = 50  #: launches before the memory and descriptor baseline (the issue's "after the first 50")
+WARMUP = 50  #: launches before the memory and descriptor baseline (the growth is judged after the first 50: allocator and caches warm up)
 SOAK_TIME_SCALE = 20.0
 
 

@@ -4,7 +4,8 @@ The launch log writes each finished MCAP chunk (~64 KiB) from the twin thread, t
 steps the physics at 1 kHz. A ``write()`` into the page cache is usually ~0.1 ms, but it can
 block for tens of milliseconds when the file system is busy (the inode's time stamps take a
 journal handle, which waits for a journal commit; dirty-page throttling under another
-process's heavy writes), and every step due meanwhile runs late (issue 14 item 22). Here the
+process's heavy writes), and every step due meanwhile runs late (the plug-ins must not cost the
+launch its step timing: docs/performance.md). Here the
 bytes are handed to a writer thread and ``write()`` returns at once; the writer's system calls
 release the GIL, so a blocked write holds up nothing but itself.
 

@@ -1,4 +1,4 @@
-"""MAVLink 2 link: the twin plays the UAV's autopilot for a ground station (issue 4).
+"""MAVLink 2 link: the twin plays the UAV's autopilot for a ground station (msg_docs/mavlink.md).
 
 A node plug-in (``plugin_api/observers.py``): ``PARAMETERS`` and ``create(values, context)``.
 The ``MavlinkLink`` observer speaks like a fixed-wing autopilot sitting on a catapult:

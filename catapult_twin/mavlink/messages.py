@@ -136,7 +136,7 @@ def schedule(next_ns: int | None, stamp_ns: int, period_ns: int) -> tuple[bool, 
 
 
 def propeller_thrust(params: CatapultParams, v: float) -> float:
-    """Spec §6's propeller: T(v) = T0 max(0, 1 - v / (J0 f D)), N (0 with thrust off)."""
+    """The propeller of docs/model.md eq. 6.4: T(v) = T0 max(0, 1 - v / (J0 f D)), N (0 with thrust off)."""
     v0 = params.zero_thrust_speed
     return params.static_thrust * max(0.0, 1.0 - v / v0) if v0 > 0 else 0.0
 

@@ -1,4 +1,4 @@
-"""The pneumatic catapult model (Khrulev 2023; spec ``shared/spec/model.md``).
+"""The pneumatic catapult model (Khrulev 2023; the equations, numbered, in ``docs/model.md``).
 
 Pure Python + numpy (+ scipy for root finding): nothing here imports ROS, MAVLink or MCAP.
 numba compiles the offline kernel where it is installed (``compiled.py``, imported by the

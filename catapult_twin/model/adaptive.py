@@ -7,12 +7,12 @@ error of each step is estimated by the embedded 4th-order solution and held belo
 ride along with the same weights. Between the ends of a step the state is known through
 the method's 4th-order continuous extension (dense output), which places the events:
 
-- separation (spec §7): the root of the separation margin, found by Illinois iteration on
+- separation (docs/model.md §8): the root of the separation margin, found by Illinois iteration on
   the dense state, then the step retaken exactly to that instant before the phase changes;
 - the piston's end stop (x_p = stroke, i.e. s = ``s_end_stop``), the rear stop (s = 0), the
   braking peak (v = 0 after separation), the gas crossing ambient (slack cable): roots of
   one component of the dense state;
-- the start of the settling window (spec §8): the first instant of the step's quiet tail,
+- the start of the settling window (docs/model.md §9): the first instant of the step's quiet tail,
   by bisection on the dense state.
 
 The kernel is written once, in the subset of Python that numba compiles (floats, tuples,
@@ -133,7 +133,7 @@ def crossing(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level, g_lo, g_hi):
     """``(theta, evaluations)``: theta in (0, 1] where an event function changes sign inside the
     step (Illinois on the dense state; ``g_lo``, ``g_hi`` its values at the step's ends) and the
     derivative evaluations that took. The function: dense component ``i`` minus ``level``, or
-    for ``i = SEPARATION_MARGIN`` the separation margin (spec §7; at the step's end <= 0)."""
+    for ``i = SEPARATION_MARGIN`` the separation margin (docs/model.md §8; at the step's end <= 0)."""
     lo, hi = 0.0, 1.0
     side = 0
     n = 0
@@ -344,7 +344,7 @@ def run(c, y0, t_max, until_separation, rtol, rtol_free):
         py0, py1, pk1, pk3, pk4, pk5, pk6, pk7, ph, patt = y, y5, k1, k3, k4, k5, k6, k7, h, att
         if att == 0.0:
             max_s_after = max(max_s_after, d7.s)
-        # --- settling (spec §8), after separation
+        # --- settling (docs/model.md §9), after separation
         if att == 0.0 and not done:
             if quiet(d7):
                 if window != window:

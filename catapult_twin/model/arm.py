@@ -20,7 +20,7 @@ from .simulate import Run, simulate
 #: ``adaptive.RTOL`` (195 against 320 for the 50 kg preset; 1.8 ms interpreted, bench_physics).
 RTOL_PREDICTION = 1.0e-8
 
-#: Default least launch speed over lift-off speed, - (spec §12: a catapult launch is usually
+#: Default least launch speed over lift-off speed, - (docs/model.md eq. 10.5: a catapult launch is usually
 #: wanted at >= 1.1, i.e. 10 % above the speed at which the lift carries the weight).
 DEFAULT_MIN_SPEED_MARGIN = 1.1
 

@@ -19,7 +19,7 @@ from .results import OUTCOMES, RESULT_FIELDS, LaunchResult
 
 @dataclass(frozen=True)
 class BatchResult:
-    """LaunchResults of a batch: one array per LaunchResult field (spec §12), SI, index = config.
+    """LaunchResults of a batch: one array per LaunchResult field (docs/model.md §10), SI, index = config.
 
     NaN where the scalar LaunchResult has NaN (never separated, never settled); ``outcome`` is
     an array of strings (``results.OUTCOMES``), ``slack_cable_intervals`` of integers.
@@ -46,7 +46,7 @@ class BatchResult:
     slack_cable_time: np.ndarray  #: s
     slack_cable_intervals: np.ndarray  #: - (int)
     outcome: np.ndarray  #: str, one of results.OUTCOMES
-    settled: np.ndarray  #: bool: the trolley settled (spec §8) before solver.t_max
+    settled: np.ndarray  #: bool: the trolley settled (docs/model.md §9) before solver.t_max
     separated: np.ndarray  #: bool: the UAV left the trolley
     end_stop_time: np.ndarray  #: s, first time the piston passed the front of its stroke (NaN: never)
     rear_stop_time: np.ndarray  #: s, when the trolley came back onto its start buffer (NaN: never)

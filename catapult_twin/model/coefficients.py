@@ -49,7 +49,7 @@ class Coefficients(NamedTuple):
     hydraulic_diameter: float  #: d_g = 2 sqrt(d_p delta), m
     friction_length: float  #: l_f, m
     xi_minor: float  #: xi_1 + xi_2
-    substeps: int  #: RK4 substeps per step for the stiff friction mode (spec §11)
+    substeps: int  #: RK4 substeps per step for the stiff friction mode (docs/model.md §12)
     has_leak: bool  #: any gap > 0
     #: solver.geometry == "paper" (uniform over a batch). Flags, not the option's text: a string
     #: in the tuple costs the compiled kernel reference counting on every call (measured 2.3x).

@@ -167,7 +167,7 @@ def to_flat(params: CatapultParams) -> dict[str, Any]:
 def build(values: dict[str, Any], base: CatapultParams | None = None) -> CatapultParams:
     """Validated parameters from dotted key/values over ``base`` (default: the paper's defaults).
 
-    Each value is checked alone, then the cross-checks of the spec run on the whole set.
+    Each value is checked alone, then the cross-checks of ``validate`` (docs/model.md §3, "Validity") run on the whole set.
     Nothing is applied when anything is wrong.
     """
     base = base or CatapultParams()
@@ -183,7 +183,7 @@ def build(values: dict[str, Any], base: CatapultParams | None = None) -> Catapul
 
 
 def validate(p: CatapultParams) -> None:
-    """Cross-field checks (spec §8 and the issue's list); single values were checked by ``Key``."""
+    """Cross-field checks (docs/model.md §3, "Validity": H above r, charge within the rating, the stroke, the gap); single values were checked by ``Key``."""
     for key, value in to_flat(p).items():
         SCHEMA[key].check(value)
     r = p.pulley_radius
@@ -201,7 +201,7 @@ def validate(p: CatapultParams) -> None:
         raise ConfigError(
             "trolley.start_distance",
             p.trolley.start_distance,
-            f"needs {travel:.3f} m of piston travel to bring the trolley to the pulley, more than cylinder.stroke = {p.cylinder.stroke:g} m (spec §8)",
+            f"needs {travel:.3f} m of piston travel to bring the trolley to the pulley, more than cylinder.stroke = {p.cylinder.stroke:g} m (docs/model.md §3)",
         )
     if p.cylinder.piston_gap >= 0.5 * p.cylinder.bore:
         raise ConfigError("cylinder.piston_gap", p.cylinder.piston_gap, f"must be below half the bore ({0.5 * p.cylinder.bore:g} m)")

@@ -64,7 +64,7 @@ def dense_state(y0, y1, k1, k3, k4, k5, k6, k7, h, theta):
 
 @jit
 def sample_values(d, att):
-    """The sampled quantities whose extremes the LaunchResult reports (spec §12), each as a
+    """The sampled quantities whose extremes the LaunchResult reports (docs/model.md §10), each as a
     maximum: launch acceleration (UAV aboard), trolley deceleration (alone), |a_p|, tension, -T."""
     nan = math.nan
     return (d.a if att == 1.0 else nan, -d.a if att == 0.0 else nan, abs(d.a_p), d.tension, -d.T)

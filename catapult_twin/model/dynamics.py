@@ -1,4 +1,4 @@
-"""Forces and equations of motion (spec §6-7, paper eqs. 7-13, 21), one derivative per phase.
+"""Forces and equations of motion (docs/model.md §6-§8, paper eqs. 7-13, 21), one derivative per phase.
 
 The state is the tuple ``(s, v, p, T, leaked, w_gas, w_thrust, w_friction, w_drag, w_gravity)``:
 trolley travel s (m) and speed v (m/s), gas pressure p (Pa, absolute) and temperature T (K),
@@ -66,7 +66,7 @@ def _forces(y, c, attached, cable_intact):
 
     # The cable pulls, never pushes: below ambient (late in a leaking run) the gas would pull
     # the piston back and the cable push the trolley; it goes slack instead, tension 0, while
-    # the piston still follows the cable's geometry (spec §6, first approximation).
+    # the piston still follows the cable's geometry (docs/model.md eq. 7.1, a first approximation).
     f_p = xp.maximum(p - c.p0, 0.0) * c.piston_area * cable_intact
     uav = attached * c.uav_mass
     m_sum = c.trolley_mass + uav
@@ -74,12 +74,12 @@ def _forces(y, c, attached, cable_intact):
     lift = attached * c.lift_factor * vv
     load = xp.maximum(uav * c.g_cos - lift, 0.0)  # C of eq. 10 (erratum: cos phi), 0 once lifting
     normal = f_p * cos_b + c.trolley_mass * c.g_cos + load
-    # Bearing load k_fp |F_p| (spec §6, corrected): F_p >= 0 here, the magnitude kept for clarity.
+    # Bearing load k_fp |F_p| (docs/model.md eq. 7.5): F_p >= 0 here, the magnitude kept for clarity.
     friction = (c.roller_friction * xp.abs(normal) + c.bearing_friction * xp.abs(f_p)) * xp.tanh(v / FRICTION_SIGN_VELOCITY)
     drag = attached * c.drag_factor * v * xp.abs(v)
     thrust = attached * c.static_thrust * xp.maximum(1.0 - v * c.inv_zero_thrust_speed, 0.0)
     gravity = m_sum * c.g_sin
-    # Piston mass (spec §6 extension): (M_sum + m_pist sin^2 b) a + m_pist sin b cos b b' v^2 = F.
+    # Piston mass (docs/model.md eq. 7.10): (M_sum + m_pist sin^2 b) a + m_pist sin b cos b b' v^2 = F.
     centripetal = c.piston_mass * sin_b * cos_b * dbeta_ds * vv
     accel = (f_p * sin_b + thrust - drag - friction - gravity - centripetal) / (m_sum + c.piston_mass * sin_b * sin_b)
 
@@ -134,7 +134,7 @@ def free_rates(y, c: Coefficients):
 
 
 def separation_margin(y, c: Coefficients):
-    """Event function of separation (spec §7), m/s^2: the UAV leaves when it is <= 0.
+    """Event function of separation (docs/model.md §8), m/s^2: the UAV leaves when it is <= 0.
 
     contact: a - a_uav (the contact force over M); paper: a.
     """

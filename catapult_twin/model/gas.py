@@ -1,4 +1,4 @@
-"""Receiver + cylinder gas as one adiabatic volume with leakage (spec §4-5, paper eqs. 22-32).
+"""Receiver + cylinder gas as one adiabatic volume with leakage (docs/model.md §4-5, paper eqs. 22-32).
 
 The functions take floats (the interpreted stepper and kernel, and numba's compiled variant).
 """
@@ -52,7 +52,7 @@ def flow_function(p, temperature, p0, gas_constant):
 
 @jit
 def leak_rate(p, temperature, p0, gas_constant, gap_area, hydraulic_diameter, friction_length, xi_minor):
-    """Leak mass flow out of the system through the piston gap, kg/s (eqs. 30-32, spec §5).
+    """Leak mass flow out of the system through the piston gap, kg/s (eqs. 30-32, docs/model.md §5).
 
     u = R T psi does not depend on mu, so Re, lambda and mu follow without iteration.
     """
@@ -70,7 +70,7 @@ def leak_rate(p, temperature, p0, gas_constant, gap_area, hydraulic_diameter, fr
 
 @jit
 def gas_rates(p, temperature, volume, volume_rate, mdot, gas_constant):
-    """dp/dt, Pa/s and dT/dt, K/s of the adiabatic volume (spec §4, eq. 29 with the erratum).
+    """dp/dt, Pa/s and dT/dt, K/s of the adiabatic volume (docs/model.md eqs. 4.3-4.5, paper eq. 29).
 
     q = dV/dt + R T mdot / p is the volume flow that lowers the pressure.
     """

@@ -1,4 +1,4 @@
-"""Cable and pulley kinematics (spec §3, paper eqs. 1-5).
+"""Cable and pulley kinematics (docs/model.md §3, paper eqs. 1-5).
 
 ``x`` is the paper's coordinate: horizontal distance of the cable attachment behind the
 pulley's vertical tangent, m (positive before the pulley). All functions are pure; as
@@ -33,7 +33,7 @@ def cable_exact(x, r, h) -> Cable:
     """Exact tangent geometry: pulley centre at (r, 0), attachment at (x, h).
 
     beta = arccos(-r/R) - atan2(h, x - r); sin and cos follow algebraically, and
-    d(l1 + l2)/dx = sin beta, d beta/dx = cos beta / l1 (spec §3).
+    d(l1 + l2)/dx = sin beta, d beta/dx = cos beta / l1 (docs/model.md §3).
     """
     dx = x - r
     rr = dx * dx + h * h

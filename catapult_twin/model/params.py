@@ -51,7 +51,7 @@ def spec(
 
 @dataclass(frozen=True)
 class UavParams:
-    """The UAV riding the trolley (paper §3.1.2, spec §6)."""
+    """The UAV riding the trolley (paper §3.1.2, docs/model.md §6-§8)."""
 
     mass: float = spec(50.0, "kg", "UAV take-off mass M", 0.0, 10000.0, lo_open=True)
     wing_area: float = spec(
@@ -92,7 +92,7 @@ class PulleyParams:
 
 @dataclass(frozen=True)
 class CylinderParams:
-    """The pneumatic cylinder and its piston (paper §3.1.3, spec §4-5)."""
+    """The pneumatic cylinder and its piston (paper §3.1.3, docs/model.md §4-5)."""
 
     bore: float = spec(0.075, "m", "cylinder bore d_p", 0.0, 2.0, lo_open=True)
     dead_length: float = spec(0.05, "m", "dead length l0 (channel + cylinder ahead of piston)", 0.0, 100.0)
@@ -124,7 +124,7 @@ class LauncherParams:
 
 @dataclass(frozen=True)
 class EnvironmentParams:
-    """Ambient conditions (spec §9)."""
+    """Ambient conditions (docs/model.md §2)."""
 
     ambient_pressure: float = spec(101325.0, "Pa", "ambient pressure p0", 1.0e4, 2.0e5)
     air_density: float = spec(1.225, "kg/m^3", "ambient air density rho", 0.0, 5.0, lo_open=True)
@@ -133,10 +133,10 @@ class EnvironmentParams:
 
 @dataclass(frozen=True)
 class SolverParams:
-    """Numerics (spec §7, §11)."""
+    """Numerics (docs/model.md §8, §12)."""
 
     dt: float = spec(0.001, "s", "fixed integration step", 1.0e-6, 0.02)
-    # spec §8 says 5 s; the 50 kg default needs ~6.7 s after separation to settle, so 30 s (see README).
+    # 30 s, not the paper-era 5 s: the 50 kg default needs ~6.7 s after separation to settle (docs/model.md §9).
     t_max: float = spec(30.0, "s", "longest simulated time after release", 0.0, 600.0, lo_open=True)
     method: str = spec("rk4", "-", "integrator: rk4 | heun (the paper's improved Euler)", choices=("rk4", "heun"))
     separation: str = spec(
@@ -160,7 +160,7 @@ class CatapultParams:
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     solver: SolverParams = field(default_factory=SolverParams)
 
-    # --- derived (spec §4, §6) -------------------------------------------------------
+    # --- derived (docs/model.md §4, §6) -------------------------------------------------------
     @property
     def pulley_radius(self) -> float:
         """r = d/2, m."""
@@ -173,7 +173,7 @@ class CatapultParams:
 
     @property
     def gap_area(self) -> float:
-        """Annular leak area A_g = pi d_p delta, m^2 (spec §5 erratum of eq. 30)."""
+        """Annular leak area A_g = pi d_p delta, m^2 (docs/model.md eq. 5.1; the paper's eq. 30 misprints f_p)."""
         return math.pi * self.cylinder.bore * self.cylinder.piston_gap
 
     @property
@@ -188,7 +188,7 @@ class CatapultParams:
 
     @property
     def wing_area(self) -> float:
-        """S, m^2: as given, or 3.8 m^2 * M / 50 kg (spec §9)."""
+        """S, m^2: as given, or 3.8 m^2 * M / 50 kg (docs/model.md §2)."""
         if self.uav.wing_area > 0.0:
             return self.uav.wing_area
         return REFERENCE_WING_AREA * self.uav.mass / REFERENCE_UAV_MASS
@@ -200,7 +200,7 @@ class CatapultParams:
 
     @property
     def static_thrust(self) -> float:
-        """T0 = k_T M g, N (spec §6)."""
+        """T0 = k_T M g, N (docs/model.md eq. 6.2)."""
         return self.uav.static_thrust_ratio * self.uav.mass * GRAVITY
 
     @property
@@ -218,12 +218,12 @@ class CatapultParams:
 
     @property
     def zero_thrust_speed(self) -> float:
-        """Speed of zero thrust J0 f D, m/s (spec §6, eq. 21)."""
+        """Speed of zero thrust J0 f D, m/s (docs/model.md eq. 6.4, paper eq. 21)."""
         return ZERO_THRUST_ADVANCE_RATIO * self.propeller_rev_per_s * self.propeller_diameter
 
     @property
     def lift_off_speed(self) -> float:
-        """Speed at which the lift equals the weight's normal component, m/s (spec §12):
+        """Speed at which the lift equals the weight's normal component, m/s (docs/model.md eq. 10.4):
         sqrt(2 M g cos phi / (rho S Cy)); inf when Cy = 0 (the UAV never lifts)."""
         lift = self.environment.air_density * self.wing_area * self.uav.lift_coefficient
         if lift <= 0.0:
@@ -232,5 +232,5 @@ class CatapultParams:
 
     @property
     def engine_power(self) -> float:
-        """N = T0 (C_n / C_T0) f D, W (paper eq. 19, spec §6)."""
+        """N = T0 (C_n / C_T0) f D, W (paper eq. 19, docs/model.md eq. 6.5)."""
         return self.static_thrust * (POWER_COEFFICIENT / THRUST_COEFFICIENT_STATIC) * self.propeller_rev_per_s * self.propeller_diameter

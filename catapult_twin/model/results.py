@@ -1,23 +1,23 @@
-"""Results of a launch: the LaunchResult of spec §12, its outcome and the events of a run."""
+"""Results of a launch: the LaunchResult of docs/model.md §10, its outcome and the events of a run."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
 
-#: How a run ended (spec §12), the ``outcome`` of a LaunchResult. Checked in this order; the
+#: How a run ended (docs/model.md §10), the ``outcome`` of a LaunchResult. Checked in this order; the
 #: first that holds is the outcome:
 #:
 #: - ``no_launch``: the UAV did not leave the trolley moving forward: no separation by the
 #:   end of the run, or separation at a launch speed <= 0 (the gas cannot push the trolley
 #:   ahead of the UAV at release, so it leaves at once, or the trolley rolled back with it).
 #: - ``end_stop``: launched, but the piston left the front of its stroke (x_p > stroke) at
-#:   some time of the run: an end-stop impact (spec §8). The model does not stop the piston
+#:   some time of the run: an end-stop impact (docs/model.md §9). The model does not stop the piston
 #:   there, so what follows the impact is not physical. (The rear of the stroke, x_p < 0,
 #:   is reached exactly when s < 0: that is the rear stop.)
 #: - ``rear_stop``: launched, and the trolley rolled back onto its start buffer (s < 0, e.g. a
 #:   leaking launcher on a slope): the run ends there; ``settle_time`` is undefined.
-#: - ``settled``: launched, and the trolley settled (spec §8: |v| < 0.05 m/s and
+#: - ``settled``: launched, and the trolley settled (docs/model.md §9: |v| < 0.05 m/s and
 #:   |a| < 0.5 m/s^2 for 0.1 s) before ``solver.t_max``.
 #: - ``not_settled``: launched, and the run stopped before the trolley settled:
 #:   ``solver.t_max`` was reached, or the run was asked to stop at separation (a prediction,
@@ -39,7 +39,7 @@ def outcome(launch_speed: float, end_stop: bool, rear_stop: bool, settled: bool)
 
 
 def speed_margin(launch_speed: float, lift_off_speed: float) -> float:
-    """launch_speed / lift_off_speed, - (spec §12); NaN without a launch, 0 if the UAV never lifts."""
+    """launch_speed / lift_off_speed, - (docs/model.md §10); NaN without a launch, 0 if the UAV never lifts."""
     if math.isnan(launch_speed):
         return math.nan
     return launch_speed / lift_off_speed
@@ -47,7 +47,7 @@ def speed_margin(launch_speed: float, lift_off_speed: float) -> float:
 
 @dataclass(frozen=True)
 class LaunchResult:
-    """What a launch reports (spec §12); also the CLI's JSON keys and the node's launch report.
+    """What a launch reports (docs/model.md §10); also the CLI's JSON keys and the node's launch report.
 
     Undefined values are NaN (``to_dict``: None, JSON null): a run that never separated has no
     launch speed, one that never settled no settle time, one whose UAV left at release no
@@ -114,7 +114,7 @@ NUMERIC_FIELDS = tuple(f.name for f in fields(LaunchResult) if f.type in ("float
 
 @dataclass(frozen=True)
 class Separation:
-    """The UAV leaving the trolley (spec §7), located inside the step."""
+    """The UAV leaving the trolley (docs/model.md §8), located inside the step."""
 
     t: float  #: time after release, s
     s: float  #: travel, m
@@ -124,7 +124,7 @@ class Separation:
 
 @dataclass(frozen=True)
 class EndStop:
-    """The piston left the front of its stroke, x_p > stroke (spec §8): an end-stop impact.
+    """The piston left the front of its stroke, x_p > stroke (docs/model.md §9): an end-stop impact.
 
     (x_p < 0, the rear of the stroke, happens exactly when s < 0: the ``RearStop``.)"""
 
@@ -153,7 +153,7 @@ class CableBreak:
 
 @dataclass(frozen=True)
 class PhysicsFaults:
-    """Physical failures a test can switch on (issue 7); none by default."""
+    """Physical failures a test can switch on (docs/model.md §9; msg_docs/faults.md); none by default."""
 
     cable_break_at: float = math.inf  #: trolley travel s at which the cable parts, m
     uav_hang_up: bool = False  #: the UAV does not leave the trolley and brakes with it

@@ -34,7 +34,7 @@ class Run:
     result: LaunchResult
     separation: Separation | None
     end_stop: EndStop | None
-    settled: bool  #: the trolley settled (spec §8) before solver.t_max (not at the rear stop)
+    settled: bool  #: the trolley settled (docs/model.md §9) before solver.t_max (not at the rear stop)
     series: dict[str, np.ndarray]  #: empty unless asked for (fixed steps)
     rear_stop: RearStop | None = None
     stats: dict[str, float] | None = None  #: the adaptive kernel's counts: steps, rejected, evaluations

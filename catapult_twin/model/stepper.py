@@ -43,7 +43,7 @@ class Sample(NamedTuple):
 
 
 def initial_state(p: CatapultParams) -> tuple:
-    """State at lock release (spec §8): s = v = 0, p = charge (absolute), T = T0, integrals 0."""
+    """State at lock release (docs/model.md §9): s = v = 0, p = charge (absolute), T = T0, integrals 0."""
     return (0.0, 0.0, p.charge_pressure, p.environment.temperature, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -188,7 +188,7 @@ class LaunchStepper:
             self._slack = slack
         if not was_settled and y[0] < 0.0:
             # Back on the start buffer: the guides end here, so does the run (the rear stop,
-            # spec §12 outcome rear_stop); the trolley is at rest there but has not settled.
+            # docs/model.md §10 outcome rear_stop); the trolley is at rest there but has not settled.
             self.rear_stop = RearStop(t=t, v=d.v)
             self.phase, self._final = SETTLED, y
         elif self._watch_settling:
@@ -208,7 +208,7 @@ class LaunchStepper:
     # --- results ----------------------------------------------------------------------
     @property
     def settled(self) -> bool:
-        """True once the run has ended at rest: the trolley settled (spec §8) or came back onto
+        """True once the run has ended at rest: the trolley settled (docs/model.md §9) or came back onto
         its start buffer (``rear_stop``; ``result().outcome`` tells the two apart). Stepping on
         after that changes no result."""
         return self.phase == SETTLED
@@ -240,7 +240,7 @@ class LaunchStepper:
 
 
 class Peaks:
-    """Running extrema of the LaunchResult (spec §12), updated from samples."""
+    """Running extrema of the LaunchResult (docs/model.md §10), updated from samples."""
 
     def __init__(self):
         self.launch_accel = -math.inf

@@ -8,7 +8,7 @@ probabilities of an unsafe launch, each with a 95 % Wilson interval.
 
 Safety limits: ``uav.min_speed_margin``, ``uav.max_accel_g`` and ``uav.min_launch_speed`` are
 the node's arm-check keys (not physics keys: ``--set`` takes them here, all three alike), with
-the node's defaults and ranges (``model.arm``: margin 1.1 of spec §12, 10 g, 0 m/s = off).
+the node's defaults and ranges (``model.arm``: margin 1.1 of docs/model.md eq. 10.5, 10 g, 0 m/s = off).
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ class LimitKey:
 
 
 #: The limits, with the node's defaults and ranges (node/ros_params.py NODE_KEYS; a test checks
-#: they agree) and spec §12's margin.
+#: they agree) and docs/model.md §10's margin.
 LIMIT_KEYS = {
     k.name: k
     for k in (
@@ -61,7 +61,7 @@ LIMIT_KEYS = {
         LimitKey("uav.max_accel_g", arm.DEFAULT_MAX_ACCEL_G, "g", 0.0, 100.0, True, "a peak launch acceleration above this is unsafe"),
         LimitKey(
             "uav.min_speed_margin", arm.DEFAULT_MIN_SPEED_MARGIN, "-", 0.0, 10.0, False,
-            "a launch below this launch_speed / lift_off_speed is unsafe (spec §12)",
+            "a launch below this launch_speed / lift_off_speed is unsafe (docs/model.md §10)",
         ),
     )
 }
@@ -107,7 +107,7 @@ def concat(results: Sequence[BatchResult]) -> BatchResult:
     return BatchResult(**{f.name: np.concatenate([getattr(r, f.name) for r in results]) for f in fields(BatchResult)})
 
 
-#: How a run ended (spec §12; model.results.OUTCOMES).
+#: How a run ended (docs/model.md §10; model.results.OUTCOMES).
 OUTCOMES = model_results.OUTCOMES
 
 

@@ -1,6 +1,6 @@
-"""Reproduce the paper (Khrulev 2023, §4-6): the data of Figures 6-12 and the claims of spec §10.
+"""Reproduce the paper (Khrulev 2023, §4-6): the data of Figures 6-12 and the claims of docs/model.md §14.
 
-``study()`` computes every figure's data with the model at the paper's parameters (spec §9,
+``study()`` computes every figure's data with the model at the paper's parameters (docs/model.md §2,
 ``config/paper_50kg.yaml`` and ``config/paper_250kg.yaml``, charge pressure by inverse design
 for 17.5 m/s); ``claims(study)`` turns it into one verdict per claim. ``studies.reproduce``
 writes the PNGs (``studies.figures``) and ``claims.md``. Parameter studies run through the batch API.
@@ -21,9 +21,9 @@ from ..model.constants import GRAVITY as GRAVITY_SI
 from ..model.design import design_pressure, with_pressure
 from ..model.geometry import piston_travel
 
-#: The paper's target launch speed, m/s (its §4: 17-18 m/s; spec §10 claim 1).
+#: The paper's target launch speed, m/s (its §4: 17-18 m/s; docs/model.md §14 claim 1).
 TARGET_SPEED = 17.5
-#: The UAV masses the paper studies, kg (spec §9).
+#: The UAV masses the paper studies, kg (docs/model.md §2).
 MASSES = (50.0, 250.0)
 #: Time shown in the time-history figures, s: launch (~0.45 s) and the first braking swings.
 HISTORY_SPAN = 1.5
@@ -185,12 +185,12 @@ def study(progress: Callable[[str], None] | None = None) -> Study:
     )
 
 
-# --- claims (spec §10) ----------------------------------------------------------------------
+# --- claims (docs/model.md §14) ----------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class Claim:
-    """One claim of spec §10 against the model."""
+    """One claim of docs/model.md §14 against the model."""
 
     number: int
     paper: str  #: what the paper says
@@ -225,7 +225,7 @@ def per_10deg(elevations: np.ndarray, pressures: np.ndarray) -> float:
 
 
 def claims(st: Study) -> list[Claim]:
-    """The verdict on each claim of spec §10, with the model's numbers."""
+    """The verdict on each claim of docs/model.md §14, with the model's numbers."""
     c50, c250 = st.cases[50.0], st.cases[250.0]
     out = []
 
@@ -237,7 +237,7 @@ def claims(st: Study) -> list[Claim]:
         f"{int(m)} kg: " + ", ".join(f"{v:g} m/s at {_mpa(g)}" for v, g in d[m].items()) + f"; {at_rating[m]:.2f} m/s at 3.0 MPa"
         for m in MASSES
     )
-    # Will it fly (issue 14 item 20): the design speed over the lift-off speed sqrt(2 M g cos phi / (rho S Cy))
+    # Will it fly (docs/model.md eqs. 10.4-10.5): the design speed over the lift-off speed sqrt(2 M g cos phi / (rho S Cy))
     text += "; lift-off " + ", ".join(
         f"{st.cases[m].params.lift_off_speed:.1f} m/s ({int(m)} kg), margin {TARGET_SPEED / st.cases[m].params.lift_off_speed:.2f} at {TARGET_SPEED:g} m/s"
         for m in MASSES
@@ -358,8 +358,8 @@ def claims_markdown(items: list[Claim]) -> str:
     lines = [
         "# The paper's claims against the model",
         "",
-        "Khrulev 2023 §4-6 (spec §10), computed by `catapult-twin reproduce` with the paper's parameters "
-        "(spec §9; charge pressure by inverse design for 17.5 m/s: `config/paper_50kg.yaml`, `config/paper_250kg.yaml`).",
+        "Khrulev 2023 §4-6 (docs/model.md §14), computed by `catapult-twin reproduce` with the paper's parameters "
+        "(docs/model.md §2; charge pressure by inverse design for 17.5 m/s: `config/paper_50kg.yaml`, `config/paper_250kg.yaml`).",
         "",
         "| # | the paper | the model | verdict | why (where it does not hold) |",
         "|---|---|---|---|---|",

@@ -1,4 +1,4 @@
-"""Random configurations drawn across the documented ranges (issue 17's wide set), for Monte Carlo,
+"""Random configurations drawn across the documented ranges (the "wide set"), for Monte Carlo,
 benchmarks and tests of the offline model.
 
 ``wide_set(n, seed)`` draws each configuration independently (uniform unless stated):
@@ -19,7 +19,7 @@ benchmarks and tests of the offline model.
 | solver.separation | paper for one in ten, else contact |
 
 The stroke is lengthened where a draw needs more than 4.4 m of piston travel to bring the
-trolley to the pulley (spec §8), so every draw is a valid configuration.
+trolley to the pulley (docs/model.md §9), so every draw is a valid configuration.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def wide_set(n: int, seed: int = 1, base: CatapultParams | None = None) -> list[
         height = float(u(0.15, 0.6))
         diameter = float(u(0.10, 0.20))
         r = 0.5 * diameter
-        # piston travel to bring the trolley from L0 to the pulley (spec §8)
+        # piston travel to bring the trolley from L0 to the pulley (docs/model.md §9)
         travel = cable(base.trolley.start_distance, r, height).length - cable(0.0, r, height).length
         values = {
             "uav.mass": mass,
