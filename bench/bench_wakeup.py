@@ -1,5 +1,5 @@
-"""What a wake-up from sleep costs on this host, and how often the host freezes (the README's
-"CPU" and "Lateness" paragraphs). Prints each figure beside its baseline from the same run;
+"""What a wake-up from sleep costs on this host, and how often the host freezes (docs/performance.md,
+"What a wake-up costs"). Prints each figure beside its baseline from the same run;
 asserts nothing.
 
 - one physics step (``LaunchStepper.step``: the 50 kg preset, 1 ms, steps from release on

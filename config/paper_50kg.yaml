@@ -37,7 +37,7 @@ environment:
   temperature: 293.15        # K
 solver:
   dt: 0.001                  # s
-  t_max: 30.0                # s (the 50 kg trolley needs ~7 s to settle, see README)
+  t_max: 30.0                # s (the 50 kg trolley needs ~7 s to settle, docs/model.md §9)
   method: rk4
   separation: contact
   geometry: exact

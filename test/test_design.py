@@ -37,7 +37,7 @@ def test_the_designed_charge_flies_the_target_speed_in_the_independent_solver(ca
     d = design_pressure(params, target, compiled=False)
     assert d.params.receiver.charge_pressure_gauge == d.charge_pressure_gauge
     flown = solve(d.params).y_sep[1]
-    # the model and the independent solver agree on launch speed to ~4e-7 (README); 1 Pa of
+    # the model and the independent solver agree on launch speed to ~4e-7 (measured on these cases); 1 Pa of
     # charge moves it by < 2e-6 relative in these ranges
     assert flown == pytest.approx(target, rel=3e-6), (case, d.charge_pressure_gauge)
     assert d.launch_speed == pytest.approx(target, rel=2e-6), case

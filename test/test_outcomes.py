@@ -126,7 +126,7 @@ def test_lift_off_speed_and_margin_are_the_closed_form():
         res = simulate(config.build({"solver.t_max": 1.0}, p), series=False).result
         assert res.lift_off_speed == pytest.approx(want, rel=1e-12)
         assert res.speed_margin == pytest.approx(res.launch_speed / want, rel=1e-12)
-    assert math.sqrt(2 * 50 * 9.80665 / (1.225 * 3.8 * 0.865)) == pytest.approx(15.6, abs=0.05)  # the README's number
+    assert math.sqrt(2 * 50 * 9.80665 / (1.225 * 3.8 * 0.865)) == pytest.approx(15.6, abs=0.05)  # docs/model.md §10's number
 
 
 def test_below_ambient_the_cable_goes_slack():
