@@ -1,13 +1,4 @@
-"""The test kit for ground-station teams: drive a running twin from Python, pytest and YAML.
-
-- ``TwinClient`` (``twin_client``): one method per command, waits with a timeout, its own rclpy
-  Context and executor thread (thread-safe; the caller never spins).
-- ``domains``: private ROS_DOMAIN_IDs claimed with a lock file, and the localhost-only DDS
-  environment (the repo's test suite uses the same module).
-- ``process``: the twin (``python -m catapult_twin sim``) as a child process, stopped by its PID.
-- ``pytest_plugin``: the ``catapult_twin`` factory fixture (``pytest11`` entry point).
-- ``scenario``, ``scenario_file``, ``junit``: YAML scenario files, their runner and JUnit XML
-  (``catapult-twin scenario``).
+"""The test kit for ground-station teams: drive a running twin from Python, pytest and YAML (docs/testing.md).
 
 Imports: rclpy and the message packages, ``catapult_twin.node.ros_interfaces`` (the node's
 topic and service names, QoS), ``catapult_twin.model`` (parameter schema, LaunchResult
@@ -16,6 +7,20 @@ station), pytest (the plug-in only); never the node implementation (``node.twin_
 client talks to the node only over ROS 2 (and MAVLink), as a ground station would.
 Imported lazily: ``import catapult_twin.client`` loads no rclpy (pytest loads the plug-in
 in every run).
+
+- ``twin_client``: ``TwinClient``, one method per command, waits with a timeout, its own rclpy
+  Context and executor thread (thread-safe; the caller never spins).
+- ``records``: what the client hands back and keeps: command answers, diagnostic statuses, the
+  received messages.
+- ``errors``: ``TwinTimeoutError`` (what, how long, last state), ``TwinFaultError``,
+  ``ParameterRefusedError``.
+- ``process``: the twin (``python -m catapult_twin sim``) as a child process on a private domain,
+  started, watched and stopped by its PID.
+- ``domains``: private ROS_DOMAIN_IDs claimed with a lock file, and the localhost-only DDS
+  environment (the repo's test suite uses the same module).
+- ``pytest_plugin``: the ``catapult_twin`` factory fixture (``pytest11`` entry point).
+- ``scenario_file``, ``scenario``, ``junit``, ``gcs``: YAML scenario files: parsing with line
+  numbers, the runner, JUnit XML, a small MAVLink ground station (``catapult-twin scenario``).
 """
 
 from __future__ import annotations

@@ -1,9 +1,17 @@
 """The MAVLink link (node plug-in): heartbeats, launch messages and commands to and from a ground station.
 
-``link`` is the plug-in (``PARAMETERS``, ``create``) and its observer; ``settings`` its
-parameters, ``messages`` what it sends, ``receive`` and ``commands`` what it reads and does
-with it, ``signing``, ``health`` (reconnect backoff, presence, the status) and the
-non-blocking transports: ``endpoint`` (URL, contract), ``transport`` (UDP out, serial,
-opening), ``peers`` (UDP in), ``tcp``. Imports ``plugin_api``, ``model`` and pymavlink;
-never rclpy or the node.
+Imports ``plugin_api``, ``model`` and pymavlink; never rclpy or the node.
+
+- ``link``: the plug-in (``PARAMETERS``, ``create``) and its observer: the twin as the UAV's
+  autopilot for a ground station.
+- ``settings``: the plug-in's parameters, validated.
+- ``messages``: what is sent: heartbeats, VFR_HUD, STATUSTEXT, the launch messages.
+- ``commands``: what is received: commands and QGroundControl's set-up requests.
+- ``receive``: bounded non-blocking reads, parsing, dispatch.
+- ``signing``: MAVLink 2 signing: the key, timestamps, the signature check.
+- ``health``: reconnect backoff, the ground station's presence, the ``/diagnostics`` status.
+- ``endpoint``: a parsed pymavlink connection string and the non-blocking transport contract.
+- ``transport``: UDP out and serial through pymavlink, and opening any URL.
+- ``peers``: UDP in: only a sender of a valid frame becomes a peer.
+- ``tcp``: TCP client and server transports, non-blocking.
 """

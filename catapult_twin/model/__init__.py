@@ -1,8 +1,27 @@
 """The pneumatic catapult model (Khrulev 2023; the equations, numbered, in ``docs/model.md``).
 
-Pure Python + numpy (+ scipy for root finding): nothing here imports ROS, MAVLink or MCAP.
-numba compiles the offline kernel where it is installed (``compiled.py``, imported by the
-offline paths only: the stepper and the arm-time prediction never import it).
+Imports: pure Python + numpy (+ scipy for root finding), nothing of the package outside
+``model``; never ROS, MAVLink or MCAP. numba compiles the offline kernel where it is installed
+(``compiled``, imported by the offline paths only: the stepper and the arm-time prediction never
+import it). The presets are YAML (``config``).
+
+- ``params``, ``config``, ``constants``: frozen parameter dataclasses (SI, each field with unit,
+  range, meaning); dotted keys, YAML presets, validation once at load; named constants with sources.
+- ``geometry``, ``gas``, ``dynamics``: the equations, once: cable and pulley kinematics
+  (docs/model.md §3), the adiabatic gas and the gap leak (§4-§5), forces and the derivative
+  (§6-§8: ``rates``, ``derive``).
+- ``coefficients``, ``backend``: the numbers the equations use; the math backends and
+  ``variant`` (the same source over floats, numpy arrays or numba).
+- ``stepper``, ``integrators``: ``LaunchStepper``, the real-time loop's fixed steps (RK4 / Heun),
+  events inside the step, settling, faults, and ``launch_result``.
+- ``adaptive``, ``dense_output``, ``compiled``, ``build_cache``, ``offline``: the offline kernel
+  (Dormand-Prince 5(4), events on the dense output), its continuous extension and the search for
+  extremes between samples, its numba build and on-disk cache, rows and worker processes.
+- ``simulate``, ``results``, ``arm``: ``simulate()`` (one launch, fast or with its time series),
+  ``LaunchResult`` and its ``outcome``, the arm-time prediction and check.
+- ``design``: inverse design, the charge for a target launch speed (secant steps on v², §13).
+- ``batch`` (the public face of ``batch_run``, ``batch_result``, ``batch_design``): many
+  configurations at once, ``simulate_batch``, ``BatchResult``, ``design_batch``.
 """
 
 from .batch import BatchResult, DesignBatch, design_batch, simulate_batch

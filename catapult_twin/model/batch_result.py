@@ -1,6 +1,7 @@
 """The results of a batch: ``BatchResult`` (one array per LaunchResult field) and its assembly
-from the raw per-configuration values the runs leave behind (``stepper.launch_result``
-elementwise); a single offline run is assembled the same way, as a batch of one."""
+from the raw per-configuration values the runs leave behind (``assemble``: what
+``stepper.launch_result`` computes for one run, elementwise over arrays). A single offline run
+is not a batch of one: ``simulate`` assembles it with ``stepper.launch_result`` itself."""
 
 from __future__ import annotations
 

@@ -1,5 +1,9 @@
 """The plug-in contract between the node and its observers (the MAVLink link, the launch log).
 
-Lives here: the events and hooks a plug-in receives (``events``) and how plug-ins are found,
-configured and loaded (``observers``). Imports ``model`` only, so plug-ins never import the node.
+Imports ``model`` only, so plug-ins never import the node.
+
+- ``events``: ``TwinObserver``, the hooks a plug-in receives (state, samples, launch end,
+  diagnostics), and ``CommandRequest`` / ``CommandResult``.
+- ``observers``: ``PLUGINS``, ``ParamSpec``, ``ObserverContext``: how plug-ins are found,
+  configured and loaded by name.
 """
