@@ -1,4 +1,4 @@
-"""Hardening (issue 7): bad configuration, commands in every state, MAVLink garbage, crashes.
+"""Hardening: bad configuration, commands in every state, MAVLink garbage, crashes.
 
 Real node processes on the 250 kg preset over Fast DDS on localhost. Expected answers come
 from the documents (msg_docs/state_machine.md's table and diagram, the schema's documented

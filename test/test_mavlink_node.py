@@ -126,7 +126,7 @@ def test_launch_commanded_over_mavlink_matches_launch_speed_topic(rig):
 
 
 def test_plugin_statuses_use_the_full_node_name_and_poweroff_at_shutdown(ros_domain, tmp_path):
-    """Issue 14 #11: in namespace /pad7 the core writes "/pad7/catapult: state"; the MAVLink link and the
+    """Named by the full node name: in namespace /pad7 the core writes "/pad7/catapult: state"; the MAVLink link and the
     launch log must name theirs the same way (they wrote "catapult: ..."). msg_docs HEARTBEAT: one with
     MAV_STATE_POWEROFF (7 in common.xml) when the node is stopped (SIGINT), and the node exits 0."""
     from diagnostic_msgs.msg import DiagnosticArray

@@ -1,0 +1,118 @@
+"""The repository cites only what is in it: no reference to the old reference page or to tracker items.
+
+The model's reference is ``docs/model.md`` (cited as ``docs/model.md §N`` or ``eq. N.k``) and the
+paper (``Khrulev 2023 eq. N``). A citation of the old page by section (the word "spec" followed
+by a section sign), of a tracker number (the word "issue" followed by a number) or of the
+``shared/`` folder outside the repository points a reader at something they cannot open: this
+test fails on any, in every text file of the repository.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: What must not appear (case-insensitive): a section of the old page, a tracker number, the
+#: folder outside the repository that held the page and the paper.
+FORBIDDEN = {
+    "a section of the old reference page (cite docs/model.md §N)": re.compile(r"\bspec(?:'s)?\s*§", re.IGNORECASE),
+    "a tracker number (say what it carried)": re.compile(r"\bissues?\s*#?\s*\d+", re.IGNORECASE),
+    "a path outside the repository": re.compile(r"shared/(?:spec|paper)\b"),
+}
+
+#: Folders that are not the project's text: tool state, build output, generated data.
+SKIP_DIRS = {".git", ".venv", "venv", "build", "install", "log", "out", "__pycache__", ".pytest_cache", ".ruff_cache"}
+
+#: Files the lead is rewriting on another branch; the lead removes these (and empties the list)
+#: when that pass is merged.
+PENDING = {
+    "catapult_twin/node/commands.py",
+    "catapult_twin/node/faults.py",
+    "catapult_twin/node/injected_stall.py",
+    "catapult_twin/node/markers.py",
+    "catapult_twin/node/name_check.py",
+    "catapult_twin/node/parameters.py",
+    "catapult_twin/node/ros_interfaces.py",
+    "catapult_twin/node/ros_params.py",
+    "catapult_twin/node/sim_clock.py",
+    "catapult_twin/node/step_schedule.py",
+    "catapult_twin/node/timing.py",
+    "catapult_twin/node/twin_loop.py",
+    "catapult_twin/node/twin_node.py",
+    "test/test_boundaries.py",
+    "test/test_charging.py",
+    "test/test_faults.py",
+    "test/test_launch_log.py",
+    "test/test_node_contract.py",
+    "test/test_node_faults.py",
+    "test/test_node_plugins.py",
+    "test/test_node_startup.py",
+    "test/test_state_machine.py",
+}
+
+
+def _text_files() -> list[Path]:
+    files = []
+    for path in sorted(REPO.rglob("*")):
+        rel = path.relative_to(REPO)
+        if not path.is_file() or any(part in SKIP_DIRS or part.endswith(".egg-info") for part in rel.parts):
+            continue
+        try:
+            path.read_text(encoding="utf-8")
+        except (UnicodeDecodeError, OSError):
+            continue  # binary (figures, logs)
+        files.append(path)
+    return files
+
+
+FILES = _text_files()
+
+
+def _hits(path: Path) -> list[str]:
+    found = []
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        for what, pattern in FORBIDDEN.items():
+            m = pattern.search(line)
+            if m:
+                found.append(f"{path.relative_to(REPO)}:{number}: {what}: {m.group(0)!r} in {line.strip()[:100]!r}")
+    return found
+
+
+def test_the_scan_sees_the_repository():
+    names = {str(p.relative_to(REPO)) for p in FILES}
+    assert {"README.md", "docs/model.md", "catapult_twin/model/dynamics.py", "test/independent.py"} <= names
+    assert not any(n.endswith(".png") for n in names)
+
+
+# The citations are spelled with an escaped space or split literals, so this file does not cite itself.
+@pytest.mark.parametrize("text, caught", [
+    ("see spec\u0020§6 for the forces", True),
+    ("the spec's\u0020§12 fields", True),
+    ("Spec\u0020§3", True),
+    ("(issue\u002014 item 22)", True),
+    ("Issue\u00207: hardening", True),
+    ("issue\u0020#9", True),
+    ("in `shared/" "spec/model.md`", True),
+    ("docs/model.md §6, eq. 6.4", False),
+    ("Khrulev 2023 eq. 22", False),
+    ("the MAVLink 2 signing spec", False),
+    ("def spec(default, unit)", False),
+    ("a known issue with DDS", False),
+])
+def test_the_patterns_catch_citations_and_nothing_else(text, caught):
+    assert any(p.search(text) for p in FORBIDDEN.values()) == caught, text
+
+
+def test_no_reference_to_what_is_not_in_the_repository():
+    hits = [h for path in FILES if str(path.relative_to(REPO)) not in PENDING for h in _hits(path)]
+    assert not hits, "cite docs/model.md or the paper, or say what the reference carried:\n" + "\n".join(hits)
+
+
+def test_pending_files_still_exist():
+    """An entry whose file is gone or clean has done its job: remove it from PENDING."""
+    stale = sorted(p for p in PENDING if not (REPO / p).is_file() or not _hits(REPO / p))
+    assert not stale, f"remove from PENDING (no reference left): {stale}"
