@@ -1,10 +1,11 @@
 """The package's architecture, read from the source (ast): folders as layers, imports pointing down.
 
-Layers (README "Layout"): ``model`` < ``plugin_api`` < ``mavlink`` / ``log`` < ``node`` / ``studies``
+Layers (README "Where each part lives"): ``model`` < ``plugin_api`` < ``mavlink`` / ``log`` < ``node`` / ``studies``
 < ``client`` < ``cli``. A module may import its own folder and any lower layer, never a higher
 one or a sibling of its own layer; no import cycle between modules; ``model`` imports nothing of
 the package outside itself and only numpy/scipy outside the standard library; the ROS-free parts
-never import ROS; no module over ~500 lines; every package says in its docstring what lives there.
+never import ROS; no module over ~500 lines; every package says in its docstring what lives there
+and names each of its modules.
 """
 
 from __future__ import annotations
@@ -215,3 +216,12 @@ def test_every_package_says_what_lives_there(name):
     doc = ast.get_docstring(ast.parse(MODULES[name].read_text())) or ""
     assert len(doc.split()) >= 12, f"{name}/__init__.py: its docstring must say what lives there and what it may import"
     assert "import" in doc.lower(), f"{name}/__init__.py: its docstring must say what the package may import"
+
+
+@pytest.mark.parametrize("name", sorted(n for n, p in MODULES.items() if p.name == "__init__.py" and n != PKG))
+def test_every_package_lists_its_modules(name):
+    """The package's docstring is its file table (the README points there): every module named."""
+    doc = ast.get_docstring(ast.parse(MODULES[name].read_text())) or ""
+    modules = sorted(p.stem for p in MODULES[name].parent.glob("*.py") if p.name != "__init__.py")
+    missing = [m for m in modules if f"``{m}``" not in doc]
+    assert not missing, f"{name}/__init__.py: its docstring names no ``{'``, ``'.join(missing)}``"
