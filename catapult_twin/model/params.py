@@ -136,7 +136,7 @@ class SolverParams:
     """Numerics (docs/model.md §8, §12)."""
 
     dt: float = spec(0.001, "s", "fixed integration step", 1.0e-6, 0.02)
-    # 30 s, not the paper-era 5 s: the 50 kg default needs ~6.7 s after separation to settle (docs/model.md §9).
+    # 30 s, not 5 s: the 50 kg default needs ~6.7 s after separation to settle (docs/model.md §9).
     t_max: float = spec(30.0, "s", "longest simulated time after release", 0.0, 600.0, lo_open=True)
     method: str = spec("rk4", "-", "integrator: rk4 | heun (the paper's improved Euler)", choices=("rk4", "heun"))
     separation: str = spec(
