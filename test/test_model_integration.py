@@ -61,8 +61,8 @@ ENERGY_CASES = {
 def test_energy_balance_closes(case):
     p = build(ENERGY_CASES[case], preset())
     ref = simulate(p, dt=p.solver.dt / 8, series=False).result
-    # the bound once asked was 0.5 % at the reference step (docs/model.md §12); the located separation and RK4 give ~1e-8
-    # at 1 ms (docs/model.md §12 holds the offline kernel to 1e-6), so a lost or doubled work term cannot hide below the bound.
+    # 0.5 % would be a loose bound: the located separation and RK4 give ~1e-8 at 1 ms (docs/model.md §12,
+    # which holds the offline kernel to 1e-6 too), so a lost or doubled work term cannot hide below 1e-6.
     assert abs(ref.energy_balance_rel) <= 1e-6
     assert abs(simulate(p, series=False).result.energy_balance_rel) <= 1e-6
 
