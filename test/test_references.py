@@ -4,7 +4,8 @@ The model's reference is ``docs/model.md`` (cited as ``docs/model.md §N`` or ``
 paper (``Khrulev 2023 eq. N``). A citation of the old page by section (the word "spec" followed
 by a section sign), of a tracker number (the word "issue" followed by a number) or of the
 ``shared/`` folder outside the repository points a reader at something they cannot open: this
-test fails on any, in every text file of the repository.
+test fails on any, in every text file of the repository. And every citation of docs/model.md
+names a section or an equation the page has.
 """
 
 from __future__ import annotations
@@ -116,3 +117,47 @@ def test_pending_files_still_exist():
     """An entry whose file is gone or clean has done its job: remove it from PENDING."""
     stale = sorted(p for p in PENDING if not (REPO / p).is_file() or not _hits(REPO / p))
     assert not stale, f"remove from PENDING (no reference left): {stale}"
+
+
+#: A citation of docs/model.md: its sections (``§9``, ``§3-§5``) or equations (``eq. 6.4``, ``eqs. 7.1-7.11``).
+CITATION = re.compile(r"docs/model\.md(?:'s)?\s+(§\s*\d+(?:\s*(?:-|–|,|and)\s*§?\d+)*|eqs?\.\s*\d+\.\d+(?:\s*(?:-|–|,|and)\s*\d+\.\d+)*)")
+#: Inside docs/model.md and test/independent.py (written from it) a bare ``eq. N.k`` is one of its equations.
+BARE_EQUATION = re.compile(r"\beqs?\.\s*(\d+\.\d+(?:\s*(?:-|–|,|and)\s*\d+\.\d+)*)")
+
+
+def _model_page() -> tuple[set[int], set[str]]:
+    text = (REPO / "docs" / "model.md").read_text()
+    sections = {int(n) for n in re.findall(r"^## (\d+)\. ", text, re.M)}
+    equations = set(re.findall(r"\((\d+\.\d+)\)\s*$", text, re.M))
+    return sections, equations
+
+
+def _cited(fragment: str) -> tuple[set[int], set[str]]:
+    if "§" in fragment:
+        return {int(n) for n in re.findall(r"\d+", fragment)}, set()
+    return set(), set(re.findall(r"\d+\.\d+", fragment))
+
+
+def test_model_page_numbers_its_sections_and_equations():
+    sections, equations = _model_page()
+    assert sections == set(range(1, max(sections) + 1)), f"docs/model.md sections are not numbered 1..N: {sorted(sections)}"
+    assert len(equations) >= 50 and {"3.2", "4.4", "5.6", "7.8", "8.2", "9.2", "10.3"} <= equations
+
+
+def test_every_citation_of_the_model_page_exists():
+    """``docs/model.md §N`` / ``eq. N.k`` anywhere, and bare ``eq. N.k`` in the page and in
+    test/independent.py, name a section or an equation label the page has (a renumbering that
+    leaves a citation behind fails here)."""
+    sections, equations = _model_page()
+    bad = []
+    for path in FILES:
+        rel = str(path.relative_to(REPO))
+        text = path.read_text(encoding="utf-8")
+        fragments = [m.group(1) for m in CITATION.finditer(text)]
+        if rel in ("docs/model.md", "test/independent.py"):
+            fragments += ["eq. " + m.group(1) for m in BARE_EQUATION.finditer(text)]
+        for fragment in fragments:
+            secs, eqs = _cited(fragment)
+            if not secs <= sections or not eqs <= equations:
+                bad.append(f"{rel}: {fragment!r}")
+    assert not bad, "citations of docs/model.md that name no section or equation there:\n" + "\n".join(bad)
