@@ -1,10 +1,12 @@
 """The package's architecture, read from the source (ast): folders as layers, imports pointing down.
 
-Layers (README "Layout"): ``model`` < ``plugin_api`` < ``twin`` / ``mavlink`` / ``log`` <
-``topics`` / ``studies`` < ``node`` / ``standalone`` < ``client`` < ``cli``. A module may import its own folder and any lower layer, never a higher
-one or a sibling of its own layer; no import cycle between modules; ``model`` imports nothing of
-the package outside itself and only numpy/scipy outside the standard library; the ROS-free parts
-never import ROS, the MAVLink-only twin never rclpy; no module over ~500 lines; every package says in its docstring what lives there.
+Layers (README "Where each part lives"): ``model`` < ``plugin_api`` < ``twin`` / ``mavlink`` /
+``log`` < ``topics`` / ``studies`` < ``node`` / ``standalone`` < ``client`` < ``cli``. A module may
+import its own folder and any lower layer, never a higher one or a sibling of its own layer; no
+import cycle between modules; ``model`` imports nothing of the package outside itself and only
+numpy/scipy outside the standard library; the ROS-free parts never import ROS, the MAVLink-only
+twin never rclpy; no module over ~500 lines; every package says in its docstring what lives
+there and names each of its modules.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ RCLPY_FALLBACKS = {"catapult_twin.log.cdr"}
 MODEL_EXTERNAL = {"numpy", "scipy"}
 #: The named exceptions: the presets are YAML, and an installed package finds its share/ folder
 #: through the ament index (pure Python, optional: guarded, with sys.prefix as the fallback);
-#: the offline kernel's compiled variant is built by numba (issue 17; the node never imports it).
+#: the offline kernel's compiled variant is built by numba (docs/model.md §12; the node never imports it).
 MODEL_EXCEPTIONS = {
     "catapult_twin.model.config": {"yaml", "ament_index_python"},
     "catapult_twin.model.compiled": {"numba"},
@@ -233,3 +235,12 @@ def test_every_package_says_what_lives_there(name):
     doc = ast.get_docstring(ast.parse(MODULES[name].read_text())) or ""
     assert len(doc.split()) >= 12, f"{name}/__init__.py: its docstring must say what lives there and what it may import"
     assert "import" in doc.lower(), f"{name}/__init__.py: its docstring must say what the package may import"
+
+
+@pytest.mark.parametrize("name", sorted(n for n, p in MODULES.items() if p.name == "__init__.py" and n != PKG))
+def test_every_package_lists_its_modules(name):
+    """The package's docstring is its file table (the README points there): every module named."""
+    doc = ast.get_docstring(ast.parse(MODULES[name].read_text())) or ""
+    modules = sorted(p.stem for p in MODULES[name].parent.glob("*.py") if p.name != "__init__.py")
+    missing = [m for m in modules if f"``{m}``" not in doc]
+    assert not missing, f"{name}/__init__.py: its docstring names no ``{'``, ``'.join(missing)}``"
