@@ -1,4 +1,4 @@
-"""Where the node meets time and other processes (issue 13): /clock, a stalled twin thread,
+"""Where the node meets time and other processes: /clock, a stalled twin thread,
 a clashing name, a full disk, the transitions topic.
 
 Real node processes on the 250 kg preset (``fault_node``). Expected values come from the

@@ -14,11 +14,11 @@ import pytest
 from catapult_twin.model import config
 from catapult_twin.twin.charging import PAPER_FREE_AIR_FLOW, charge_for
 
-GAS_R = 287.3  # J/(kg K), spec §9
+GAS_R = 287.3  # J/(kg K), docs/model.md §2 (the constants)
 
 
 def gas_volume(p) -> float:
-    """Receiver plus the dead volume ahead of the piston, m^3 (spec §4 at x_p = 0)."""
+    """Receiver plus the dead volume ahead of the piston, m^3 (docs/model.md eq. 4.2 at x_p = 0)."""
     return p.receiver.volume + p.cylinder.dead_length * math.pi * p.cylinder.bore**2 / 4
 
 

@@ -1,4 +1,4 @@
-"""Fault configuration and the pressure sensor model (issue 7), without ROS."""
+"""Fault configuration and the pressure sensor model, without ROS (msg_docs/faults.md)."""
 
 from __future__ import annotations
 

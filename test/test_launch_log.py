@@ -576,7 +576,7 @@ def test_every_plugin_parameter_is_on_the_parameters_page():
         assert default in rows[spec.name], spec.name
 
 
-# --- issue 14: what a file holds, and when -------------------------------------------------
+# --- what a file holds, and when -------------------------------------------------------
 
 
 def log_order(path: Path) -> list[tuple[int, int, str, bytes]]:

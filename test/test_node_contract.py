@@ -1,4 +1,4 @@
-"""The node against the rows of msg_docs/ (issue 15): topics, QoS, telemetry fields, reports,
+"""The node against the rows of msg_docs/: topics, QoS, telemetry fields, reports,
 the parameter tables and faults taken at arm. One node (default preset, fast compressor,
 time_scale 10) serves the module; each test starts from SAFE and leaves it so.
 
@@ -334,7 +334,7 @@ def test_predicted_launch_carries_the_documented_values(live):
     result = to_separation().result()
     for key in documented[:10]:
         assert float(v[key]) == pytest.approx(getattr(result, key), rel=tolerance[key]), key
-    # spec §12: lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)), here from the preset's numbers
+    # docs/model.md eq. 10.4: lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)), here from the preset's numbers
     # (M 50 kg, S 3.8 m^2, Cy 0.865, rho 1.225 kg/m^3, phi 0)
     lift_off = math.sqrt(2.0 * 50.0 * G * math.cos(0.0) / (1.225 * 3.8 * 0.865))
     assert float(v["lift_off_speed"]) == pytest.approx(lift_off, rel=1e-12)

@@ -1,4 +1,4 @@
-"""Fault injection on the live node (issue 7): each ``fault.*`` parameter and what it does.
+"""Fault injection on the live node (msg_docs/faults.md): each ``fault.*`` parameter and what it does.
 
 One node (250 kg preset, fast compressor, time_scale 10) serves the module; every test
 starts from SAFE with no fault switched on and leaves it so. Expected launch values come

@@ -180,7 +180,7 @@ def test_plugin_contract(ros_domain, tmp_path):
     ts = [s[0] for s in samples]
     assert ts[0] == pytest.approx(dt, abs=1e-9)
     assert max(abs(b - a - dt) for a, b in itertools.pairwise(ts)) < 1e-9, "a stretched or skipped step"
-    settle_end = offline.separation_time + offline.settle_time + 0.1  # the settle window (spec §8)
+    settle_end = offline.separation_time + offline.settle_time + 0.1  # the settle window (docs/model.md eq. 9.2)
     assert ts[-1] == pytest.approx(settle_end, abs=2 * dt)
     release = next(e for e in events if e["hook"] == "on_release")["stamp"]
     # stamp = release + t, plus dt for every step given up before it: a host freeze of more

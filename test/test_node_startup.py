@@ -1,4 +1,4 @@
-"""The node's start and stop as a user meets them (issue 14, "The node"): the start values it
+"""The node's start and stop as a user meets them: the start values it
 refuses, each in one line with status 2, the standard ROS parameters it takes, the refusal of
 unknown names at run time, and a quiet exit on SIGINT mid-launch.
 

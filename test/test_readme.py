@@ -34,9 +34,6 @@ TEXT = README.read_text()
 MAX_LINES = 170
 #: Subcommands run here as the README shows them: offline, a second or two, no files written.
 RUN_HERE = {"simulate", "design"}
-#: Makefile targets the lead's Makefile change adds (``make check``: ruff + every test that starts
-#: no process); checked once they are there.
-LEAD_ADDS = {"check"}
 #: Top-level entries of the repository a backticked path may start with.
 TOP = ("catapult_twin/", "config/", "scenarios/", "launch/", "msg_docs/", "docs/", "test/", "bench/", "tools/")
 
@@ -85,8 +82,9 @@ def test_offline_command_runs_as_shown(argv, capsys, monkeypatch):
 def test_other_command_and_its_options_exist(argv, capsys):
     sub = argv[0]
     assert sub in app.COMMANDS, f"catapult-twin has no subcommand {sub!r}"
+    mode = ["--no-ros"] if "--no-ros" in argv else []  # the MAVLink-only twin has its own arguments
     with pytest.raises(SystemExit) as exc:
-        app.main([sub, "--help"])
+        app.main([sub, *mode, "--help"])
     assert exc.value.code == 0
     usage = capsys.readouterr().out
     for option in (a for a in argv[1:] if a.startswith("--")):
@@ -100,7 +98,7 @@ def test_make_targets_exist():
     targets = set(re.findall(r"^([A-Za-z][\w-]*):", makefile, re.M))
     shown = {c[1] for c in COMMANDS if c[0] == "make" and len(c) > 1}
     assert shown, "the README shows no make target"
-    missing = shown - targets - (LEAD_ADDS - targets)
+    missing = shown - targets
     assert not missing, f"make targets the README shows but the Makefile lacks: {sorted(missing)}"
 
 

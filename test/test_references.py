@@ -28,32 +28,6 @@ FORBIDDEN = {
 #: Folders that are not the project's text: tool state, build output, generated data.
 SKIP_DIRS = {".git", ".venv", "venv", "build", "install", "log", "out", "__pycache__", ".pytest_cache", ".ruff_cache"}
 
-#: Files the lead is rewriting on another branch; the lead removes these (and empties the list)
-#: when that pass is merged.
-PENDING = {
-    "catapult_twin/node/commands.py",
-    "catapult_twin/node/faults.py",
-    "catapult_twin/node/injected_stall.py",
-    "catapult_twin/node/markers.py",
-    "catapult_twin/node/name_check.py",
-    "catapult_twin/node/parameters.py",
-    "catapult_twin/node/ros_interfaces.py",
-    "catapult_twin/node/ros_params.py",
-    "catapult_twin/node/sim_clock.py",
-    "catapult_twin/node/step_schedule.py",
-    "catapult_twin/node/timing.py",
-    "catapult_twin/node/twin_loop.py",
-    "catapult_twin/node/twin_node.py",
-    "test/test_boundaries.py",
-    "test/test_charging.py",
-    "test/test_faults.py",
-    "test/test_launch_log.py",
-    "test/test_node_contract.py",
-    "test/test_node_faults.py",
-    "test/test_node_plugins.py",
-    "test/test_node_startup.py",
-    "test/test_state_machine.py",
-}
 
 
 def _text_files() -> list[Path]:
@@ -109,14 +83,9 @@ def test_the_patterns_catch_citations_and_nothing_else(text, caught):
 
 
 def test_no_reference_to_what_is_not_in_the_repository():
-    hits = [h for path in FILES if str(path.relative_to(REPO)) not in PENDING for h in _hits(path)]
+    hits = [h for path in FILES for h in _hits(path)]
     assert not hits, "cite docs/model.md or the paper, or say what the reference carried:\n" + "\n".join(hits)
 
-
-def test_pending_files_still_exist():
-    """An entry whose file is gone or clean has done its job: remove it from PENDING."""
-    stale = sorted(p for p in PENDING if not (REPO / p).is_file() or not _hits(REPO / p))
-    assert not stale, f"remove from PENDING (no reference left): {stale}"
 
 
 #: A citation of docs/model.md: its sections (``§9``, ``§3-§5``) or equations (``eq. 6.4``, ``eqs. 7.1-7.11``).

@@ -139,7 +139,7 @@ def test_fault_from_anywhere(state):
 
 
 def test_abort_refusal_says_why_in_each_state():
-    """Issue 14 item 15: each state that refuses abort gives its own reason, with what to do."""
+    """Each state that refuses abort gives its own reason, with what to do."""
     expected = {
         SAFE: "nothing to abort",
         LAUNCHING: "cannot be recalled",

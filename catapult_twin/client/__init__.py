@@ -4,12 +4,15 @@ Imports: rclpy and the message packages, ``catapult_twin.node.ros_interfaces`` (
 topic and service names, QoS), ``catapult_twin.model`` (parameter schema, LaunchResult
 fields), PyYAML and pymavlink's v2 dialect (scenario files, the ``mavlink`` steps' ground
 station), pytest (the plug-in only); never the node implementation (``node.twin_node`` and the rest of ``node``): the
-client talks to the node only over ROS 2 (and MAVLink), as a ground station would.
+client talks to the node only over ROS 2 (and MAVLink), as a ground station would; only
+``in_process`` runs the core itself.
 Imported lazily: ``import catapult_twin.client`` loads no rclpy (pytest loads the plug-in
 in every run).
 
 - ``twin_client``: ``TwinClient``, one method per command, waits with a timeout, its own rclpy
   Context and executor thread (thread-safe; the caller never spins).
+- ``in_process``: ``InProcessTwin``, the twin's core in this process in virtual time with
+  ``TwinClient``'s methods (imports the core, ``twin`` and ``standalone.params_file``, never rclpy).
 - ``records``: what the client hands back and keeps: command answers, diagnostic statuses, the
   received messages.
 - ``errors``: ``TwinTimeoutError`` (what, how long, last state), ``TwinFaultError``,

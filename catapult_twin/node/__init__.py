@@ -6,14 +6,14 @@ never imported here. Only ROS work lives here; the launch logic is the core's.
 
 | file | concern |
 |---|---|
-| ``main.py`` | the ``sim`` entry point: rclpy init, the executor, signals, shutdown |
-| ``twin_node.py`` | ``CatapultNode``: its parts put together; its docstring explains the threads and the timing |
-| ``parameters.py`` | declaring the parameters, the start values checked, the on-set / post-set callbacks; ``StartupError`` |
-| ``commands.py`` | the services and ``request`` (ROS and plug-ins alike) into the twin thread |
-| ``node_clock.py`` | the twin's clock on the node: ROS time (``use_sim_time``) or its own scaled clock |
-| ``telemetry.py`` | ``RosPublisher``: the publishers, every message to the observers as CDR bytes, ``/clock`` |
-| ``diagnostics.py`` | ``/diagnostics``: the core's statuses, the clock, the name, the observers' entries |
-| ``sim_clock.py`` | the ``/clock`` door: bad stamps refused and counted; a stopped or backwards clock reported |
-| ``name_check.py`` | one name, one twin (a taken name at start: exit 2; a clash later: ERROR) |
-| ``ros_interfaces.py``, ``ros_params.py`` | the topic table with rclpy QoS profiles; the parameter descriptors |
+| ``main`` | the ``sim`` entry point: rclpy init, the executor, signals, shutdown |
+| ``twin_node`` | ``CatapultNode``: its parts put together; its docstring explains the threads and the timing |
+| ``parameters`` | declaring the parameters, the start values checked, the on-set / post-set callbacks; ``StartupError`` |
+| ``commands`` | the services and ``request`` (ROS and plug-ins alike) into the twin thread |
+| ``node_clock`` | the twin's clock on the node: ROS time (``use_sim_time``) or its own scaled clock |
+| ``telemetry`` | ``RosPublisher``: the publishers, every message to the observers as CDR bytes, ``/clock`` |
+| ``diagnostics`` | ``/diagnostics``: the core's statuses, the clock, the name, the observers' entries |
+| ``sim_clock`` | the ``/clock`` door: bad stamps refused and counted; a stopped or backwards clock reported |
+| ``name_check`` | one name, one twin (a taken name at start: exit 2; a clash later: ERROR) |
+| ``ros_interfaces``, ``ros_params`` | the topic table with rclpy QoS profiles; the parameter descriptors |
 """

@@ -27,6 +27,7 @@ Start the ROS 2 node `catapult` (the catapult digital twin). Everything after --
 goes to ROS, e.g.
   sim --ros-args --params-file config/catapult.params.yaml -p time_scale:=10.0 -r __node:=pad2
 Interfaces: msg_docs/topics.md, services.md, parameters.md, state_machine.md.
+Without ROS (the MAVLink link and the launch log only): catapult-twin sim --no-ros --help
 """
 
 EXIT_USAGE = 2

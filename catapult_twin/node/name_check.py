@@ -1,4 +1,4 @@
-"""One name, one twin: a node whose fully qualified name is taken refuses to run (issue 13).
+"""One name, one twin: a node whose fully qualified name is taken refuses to run.
 
 Two twins with one name both answer every service call (the caller gets whichever answer
 comes first), a late subscriber sees two latched states, each launch gives two reports. The

@@ -2,7 +2,7 @@
 
 With ``use_sim_time`` rclpy's TimeSource subscribes ``/clock`` and turns each message into an
 rclpy ``Time``, which raises ValueError for a negative stamp — in the executor thread, so one
-bad message from any participant on the domain ended the node (issue 13). And a stamp past
+bad message from any participant on the domain ended the node. And a stamp past
 2038 (``sec`` near the int32 limit, or ``nanosec`` >= 1e9) was taken, then failed deep inside
 the twin when a telemetry stamp would not fit ``builtin_interfaces/Time``.
 

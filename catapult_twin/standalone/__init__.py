@@ -5,7 +5,7 @@ classes (no middleware), never rclpy; the plug-ins are loaded by name.
 
 | file | concern |
 |---|---|
-| ``main.py`` | the command line: arguments, one-line errors with exit 2, signals, exit 0 |
-| ``params_file.py`` | the node's parameter files and ``-p KEY:=VALUE`` read and validated without ROS |
-| ``runner.py`` | ``StandaloneTwin``: the core on a wall clock with the plug-ins; every topic to them as CDR |
+| ``main`` | the command line: arguments, one-line errors with exit 2, signals, exit 0 |
+| ``params_file`` | the node's parameter files and ``-p KEY:=VALUE`` read and validated without ROS |
+| ``runner`` | ``StandaloneTwin``: the core on a wall clock with the plug-ins; every topic to them as CDR |
 """

@@ -10,4 +10,5 @@ rclpy, so the ROS node and the MAVLink-only twin publish and log the same bytes.
 - ``markers``: ``~/markers`` as a MarkerArray or its CDR, from ``twin/scene.py``.
 - ``telemetry_cdr``: CDR layouts of the telemetry messages, written straight from floats.
 - ``frames``: frame ids, joint names, the stamp.
+- ``table``: names, types and QoS of the topics and services (ROS-free; the node makes rclpy profiles of them).
 """

@@ -181,7 +181,7 @@ class PressureSensor:
 
     One sensor lives as long as the node; ``configure`` changes its mode and keeps the
     last good value, so ``stuck`` repeats what was shown before it stuck. Every reading is
-    what a transducer could show: within [0, full scale] Pa absolute (issue 13: a noise of
+    what a transducer could show: within [0, full scale] Pa absolute (a noise of
     1e7 Pa published negative absolute pressures).
     """
 

@@ -27,9 +27,9 @@ import numpy as np
 #: Lateness samples kept for the percentiles (10 s of 1 kHz stepping).
 LATENESS_WINDOW = 10_000
 #: A wake-up this much later than asked for is a stall, wall s: the lateness goal itself
-#: (issue 3: p99 < 2 ms), so a step late by less still counts as the loop's own.
+#: (the real-time goal: p99 < 2 ms), so a step late by less still counts as the loop's own.
 WAKE_STALL = 0.002
-#: The parts of the twin thread's work whose longest run is timed (issue 14 item 22: what on
+#: The parts of the twin thread's work whose longest run is timed (what on
 #: the stepping path can hold the steps up): the due steps with their telemetry and observers'
 #: per-sample hooks, the jobs from the executor (services, parameters), the observers' 100 Hz
 #: poll, the 1 Hz /diagnostics.
@@ -41,7 +41,7 @@ class LatenessWindow:
 
     Not a deque: reading 10,000 samples out of a deque for the percentiles (``np.fromiter``)
     and ``np.percentile`` cost ~0.9 ms on the twin thread at every 1 Hz /diagnostics, twice
-    (all and own lateness), steps due meanwhile waiting (issue 14 item 22). The ring is
+    (all and own lateness), steps due meanwhile waiting. The ring is
     sorted in place of a copy instead: ~0.12 ms for 10,000 samples.
     """
 
