@@ -483,6 +483,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.process
 def test_a_salvage_that_fails_on_a_full_disk_leaves_no_litter_logs_and_succeeds_when_space_returns(tmp_path):
     import json
     import subprocess
@@ -528,6 +529,7 @@ except OSError as exc:
 """
 
 
+@pytest.mark.process
 def test_a_salvage_failing_on_a_full_disk_leaves_only_the_part(tmp_path):
     """Before: a .mcap.part.salvage of what fitted stayed beside the .part."""
     import subprocess

@@ -16,6 +16,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "catapult_twin", *args], capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.process
 def test_simulate_json_has_every_field_and_matches_the_api():
     done = cli("simulate", "--json", "--set", "solver.t_max=2.0")
     assert done.returncode == 0, done.stderr
@@ -26,6 +27,7 @@ def test_simulate_json_has_every_field_and_matches_the_api():
     assert data["settle_time"] is None  # not settled within 2 s: null, not NaN
 
 
+@pytest.mark.process
 def test_simulate_table_is_readable():
     done = cli("simulate", "config/paper_250kg.yaml")
     assert done.returncode == 0, done.stderr
@@ -34,6 +36,7 @@ def test_simulate_table_is_readable():
     assert row.split()[-1] == "m/s" and 17.4 < float(row.split()[1]) < 17.7
 
 
+@pytest.mark.process
 def test_design_reaches_the_target():
     done = cli("design", "--target-speed", "17.5", "--json")
     assert done.returncode == 0, done.stderr
@@ -56,6 +59,7 @@ def test_design_reaches_the_target():
         (("frobnicate",), "invalid choice"),
     ],
 )
+@pytest.mark.process
 def test_bad_input_is_one_line_and_exit_2(args, fragment):
     done = cli(*args)
     assert done.returncode == 2

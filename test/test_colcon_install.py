@@ -16,6 +16,7 @@ REPO = Path(__file__).resolve().parents[1]
 SOURCES = ("catapult_twin", "config", "launch", "msg_docs", "scenarios", "resource", "package.xml", "setup.py", "setup.cfg", "README.md")
 
 
+@pytest.mark.process
 @pytest.mark.slow
 def test_colcon_build_install_layout(tmp_path):
     src = tmp_path / "ws" / "src" / "catapult_twin"

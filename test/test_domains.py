@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import conftest
+import pytest
 
 HERE = Path(__file__).resolve().parent
 
@@ -19,6 +20,7 @@ def _claim_in_other_process(base: int) -> int:
     return int(out.stdout.strip())
 
 
+@pytest.mark.process
 def test_a_claimed_domain_is_not_given_to_another_run():
     mine = conftest.claim_domain()
     try:

@@ -284,6 +284,7 @@ KILL_SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.process
 def test_sigkill_mid_launch_leaves_readable_chunks(tmp_path):
     steps = 3000
     script = KILL_SCRIPT.format(root=str(ROOT), test=str(ROOT / "test"))
@@ -354,6 +355,7 @@ DISK_FULL_SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.process
 def test_disk_full_keeps_what_was_written_and_the_launch_goes_on(tmp_path):
     limit = 300_000
     script = DISK_FULL_SCRIPT.format(root=str(ROOT), test=str(ROOT / "test"))

@@ -139,6 +139,7 @@ def test_derived_parameters():
     assert p.engine_power == pytest.approx(0.2 * 50 * 9.80665 * 0.45 * 100 * p.propeller_diameter)
 
 
+@pytest.mark.process
 def test_model_imports_no_ros_mavlink_or_mcap():
     code = (
         "import sys, catapult_twin.model, catapult_twin.model.design, catapult_twin.cli;"

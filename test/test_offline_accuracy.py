@@ -101,6 +101,7 @@ def test_compiled_and_interpreted_kernels_agree():
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=rtol, atol=atol, equal_nan=True, err_msg=name)
 
 
+@pytest.mark.process
 def test_the_node_side_never_imports_numba():
     """The arm-time prediction and the stepper run interpreted: the node's start stays fast."""
     import subprocess

@@ -58,6 +58,7 @@ def _strict_loads(text: str):
     return json.loads(text, parse_constant=refuse)
 
 
+@pytest.mark.process
 def test_cli_json_is_strict_when_the_uav_leaves_at_release():
     """Item 17: 1 Pa charge: peak_launch_accel_g was -inf and --json printed -Infinity."""
     done = subprocess.run(

@@ -52,6 +52,7 @@ def test_plugin_is_loaded_in_this_suite_without_clash(request):
     assert not hasattr(conftest, "catapult_twin"), "test/conftest.py would shadow the kit's fixture"
 
 
+@pytest.mark.process
 def test_fixture_listed_and_switched_off(tmp_path):
     listed = run_pytest(tmp_path, "def test_nothing():\n    pass\n", "--fixtures")
     assert listed.returncode == 0, listed.stdout + listed.stderr

@@ -170,6 +170,7 @@ def run_replay(path: Path, *extra: str, timeout: float = 60) -> subprocess.Compl
     return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.process
 def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
     path, captured = recorded
     # the log's record of a sent frame is stamped after the write; the capture is the reference
@@ -213,6 +214,7 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
     pytest.skip(f"host too loaded to time the replay (every attempt saw a host stall > {QUIET_HOST_MAX_MS} ms): {results}")
 
 
+@pytest.mark.process
 def test_rate_scales_the_intervals(recorded):
     path, _captured = recorded
     listener = Listener()
@@ -232,6 +234,7 @@ def test_rate_scales_the_intervals(recorded):
     assert span_log / 4 - 0.005 <= span_got <= span_log / 4 + 0.05, (span_log, span_got)
 
 
+@pytest.mark.process
 def test_replay_without_ros_never_imports_rclpy(recorded):
     path, _captured = recorded
     listener = Listener()
@@ -249,6 +252,7 @@ def test_replay_without_ros_never_imports_rclpy(recorded):
     assert listener.frames, "nothing was replayed"
 
 
+@pytest.mark.process
 def test_signing_key_signs_afresh(recorded, tmp_path):
     path, _captured = recorded
     key_file = tmp_path / "key.txt"
@@ -270,6 +274,7 @@ def test_signing_key_signs_afresh(recorded, tmp_path):
     assert listener.mav.signing.badsig_count == 0 and listener.mav.signing.reject_count == 0
 
 
+@pytest.mark.process
 @pytest.mark.parametrize(
     "extra, needle",
     [
@@ -286,6 +291,7 @@ def test_bad_arguments_exit_2_with_one_line(recorded, extra, needle):
     assert len(lines) == 1 and needle in lines[0], done.stderr
 
 
+@pytest.mark.process
 def test_a_log_with_an_empty_record_sends_nothing(tmp_path):
     from launch_driver import context, drive
 

@@ -98,6 +98,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "catapult_twin", "report", *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.process
 def test_cli_file_directory_and_bad_file(launches, tmp_path):
     directory, files, _, _ = launches
     proc = run_cli(str(files[1]), "--out", str(tmp_path))
@@ -142,6 +143,7 @@ def run_salvage(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "catapult_twin", "salvage", *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.process
 def test_directory_table_lists_unfinished_files_and_how_to_salvage_them(tmp_path):
     part, speed = killed_launch(tmp_path)
     table = report.directory_table(tmp_path)
@@ -161,6 +163,7 @@ def test_directory_table_lists_unfinished_files_and_how_to_salvage_them(tmp_path
         os.close(fd)
 
 
+@pytest.mark.process
 def test_salvaged_file_reports_its_launch_speed_from_the_logged_message(tmp_path):
     part, speed = killed_launch(tmp_path)
     proc = run_salvage(str(part))
@@ -175,6 +178,7 @@ def test_salvaged_file_reports_its_launch_speed_from_the_logged_message(tmp_path
     assert "| salvaged |" in row and f"| {speed:.6g} |" in row
 
 
+@pytest.mark.process
 def test_salvage_cli_directory_file_and_errors(tmp_path):
     part, _ = killed_launch(tmp_path, steps=1500, compression="lz4")
     messages = sum(1 for _ in read_prefix_messages(part))
@@ -216,6 +220,7 @@ def read_prefix_messages(path: Path):
         return
 
 
+@pytest.mark.process
 def test_report_points_a_truncated_file_to_salvage(tmp_path):
     """(replay's refusal: test_replay.test_bad_files_exit_2_with_one_line)"""
     part, _ = killed_launch(tmp_path, steps=800)

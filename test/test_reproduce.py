@@ -245,6 +245,7 @@ def test_docs_claims_table_is_current(reproduced):
         assert r in doc, f"docs/reproduction.md is stale: run `catapult-twin reproduce --out docs/figures`\n{r}"
 
 
+@pytest.mark.process
 def test_model_imports_no_plotting():
     """Plotting stays out of the physics core (and so does the progress bar)."""
     code = "import sys, catapult_twin.model.batch; print(sorted({'matplotlib', 'tqdm'} & set(sys.modules)))"

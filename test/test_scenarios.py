@@ -204,6 +204,7 @@ def test_malformed_file_names_its_line(text, line, what):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.process
 def test_cli_malformed_file_exit_2_one_line(tmp_path):
     bad = tmp_path / "typo.yaml"
     bad.write_text("name: typo\nsteps:\n  - call: arm\n  - wiat: {state: ARMED}\n")
