@@ -11,6 +11,9 @@
       static_thrust_ratio: 0.2
       propeller_rpm: 6000.0   # rpm
       propeller_diameter: 0.0   # m
+      cd0: 0.033   # - (fly-out polar: zero-lift drag)
+      induced_drag: 0.049   # - (fly-out polar: k in C_D = C_D0 + k C_L^2)
+      max_lift_coefficient: 1.3   # - (fly-out stall limit C_L,max)
       max_accel_g: 10.0   # g (node: arm refuses a predicted peak above this)
       min_speed_margin: 1.1   # - (node: arm refuses a predicted launch speed / lift-off speed below this)
       min_launch_speed: 0.0   # m/s (node: arm refuses a predicted launch speed below this; 0 = off)
@@ -47,6 +50,12 @@
       method: rk4
       separation: contact
       geometry: exact
+    flyout:
+      duration: 0.0   # s (0 = off: no climb-out after separation)
+      climb_angle_deg: 2.0   # deg (commanded flight-path angle)
+      response_time: 1.0   # s (climb law time constant)
+      check_time: 5.0   # s (height and climb rate reported at this time after separation)
+      release_height: 1.5   # m (UAV above the ground at release)
     # the node's own keys
     compressor:
       free_air_flow: 0.0025   # m^3/s of free air (150 L/min, the paper's compressor)

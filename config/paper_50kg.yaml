@@ -8,6 +8,9 @@ uav:
   static_thrust_ratio: 0.2   # - (k_T; 0 turns thrust off)
   propeller_rpm: 6000.0      # rpm
   propeller_diameter: 0.0    # m (0 = paper eq. 18)
+  cd0: 0.033                 # - (fly-out polar C_D0; docs/model.md, the climb-out)
+  induced_drag: 0.049        # - (fly-out polar k in C_D = C_D0 + k C_L^2)
+  max_lift_coefficient: 1.3  # - (C_L,max, the fly-out's stall limit)
 trolley:
   mass: 10.0                 # kg
   start_distance: 4.5        # m (L0)
@@ -41,3 +44,9 @@ solver:
   method: rk4
   separation: contact
   geometry: exact
+flyout:
+  duration: 0.0              # s (0 = off: no climb-out after separation)
+  climb_angle_deg: 2.0       # deg (commanded flight-path angle)
+  response_time: 1.0         # s (climb law time constant)
+  check_time: 5.0            # s (height and climb rate reported at this time after separation)
+  release_height: 1.5        # m (UAV above the ground at release)

@@ -1,7 +1,8 @@
 """The pneumatic catapult model (Khrulev 2023; spec ``shared/spec/model.md``).
 
-Pure Python + numpy (+ scipy for root finding): nothing here imports ROS, MAVLink or MCAP.
-numba compiles the offline kernel where it is installed (``compiled.py``, imported by the
+Pure Python + numpy (+ scipy for root finding and the fly-out): nothing here imports ROS,
+MAVLink or MCAP. The UAV's climb-out after separation is ``flyout.py`` (its real-time stepper,
+the offline fly-out, the check of the climb law). numba compiles the offline kernel where it is installed (``compiled.py``, imported by the
 offline paths only: the stepper and the arm-time prediction never import it).
 """
 
@@ -10,6 +11,7 @@ from .params import (
     CatapultParams,
     CylinderParams,
     EnvironmentParams,
+    FlyoutParams,
     LauncherParams,
     PulleyParams,
     ReceiverParams,
@@ -17,12 +19,13 @@ from .params import (
     TrolleyParams,
     UavParams,
 )
-from .results import RESULT_FIELDS, UNITS, CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
+from .results import FLYOUT_FIELDS, RESULT_FIELDS, UNITS, CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
 from .simulate import Run, reference, simulate
 from .stepper import ATTACHED, FREE, SETTLED, LaunchStepper, Sample
 
 __all__ = [
     "ATTACHED",
+    "FLYOUT_FIELDS",
     "FREE",
     "RESULT_FIELDS",
     "SETTLED",
@@ -34,6 +37,7 @@ __all__ = [
     "DesignBatch",
     "EndStop",
     "EnvironmentParams",
+    "FlyoutParams",
     "LaunchResult",
     "LaunchStepper",
     "LauncherParams",

@@ -3,14 +3,17 @@
 ``predict(params, limits)`` runs the launch to separation through the adaptive kernel,
 interpreted (the node must not import numba: ~1 s), and returns the run and the reason to
 refuse arming (None: fine). The limits are the node's ``uav.max_accel_g``,
-``uav.min_speed_margin`` and ``uav.min_launch_speed``.
+``uav.min_speed_margin``, ``uav.min_launch_speed`` and, off by default, the least height of
+the climb-out after separation (``ArmLimits.min_flyout_height``): with it on, the prediction
+flies the UAV out too (``flyout.fly_out``, a few ms).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+from . import flyout
 from .params import CatapultParams
 from .results import LaunchResult
 from .simulate import Run, simulate
@@ -31,6 +34,10 @@ DEFAULT_MAX_ACCEL_G = 10.0
 #: Default absolute floor on the predicted launch speed, m/s: 0 = off, the margin decides.
 DEFAULT_MIN_LAUNCH_SPEED = 0.0
 
+#: Default least predicted height of the fly-out above the separation point, m: -inf = off
+#: (no fly-out predicted). 0 refuses any sink below the point where the UAV left the trolley.
+DEFAULT_MIN_FLYOUT_HEIGHT = -math.inf
+
 
 @dataclass(frozen=True)
 class ArmLimits:
@@ -39,6 +46,13 @@ class ArmLimits:
     max_accel_g: float = DEFAULT_MAX_ACCEL_G  #: largest peak launch acceleration, g
     min_speed_margin: float = DEFAULT_MIN_SPEED_MARGIN  #: least launch_speed / lift_off_speed, -
     min_launch_speed: float = DEFAULT_MIN_LAUNCH_SPEED  #: least launch speed, m/s (0: off)
+    #: least lowest height of the fly-out above the separation point, m (-inf: off)
+    min_flyout_height: float = DEFAULT_MIN_FLYOUT_HEIGHT
+
+    @property
+    def checks_flyout(self) -> bool:
+        """True when the fly-out's height is checked (the prediction then flies it)."""
+        return self.min_flyout_height > -math.inf
 
 
 def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = ArmLimits()) -> str | None:
@@ -46,7 +60,8 @@ def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = 
 
     ``result`` may come from a run stopped at separation. Checked in order: a launch at all
     (separation with a speed > 0), the peak acceleration, the speed margin, the absolute
-    launch speed floor. Each reason names the value and the limit's key.
+    launch speed floor, the fly-out's lowest height (when ``limits.checks_flyout`` and
+    ``result`` has it). Each reason names the value and the limit's key.
     """
     t_max = params.solver.t_max
     if math.isnan(result.launch_speed):
@@ -71,6 +86,12 @@ def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = 
             f"predicted launch speed {result.launch_speed:.2f} m/s is below "
             f"uav.min_launch_speed = {limits.min_launch_speed:g} m/s"
         )
+    if limits.checks_flyout and result.flyout_min_height < limits.min_flyout_height:
+        stalled = f", stalled {result.flyout_stall_time:.2f} s after separation" if result.flyout_stalled == 1.0 else ""
+        return (
+            f"predicted fly-out sinks to {result.flyout_min_height:.2f} m below the separation point{stalled} "
+            f"(launch speed {result.launch_speed:.2f} m/s): below uav.min_flyout_height = {limits.min_flyout_height:g} m"
+        )
     return None
 
 
@@ -79,8 +100,14 @@ def predict(params: CatapultParams, limits: ArmLimits = ArmLimits()) -> tuple[Ru
 
     Refused besides ``arm_check``: a piston end-stop impact before separation; the trolley
     rolling back onto its start buffer before separation (no launch; the run ends there).
+    With ``limits.checks_flyout`` the UAV is flown out from the predicted separation, for
+    ``flyout.duration`` s or, with the fly-out off, ``flyout.check_time`` s (the result's
+    ``flyout_*`` fields).
     """
     run = simulate(params, series=False, until="separation", compiled=False, rtol=RTOL_PREDICTION)
+    if limits.checks_flyout:
+        duration = params.flyout.duration or params.flyout.check_time
+        run = replace(run, result=flyout.with_flyout(params, run.result, run.separation, duration))
     if run.end_stop is not None and (run.separation is None or run.end_stop.t <= run.separation.t):
         stroke = params.cylinder.stroke
         return run, (
@@ -96,4 +123,4 @@ def predict(params: CatapultParams, limits: ArmLimits = ArmLimits()) -> tuple[Ru
     return run, arm_check(params, run.result, limits)
 
 
-__all__ = ["DEFAULT_MAX_ACCEL_G", "DEFAULT_MIN_LAUNCH_SPEED", "DEFAULT_MIN_SPEED_MARGIN", "RTOL_PREDICTION", "ArmLimits", "arm_check", "predict"]
+__all__ = ["DEFAULT_MAX_ACCEL_G", "DEFAULT_MIN_FLYOUT_HEIGHT", "DEFAULT_MIN_LAUNCH_SPEED", "DEFAULT_MIN_SPEED_MARGIN", "RTOL_PREDICTION", "ArmLimits", "arm_check", "predict"]

@@ -14,7 +14,7 @@ from .adaptive import EVENT_FIELDS
 from .constants import GRAVITY
 from .geometry import vectorised
 from .params import CatapultParams
-from .results import OUTCOMES, RESULT_FIELDS, LaunchResult
+from .results import FLYOUT_FIELDS, OUTCOMES, RESULT_FIELDS, LaunchResult
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,14 @@ class BatchResult:
     separated: np.ndarray  #: bool: the UAV left the trolley
     end_stop_time: np.ndarray  #: s, first time the piston passed the front of its stroke (NaN: never)
     rear_stop_time: np.ndarray  #: s, when the trolley came back onto its start buffer (NaN: never)
+    # the climb-out after separation (results.FLYOUT_FIELDS; NaN where it did not run): m, m, m/s, m/s, -, s, s
+    flyout_min_height: np.ndarray
+    flyout_check_height: np.ndarray
+    flyout_check_climb_rate: np.ndarray
+    flyout_check_speed: np.ndarray
+    flyout_stalled: np.ndarray
+    flyout_stall_time: np.ndarray
+    flyout_ground_time: np.ndarray
 
     def __len__(self) -> int:
         return len(self.launch_speed)
@@ -172,6 +180,7 @@ def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool =
         separated=sep,
         end_stop_time=v["end_stop"],
         rear_stop_time=v["rear_stop"],
+        **{name: np.full(len(params), nan) for name in FLYOUT_FIELDS},  # filled by batch_run where flown
     )
 
 

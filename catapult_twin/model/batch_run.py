@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 
-from . import offline
+from . import flyout, offline
 from .batch_result import BatchResult, Outputs, assemble
 from .params import CatapultParams
 from .stepper import ATTACHED, LaunchStepper
@@ -49,7 +50,8 @@ def simulate_batch(
     ``solver.method = heun`` through the fixed-step stepper. ``until="separation"`` stops each
     launch at separation: the launch fields are final, the braking fields (braking_distance,
     peak_trolley_decel, settle_time) are NaN, and the run-wide extrema and integrals cover
-    release to separation. ``workers``: processes for the adaptive runs (default every core;
+    release to separation; with ``flyout.duration > 0`` a run to ``"settled"`` flies the UAV out
+    after separation too (the ``flyout_*`` fields, NaN otherwise). ``workers``: processes for the adaptive runs (default every core;
     the results do not depend on it). ``progress(k)`` is called with the number of
     configurations that finished.
     """
@@ -67,7 +69,10 @@ def simulate_batch(
         out.put_stepper(int(i), fixed_run(params_list[i], dt, until))
         if progress is not None:
             progress(1)
-    return assemble(params_list, out, to_separation=until == "separation")
+    result = assemble(params_list, out, to_separation=until == "separation")
+    # the climb-outs after separation (flyout.duration > 0), run to "settled" only; none: as before
+    cols = flyout.batch_columns(params_list, result) if until == "settled" else None
+    return result if cols is None else replace(result, **cols)
 
 
 __all__ = ["UNTIL", "fixed_run", "simulate_batch", "uses_adaptive"]

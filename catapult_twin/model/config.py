@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from .flyout import steepest_climb
 from .geometry import cable
 from .params import CatapultParams
 
@@ -205,6 +206,29 @@ def validate(p: CatapultParams) -> None:
         )
     if p.cylinder.piston_gap >= 0.5 * p.cylinder.bore:
         raise ConfigError("cylinder.piston_gap", p.cylinder.piston_gap, f"must be below half the bore ({0.5 * p.cylinder.bore:g} m)")
+    _validate_flyout(p)
+
+
+def _validate_flyout(p: CatapultParams) -> None:
+    """The climb-out's polar and climb law (docs/model.md, the climb-out after separation)."""
+    cy, cl_max = p.uav.lift_coefficient, p.uav.max_lift_coefficient
+    if cl_max < cy:
+        hi = SCHEMA["uav.max_lift_coefficient"].hi
+        raise ConfigError(
+            "uav.max_lift_coefficient", cl_max, f"below the launch's uav.lift_coefficient = {cy:g}: allowed [{cy:g}, {hi:g}]"
+        )
+    if p.flyout.duration > 0.0:  # only a fly-out that runs needs a climb it can hold
+        steepest, speed = steepest_climb(p)
+        angle = p.flyout.climb_angle_deg
+        if math.radians(angle) > steepest:
+            lo = SCHEMA["flyout.climb_angle_deg"].lo
+            raise ConfigError(
+                "flyout.climb_angle_deg",
+                angle,
+                f"steeper than the steepest steady climb this UAV can hold, {math.degrees(steepest):.3f} deg at "
+                f"{speed:.1f} m/s (its thrust uav.static_thrust_ratio, polar uav.cd0, uav.induced_drag, "
+                f"uav.max_lift_coefficient, with flyout.duration > 0): allowed [{lo:g}, {math.degrees(steepest):.3f}] deg",
+            )
 
 
 def parse_value(key: str, text: str) -> Any:

@@ -54,6 +54,14 @@ class Derived(NamedTuple):
 
 
 @jit
+def propeller_thrust(v, static_thrust, inv_zero_thrust_speed):
+    """Propeller thrust T = T0 max(1 - v / (J0 f D), 0), N, at airspeed ``v`` m/s (paper eq. 21 with
+    the zero-thrust speed J0 f D; ``inv_zero_thrust_speed`` = 1 / (J0 f D), s/m, 0 with no propeller).
+    The one definition: the launch (``_forces``) and the climb-out (``flyout``) both call it."""
+    return static_thrust * xp.maximum(1.0 - v * inv_zero_thrust_speed, 0.0)
+
+
+@jit
 def _forces(y, c, attached, cable_intact):
     """The forces and rates at state ``y`` (the one body of ``rates`` and ``derive``)."""
     s, v, p, temp = y[0], y[1], y[2], y[3]
@@ -77,7 +85,7 @@ def _forces(y, c, attached, cable_intact):
     # Bearing load k_fp |F_p| (spec §6, corrected): F_p >= 0 here, the magnitude kept for clarity.
     friction = (c.roller_friction * xp.abs(normal) + c.bearing_friction * xp.abs(f_p)) * xp.tanh(v / FRICTION_SIGN_VELOCITY)
     drag = attached * c.drag_factor * v * xp.abs(v)
-    thrust = attached * c.static_thrust * xp.maximum(1.0 - v * c.inv_zero_thrust_speed, 0.0)
+    thrust = attached * propeller_thrust(v, c.static_thrust, c.inv_zero_thrust_speed)
     gravity = m_sum * c.g_sin
     # Piston mass (spec §6 extension): (M_sum + m_pist sin^2 b) a + m_pist sin b cos b b' v^2 = F.
     centripetal = c.piston_mass * sin_b * cos_b * dbeta_ds * vv

@@ -66,6 +66,14 @@ class UavParams:
     propeller_diameter: float = spec(
         0.0, "m", "propeller diameter D; 0 = from paper eq. 18", 0.0, 10.0
     )
+    # The drag polar of the climb-out (docs/model.md, the climb-out after separation): the
+    # paper gives none; the defaults and their sources are there (Raymer's estimates for an
+    # assumed aspect ratio 8 wing). The launch keeps lift_coefficient and lift_to_drag.
+    cd0: float = spec(0.033, "-", "zero-lift drag coefficient C_D0 of the fly-out's polar C_D = C_D0 + k C_L^2", 0.0, 1.0, lo_open=True)
+    induced_drag: float = spec(0.049, "-", "induced-drag factor k = 1 / (pi e A) of the fly-out's polar", 0.0, 1.0)
+    max_lift_coefficient: float = spec(
+        1.3, "-", "maximum lift coefficient C_L,max of the fly-out (>= lift_coefficient); the stall limit", 0.0, 5.0, lo_open=True
+    )
 
 
 @dataclass(frozen=True)
@@ -148,6 +156,23 @@ class SolverParams:
 
 
 @dataclass(frozen=True)
+class FlyoutParams:
+    """The UAV's climb-out after separation (docs/model.md, the climb-out after separation)."""
+
+    duration: float = spec(0.0, "s", "how long the UAV flies after separation; 0 = off (no fly-out)", 0.0, 3600.0)
+    climb_angle_deg: float = spec(
+        2.0, "deg", "commanded flight-path angle gamma_c of the climb law (must be holdable with the UAV's thrust)", -20.0, 30.0
+    )
+    response_time: float = spec(1.0, "s", "time constant tau of the climb law d(gamma)/dt = (gamma_c - gamma) / tau", 0.0, 60.0, lo_open=True)
+    check_time: float = spec(
+        5.0, "s", "time after separation of the reported height, climb rate and speed (NaN if the fly-out is shorter)", 0.0, 600.0, lo_open=True
+    )
+    release_height: float = spec(
+        1.5, "m", "height of the UAV above the ground at release (trolley at s = 0); the fly-out ends on the ground", 0.0, 100.0
+    )
+
+
+@dataclass(frozen=True)
 class CatapultParams:
     """The whole configuration; derived quantities are properties."""
 
@@ -159,6 +184,7 @@ class CatapultParams:
     launcher: LauncherParams = field(default_factory=LauncherParams)
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     solver: SolverParams = field(default_factory=SolverParams)
+    flyout: FlyoutParams = field(default_factory=FlyoutParams)
 
     # --- derived (spec §4, §6) -------------------------------------------------------
     @property

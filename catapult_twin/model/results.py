@@ -75,6 +75,15 @@ class LaunchResult:
     slack_cable_time: float  #: time the gas was below ambient and the cable slack, s (at the step's resolution)
     slack_cable_intervals: int  #: number of separate slack-cable intervals, -
     outcome: str  #: how the run ended: one of OUTCOMES (see there)
+    # The climb-out after separation (docs/model.md): NaN when it did not run (flyout.duration 0,
+    # a run stopped at separation, no launch). Heights are from the separation point.
+    flyout_min_height: float = math.nan  #: lowest height above the separation point over the fly-out (the sink), m
+    flyout_check_height: float = math.nan  #: height above the separation point at flyout.check_time, m
+    flyout_check_climb_rate: float = math.nan  #: climb rate at flyout.check_time, m/s
+    flyout_check_speed: float = math.nan  #: airspeed at flyout.check_time, m/s
+    flyout_stalled: float = math.nan  #: 1.0 if it stalled during the fly-out, else 0.0, -
+    flyout_stall_time: float = math.nan  #: first stall, s after separation (NaN: none)
+    flyout_ground_time: float = math.nan  #: reached the ground, s after separation (NaN: never)
 
     def to_dict(self) -> dict[str, float | int | str | None]:
         """JSON-ready (strict JSON: ``json.dumps(..., allow_nan=False)`` accepts it): NaN and
@@ -105,9 +114,18 @@ UNITS = {
     "slack_cable_time": "s",
     "slack_cable_intervals": "-",
     "outcome": "-",
+    "flyout_min_height": "m",
+    "flyout_check_height": "m",
+    "flyout_check_climb_rate": "m/s",
+    "flyout_check_speed": "m/s",
+    "flyout_stalled": "-",
+    "flyout_stall_time": "s",
+    "flyout_ground_time": "s",
 }
 
 RESULT_FIELDS = tuple(f.name for f in fields(LaunchResult))
+#: The LaunchResult fields of the climb-out after separation (NaN when it did not run).
+FLYOUT_FIELDS = tuple(name for name in RESULT_FIELDS if name.startswith("flyout_"))
 #: The LaunchResult fields that are numbers (all but ``outcome``).
 NUMERIC_FIELDS = tuple(f.name for f in fields(LaunchResult) if f.type in ("float", "int"))
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import offline
+from . import flyout, offline
 from .adaptive import EVENT_FIELDS, RTOL
 from .batch_run import UNTIL, fixed_run, uses_adaptive
 from .coefficients import coefficients
@@ -66,7 +66,19 @@ def simulate(
     stepper and, with ``series``, record every step. ``until="separation"``: the launch fields
     only (braking fields NaN), as ``simulate_batch(until="separation")``. ``rtol``: the
     kernel's tolerance up to separation (``adaptive.RTOL``; after it ``offline.RTOL_FREE``).
+
+    With ``flyout.duration > 0`` a run to ``"settled"`` also flies the UAV out after separation
+    (``flyout.fly_out``: the ``flyout_*`` fields); ``until="separation"`` does nothing more than
+    before (those fields NaN), as fast as without it.
     """
+    run = _simulate(params, dt, series, until, compiled, rtol)
+    if until == "settled" and flyout.flies(params, run.separation):
+        run = replace(run, result=flyout.with_flyout(params, run.result, run.separation))
+    return run
+
+
+def _simulate(params: CatapultParams, dt: float | None, series: bool, until: str, compiled: bool | None, rtol: float) -> Run:
+    """``simulate`` without the fly-out."""
     if until not in UNTIL:
         raise ValueError(f"until = {until!r}: must be one of {' | '.join(UNTIL)}")
     if not series and uses_adaptive(params, dt):
