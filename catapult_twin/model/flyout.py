@@ -37,9 +37,11 @@ from .results import FLYOUT_FIELDS, LaunchResult, Separation
 MIN_AIRSPEED = 0.5
 
 #: Offline integration tolerances (DOP853): relative, and absolute per state entry (m, m, m/s,
-#: rad, J, J). The fly-out then agrees with a solution at 1e-12 to ~1e-8 m in height.
-RTOL = 1.0e-9
-ATOL = (1.0e-9, 1.0e-9, 1.0e-9, 1.0e-12, 1.0e-6, 1.0e-6)
+#: rad, J, J). Measured against an independent solution at rtol 1e-12 (test_flyout): heights
+#: within 5e-11 m where the stall limit switches in and out (6e-8 m at rtol 1e-9, 3e-9 m at
+#: 1e-10), in 3-7 ms a 20 s fly-out, no more than at 1e-9 (fewer rejected steps at the kinks).
+RTOL = 1.0e-11
+ATOL = (1.0e-10, 1.0e-10, 1.0e-11, 1.0e-13, 1.0e-6, 1.0e-6)
 
 #: Speeds searched for the steepest steady climb, as multiples of the 1 g stall speed: from it
 #: to well beyond any climb speed (the thrust vanishes at the zero-thrust speed anyway).
