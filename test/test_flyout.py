@@ -9,6 +9,7 @@ climb. Never from the fields under test.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import replace
 
@@ -189,7 +190,7 @@ def test_energy_balance_with_forces_recomputed_on_the_trajectory():
     p, sep = CASES["lift_limited"]
     ind = Independent(p)
     dt = 0.001
-    st, states = _stepped(p, sep, 10.0, dt)
+    _, states = _stepped(p, sep, 10.0, dt)
     f = states[-1]
     m = p.uav.mass
     energy = 0.5 * m * (f.v**2 - sep.v**2) + m * G * (f.h - states[0].h)
@@ -303,7 +304,7 @@ def test_interface_for_the_vehicle():
     assert st.state == s0
     nxt = st.step()
     assert nxt is st.state and nxt.t == pytest.approx(0.001) and nxt.x > s0.x
-    with pytest.raises(Exception):  # frozen
+    with pytest.raises(dataclasses.FrozenInstanceError):
         nxt.h = 0.0  # type: ignore[misc]
 
 
