@@ -169,7 +169,7 @@ def test_offline_fly_out_agrees_with_the_independent_solution(name):
     if (margin > 0).any():
         j = int(np.argmax(margin > 0))
         onset = 0.0 if j == 0 else brentq(lambda tt: ind.stall_margin(*sol(tt)[2:]), t[j - 1], t[j], xtol=1e-12)
-        assert r.stalled and r.stall_time == pytest.approx(onset, abs=1e-7), (r.stall_time, onset)
+        assert r.stalled and r.stall_time == pytest.approx(onset, abs=1e-9), (r.stall_time, onset)  # measured 2e-12 s
         assert name == "stall_recovery" and r.min_height < -1.0  # the case does what it is for
     else:
         assert not r.stalled and math.isnan(r.stall_time)
@@ -194,7 +194,7 @@ def test_energy_balance_with_forces_recomputed_on_the_trajectory():
     f = states[-1]
     m = p.uav.mass
     energy = 0.5 * m * (f.v**2 - sep.v**2) + m * G * (f.h - states[0].h)
-    assert (f.w_thrust - f.w_drag - energy) / f.w_thrust == pytest.approx(0.0, abs=1e-9)
+    assert (f.w_thrust - f.w_drag - energy) / f.w_thrust == pytest.approx(0.0, abs=1e-12)  # measured 1e-14
     v = np.array([s.v for s in states])
     gamma = np.array([s.gamma for s in states])
     dgamma = np.gradient(gamma, dt, edge_order=2)
@@ -203,9 +203,9 @@ def test_energy_balance_with_forces_recomputed_on_the_trajectory():
     power = np.array([ind.thrust(a) for a in v]) * v - qs * (ind.cd0 + ind.k * cl * cl) * v
     # Simpson's rule over the 10 000 steps
     work = dt / 3.0 * (power[0] + power[-1] + 4.0 * power[1:-1:2].sum() + 2.0 * power[2:-1:2].sum())
-    assert work == pytest.approx(energy, rel=1e-5), (work, energy)
+    assert work == pytest.approx(energy, rel=1e-7), (work, energy)  # measured 5.6e-9
     r = fly_out(p, sep, 10.0)
-    assert r.energy_balance_rel == pytest.approx(0.0, abs=1e-9)
+    assert r.energy_balance_rel == pytest.approx(0.0, abs=1e-12)
 
 
 def test_steady_climb_matches_the_closed_form():
@@ -221,15 +221,15 @@ def test_steady_climb_matches_the_closed_form():
     qs = 0.5 * ind.rho * f.v**2 * ind.s
     cl = ind.w * math.cos(f.gamma) / qs
     assert f.lift_coefficient == pytest.approx(cl, rel=1e-9)
-    assert math.sin(f.gamma) == pytest.approx((ind.thrust(f.v) - ind.drag(f.v, cl)) / ind.w, abs=1e-8)
+    assert math.sin(f.gamma) == pytest.approx((ind.thrust(f.v) - ind.drag(f.v, cl)) / ind.w, abs=1e-10)  # measured 4e-12
 
     def excess(v):
         c = ind.w * math.cos(ind.gamma_c) / (0.5 * ind.rho * v * v * ind.s)
         return ind.thrust(v) - ind.drag(v, c) - ind.w * math.sin(ind.gamma_c)
 
     v_trim = brentq(excess, 15.0, 25.0, xtol=1e-13)  # the front side (the back side is near stall)
-    assert f.v == pytest.approx(v_trim, abs=1e-6)
-    assert f.climb_rate == pytest.approx(v_trim * math.sin(ind.gamma_c), abs=1e-7)
+    assert f.v == pytest.approx(v_trim, abs=1e-8)  # measured 6e-10 m/s
+    assert f.climb_rate == pytest.approx(v_trim * math.sin(ind.gamma_c), abs=1e-9)
 
 
 def test_slow_launch_stalls_and_sinks_as_an_outcome():
