@@ -89,8 +89,8 @@ def arm_check(params: CatapultParams, result: LaunchResult, limits: ArmLimits = 
     if limits.checks_flyout and result.flyout_min_height < limits.min_flyout_height:
         stalled = f", stalled {result.flyout_stall_time:.2f} s after separation" if result.flyout_stalled == 1.0 else ""
         return (
-            f"predicted fly-out sinks to {result.flyout_min_height:.2f} m below the separation point{stalled} "
-            f"(launch speed {result.launch_speed:.2f} m/s): below uav.min_flyout_height = {limits.min_flyout_height:g} m"
+            f"predicted fly-out sinks to {result.flyout_min_height:.2f} m from the separation point{stalled} "
+            f"(launch speed {result.launch_speed:.2f} m/s), below uav.min_flyout_height = {limits.min_flyout_height:g} m"
         )
     return None
 

@@ -7,7 +7,8 @@ air, so also the speed over the ground), flight-path angle gamma (rad), then the
 thrust and of the drag so far (J, quadratures for the energy balance). One derivative,
 ``rates``, serves every path:
 
-- ``FlyoutStepper``: fixed RK4 steps for the real-time twin (a step costs ~20 µs interpreted);
+- ``FlyoutStepper``: fixed RK4 steps for the real-time twin (a step costs ~5 µs interpreted,
+  ``bench/bench_flyout.py``);
 - ``fly_out``: the offline flight (scipy's DOP853 with events) and its ``FlyoutResult``;
 - ``steepest_climb``: the steepest steady climb, for the configuration check.
 
@@ -30,6 +31,7 @@ from .dynamics import propeller_thrust
 from .integrators import rk4_step
 from .params import CatapultParams
 from .results import FLYOUT_FIELDS, LaunchResult, Separation
+from .stepper import locate_event
 
 #: Airspeed below which the point-mass model is not used as it stands, m/s: the turn rate
 #: (L - W cos gamma) / (m v) and the lift coefficient L / (q S) divide by v and q. Below it they
@@ -211,8 +213,6 @@ class FlyoutStepper:
         return self.state
 
     def _touch_down(self, y_new) -> FlightState:
-        from .stepper import locate_event
-
         f, c, h = self._f, self.c, self.dt
         tau, y_g = locate_event(
             lambda y0, tau: rk4_step(f, y0, tau, None, 4), lambda yy: yy[1] - c.ground, self.y, h, self.y[1] - c.ground, y_new[1] - c.ground, y_new
