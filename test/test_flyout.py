@@ -325,7 +325,11 @@ def test_config_errors_name_key_and_range():
     with pytest.raises(ConfigError) as e:
         config.build({"flyout.duration": 5.0}, _cfg(**{"flyout.climb_angle_deg": 10.0}))
     assert e.value.key == "flyout.climb_angle_deg"
-    for key, value, allowed in (("flyout.response_time", 0.0, "(0, 60] s"), ("flyout.duration", -1.0, "[0, 3600] s"), ("uav.cd0", 0.0, "(0, 1]")):
+    glider = _cfg(**{"uav.static_thrust_ratio": 0.0, "uav.cd0": 0.5})  # no thrust, a brick's drag
+    with pytest.raises(ConfigError) as e:
+        config.build({"flyout.duration": 5.0, "flyout.climb_angle_deg": -20.0}, glider)
+    assert e.value.key == "flyout.climb_angle_deg" and "cannot hold even -20 deg" in str(e.value), str(e.value)
+    for key, value, allowed in (("flyout.response_time", 0.0, "[0.05, 60] s"), ("flyout.duration", -1.0, "[0, 3600] s"), ("uav.cd0", 0.0, "(0, 1]")):
         with pytest.raises(ConfigError) as e:
             _cfg(**{key: value})
         assert e.value.key == key and allowed in str(e.value), str(e.value)

@@ -220,8 +220,16 @@ def _validate_flyout(p: CatapultParams) -> None:
     if p.flyout.duration > 0.0:  # only a fly-out that runs needs a climb it can hold
         steepest, speed = steepest_climb(p)
         angle = p.flyout.climb_angle_deg
+        lo = SCHEMA["flyout.climb_angle_deg"].lo
+        if math.degrees(steepest) < lo:
+            raise ConfigError(
+                "flyout.climb_angle_deg",
+                angle,
+                f"this UAV cannot hold even {lo:g} deg: its steepest steady flight path is {math.degrees(steepest):.3f} deg "
+                "(too little thrust uav.static_thrust_ratio or too much drag uav.cd0, uav.induced_drag, or too little lift "
+                "uav.max_lift_coefficient; allowed with flyout.duration = 0 only)",
+            )
         if math.radians(angle) > steepest:
-            lo = SCHEMA["flyout.climb_angle_deg"].lo
             raise ConfigError(
                 "flyout.climb_angle_deg",
                 angle,

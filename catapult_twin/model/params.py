@@ -163,7 +163,9 @@ class FlyoutParams:
     climb_angle_deg: float = spec(
         2.0, "deg", "commanded flight-path angle gamma_c of the climb law (must be holdable with the UAV's thrust)", -20.0, 30.0
     )
-    response_time: float = spec(1.0, "s", "time constant tau of the climb law d(gamma)/dt = (gamma_c - gamma) / tau", 0.0, 60.0, lo_open=True)
+    # >= 0.05 s: faster than an autopilot's flight-path loop, and RK4 stays stable on the climb
+    # law's rate 1/tau at every allowed step (dt / tau <= 0.02 / 0.05, far inside 2.78).
+    response_time: float = spec(1.0, "s", "time constant tau of the climb law d(gamma)/dt = (gamma_c - gamma) / tau", 0.05, 60.0)
     check_time: float = spec(
         5.0, "s", "time after separation of the reported height, climb rate and speed (NaN if the fly-out is shorter)", 0.0, 600.0, lo_open=True
     )
