@@ -1,4 +1,4 @@
-"""The UAV's climb-out after separation (docs/model.md, the climb-out after separation).
+"""The UAV's climb-out after separation (docs/model.md §9).
 
 The expected values come from an independent solution written here from the page's equations
 (eqs. 9.1-9.6, from the raw configuration values: the wing area, the propeller diameter and

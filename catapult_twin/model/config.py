@@ -210,7 +210,7 @@ def validate(p: CatapultParams) -> None:
 
 
 def _validate_flyout(p: CatapultParams) -> None:
-    """The climb-out's polar and climb law (docs/model.md, the climb-out after separation)."""
+    """The climb-out's polar and climb law (docs/model.md §9)."""
     cy, cl_max = p.uav.lift_coefficient, p.uav.max_lift_coefficient
     if cl_max < cy:
         hi = SCHEMA["uav.max_lift_coefficient"].hi

@@ -1,6 +1,6 @@
 """The UAV's climb-out after separation: a point mass in the vertical plane along the azimuth.
 
-docs/model.md, "The climb-out after separation (beyond the paper)", gives every equation. The
+docs/model.md §9, "The climb-out after separation (beyond the paper)", gives every equation. The
 state is ``(x, h, v, gamma, w_thrust, w_drag)``: downrange horizontal distance x and height h
 (m, both from the UAV's position at release, the trolley at s = 0), airspeed v (m/s; still
 air, so also the speed over the ground), flight-path angle gamma (rad), then the work of the
@@ -127,7 +127,7 @@ def derive(y, c: FlyoutCoefficients):
 
 
 def rates(y, c: FlyoutCoefficients) -> tuple:
-    """d(state)/dt of the climb-out (docs/model.md, the climb-out's equations)."""
+    """d(state)/dt of the climb-out (docs/model.md §9, eqs. 9.1-9.6)."""
     return derive(y, c)[0]
 
 
@@ -188,6 +188,7 @@ class FlyoutStepper:
         self.c = coefficients(params)
         self.y = start(params, separation)
         self.t = 0.0
+        self._steps = 0  # t = steps * dt, no drift from adding dt
         self._k1, info = derive(self.y, self.c)
         self.state = _state(0.0, self.y, info)
         self.stall_time: float | None = 0.0 if info[4] else None  #: first time stalled, s after separation
@@ -197,15 +198,16 @@ class FlyoutStepper:
 
     def step(self) -> FlightState:
         """Advance by dt, s; the state at the new time."""
+        self._steps += 1
         if self.ground_contact is not None:
-            self.t += self.dt
+            self.t = self._steps * self.dt
             self.state = FlightState(self.t, self.y[0], self.y[1], 0.0, 0.0, False, True, math.nan, self.y[4], self.y[5])
             return self.state
         y_new = rk4_step(self._f, self.y, self.dt, self._k1, 4)
         if y_new[1] <= self.c.ground:
             return self._touch_down(y_new)
         self.y = y_new
-        self.t += self.dt
+        self.t = self._steps * self.dt
         self._k1, info = derive(y_new, self.c)
         if info[4] and self.stall_time is None:
             self.stall_time = self.t
@@ -222,7 +224,7 @@ class FlyoutStepper:
             self.stall_time = self.t + tau
         self.ground_contact = _state(self.t + tau, y_g, info, on_ground=True)
         self.y = y_g
-        self.t += h
+        self.t = self._steps * h
         self.state = FlightState(self.t, y_g[0], y_g[1], 0.0, 0.0, False, True, math.nan, y_g[4], y_g[5])
         return self.state
 
@@ -237,7 +239,7 @@ class FlyoutResult:
     check_height: float  #: height above the separation point at flyout.check_time, m (NaN: not flown that long)
     check_climb_rate: float  #: climb rate v sin gamma at flyout.check_time, m/s (NaN: as check_height)
     check_speed: float  #: airspeed at flyout.check_time, m/s (NaN: as check_height)
-    stalled: bool  #: the stall condition held at some time (docs/model.md)
+    stalled: bool  #: the stall condition held at some time (docs/model.md eq. 9.10)
     stall_time: float  #: first time stalled, s after separation (NaN: never)
     ground_time: float  #: when it reached the ground, s after separation (NaN: never)
     energy_balance_rel: float  #: (thrust work - drag work - change of M v^2/2 + M g h) / thrust work, - (NaN: no thrust)

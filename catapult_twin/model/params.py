@@ -66,9 +66,9 @@ class UavParams:
     propeller_diameter: float = spec(
         0.0, "m", "propeller diameter D; 0 = from paper eq. 18", 0.0, 10.0
     )
-    # The drag polar of the climb-out (docs/model.md, the climb-out after separation): the
-    # paper gives none; the defaults and their sources are there (Raymer's estimates for an
-    # assumed aspect ratio 8 wing). The launch keeps lift_coefficient and lift_to_drag.
+    # The drag polar of the climb-out (docs/model.md §9): the paper gives none; the defaults
+    # and their sources are there (Raymer's estimates for an assumed aspect ratio 8 wing).
+    # The launch keeps lift_coefficient and lift_to_drag.
     cd0: float = spec(0.033, "-", "zero-lift drag coefficient C_D0 of the fly-out's polar C_D = C_D0 + k C_L^2", 0.0, 1.0, lo_open=True)
     induced_drag: float = spec(0.049, "-", "induced-drag factor k = 1 / (pi e A) of the fly-out's polar", 0.0, 1.0)
     max_lift_coefficient: float = spec(
@@ -157,7 +157,7 @@ class SolverParams:
 
 @dataclass(frozen=True)
 class FlyoutParams:
-    """The UAV's climb-out after separation (docs/model.md, the climb-out after separation)."""
+    """The UAV's climb-out after separation (docs/model.md §9)."""
 
     duration: float = spec(0.0, "s", "how long the UAV flies after separation; 0 = off (no fly-out)", 0.0, 3600.0)
     climb_angle_deg: float = spec(

@@ -75,7 +75,7 @@ class LaunchResult:
     slack_cable_time: float  #: time the gas was below ambient and the cable slack, s (at the step's resolution)
     slack_cable_intervals: int  #: number of separate slack-cable intervals, -
     outcome: str  #: how the run ended: one of OUTCOMES (see there)
-    # The climb-out after separation (docs/model.md): NaN when it did not run (flyout.duration 0,
+    # The climb-out after separation (docs/model.md §9): NaN when it did not run (flyout.duration 0,
     # a run stopped at separation, no launch). Heights are from the separation point.
     flyout_min_height: float = math.nan  #: lowest height above the separation point over the fly-out (the sink), m
     flyout_check_height: float = math.nan  #: height above the separation point at flyout.check_time, m
