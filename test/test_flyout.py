@@ -251,14 +251,14 @@ def test_slow_launch_stalls_and_sinks_as_an_outcome():
     assert min(s.h for s in states) >= -p.flyout.release_height - 1e-9
     # through the offline model: a weak charge, speed margin below 1
     weak = replace(p, receiver=replace(p.receiver, charge_pressure_gauge=0.3e6))
-    res = simulate(weak, series=False).result
+    res = simulate(weak, series=False, compiled=False).result
     assert res.speed_margin < 0.8
     assert res.flyout_stalled == 1.0 and res.flyout_min_height < 0 and res.flyout_ground_time > 0
 
 
 def test_fast_launch_climbs():
     p = _cfg(**{"flyout.duration": 10.0})
-    res = simulate(p, series=False).result
+    res = simulate(p, series=False, compiled=False).result
     assert res.speed_margin > 1.1
     assert res.flyout_stalled == 0.0 and math.isnan(res.flyout_stall_time) and math.isnan(res.flyout_ground_time)
     assert res.flyout_min_height == 0.0  # gamma >= 0 throughout: never below the separation point
@@ -267,9 +267,9 @@ def test_fast_launch_climbs():
 
 def test_duration_zero_is_todays_result_and_the_flyout_only_adds_its_fields():
     for name in FLYOUT_FIELDS:
-        assert math.isnan(getattr(simulate(BASE, series=False).result, name)), name
+        assert math.isnan(getattr(simulate(BASE, series=False, compiled=False).result, name)), name
     on_p = _cfg(**{"flyout.duration": 6.0})
-    for kw in ({"series": False}, {"series": True}, {"series": False, "until": "separation"}):
+    for kw in ({"series": False, "compiled": False}, {"series": True}, {"series": False, "compiled": False, "until": "separation"}):
         off, on = simulate(BASE, **kw).result, simulate(on_p, **kw).result
         for name in NUMERIC_FIELDS:
             if name not in FLYOUT_FIELDS:
