@@ -1,6 +1,6 @@
 """The pneumatic catapult model (Khrulev 2023; the equations, numbered, in ``docs/model.md``).
 
-Imports: pure Python + numpy (+ scipy for root finding), nothing of the package outside
+Imports: pure Python + numpy (+ scipy for root finding and the offline fly-out), nothing of the package outside
 ``model``; never ROS, MAVLink or MCAP. numba compiles the offline kernel where it is installed
 (``compiled``, imported by the offline paths only: the stepper and the arm-time prediction never
 import it). The presets are YAML (``config``).
@@ -19,6 +19,8 @@ import it). The presets are YAML (``config``).
   extremes between samples, its numba build and on-disk cache, rows and worker processes.
 - ``simulate``, ``results``, ``arm``: ``simulate()`` (one launch, fast or with its time series),
   ``LaunchResult`` and its ``outcome``, the arm-time prediction and check.
+- ``flyout``: the UAV's climb-out after separation (docs/model.md §15): one derivative, its
+  real-time stepper ``FlyoutStepper``, the offline ``fly_out`` and the check of the climb law.
 - ``design``: inverse design, the charge for a target launch speed (secant steps on v², §13).
 - ``batch`` (the public face of ``batch_run``, ``batch_result``, ``batch_design``): many
   configurations at once, ``simulate_batch``, ``BatchResult``, ``design_batch``.
@@ -29,6 +31,7 @@ from .params import (
     CatapultParams,
     CylinderParams,
     EnvironmentParams,
+    FlyoutParams,
     LauncherParams,
     PulleyParams,
     ReceiverParams,
@@ -36,12 +39,13 @@ from .params import (
     TrolleyParams,
     UavParams,
 )
-from .results import RESULT_FIELDS, UNITS, CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
+from .results import FLYOUT_FIELDS, RESULT_FIELDS, UNITS, CableBreak, EndStop, LaunchResult, PhysicsFaults, Separation
 from .simulate import Run, reference, simulate
 from .stepper import ATTACHED, FREE, SETTLED, LaunchStepper, Sample
 
 __all__ = [
     "ATTACHED",
+    "FLYOUT_FIELDS",
     "FREE",
     "RESULT_FIELDS",
     "SETTLED",
@@ -53,6 +57,7 @@ __all__ = [
     "DesignBatch",
     "EndStop",
     "EnvironmentParams",
+    "FlyoutParams",
     "LaunchResult",
     "LaunchStepper",
     "LauncherParams",
