@@ -1,7 +1,7 @@
 """The UAV's climb-out after separation (docs/model.md §15).
 
 The expected values come from an independent solution written here from the page's equations
-(eqs. 15.1-9.6, from the raw configuration values: the wing area, the propeller diameter and
+(eqs. 15.1-15.6, from the raw configuration values: the wing area, the propeller diameter and
 the zero-thrust speed recomputed), integrated by scipy at rtol 1e-12; from the energy balance
 with forces recomputed on the stepper's own trajectory; and from the closed form of a steady
 climb. Never from the fields under test.
@@ -35,7 +35,7 @@ def _cfg(**values):
 
 
 class Independent:
-    """The climb-out from docs/model.md eqs. 15.1-9.6, from the raw configuration values."""
+    """The climb-out from docs/model.md eqs. 15.1-15.6, from the raw configuration values."""
 
     def __init__(self, p):
         u = p.uav

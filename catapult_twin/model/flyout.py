@@ -127,7 +127,7 @@ def derive(y, c: FlyoutCoefficients):
 
 
 def rates(y, c: FlyoutCoefficients) -> tuple:
-    """d(state)/dt of the climb-out (docs/model.md §15, eqs. 15.1-9.6)."""
+    """d(state)/dt of the climb-out (docs/model.md §15, eqs. 15.1-15.6)."""
     return derive(y, c)[0]
 
 
