@@ -17,6 +17,8 @@
       max_accel_g: 10.0   # g (node: arm refuses a predicted peak above this)
       min_speed_margin: 1.1   # - (node: arm refuses a predicted launch speed / lift-off speed below this)
       min_launch_speed: 0.0   # m/s (node: arm refuses a predicted launch speed below this; 0 = off)
+      check_flyout: false   # node: arm flies the predicted launch out (docs/model.md §15)
+      min_flyout_height: 0.0   # m (node, with check_flyout: the least height of that climb-out above the separation point)
     trolley:
       mass: 10.0   # kg
       start_distance: 4.5   # m

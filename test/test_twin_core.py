@@ -260,3 +260,20 @@ def test_the_same_inputs_give_the_same_samples_bit_for_bit():
     first, second = run(), run()
     assert first[0] == second[0]
     assert first[1] == second[1]
+
+
+def test_a_launch_that_would_stall_is_refused_when_the_climb_out_is_checked():
+    # 0.3 MPa gauge: 11.35 m/s, speed margin 0.73, below the polar's 1 g stall speed (docs/model.md
+    # eq. 15.10: sqrt(2 W / (rho S C_L,max)), 12.7 m/s for 50 kg, 3.8 m^2, 1.3): it sinks to the ground
+    values = {"charge.instant": True, "uav.min_speed_margin": 0.0, "receiver.charge_pressure_gauge": 300000.0}
+    p = config.load()
+    v_stall = math.sqrt(2 * p.uav.mass * 9.80665 / (p.environment.air_density * p.uav.wing_area * p.uav.max_lift_coefficient))
+    assert InProcessTwin(values).arm(), "unchecked, the arm is accepted"
+    tw = InProcessTwin({**values, "uav.check_flyout": True, "uav.min_flyout_height": -0.5})
+    result = tw.arm()
+    assert not result.success and "uav.min_flyout_height = -0.5 m" in result.message
+    prediction = tw.prediction()
+    assert prediction["launch_speed"] < v_stall
+    assert prediction["flyout_min_height"] == pytest.approx(-p.flyout.release_height)  # on the ground
+    # the nominal launch (17.5 m/s) climbs away: accepted with the check on
+    assert InProcessTwin({"charge.instant": True, "uav.check_flyout": True, "uav.min_flyout_height": -0.5}).arm()

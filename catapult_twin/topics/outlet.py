@@ -43,6 +43,7 @@ PREDICTION_KEYS = (
     "min_temperature",
     "lift_off_speed",
     "speed_margin",
+    "flyout_min_height",
 )
 
 
@@ -147,6 +148,7 @@ class TopicOutlet(Outlet):
             KeyValue(key="accepted", value="true" if reason is None else "false"),
             KeyValue(key="receiver.charge_pressure_gauge", value=fmt(twin.params.receiver.charge_pressure_gauge)),
             *(KeyValue(key=k, value=fmt(float(twin.value(k)))) for k in ("uav.max_accel_g", "uav.min_speed_margin", "uav.min_launch_speed")),
+            KeyValue(key="uav.min_flyout_height", value=fmt(twin.limits.min_flyout_height)),
         ]
         level = DiagnosticStatus.OK if reason is None else DiagnosticStatus.ERROR
         status = self._status("predicted launch", level, "arm accepted" if reason is None else f"arm refused: {reason}", values)

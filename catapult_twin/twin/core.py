@@ -23,7 +23,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-from ..model import CatapultParams, LaunchResult, LaunchStepper, arm, config
+from ..model import CatapultParams, LaunchResult, LaunchStepper, arm, config, flyout
 from ..model.arm import ArmLimits
 from ..plugin_api import observers as plugins
 from ..plugin_api.events import CommandResult, TwinObserver
@@ -107,7 +107,8 @@ class Twin:
     def limits(self) -> ArmLimits:
         """The arm checks' limits (``uav.max_accel_g``, ``uav.min_speed_margin``, ``uav.min_launch_speed``)."""
         v = self.values
-        return ArmLimits(float(v["uav.max_accel_g"]), float(v["uav.min_speed_margin"]), float(v["uav.min_launch_speed"]))
+        floor = float(v["uav.min_flyout_height"]) if v["uav.check_flyout"] else -math.inf
+        return ArmLimits(float(v["uav.max_accel_g"]), float(v["uav.min_speed_margin"]), float(v["uav.min_launch_speed"]), floor)
 
     def _new_schedule(self) -> StepSchedule:
         dt = self.physics_dt
@@ -447,6 +448,8 @@ class Twin:
         rec = self.launch
         stepper = rec.stepper
         result = stepper.result()
+        if flyout.flies(rec.params, stepper.separation):  # the report's flyout_* (a few ms, after the steps)
+            result = flyout.with_flyout(rec.params, result, stepper.separation)
         self.last_result = rec.result = result
         if stepper.separation is None and rec.faults.uav_hang_up:
             self.fault(

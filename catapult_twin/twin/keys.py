@@ -100,6 +100,16 @@ NODE_KEYS: tuple[NodeKey, ...] = (
         "arm refuses a predicted launch speed below this (0 = off: uav.min_speed_margin decides)", 0.0, 200.0,
     ),
     NodeKey(
+        "uav.check_flyout", False, "-",
+        "arm flies the predicted launch out (docs/model.md §15) and refuses it when it sinks below uav.min_flyout_height",
+        0, 1,
+    ),
+    NodeKey(
+        "uav.min_flyout_height", 0.0, "m",
+        "with uav.check_flyout: the least height of the predicted climb-out above the point of separation "
+        "(0: no sink below it; negative: that much sink allowed)", -100.0, 1000.0,
+    ),
+    NodeKey(
         "charge.instant", False, "-",
         "skip the compressor's time: arm reaches ARMED at once (tests, scenario runs; the charge timeout is then "
         "its 2 s margin)", 0, 1,
