@@ -281,6 +281,36 @@ def test_a_taken_name_refuses_to_start_and_a_later_clash_is_an_error(ros_domain,
         assert first.alive(), first.stderr()
 
 
+@ros
+def test_a_clash_found_after_the_start_window_sends_the_younger_twin_away(ros_domain, tmp_path):
+    """The start window (test-only: 0 s here) shorter than discovery: the newcomer does not see the
+    clash in time, yet once it does, the start stamps on ~/_start send it (the younger) away with
+    status 2 and one line; the older one runs on, undisturbed."""
+    from catapult_twin.node.name_check import WINDOW_ENV
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    with node(ros_domain, tmp_path / "a") as first, RosClient(ros_domain) as ros:
+        client_logs(ros)
+        second = node(ros_domain, tmp_path / "b")
+        second.env[WINDOW_ENV] = "0"  # test only: no start window, the clash surfaces after it
+        second.start()
+        try:
+            code = second.wait(timeout=60.0)
+        finally:
+            second.stop()
+        err = second.stderr()
+        assert code == 2, err
+        lines = [line for line in err.splitlines() if line.startswith("sim: error:")]
+        assert len(lines) == 1 and "that started earlier is on the ROS graph" in lines[0] and "-r __node:=NAME" in lines[0], err
+        assert "Traceback" not in err, err
+        assert first.alive(), first.stderr()
+        done = lambda s: values(s)["start_check"] == "done"  # noqa: E731
+        st = name_status(ros, lambda s: s.level == b"\x00" and done(s), 30.0, "the older twin's name OK once the younger left")
+        assert values(st)["nodes_with_this_name"] == "1", values(st)
+        assert first.alive(), first.stderr()
+
+
 # --- 9: a sensor reads what a sensor can show ---------------------------------------------------
 def test_a_noisy_pressure_sensor_reads_within_its_range():
     from statistics import NormalDist

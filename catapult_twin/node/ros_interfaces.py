@@ -14,7 +14,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from ..topics import table
 from ..topics.table import SERVICE_TYPE, SERVICES, Topic, message_class
 
-__all__ = ["CLOCK", "CLOCK_TOPIC", "LATCHED", "SERVICES", "SERVICE_TYPE", "STREAM", "TOPICS", "TRANSITIONS", "Topic", "message_class"]
+__all__ = ["CLOCK", "CLOCK_TOPIC", "LATCHED", "SERVICES", "SERVICE_TYPE", "START_READER", "START_TOPIC", "STREAM", "TOPICS", "TRANSITIONS", "Topic", "message_class"]
 
 
 def profile(q: table.Qos) -> QoSProfile:
@@ -37,3 +37,7 @@ _PROFILES = {table.LATCHED: LATCHED, table.TRANSITIONS: TRANSITIONS, table.STREA
 #: The published topics, with rclpy profiles (the same objects for the same QoS: ``qos is STREAM`` works).
 TOPICS: tuple[Topic, ...] = tuple(replace(t, qos=_PROFILES[t.qos]) for t in table.TOPICS)
 CLOCK_TOPIC = replace(table.CLOCK_TOPIC, qos=CLOCK)
+#: The hidden topic of the name check (``name_check.py``): each twin's start stamp, latched; a
+#: reader keeps the last one of every writer (up to 10 twins of one name).
+START_TOPIC = Topic("start", "~/_start", "std_msgs/msg/String", LATCHED)
+START_READER = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

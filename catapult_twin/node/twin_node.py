@@ -33,9 +33,12 @@ Interfaces: ``ros_interfaces.py`` (names, types, QoS), documented in ``msg_docs/
 
 from __future__ import annotations
 
+import os
+import socket
 import time
 
 from rclpy.node import Node
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from ..model.config import ConfigError
@@ -49,10 +52,10 @@ from ..twin.injected_stall import InjectedStall
 from ..twin.realtime import TwinThread
 from .commands import NodeCommands
 from .diagnostics import node_diagnostics
-from .name_check import NameCheck
+from .name_check import START_WINDOW_S, WINDOW_ENV, NameCheck, start_stamp
 from .node_clock import NodeClock
 from .parameters import NodeParameters, StartupError, declare
-from .ros_interfaces import SERVICES
+from .ros_interfaces import SERVICES, START_READER, START_TOPIC
 from .telemetry import RCLError, RosPublisher
 
 __all__ = ["CatapultNode", "StartupError"]
@@ -64,7 +67,12 @@ class CatapultNode(Node):
     def __init__(self, **kwargs):
         super().__init__("catapult", **kwargs)
         log = self.get_logger()
-        self.name_check = NameCheck(self.get_fully_qualified_name(), self.context.get_domain_id(), time.monotonic())
+        stamp = start_stamp(time.time_ns(), socket.gethostname(), os.getpid())
+        window = float(os.environ.get(WINDOW_ENV) or START_WINDOW_S)  # test only: a late clash
+        self.name_check = NameCheck(self.get_fully_qualified_name(), self.context.get_domain_id(), time.monotonic(), stamp, window)
+        self._start_pub = self.create_publisher(String, START_TOPIC.name, START_TOPIC.qos)
+        self._start_sub = self.create_subscription(String, START_TOPIC.name, lambda m: self.name_check.heard(m.data), START_READER)
+        self._start_pub.publish(String(data=stamp))
         values, specs = declare(self)
         time_scale = float(values["time_scale"])
         if time_scale != 1.0 and self.get_parameter("use_sim_time").value:
@@ -144,7 +152,7 @@ class CatapultNode(Node):
 
     @property
     def refusal(self) -> str | None:
-        """Why this node must not run (its name was taken when it started: ``name_check.py``), or None."""
+        """Why this node must not run (an older twin has its name: ``name_check.py``), or None."""
         return self.name_check.refusal
 
     def set_parameters_atomically(self, parameter_list):
