@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -122,6 +123,28 @@ def test_a_ground_station_launches_the_no_ros_twin(tmp_path):
         capture_output=True, text=True, timeout=60, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
     )
     assert report.returncode == 0, report.stderr
+    # its MAVLink stream replays to a ground station as a node's does (replay --mavlink, ROS-free)
+    from catapult_twin.cli.replay import sent_frames
+
+    sent = sent_frames(log)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(0.5)
+        replay = subprocess.Popen(
+            [sys.executable, "-c", NO_RCLPY, "replay", str(path), "--mavlink", f"udpout:127.0.0.1:{sock.getsockname()[1]}", "--rate", "50"],
+            env={**os.environ, "PYTHONPATH": str(REPO)}, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        got = []
+        deadline = time.monotonic() + 60
+        while len(got) < len(sent) and time.monotonic() < deadline:
+            try:
+                got.append(sock.recv(65536))
+            except TimeoutError:
+                if replay.poll() is not None and replay.returncode != 0:
+                    break
+        _, replay_err = replay.communicate(timeout=60)
+    assert replay.returncode == 0, replay_err
+    assert len(got) == len(sent) > 0, f"{len(got)} of {len(sent)} recorded frames arrived"
     (summary,) = (tmp_path / "report").glob("*.md")
     row = next(line for line in summary.read_text().splitlines() if line.startswith("| launch_speed |"))
     assert abs(float(row.split("|")[2]) - expected) < 1e-4, row  # the report shows 4 decimals
