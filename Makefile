@@ -39,7 +39,7 @@ test: $(STAMP)
 # The contributors' fast tier: ruff and every test that starts no process and no DDS (<= 60 s).
 check: $(STAMP)
 	$(PY) -m ruff check .
-	CATAPULT_TWIN_FAST_TIER=1 $(PY) -m pytest -q -m "not ros and not process" $(ARGS)
+	CATAPULT_TWIN_FAST_TIER=1 $(PY) -m pytest -q -n 2 -m "not ros and not process" $(ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
