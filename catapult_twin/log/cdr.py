@@ -52,10 +52,6 @@ BASIC_SIZES = {
 }
 
 
-def _align(pos: int, size: int) -> int:
-    return (pos + size - 1) & ~(size - 1)
-
-
 # Field kinds of a compiled plan.
 _BASIC, _STRING, _WSTRING, _NESTED, _SEQ_BASIC, _ARR_BASIC, _SEQ_OTHER, _ARR_OTHER = range(8)
 

@@ -27,6 +27,7 @@ import math
 from . import backend
 from . import dense_output as _dense_output
 from . import dynamics as _dynamics
+from . import roots as _roots
 from .coefficients import Coefficients
 from .constants import SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 
@@ -69,13 +70,14 @@ EVENT_FIELDS = (
 )  # fmt: skip
 
 
-_settings = backend.preset(globals(), jit=backend.identity, dynamics=_dynamics, dense_output=_dense_output)
-jit, dynamics, dense_output = _settings["jit"], _settings["dynamics"], _settings["dense_output"]
+_settings = backend.preset(globals(), jit=backend.identity, dynamics=_dynamics, dense_output=_dense_output, roots=_roots)
+jit, dynamics, dense_output, roots = _settings["jit"], _settings["dynamics"], _settings["dense_output"], _settings["roots"]
 rates, derive = dynamics.rates, dynamics.derive
 geometry = dynamics.geometry
 dense, dense_state = dense_output.dense, dense_output.dense_state
 sample_values, peak_max, vertex, with_item = dense_output.sample_values, dense_output.peak_max, dense_output.vertex, dense_output.with_item
 PEAK_PROBE = dense_output.PEAK_PROBE
+illinois_point, illinois_update = roots.illinois_point, roots.illinois_update
 
 @jit
 def stages(y, k1, h, c, att):
@@ -131,18 +133,17 @@ def error_norm(y, y5, k1, k3, k4, k5, k6, k7, h, rtol, scale):
 @jit
 def crossing(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level, g_lo, g_hi):
     """``(theta, evaluations)``: theta in (0, 1] where an event function changes sign inside the
-    step (Illinois on the dense state; ``g_lo``, ``g_hi`` its values at the step's ends) and the
-    derivative evaluations that took. The function: dense component ``i`` minus ``level``, or
-    for ``i = SEPARATION_MARGIN`` the separation margin (spec §7; at the step's end <= 0)."""
+    step (``roots``' Illinois rule on the dense state; ``g_lo``, ``g_hi`` its values at the
+    step's ends) and the derivative evaluations that took. The function: dense component ``i``
+    minus ``level``, or for ``i = SEPARATION_MARGIN`` the separation margin (``docs/model.md``;
+    at the step's end <= 0)."""
     lo, hi = 0.0, 1.0
     side = 0
     n = 0
     for _ in range(EVENT_ITER):
         if (hi - lo) * h <= EVENT_TOL:
             break
-        th = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-        if not lo < th < hi:
-            th = 0.5 * (lo + hi)
+        th = illinois_point(lo, hi, g_lo, g_hi)
         if i == SEPARATION_MARGIN:
             g = derive(dense_state(y0, y1, k1, k3, k4, k5, k6, k7, h, th), c, 1.0)[1].separation_margin
             n += 1
@@ -150,16 +151,7 @@ def crossing(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level, g_lo, g_hi):
         else:
             g = dense(y0, y1, k1, k3, k4, k5, k6, k7, h, th, i) - level
             past = (g < 0.0) == (g_hi < 0.0)
-        if past:
-            hi, g_hi = th, g
-            if side == -1:
-                g_lo *= 0.5
-            side = -1
-        else:
-            lo, g_lo = th, g
-            if side == 1:
-                g_hi *= 0.5
-            side = 1
+        lo, hi, g_lo, g_hi, side = illinois_update(lo, hi, g_lo, g_hi, side, th, g, past)
     return hi, n
 
 

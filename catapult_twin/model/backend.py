@@ -19,7 +19,8 @@ import types
 import numpy as np
 
 
-def _where(cond, a, b):
+def scalar_where(cond, a, b):
+    """``numpy.where`` of one element: ``a`` if ``cond`` else ``b``."""
     return a if cond else b
 
 
@@ -50,7 +51,7 @@ SCALAR = namespace(
     abs=abs,
     maximum=max,
     minimum=min,
-    where=_where,
+    where=scalar_where,
 )
 
 ARRAY = namespace(

@@ -22,8 +22,8 @@ import functools
 import math
 import os
 
-from . import adaptive, dense_output, dynamics, gas, geometry
-from .backend import namespace, variant
+from . import adaptive, dense_output, dynamics, gas, geometry, roots
+from .backend import namespace, scalar_where, variant
 
 #: Set (to anything but "" or "0") to run the interpreted kernel even where numba is installed.
 NO_JIT_ENV = "CATAPULT_TWIN_NO_JIT"
@@ -42,7 +42,7 @@ def cache_dir() -> str:
     from . import backend, coefficients, constants
 
     digest = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
-    for mod in (backend, constants, coefficients, geometry, gas, dynamics, dense_output, adaptive):
+    for mod in (backend, constants, coefficients, geometry, gas, dynamics, dense_output, roots, adaptive):
         digest.update(Path(mod.__file__).read_bytes())
     digest.update(Path(__file__).read_bytes())
     base = os.environ.get(CACHE_ENV) or os.path.join(os.path.expanduser("~"), ".cache", "catapult_twin")
@@ -68,10 +68,6 @@ def _jit(f):
     return numba.njit(cache=True, error_model="numpy")(f)
 
 
-def _where(cond, a, b):
-    return a if cond else b
-
-
 @functools.cache
 def module():
     """The compiled variant of ``adaptive`` (numba must be available): ``module().run``."""
@@ -81,19 +77,15 @@ def module():
     xp = namespace(
         "catapult_twin.model.compiled.NUMBA",
         sqrt=math.sqrt, atan=math.atan, atan2=math.atan2, acos=math.acos, cos=math.cos, sin=math.sin,
-        tanh=math.tanh, exp=math.exp, log10=math.log10, abs=abs, maximum=max, minimum=min, where=_jit(_where),
+        tanh=math.tanh, exp=math.exp, log10=math.log10, abs=abs, maximum=max, minimum=min, where=_jit(scalar_where),
     )  # fmt: skip
     pkg = geometry.__name__.rpartition(".")[0]
     geo = variant(geometry, f"{pkg}._jit_geometry", xp=xp, jit=_jit)
     gas_ = variant(gas, f"{pkg}._jit_gas", xp=xp, jit=_jit)
     dyn = variant(dynamics, f"{pkg}._jit_dynamics", xp=xp, jit=_jit, geometry=geo, gas=gas_)
     dense = variant(dense_output, f"{pkg}._jit_dense_output", jit=_jit, dynamics=dyn)
-    return variant(adaptive, f"{pkg}._jit_adaptive", jit=_jit, dynamics=dyn, dense_output=dense)
+    illinois = variant(roots, f"{pkg}._jit_roots", xp=xp, jit=_jit)
+    return variant(adaptive, f"{pkg}._jit_adaptive", jit=_jit, dynamics=dyn, dense_output=dense, roots=illinois)
 
 
-def kernel():
-    """The compiled ``adaptive.run``."""
-    return module().run
-
-
-__all__ = ["CACHE_ENV", "NO_JIT_ENV", "available", "cache_dir", "kernel", "module"]
+__all__ = ["CACHE_ENV", "NO_JIT_ENV", "available", "cache_dir", "module"]

@@ -121,21 +121,3 @@ def derive(y, c, attached, cable_intact=1.0):
 def evaluate(y, c: Coefficients, attached, full: bool = False, cable_intact=1.0):
     """State derivative (with ``full``: ``(rates, Derived)``) in a phase; see ``rates``, ``derive``."""
     return derive(y, c, attached, cable_intact) if full else _forces(y, c, attached, cable_intact)[0]
-
-
-def attached_rates(y, c: Coefficients):
-    """d(state)/dt while the UAV rides the trolley (M_sum = M + m)."""
-    return rates(y, c, 1.0)
-
-
-def free_rates(y, c: Coefficients):
-    """d(state)/dt of the trolley alone after separation (M_sum = m, no lift, drag or thrust)."""
-    return rates(y, c, 0.0)
-
-
-def separation_margin(y, c: Coefficients):
-    """Event function of separation (spec §7), m/s^2: the UAV leaves when it is <= 0.
-
-    contact: a - a_uav (the contact force over M); paper: a.
-    """
-    return derive(y, c, 1.0)[1].separation_margin

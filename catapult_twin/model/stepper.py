@@ -18,6 +18,7 @@ from .dynamics import N_DYNAMIC, Derived, derive, rates
 from .integrators import METHODS
 from .params import CatapultParams
 from .results import CableBreak, EndStop, LaunchResult, PhysicsFaults, RearStop, Separation, outcome, speed_margin
+from .roots import illinois
 
 #: Phases of the physics (the node's state machine wraps them).
 ATTACHED, FREE, SETTLED = "attached", "free", "settled"
@@ -48,31 +49,18 @@ def initial_state(p: CatapultParams) -> tuple:
 
 
 def locate_event(advance, g, y, h, g0, g1, y1):
-    """Illinois (modified regula falsi) root of g(advance(y, tau)) on (0, h].
+    """The first root of g(advance(y, tau)) on (0, h] (``roots.illinois``), to ``EVENT_TIME_TOL``.
 
     ``g0 > 0`` is g at tau = 0, ``g1 <= 0`` at tau = h with state ``y1``. Returns (tau, y(tau)).
     """
-    lo, hi, g_lo, g_hi, y_hi = 0.0, h, g0, g1, y1
-    side = 0
-    for _ in range(EVENT_MAX_ITER):
-        if hi - lo <= EVENT_TIME_TOL:
-            break
-        tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-        if not lo < tau < hi:
-            tau = 0.5 * (lo + hi)
-        y_tau = advance(y, tau)
-        g_tau = g(y_tau)
-        if g_tau <= 0.0:
-            hi, g_hi, y_hi = tau, g_tau, y_tau
-            if side == -1:
-                g_lo *= 0.5
-            side = -1
-        else:
-            lo, g_lo = tau, g_tau
-            if side == 1:
-                g_hi *= 0.5
-            side = 1
-    return hi, y_hi
+    states = {h: y1}  # the state at each iterate: the one at the root is returned
+
+    def residual(tau: float) -> float:
+        states[tau] = advance(y, tau)
+        return g(states[tau])
+
+    hi = illinois(residual, 0.0, h, g0, g1, EVENT_TIME_TOL, EVENT_MAX_ITER)[1]
+    return hi, states[hi]
 
 
 class LaunchStepper:

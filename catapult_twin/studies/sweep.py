@@ -20,7 +20,7 @@ import numpy as np
 from ..model import CatapultParams
 from ..model.batch import BatchResult, design_batch, simulate_batch
 from ..model.config import SCHEMA, ConfigError, build, unknown_key
-from ..model.results import RESULT_FIELDS, UNITS
+from ..model.results import RESULT_FIELDS
 
 #: Most points along one axis, and in a whole grid (memory and time stay reasonable).
 MAX_AXIS_POINTS = 1000
@@ -238,15 +238,6 @@ def columns(sweep: Sweep) -> dict[str, np.ndarray]:
     cols["settled"] = sweep.result.settled
     cols["separated"] = sweep.result.separated
     return cols
-
-
-def column_units(sweep: Sweep) -> dict[str, str]:
-    """Unit of each CSV column."""
-    units = {a.key: a.unit for a in sweep.axes}
-    units[PRESSURE_KEY] = "Pa"
-    units.update(UNITS)
-    units.update(settled="bool", separated="bool")
-    return units
 
 
 def write_csv(sweep: Sweep, path: str | Path) -> Path:
