@@ -1,5 +1,5 @@
 """Inverse design over a batch: the charge pressure giving a target launch speed, per configuration
-(vectorised Illinois over ``simulate_batch`` runs to separation; scalar: ``design.design_pressure``)."""
+(Illinois, ``roots``, elementwise over ``simulate_batch`` runs to separation; scalar: ``design.design_pressure``)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import numpy as np
 from .batch_run import simulate_batch
 from .design import LOWEST_PRESSURE, with_pressure
 from .params import CatapultParams
+from .roots import vectorised
 
 
 @dataclass(frozen=True)
@@ -39,8 +40,9 @@ def design_batch(
 ) -> DesignBatch:
     """Charge pressure (Pa gauge, to ``xtol`` Pa) giving ``target_speed`` (m/s, scalar or per config).
 
-    Vectorised Illinois (regula falsi) on [design.LOWEST_PRESSURE, receiver.max_pressure_gauge],
-    each iteration one batch run to separation of the configurations not yet converged.
+    Illinois (``roots``, elementwise) on the shortfall v_target^2 - v^2 over
+    [design.LOWEST_PRESSURE, receiver.max_pressure_gauge], each iteration one batch run to
+    separation of the configurations not yet converged.
     The scalar counterpart is ``design.design_pressure`` (which raises where this gives NaN).
     ``progress(k)`` is called with the number of configurations settled (solved or out of reach) per iteration.
     ``workers``: processes per batch run (``simulate_batch``).
@@ -50,39 +52,41 @@ def design_batch(
     target = np.broadcast_to(np.asarray(target_speed, dtype=float), (n,)).copy()
     if not np.all(target > 0.0):
         raise ValueError(f"target speed {target[~(target > 0.0)][0]!r} m/s: must be > 0")
+    target_sq = target * target
+
+    def shortfall(rows, gauges: np.ndarray) -> np.ndarray:
+        """v_target^2 - v^2 at each gauge pressure (as ``design.design_pressure``'s residual)."""
+        v = _speeds([params_list[i] for i in rows], gauges, workers)
+        return target_sq[rows] - v * v
+
+    every = np.arange(n)
     lo = np.full(n, LOWEST_PRESSURE)
     hi = np.array([p.receiver.max_pressure_gauge for p in params_list])
-    f_hi = _speeds(params_list, hi, workers) - target
-    reachable = f_hi >= 0.0
-    f_lo = _speeds(params_list, lo, workers) - target
+    g_hi = shortfall(every, hi)
+    reachable = g_hi <= 0.0
+    g_lo = shortfall(every, lo)
     root = np.where(reachable, hi, np.nan)
-    exact = reachable & (f_lo >= 0.0)  # already fast enough at the lowest pressure
+    exact = reachable & (g_lo <= 0.0)  # already fast enough at the lowest pressure
     root[exact] = lo[exact]
-    todo = np.nonzero(reachable & ~exact & (f_hi != 0.0))[0]
+    todo = np.nonzero(reachable & ~exact & (g_hi != 0.0))[0]
     if progress is not None:
         progress(n - todo.size)
     side = np.zeros(n, dtype=np.int8)
+    illinois_point, illinois_update = vectorised().illinois_point, vectorised().illinois_update
     for _ in range(max_iter):
         if todo.size == 0:
             break
-        a, b, fa, fb = lo[todo], hi[todo], f_lo[todo], f_hi[todo]
-        x = (a * fb - b * fa) / (fb - fa)
-        x = np.where((a < x) & (x < b), x, 0.5 * (a + b))
-        fx = _speeds([params_list[i] for i in todo], x, workers) - target[todo]
-        below = fx < 0.0  # root above x
-        s = side[todo]
-        lo[todo] = np.where(below, x, a)
-        f_lo[todo] = np.where(below, fx, np.where(s == -1, 0.5 * fa, fa))
-        hi[todo] = np.where(below, b, x)
-        f_hi[todo] = np.where(below, np.where(s == 1, 0.5 * fb, fb), fx)
-        side[todo] = np.where(below, 1, -1)
-        root[todo] = x
-        hit = fx == 0.0
+        x = illinois_point(lo[todo], hi[todo], g_lo[todo], g_hi[todo])
+        gx = shortfall(todo, x)
+        lo[todo], hi[todo], g_lo[todo], g_hi[todo], side[todo] = illinois_update(
+            lo[todo], hi[todo], g_lo[todo], g_hi[todo], side[todo], x, gx, gx <= 0.0
+        )
+        hit = gx == 0.0
         conv = hit | (hi[todo] - lo[todo] <= xtol)
-        # a converged bracket: report the secant estimate inside it (within xtol of the root)
-        est = (lo[todo] * f_hi[todo] - hi[todo] * f_lo[todo]) / (f_hi[todo] - f_lo[todo])
-        est = np.where(np.isfinite(est) & (lo[todo] <= est) & (est <= hi[todo]), est, 0.5 * (lo[todo] + hi[todo]))
-        root[todo] = np.where(hit, x, np.where(conv, est, x))
+        # a converged bracket: report the chord's root inside it (within xtol of the root)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            est = illinois_point(lo[todo], hi[todo], g_lo[todo], g_hi[todo])
+        root[todo] = np.where(hit | ~conv, x, est)
         todo = todo[~conv]
         if progress is not None:
             progress(int(conv.sum()))

@@ -1,4 +1,4 @@
-"""Inverse design: the charge pressure that gives a target launch speed (root finding)."""
+"""Inverse design: the charge pressure that gives a target launch speed (Illinois root finding, then a correction)."""
 
 from __future__ import annotations
 
@@ -6,13 +6,20 @@ import math
 from dataclasses import dataclass, replace
 
 from .params import CatapultParams
+from .roots import illinois, illinois_point
 
 #: Lowest charge pressure tried, Pa gauge: it launches nothing, so it brackets the root.
 LOWEST_PRESSURE = 1.0e3
 #: Kernel tolerance of the search's first runs (the arm-time prediction's, ``arm.RTOL_PREDICTION``:
 #: launch speed within ~5e-7, i.e. the charge within ~1e-6 relative, about half the steps).
 SEARCH_RTOL = 1.0e-8
-#: Most runs of one search (it takes 4-7).
+#: Where the search at ``SEARCH_RTOL`` hands over to the correction at the model's tolerance:
+#: a bracket this fraction of the rated maximum wide (or ``xtol``, the wider). Measured on 14
+#: designs (the paper's two, 12 of the wide set): Illinois down to a 1 Pa bracket took 121
+#: runs, to 1e-3 of the maximum 99, to 3e-3 94, to 1e-2 92 (the secant search it replaced:
+#: 92), every charge within 0.36 Pa of brentq's root; 3e-3 keeps the correction's start close.
+SEARCH_BRACKET = 3.0e-3
+#: Most runs of one search (it takes 6-9).
 MAX_ITER = 60
 
 
@@ -52,59 +59,55 @@ def design_pressure(params: CatapultParams, target_speed: float, xtol: float = 1
     Raises DesignError when the target is not reached at ``receiver.max_pressure_gauge``.
     ``compiled``: the kernel of the runs to separation (``launch_speed``).
 
-    The root of the excess F(p) = v(p)^2 - v_target^2, which is close to linear in the charge
-    above the pressure that starts the trolley (the gas's work goes into kinetic energy):
-    secant steps through the last two runs, kept inside the bracket [``LOWEST_PRESSURE``,
-    rated maximum] (a step that leaves it: regula falsi on the bracket). The first iterate is
-    the line through the bracket's ends; it converges in 3-4 runs where ``brentq`` on
-    v - v_target took ~12. Those runs are made at ``SEARCH_RTOL`` (half the steps); once the
-    next step would be below ``xtol`` / 2, one run at the model's own tolerance corrects the
-    root (a secant step, repeated while the correction is not below ``xtol`` / 2: it is
-    0.01-0.3 Pa) and gives the launch speed reported.
+    The root of the shortfall F(p) = v_target^2 - v(p)^2, close to linear in the charge above
+    the pressure that starts the trolley (the gas's work goes into kinetic energy), in two
+    parts. The search: Illinois (``roots.illinois``, the rule the batch design and the
+    kernel's events use) on the bracket [``LOWEST_PRESSURE``, rated maximum], its runs at
+    ``SEARCH_RTOL`` (half the steps), until the bracket is ``SEARCH_BRACKET`` of the maximum
+    wide. The correction: from the chord's root in that bracket, steps along the slope of the
+    search's last two runs, each run at the model's own tolerance, until a step is below
+    ``xtol`` / 2; its last run gives the launch speed reported. 6-9 runs in all.
     """
     if not target_speed > 0.0:
         raise DesignError(f"target speed {target_speed!r} m/s: must be > 0")
     if not xtol > 0.0:
         raise DesignError(f"xtol {xtol!r} Pa: must be > 0")
     target_sq = target_speed * target_speed
+    runs: list[tuple[float, float]] = []  # (gauge, shortfall) of the search's runs, in order
 
-    def excess(gauge: float, rtol: float | None) -> tuple[float, float]:
+    def shortfall(gauge: float, rtol: float | None) -> tuple[float, float]:
         v = launch_speed(with_pressure(params, gauge), compiled, rtol)
-        return v * v - target_sq, v
+        return target_sq - v * v, v
+
+    def searched(gauge: float) -> float:
+        g = shortfall(gauge, SEARCH_RTOL)[0]
+        runs.append((gauge, g))
+        return g
 
     top = params.receiver.max_pressure_gauge
-    f_top, v_top = excess(top, SEARCH_RTOL)
-    if f_top < 0.0:
+    g_top, v_top = shortfall(top, SEARCH_RTOL)
+    if g_top > 0.0:
         raise DesignError(
             f"target speed {target_speed:g} m/s is out of reach: the rated maximum "
             f"receiver.max_pressure_gauge = {top:g} Pa gives {v_top:.2f} m/s"
         )
-    f_low, _ = excess(LOWEST_PRESSURE, SEARCH_RTOL)
-    if f_low >= 0.0:  # fast enough with (next to) no charge
-        _, v = excess(LOWEST_PRESSURE, None)
+    g_low, _ = shortfall(LOWEST_PRESSURE, SEARCH_RTOL)
+    if g_low <= 0.0:  # fast enough with (next to) no charge
+        _, v = shortfall(LOWEST_PRESSURE, None)
         return Design(LOWEST_PRESSURE, v, with_pressure(params, LOWEST_PRESSURE))
-    lo, f_lo, hi, f_hi = LOWEST_PRESSURE, f_low, top, f_top
-    (xa, fa), (xb, fb) = (lo, f_lo), (hi, f_hi)  # the last two runs, newest last
-    for _ in range(MAX_ITER):  # the search, at SEARCH_RTOL
-        x = xb - fb * (xb - xa) / (fb - fa) if fb != fa else math.nan
-        if not lo < x < hi:
-            x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-            if not lo < x < hi:
-                x = 0.5 * (lo + hi)
-        fx, _ = excess(x, SEARCH_RTOL)
-        if fx < 0.0:
-            lo, f_lo = x, fx
-        else:
-            hi, f_hi = x, fx
-        (xa, fa), (xb, fb) = (xb, fb), (x, fx)
-        if fx == 0.0 or (fb != fa and abs(fx * (xb - xa) / (fb - fa)) < 0.5 * xtol) or hi - lo < 0.5 * xtol:
-            break
-    else:
+    runs.extend([(LOWEST_PRESSURE, g_low), (top, g_top)])
+    width = max(xtol, SEARCH_BRACKET * top)
+    lo, hi, g_lo, g_hi, _ = illinois(searched, LOWEST_PRESSURE, top, g_low, g_top, width, MAX_ITER)
+    if hi - lo > width:
         raise DesignError(f"no charge pressure for {target_speed:g} m/s found in {MAX_ITER} runs (bracket {lo:.1f}-{hi:.1f} Pa)")
-    slope = (fb - fa) / (xb - xa) if xb != xa else (f_hi - f_lo) / (hi - lo)
+    (xa, ga), (xb, gb) = runs[-2], runs[-1]
+    slope = (gb - ga) / (xb - xa) if xb != xa else math.nan  # d(shortfall)/d(gauge) < 0
+    if not slope < 0.0:
+        slope = (g_hi - g_lo) / (hi - lo)
+    x = illinois_point(lo, hi, g_lo, g_hi)
     for _ in range(MAX_ITER):  # the correction, at the model's tolerance
-        fx, v = excess(x, None)
-        step = fx / slope if slope > 0.0 else 0.0
+        gx, v = shortfall(x, None)
+        step = gx / slope if slope < 0.0 else 0.0
         if abs(step) < 0.5 * xtol:
             return Design(x, v, with_pressure(params, x))
         x = min(max(x - step, LOWEST_PRESSURE), top)

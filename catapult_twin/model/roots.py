@@ -11,14 +11,15 @@ Two forms of the same rule:
 
 - ``illinois_point`` / ``illinois_update``: one iterate and the bracket it leaves, for a
   caller that evaluates the residual itself. Written with ``xp.where``, so they run on
-  floats, elementwise on numpy arrays (``batch_design``: one batch run per iterate) and
-  compiled by numba (``adaptive.crossing``, inside the kernel, where a residual cannot be
+  floats, elementwise on numpy arrays (``vectorised()``; ``batch_design``: one batch run per
+  iterate) and compiled by numba (``adaptive.crossing``, inside the kernel, where a residual cannot be
   passed as a function without losing numba's disk cache);
 - ``illinois``: the loop over a residual function (the stepper's events, ``design``).
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 
 from . import backend
@@ -62,4 +63,9 @@ def illinois(
     return lo, hi, g_lo, g_hi, n
 
 
-__all__ = ["illinois", "illinois_point", "illinois_update"]
+def vectorised():
+    """This module over numpy arrays (elementwise): ``vectorised().illinois_point(lo, hi, g_lo, g_hi)``."""
+    return backend.variant(sys.modules[__name__], __name__ + "_array", xp=backend.ARRAY)
+
+
+__all__ = ["illinois", "illinois_point", "illinois_update", "vectorised"]
