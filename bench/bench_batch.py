@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_physics import scipy_launch
 
-from catapult_twin.model.batch import simulate_batch
+from catapult_twin.model import simulate_batch
 from catapult_twin.studies.random_set import WIDE_SET, wide_set
 
 

@@ -27,8 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from catapult_twin.model import config, simulate
-from catapult_twin.model.batch import BatchResult
+from catapult_twin.model import BatchResult, config, simulate
 from catapult_twin.studies import montecarlo, sampling
 from catapult_twin.studies.runners import ProcessRunner, SerialRunner
 

@@ -14,8 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from catapult_twin.model import LaunchResult, config, simulate
-from catapult_twin.model.batch import BatchResult, design_batch, simulate_batch
+from catapult_twin.model import BatchResult, LaunchResult, config, design_batch, simulate, simulate_batch
 from catapult_twin.model.coefficients import coefficients
 from catapult_twin.model.design import design_pressure, launch_speed
 from catapult_twin.model.results import NUMERIC_FIELDS

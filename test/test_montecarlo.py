@@ -15,8 +15,7 @@ import pytest
 from scipy import stats
 
 from catapult_twin.cli import main
-from catapult_twin.model import config
-from catapult_twin.model.batch import BatchResult
+from catapult_twin.model import BatchResult, config
 from catapult_twin.model.config import ConfigError
 from catapult_twin.model.constants import GRAVITY
 from catapult_twin.studies import montecarlo as mc

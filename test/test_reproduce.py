@@ -22,8 +22,7 @@ from independent import Physics, release_closed_form, solve
 from test_model_peaks import PEAK_RTOL, refined_peak
 
 from catapult_twin.cli import main
-from catapult_twin.model import config, simulate
-from catapult_twin.model.batch import simulate_batch
+from catapult_twin.model import config, simulate, simulate_batch
 from catapult_twin.model.constants import GRAVITY
 from catapult_twin.model.design import design_pressure, launch_speed, with_pressure
 from catapult_twin.studies import reproduce as reproduce_module
@@ -247,7 +246,7 @@ def test_docs_claims_table_is_current(reproduced):
 
 def test_model_imports_no_plotting():
     """Plotting stays out of the physics core (and so does the progress bar)."""
-    code = "import sys, catapult_twin.model.batch; print(sorted({'matplotlib', 'tqdm'} & set(sys.modules)))"
+    code = "import sys, catapult_twin.model; print(sorted({'matplotlib', 'tqdm'} & set(sys.modules)))"
     root = Path(__file__).resolve().parents[1]
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root)
     assert out.stdout.strip() == "[]", out.stdout

@@ -28,7 +28,7 @@ from . import backend
 from . import dense_output as _dense_output
 from . import dynamics as _dynamics
 from . import roots as _roots
-from .coefficients import Coefficients
+from .coefficients import COLUMN, Coefficients
 from .constants import SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 
 #: Relative tolerance of the steps up to separation (error per step over the state's size).
@@ -399,11 +399,22 @@ def run(c, y0, t_max, until_separation, rtol, rtol_free):
 
 @jit
 def coefficients_from_row(r):
-    """The ``Coefficients`` of one row of ``coefficient_rows`` (the fields in their order)."""
+    """The ``Coefficients`` of one row of ``offline.coefficient_rows``, each field read by name from
+    its column (``coefficients.COLUMN``): a field added to the tuple is missed here loudly (a
+    missing argument), never read from its neighbour's column."""
     return Coefficients(
-        r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12], r[13], r[14], r[15],
-        r[16], r[17], r[18], r[19], r[20], r[21], r[22], r[23], int(r[24]), r[25] != 0.0, r[26] != 0.0, r[27] != 0.0,
-    )  # fmt: skip
+        r=r[COLUMN.r], h=r[COLUMN.h], start_distance=r[COLUMN.start_distance], length0=r[COLUMN.length0],
+        stroke=r[COLUMN.stroke], piston_area=r[COLUMN.piston_area], receiver_volume=r[COLUMN.receiver_volume],
+        dead_length=r[COLUMN.dead_length], p0=r[COLUMN.p0], uav_mass=r[COLUMN.uav_mass],
+        trolley_mass=r[COLUMN.trolley_mass], piston_mass=r[COLUMN.piston_mass], g_cos=r[COLUMN.g_cos],
+        g_sin=r[COLUMN.g_sin], lift_factor=r[COLUMN.lift_factor], drag_factor=r[COLUMN.drag_factor],
+        static_thrust=r[COLUMN.static_thrust], inv_zero_thrust_speed=r[COLUMN.inv_zero_thrust_speed],
+        roller_friction=r[COLUMN.roller_friction], bearing_friction=r[COLUMN.bearing_friction], gap_area=r[COLUMN.gap_area],
+        hydraulic_diameter=r[COLUMN.hydraulic_diameter], friction_length=r[COLUMN.friction_length],
+        xi_minor=r[COLUMN.xi_minor],
+        substeps=int(r[COLUMN.substeps]), has_leak=r[COLUMN.has_leak] != 0.0,
+        paper_geometry=r[COLUMN.paper_geometry] != 0.0, contact_separation=r[COLUMN.contact_separation] != 0.0,
+    )
 
 
 @jit

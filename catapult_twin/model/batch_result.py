@@ -1,6 +1,7 @@
 """The results of a batch: ``BatchResult`` (one array per LaunchResult field) and its assembly
 from the raw per-configuration values the runs leave behind (``stepper.launch_result``
-elementwise); a single offline run is assembled the same way, as a batch of one."""
+elementwise). A single run is assembled by ``stepper.launch_result`` itself; both take the
+energy balance from ``stepper.energy_balance_rel``."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from .constants import GRAVITY
 from .geometry import vectorised
 from .params import CatapultParams
 from .results import OUTCOMES, RESULT_FIELDS, LaunchResult
+from .stepper import energy_balance_rel
 
 
 @dataclass(frozen=True)
@@ -99,7 +101,7 @@ class Outputs:
 
     def put_stepper(self, i: int, st) -> None:
         """Row ``i`` from a finished ``LaunchStepper`` (the fixed-step path)."""
-        v, pk, sep = self.values, st._peaks, st.separation
+        v, pk, sep = self.values, st.peaks, st.separation
         if sep is not None:
             v["sep_t"][i], v["sep_s"][i], v["sep_v"][i], v["sep_p"][i] = sep.t, sep.s, sep.v, sep.p
         v["end_stop"][i] = st.end_stop.t if st.end_stop is not None else np.nan
@@ -108,7 +110,7 @@ class Outputs:
         v["slack_time"][i], v["slack_intervals"][i] = st.slack_time, st.slack_intervals
         for name in ("launch_accel", "trolley_decel", "piston_accel", "tension", "min_temperature", "max_s_after"):
             v[name][i] = getattr(pk, name)
-        for a, b in zip(self.y, st._final or st.y, strict=True):
+        for a, b in zip(self.y, st.final_state, strict=True):
             a[i] = b
         self.settled[i] = st.settle_start is not None
 
@@ -119,25 +121,20 @@ def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool =
     ``to_separation``: the runs stopped at separation, so the braking fields are NaN.
     """
     v = o.values
-    uav = np.array([p.uav.mass for p in params])
-    m = np.array([p.trolley.mass for p in params])
     mp = np.array([p.cylinder.piston_mass for p in params])
-    leaked, w_gas, w_thrust, w_fric, w_drag, w_grav = o.y[4:10]
-    v_end = o.y[1]
+    leaked, w_gas = o.y[4], o.y[5]
     sep = ~np.isnan(v["sep_v"])
-    ke = np.where(sep, 0.5 * uav * v["sep_v"] ** 2 + 0.5 * m * v_end**2, 0.5 * (uav + m) * v_end**2)
+    sin_b = np.zeros(len(params))
     if np.any(mp > 0.0):
-        sin_b = np.empty(len(params))
         for geometry in {p.solver.geometry for p in params}:
             rows = np.array([p.solver.geometry == geometry for p in params])
             r = np.array([params[i].pulley_radius for i in np.nonzero(rows)[0]])
             h = np.array([params[i].trolley.attach_height for i in np.nonzero(rows)[0]])
             x = np.array([params[i].trolley.start_distance for i in np.nonzero(rows)[0]]) - o.y[0][rows]
             sin_b[rows] = vectorised().cable(x, r, h, geometry).sin_beta
-        ke = np.where(mp > 0.0, ke + 0.5 * mp * (v_end * sin_b) ** 2, ke)
-    residual = w_gas + w_thrust - ke - w_fric - w_drag - w_grav
-    with np.errstate(invalid="ignore", divide="ignore"):
-        balance = np.where(w_gas != 0.0, residual / np.where(w_gas != 0.0, w_gas, 1.0), np.nan)
+    uav = np.array([p.uav.mass for p in params])
+    m = np.array([p.trolley.mass for p in params])
+    balance = energy_balance_rel(uav, m, mp, v["sep_v"], sin_b, o.y)
     nan = np.nan
     lift_off = np.array([p.lift_off_speed for p in params])
     launch = np.where(sep, v["sep_v"], nan)

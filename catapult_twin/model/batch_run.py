@@ -9,7 +9,7 @@ import numpy as np
 from . import offline
 from .batch_result import BatchResult, Outputs, assemble
 from .params import CatapultParams
-from .stepper import ATTACHED, LaunchStepper
+from .stepper import LaunchStepper
 
 #: ``until`` options of ``simulate_batch`` and ``simulate``.
 UNTIL = ("settled", "separation")
@@ -24,13 +24,7 @@ def uses_adaptive(params: CatapultParams, dt: float | None) -> bool:
 def fixed_run(params: CatapultParams, dt: float | None, until: str) -> LaunchStepper:
     """The fixed-step run (the real-time loop's algorithm) to settling or to the separation step."""
     stepper = LaunchStepper(params, dt)
-    if until == "settled":
-        stepper.run()
-        return stepper
-    for _ in range(round(params.solver.t_max / stepper.dt)):
-        if stepper.phase != ATTACHED:
-            break
-        stepper.step()
+    stepper.run(until_separation=until == "separation")
     return stepper
 
 

@@ -57,6 +57,11 @@ class Coefficients(NamedTuple):
     contact_separation: bool  #: solver.separation == "contact" (uniform over a batch)
 
 
+#: The column of each field in a row of floats (``offline.coefficient_rows``: the fields in
+#: their order); ``adaptive.coefficients_from_row`` reads the row back field by field, by name.
+COLUMN = Coefficients(*range(len(Coefficients._fields)))
+
+
 def _substeps(p: CatapultParams, dt: float) -> int:
     """RK4 substeps so that lambda h of the friction sign's stiffness stays in RK4's stable range.
 

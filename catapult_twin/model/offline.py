@@ -54,7 +54,7 @@ def kernel_module(compiled: bool | None = None):
 
 
 def coefficient_rows(coeffs: Sequence[Coefficients]) -> np.ndarray:
-    """The coefficients as an (n, fields) float array, the layout of ``adaptive.coefficients_from_row``."""
+    """The coefficients as an (n, fields) float array: column ``coefficients.COLUMN.<field>`` holds the field."""
     return np.array([tuple(float(v) for v in c) for c in coeffs], dtype=float).reshape(len(coeffs), len(Coefficients._fields))
 
 

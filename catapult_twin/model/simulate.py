@@ -15,7 +15,7 @@ import numpy as np
 
 from . import offline
 from .adaptive import EVENT_FIELDS, RTOL
-from .batch_run import UNTIL, fixed_run, uses_adaptive
+from .batch_run import UNTIL, uses_adaptive
 from .coefficients import coefficients
 from .dynamics import Derived
 from .params import CatapultParams
@@ -71,22 +71,12 @@ def simulate(
         raise ValueError(f"until = {until!r}: must be one of {' | '.join(UNTIL)}")
     if not series and uses_adaptive(params, dt):
         return _adaptive(params, until, compiled, rtol)
-    if until == "separation" and not series:
-        st = fixed_run(params, dt, until)
-        return Run(params, _to_separation(st.result()), st.separation, st.end_stop, False, {}, st.rear_stop)
     stepper = LaunchStepper(params, dt)
     rows = [_row(stepper.sample)] if series else None
     record = (lambda s: rows.append(_row(s))) if series else None
-    if until == "settled":
-        result = stepper.run(record=record)
-    else:
-        for _ in range(round(params.solver.t_max / stepper.dt)):
-            if stepper.phase != ATTACHED:
-                break
-            sample = stepper.step()
-            if record is not None:
-                record(sample)
-        result = _to_separation(stepper.result())
+    result = stepper.run(record=record, until_separation=until == "separation")
+    if until == "separation":
+        result = _to_separation(result)
     columns = {}
     if series:
         table = np.array(rows, dtype=float)

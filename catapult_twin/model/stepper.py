@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from .coefficients import Coefficients, coefficients
 from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 from .dynamics import N_DYNAMIC, Derived, derive, rates
@@ -210,21 +212,32 @@ class LaunchStepper:
     def result(self) -> LaunchResult:
         """The LaunchResult so far (final once settled; NaN where not yet known)."""
         return launch_result(
-            self.params, self.separation, self.settle_start, self._peaks, self._final or self.y,
+            self.params, self.separation, self.settle_start, self._peaks, self.final_state,
             self.slack_time, self.slack_intervals, self.outcome,
         )  # fmt: skip
 
-    def run(self, t_max: float | None = None, record=None) -> LaunchResult:
-        """Step until settled or ``t_max`` (default ``solver.t_max``); ``record(sample)`` per step."""
+    def run(self, t_max: float | None = None, record=None, until_separation: bool = False) -> LaunchResult:
+        """Step until settled or ``t_max`` (default ``solver.t_max``); ``record(sample)`` per step.
+        ``until_separation``: stop at the step in which the UAV left (or the run ended)."""
         t_max = self.params.solver.t_max if t_max is None else t_max
         steps = round(t_max / self.dt)
         for _ in range(steps):
-            if self.settled:
+            if self.settled or (until_separation and self.phase != ATTACHED):
                 break
             sample = self.step()
             if record is not None:
                 record(sample)
         return self.result()
+
+    @property
+    def peaks(self) -> Peaks:
+        """The running extrema so far (release to settling)."""
+        return self._peaks
+
+    @property
+    def final_state(self) -> tuple:
+        """The state at the end of the run (settled or rear stop), or the current one before."""
+        return self._final or self.y
 
 
 class Peaks:
@@ -258,19 +271,14 @@ def launch_result(
     """Assemble the LaunchResult from the separation event, the extrema, the final state, the
     slack-cable account and the outcome (default: from ``sep`` and ``settle_start`` alone)."""
     nan = math.nan
-    m, mp, uav = p.trolley.mass, p.cylinder.piston_mass, p.uav.mass
-    leaked, w_gas, w_thrust, w_fric, w_drag, w_grav = y[4:10]
-    v_end = y[1]
-    if sep is not None:
-        ke = 0.5 * uav * sep.v**2 + 0.5 * m * v_end**2
-    else:
-        ke = 0.5 * (uav + m) * v_end**2
-    if mp > 0.0:
+    sin_beta = 0.0
+    if p.cylinder.piston_mass > 0.0:
         from .geometry import cable
 
         x = p.trolley.start_distance - y[0]
-        ke += 0.5 * mp * (v_end * cable(x, p.pulley_radius, p.trolley.attach_height, p.solver.geometry).sin_beta) ** 2
-    residual = w_gas + w_thrust - ke - w_fric - w_drag - w_grav
+        sin_beta = cable(x, p.pulley_radius, p.trolley.attach_height, p.solver.geometry).sin_beta
+    balance = energy_balance_rel(p.uav.mass, p.trolley.mass, p.cylinder.piston_mass, sep.v if sep else nan, sin_beta, y)
+    leaked, w_gas = y[4], y[5]
     return LaunchResult(
         launch_speed=sep.v if sep else nan,
         separation_time=sep.t if sep else nan,
@@ -286,7 +294,7 @@ def launch_result(
         min_temperature=peaks.min_temperature,
         leaked_air_mass=leaked,
         gas_work=w_gas,
-        energy_balance_rel=residual / w_gas if w_gas != 0.0 else nan,
+        energy_balance_rel=float(balance),
         propeller_diameter=p.propeller_diameter,
         engine_power=p.engine_power,
         lift_off_speed=p.lift_off_speed,
@@ -295,3 +303,23 @@ def launch_result(
         slack_cable_intervals=slack_intervals,
         outcome=end if end is not None else outcome(sep.v if sep else nan, False, False, settle_start is not None),
     )
+
+
+def energy_balance_rel(uav_mass, trolley_mass, piston_mass, sep_v, sin_beta, y):
+    """The energy balance's residual over the gas work, -, elementwise (floats or arrays):
+    (gas work + thrust work - kinetic energy - friction, drag and gravity work) / gas work
+    (``docs/model.md``), NaN where no gas work was done.
+
+    Masses in kg; ``sep_v``: launch speed, m/s (NaN: the UAV never left, it moves with the
+    trolley); ``sin_beta``: sin of the cable angle at the end, - (the piston's speed is
+    v sin beta; any value where ``piston_mass`` is 0); ``y``: the final state (its items
+    1, 4-9: v and the integrals, ``dynamics``), as a tuple of floats or a list of arrays.
+    """
+    w_gas, w_thrust, w_fric, w_drag, w_grav = y[5], y[6], y[7], y[8], y[9]
+    v_end = y[1]
+    separated = ~np.isnan(sep_v)
+    ke = np.where(separated, 0.5 * uav_mass * sep_v**2 + 0.5 * trolley_mass * v_end**2, 0.5 * (uav_mass + trolley_mass) * v_end**2)
+    ke = np.where(piston_mass > 0.0, ke + 0.5 * piston_mass * (v_end * sin_beta) ** 2, ke)
+    residual = w_gas + w_thrust - ke - w_fric - w_drag - w_grav
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(w_gas != 0.0, residual / np.where(w_gas != 0.0, w_gas, 1.0), np.nan)

@@ -21,9 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..model import CatapultParams, arm
+from ..model import BatchResult, CatapultParams, arm, simulate_batch
 from ..model import results as model_results
-from ..model.batch import BatchResult, simulate_batch
 from ..model.config import ConfigError
 from . import sampling
 from .runners import SerialRunner

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model.batch import BatchResult
+from ..model import BatchResult
 from .montecarlo import QUANTITIES, MonteCarlo, outcome_counts, probabilities, statistics, values
 
 

@@ -15,8 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..model import CatapultParams, Run, config, simulate
-from ..model.batch import design_batch, simulate_batch
+from ..model import CatapultParams, Run, config, design_batch, simulate, simulate_batch
 from ..model.constants import GRAVITY as GRAVITY_SI
 from ..model.design import design_pressure, with_pressure
 from ..model.geometry import piston_travel

@@ -17,8 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model import CatapultParams
-from ..model.batch import BatchResult, design_batch, simulate_batch
+from ..model import BatchResult, CatapultParams, design_batch, simulate_batch
 from ..model.config import SCHEMA, ConfigError, build, unknown_key
 from ..model.results import RESULT_FIELDS
 
