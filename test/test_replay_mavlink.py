@@ -40,6 +40,22 @@ TIMING_ATTEMPTS = 3
 QUIET_HOST_MAX_MS = 10.0
 
 
+def sent_frames(path) -> list[tuple[int, bytes]]:
+    """(log time ns, frame) of every frame the log says the twin sent, read from its MAVLink record."""
+    from catapult_twin.log import mavlink_channel
+    from catapult_twin.log.reader import read
+
+    log = read(path)
+    record = [c.id for c in log.channels.values() if c.type_name == mavlink_channel.TYPE_NAME]
+    out = []
+    for t, _pub, cid, data in log.messages:
+        if cid in record:
+            _stamp, _frame_id, direction, _msgid, frame = mavlink_channel.decode(data)
+            if direction == mavlink_channel.SENT:
+                out.append((t, frame))
+    return out
+
+
 def _payload(frame: bytes) -> tuple[int, bytes, int, int]:
     """(msgid, payload, sysid, compid) of one whole MAVLink 2 frame, read from the header by hand."""
     assert frame[0] == 0xFD
@@ -174,10 +190,7 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
     path, captured = recorded
     # the log's record of a sent frame is stamped after the write; the capture is the reference
     # for content, the log's stamps for timing (what the replay reproduces)
-    from catapult_twin.cli.replay import sent_frames
-    from catapult_twin.log.reader import read
-
-    log_frames = sent_frames(read(path))
+    log_frames = sent_frames(path)
     assert [f for _t, f in log_frames][: len(captured)] == captured
     want = [_payload(f) for f in captured]
     results = []
@@ -222,10 +235,7 @@ def test_rate_scales_the_intervals(recorded):
     finally:
         listener.close()
     assert done.returncode == 0, done.stderr
-    from catapult_twin.cli.replay import sent_frames
-    from catapult_twin.log.reader import read
-
-    log_frames = sent_frames(read(path))
+    log_frames = sent_frames(path)
     span_log = (log_frames[-1][0] - log_frames[0][0]) / 1e9
     span_got = listener.frames[-1][0] - listener.frames[0][0]
     # a quarter of the recorded span (host stalls only lengthen it; 50 ms allows for one)

@@ -7,10 +7,9 @@
 With ``--mavlink URL`` the recorded MAVLink stream (the frames the twin *sent*, from the
 log-only channel ``<node>/mavlink``, msg_docs/log_format.md) goes to a ground station at
 the recorded intervals divided by ``--rate``, so a ground station can be regression-tested
-against a recorded launch. Each frame is decoded with pymavlink and packed afresh from one
-sender: new sequence numbers (0, 1, 2, ...), the recorded system/component ids, and a new
-signature when ``--signing-key`` is given (unsigned otherwise), so a ground station that
-checks sequence gaps or signing timestamps accepts the stream as live. ``URL`` is any of the
+against a recorded launch. Each frame is packed afresh (``mavlink/resend.py``: new sequence
+numbers, the recorded ids, a new signature with ``--signing-key``) and paced by the log
+replay's own loop (``log/replay.play``). This module parses and calls. ``URL`` is any of the
 link's connection strings (udpout, udpin, tcp, tcpin, serial); for the kinds where the ground
 station must come first (udpin, tcpin, tcp) the replay waits up to ``--wait-for-gcs`` s.
 
@@ -22,20 +21,16 @@ Bad files or arguments: one line on stderr, exit status 2; no ground station in 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import time
 
 from ..log import mavlink_channel
-from ..log.reader import BadLogFileError, LaunchLogFile, read
-from ..log.replay import OneLineParser, ReplayError, sleep_until
+from ..log.reader import BadLogFileError, read
+from ..log.replay import OneLineParser, ReplayError, check_timeline, mavlink_channel_id, play_to_sinks, schedule
 
 EXIT_USAGE = 2
 EXIT_NO_GCS = 1
 #: Default wait for a ground station on the kinds where it must connect first, s.
 DEFAULT_WAIT_FOR_GCS = 10.0
-#: Connection kinds where the replay can send only after the ground station showed up.
-WAIT_KINDS = ("udpin", "udp", "tcpin", "tcp")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -86,111 +81,6 @@ def wants_mavlink(argv: list[str]) -> bool:
     return any(a == "--mavlink" or a.startswith("--mavlink=") for a in head)
 
 
-def mavlink_channel_id(log: LaunchLogFile) -> int:
-    """The id of the MAVLink record channel; ReplayError if the log has none."""
-    ids = [c.id for c in log.channels.values() if c.type_name == mavlink_channel.TYPE_NAME]
-    if not ids:
-        raise ReplayError(f"{log.path}: no MAVLink record (channel of type {mavlink_channel.TYPE_NAME}; logs before the record have none)")
-    return ids[0]
-
-
-def sent_frames(log: LaunchLogFile, start_offset: float = 0.0) -> list[tuple[int, bytes]]:
-    """(log time ns, raw frame) of every frame the twin sent, from ``start_offset`` s after the log's start."""
-    cid = mavlink_channel_id(log)
-    if not log.messages:
-        return []
-    start = min(t for t, *_ in log.messages) + round(start_offset * 1e9)
-    out = []
-    for t, _pub, c, data in log.messages:
-        if c == cid and t >= start:
-            _stamp, _frame_id, direction, _msgid, frame = mavlink_channel.decode(data)
-            if direction == mavlink_channel.SENT:
-                out.append((t, frame))
-    return out
-
-
-class Resender:
-    """Decodes recorded frames and packs them afresh (new sequence numbers and signatures) onto a transport."""
-
-    def __init__(self, transport, key: bytes | None):
-        from pymavlink.dialects.v20 import common as mav2
-
-        from ..mavlink.signing import enable_signing
-
-        self.transport = transport
-        self._decoder = mav2.MAVLink(None)
-        self._decoder.robust_parsing = True
-        # Recorded frames may carry the twin's signature: accept them unchecked (the key is not in the log).
-        self._decoder.signing.allow_unsigned_callback = lambda _mav, _msg_id: True
-        self._mav = mav2.MAVLink(self, srcSystem=1, srcComponent=1)
-        self._key = key
-        if key is not None:
-            enable_signing(self._mav, key)
-        self.sent = 0
-        self.undecodable = 0
-
-    def write(self, buf: bytes) -> None:  # the encoder's file
-        self.transport.write(bytes(buf))
-
-    def send_frame(self, frame: bytes) -> None:
-        """One recorded frame, re-packed and sent (undecodable ones are counted and skipped)."""
-        from ..mavlink.signing import follow_wall_clock
-
-        self._decoder.buf, self._decoder.buf_index = bytearray(), 0  # every record is one whole frame
-        msgs = self._decoder.parse_buffer(frame) or []
-        for msg in msgs:
-            if msg.get_type() == "BAD_DATA":
-                self.undecodable += 1
-                continue
-            self._mav.srcSystem, self._mav.srcComponent = msg.get_srcSystem(), msg.get_srcComponent()
-            if self._key is not None:
-                follow_wall_clock(self._mav)
-            self._mav.send(msg)
-            self.sent += 1
-        self.transport.service()
-
-    def publish(self, data: bytes) -> None:
-        """A sink of the ROS replay's timeline: one MavlinkFrame record (CDR); received frames are skipped."""
-        _stamp, _frame_id, direction, _msgid, frame = mavlink_channel.decode(data)
-        if direction == mavlink_channel.SENT:
-            self.send_frame(frame)
-
-
-def play(frames: list[tuple[int, bytes]], resender: Resender, rate: float, stop) -> int:
-    """Send the frames at their recorded intervals divided by ``rate``; returns how many went out."""
-    if not frames:
-        return 0
-    t_first = frames[0][0]
-    wall0 = time.perf_counter()
-    before = resender.sent
-    for t, frame in frames:
-        if stop():
-            break
-        sleep_until(wall0 + (t - t_first) / rate * 1e-9)
-        resender.send_frame(frame)
-    return resender.sent - before
-
-
-def open_link(url: str, wait_s: float, key: bytes | None):
-    """The transport to the ground station, waited for where the ground station comes first."""
-    from ..mavlink.transport import open_transport, parse_url
-
-    endpoint = parse_url(url)
-    transport = open_transport(endpoint, 1, 1)
-    if endpoint.kind in WAIT_KINDS:
-        deadline = time.monotonic() + wait_s
-        while True:
-            transport.service()
-            transport.read()  # udpin learns the ground station's address from what it sends
-            if transport.connected:
-                break
-            if time.monotonic() >= deadline:
-                transport.close()
-                raise TimeoutError(f"no ground station on {url} within {wait_s:g} s (--wait-for-gcs)")
-            time.sleep(0.01)
-    return Resender(transport, key)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point (``catapult-twin replay``, ``ros2 run catapult_twin replay``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -201,14 +91,11 @@ def main(argv: list[str] | None = None) -> int:
     own, rest = _split(argv)
     try:
         args = parser().parse_args(own)
-        if not args.rate > 0:
-            raise ReplayError(f"--rate = {args.rate}: must be > 0")
-        if args.start_offset < 0:
-            raise ReplayError(f"--start-offset = {args.start_offset}: must be >= 0")
+        check_timeline(args.rate, args.start_offset)
         if not args.wait_for_gcs >= 0:
             raise ReplayError(f"--wait-for-gcs = {args.wait_for_gcs}: must be >= 0")
+        from ..mavlink.endpoint import parse_url
         from ..mavlink.signing import signing_key_from_file
-        from ..mavlink.transport import parse_url
 
         try:
             parse_url(args.mavlink)
@@ -216,43 +103,34 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             raise ReplayError(str(exc).replace("mavlink.url", "--mavlink").replace("mavlink.signing_key_file", "--signing-key")) from None
         log = None if args.ros else read(args.file)
-        frames = sent_frames(log, args.start_offset) if log is not None else []
+        record = mavlink_channel_id(log) if log is not None else None
     except (ReplayError, BadLogFileError) as exc:
         text = str(exc)
         print(text if text.startswith("replay") else f"replay: error: {text}", file=sys.stderr)
         return EXIT_USAGE
+    from ..mavlink.resend import open_link
+
     try:
         resender = open_link(args.mavlink, args.wait_for_gcs, key)
     except (OSError, TimeoutError) as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return EXIT_NO_GCS
+    sink = mavlink_channel.SentFrames(resender.send_frame)
     try:
         if args.ros:
             from ..log import replay as ros_replay
 
-            return ros_replay.main(rest, extra=lambda lg: {mavlink_channel_id(lg): resender})
-        return _run_mavlink(args, frames, resender)
+            return ros_replay.main(rest, extra=lambda lg: {mavlink_channel_id(lg): sink})
+        events = schedule(log, {record}, args.start_offset, None)
+        counted = [0]
+
+        def report(_records: int) -> None:  # per round: the frames sent (the record's received ones are not)
+            print(f"replay: sent {resender.sent - counted[0]} MAVLink frames from {args.file} to {args.mavlink}", file=sys.stderr)
+            counted[0] = resender.sent
+
+        return play_to_sinks(events, {record: sink}, args.rate, args.loop, report)
     finally:
-        resender.transport.close()
-
-
-def _run_mavlink(args, frames, resender: Resender) -> int:
-    stopping = False
-
-    def on_term(signum, frame):
-        nonlocal stopping
-        stopping = True
-
-    signal.signal(signal.SIGTERM, on_term)
-    try:
-        while not stopping:
-            sent = play(frames, resender, args.rate, lambda: stopping)
-            print(f"replay: sent {sent} MAVLink frames from {args.file} to {args.mavlink}", file=sys.stderr)
-            if not args.loop or not frames:
-                break
-    except KeyboardInterrupt:
-        pass
-    return 0
+        resender.close()
 
 
 if __name__ == "__main__":

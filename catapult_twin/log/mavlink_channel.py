@@ -3,7 +3,7 @@
 Every whole MAVLink frame the twin's link sent or accepted, raw as on the wire (v2 with its
 sequence number and, when signing is on, its signature), on the log-only channel
 ``<node>/mavlink``, so a log holds what the ground station saw and ``catapult-twin replay
-FILE --mavlink URL`` can send it again (``mavlink_replay.py``). The frames reach the log
+FILE --mavlink URL`` can send it again (``SentFrames``, on ``replay``'s timeline). The frames reach the log
 through the plug-in contract (``TwinObserver.on_mavlink_frame``): the MAVLink plug-in and
 this package never import each other. Documented in msg_docs/log_format.md.
 
@@ -99,3 +99,17 @@ def decode(data: bytes) -> tuple[int, str, int, int, bytes]:
     msgid, count = struct.unpack_from("<II", data, 4 + pos)
     start = 4 + pos + 8
     return sec * 1_000_000_000 + nsec, frame_id, direction, msgid, bytes(data[start : start + count])
+
+
+class SentFrames:
+    """A sink of the replay's timeline (``replay.play``) for the MAVLink record: each record's
+    frame, when the twin sent it, goes to ``send(frame)``; the frames it received are skipped."""
+
+    def __init__(self, send):
+        self._send = send
+
+    def publish(self, data: bytes) -> None:
+        """One MavlinkFrame record (CDR)."""
+        _stamp, _frame_id, direction, _msgid, frame = decode(data)
+        if direction == SENT:
+            self._send(frame)

@@ -35,6 +35,7 @@ import signal
 import sys
 import time
 
+from . import mavlink_channel
 from .reader import BadLogFileError, ChannelInfo, LaunchLogFile, read
 
 EXIT_USAGE = 2
@@ -157,11 +158,10 @@ def sleep_until(deadline: float) -> None:
 def play(events, publishers: dict[int, object], clock_pub, rate: float, stop, lateness: list | None = None) -> int:
     """Publish the events at their scaled times; returns how many messages went out.
 
+    The one pacing loop of every replay: ``publishers`` are ROS publishers or any sink with
+    ``publish(data)`` (``mavlink_channel.SentFrames``); without ``clock_pub`` it needs no ROS.
     ``lateness`` (benchmarks): gets, per message, how late it was published, s.
     """
-    from builtin_interfaces.msg import Time
-    from rosgraph_msgs.msg import Clock
-
     if not events:
         return 0
     t_first = events[0][0]
@@ -171,9 +171,13 @@ def play(events, publishers: dict[int, object], clock_pub, rate: float, stop, la
     for t, cid, data in events:
         if stop():
             break
-        sleep_until(wall0 + (t - t_first) / rate * 1e-9)
+        due = wall0 + (t - t_first) / rate * 1e-9
+        sleep_until(due)
         if cid == -1:
             if clock_pub is not None and t != last_clock:
+                from builtin_interfaces.msg import Time
+                from rosgraph_msgs.msg import Clock
+
                 sec, nsec = divmod(t, 1_000_000_000)
                 clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nsec)))
                 last_clock = t
@@ -181,8 +185,49 @@ def play(events, publishers: dict[int, object], clock_pub, rate: float, stop, la
         publishers[cid].publish(data)
         sent += 1
         if lateness is not None:
-            lateness.append(time.perf_counter() - (wall0 + (t - t_first) / rate * 1e-9))
+            lateness.append(time.perf_counter() - due)
     return sent
+
+
+def play_rounds(events, publishers: dict[int, object], clock_pub, rate: float, loop: bool, stop, report) -> None:
+    """``play`` once, or with ``loop`` again until ``stop()``; ``report(sent)`` after each round."""
+    while not stop():
+        report(play(events, publishers, clock_pub, rate, stop))
+        if not loop or not events:
+            break
+
+
+def play_to_sinks(events, sinks: dict[int, object], rate: float, loop: bool, report) -> int:
+    """The timeline to sinks alone, without ROS (the MAVLink replay on its own), until its end,
+    SIGTERM or Ctrl-C; returns the exit status (0)."""
+    stopping = False
+
+    def on_term(signum, frame):
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGTERM, on_term)
+    try:
+        play_rounds(events, sinks, None, rate, loop, lambda: stopping, report)
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+def check_timeline(rate: float, start_offset: float) -> None:
+    """ReplayError unless ``--rate`` > 0 and ``--start-offset`` >= 0 (every replay's options)."""
+    if not rate > 0:
+        raise ReplayError(f"--rate = {rate}: must be > 0")
+    if start_offset < 0:
+        raise ReplayError(f"--start-offset = {start_offset}: must be >= 0")
+
+
+def mavlink_channel_id(log: LaunchLogFile) -> int:
+    """The id of the MAVLink record channel; ReplayError if the log has none."""
+    ids = [c.id for c in log.channels.values() if c.type_name == mavlink_channel.TYPE_NAME]
+    if not ids:
+        raise ReplayError(f"{log.path}: no MAVLink record (channel of type {mavlink_channel.TYPE_NAME}; logs before the record have none)")
+    return ids[0]
 
 
 def wait_for_subscribers(logger, publishers: dict[str, object], timeout: float, stop, quiet: float = DISCOVERY_QUIET) -> float:
@@ -241,7 +286,7 @@ def wait_for_acks(logger, publishers: dict[str, object], timeout: float, stop) -
 def main(argv: list[str] | None = None, extra=None) -> int:
     """Entry point (``ros2 run catapult_twin replay``); returns the exit status.
 
-    ``extra(log) -> {channel id: sink}`` (e.g. the MAVLink re-sender of ``cli/replay.py``):
+    ``extra(log) -> {channel id: sink}`` (e.g. ``cli/replay.py``'s MAVLink record to a ground station):
     more channels played on the same timeline, each message handed to ``sink.publish(data)``.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -250,10 +295,7 @@ def main(argv: list[str] | None = None, extra=None) -> int:
 
         own = remove_ros_args(["replay", *argv])[1:]
         args = parser().parse_args(own)
-        if not args.rate > 0:
-            raise ReplayError(f"--rate = {args.rate}: must be > 0")
-        if args.start_offset < 0:
-            raise ReplayError(f"--start-offset = {args.start_offset}: must be >= 0")
+        check_timeline(args.rate, args.start_offset)
         if args.clock is not None and not args.clock > 0:
             raise ReplayError(f"--clock = {args.clock}: must be > 0 Hz")
         log = read(args.file)
@@ -309,11 +351,7 @@ def _run(argv, args, chosen: list[ChannelInfo], events, sinks=None) -> int:
         if args.delay > 0:
             time.sleep(args.delay)
         publishers.update(sinks or {})  # after the subscriber wait: a sink is no ROS publisher
-        while not stopping:
-            sent = play(events, publishers, clock_pub, args.rate, stop)
-            node.get_logger().info(f"replayed {sent} messages from {args.file}")
-            if not args.loop or not events:
-                break
+        play_rounds(events, publishers, clock_pub, args.rate, args.loop, stop, lambda sent: node.get_logger().info(f"replayed {sent} messages from {args.file}"))
         if not stopping:
             wait_for_acks(node.get_logger(), {c.topic: publishers[c.id] for c in chosen}, ACK_WAIT, stop)
         while args.keep_alive and not stopping:

@@ -4,6 +4,7 @@
 parameters, ``messages`` what it sends, ``receive`` and ``commands`` what it reads and does
 with it, ``signing``, ``health`` (reconnect backoff, presence, the status) and the
 non-blocking transports: ``endpoint`` (URL, contract), ``transport`` (UDP out, serial,
-opening), ``peers`` (UDP in), ``tcp``. Imports ``plugin_api``, ``model`` and pymavlink;
+opening), ``peers`` (UDP in), ``tcp``; ``resend``: recorded frames packed afresh and sent to a
+ground station (``catapult-twin replay --mavlink``). Imports ``plugin_api``, ``model`` and pymavlink;
 never rclpy or the node.
 """
