@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import atexit
 import shutil
-import socket
 import sys
 import tempfile
 from collections.abc import Iterator
@@ -20,7 +19,7 @@ from collections.abc import Iterator
 import pytest
 
 from catapult_twin.client import domains
-from catapult_twin.client.domains import claim_domain, release_domain
+from catapult_twin.client.domains import claim_domain, free_tcp_port, free_udp_port, release_domain
 
 __all__ = ["claim_domain", "free_tcp_port", "free_udp_port", "next_domain_id", "release_domain", "ros_environment"]
 
@@ -54,15 +53,3 @@ def ros_domain(monkeypatch) -> Iterator[int]:
     release_domain(domain)
 
 
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def free_tcp_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]

@@ -1,4 +1,4 @@
-"""Private ROS domains on one machine, and the DDS environment that keeps a twin on localhost.
+"""Private ROS domains and free ports on one machine, and the DDS environment that keeps a twin on localhost.
 
 A ROS_DOMAIN_ID is claimed with an exclusive lock file under the temp dir
 (``catapult_twin_test_domains/<id>.lock``, ``fcntl.flock``), so test runs, benchmarks and
@@ -8,7 +8,8 @@ starts at ``CATAPULT_TEST_DOMAIN`` (default 42) and covers 1..101: Fast DDS's po
 domains 0..232 fit, but 102..214 clash with Linux's ephemeral port range.
 
 DDS stays on this host: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and no ``ROS_LOCALHOST_ONLY``
-(it would override the discovery range). Standard library only.
+(it would override the discovery range). ``free_udp_port``/``free_tcp_port``: a loopback port
+nothing listens on, for a twin's MAVLink link or a test's ground station. Standard library only.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import fcntl
 import itertools
 import os
+import socket
 import sys
 import tempfile
 
@@ -82,3 +84,17 @@ def ros_environment(domain: int, base: dict[str, str] | None = None) -> dict[str
         env["AMENT_PREFIX_PATH"] = os.pathsep.join([sys.prefix, *prefixes])
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

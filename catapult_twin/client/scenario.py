@@ -9,12 +9,12 @@ twin did not start, crashed, or printed a traceback). ``catapult-twin scenario``
 from __future__ import annotations
 
 import math
-import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .domains import free_udp_port
 from .scenario_file import DIAGNOSTIC_LEVELS, Scenario, Step
 
 
@@ -36,13 +36,6 @@ class ScenarioOutcome:
     @property
     def passed(self) -> bool:
         return self.status == "passed"
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _within(expected: tuple[float, float], got: float) -> bool:
