@@ -37,39 +37,25 @@ def namespace(name: str, **functions) -> types.ModuleType:
     return mod
 
 
-SCALAR = namespace(
-    "catapult_twin.model.backend.SCALAR",
-    sqrt=math.sqrt,
-    atan=math.atan,
-    atan2=math.atan2,
-    acos=math.acos,
-    cos=math.cos,
-    sin=math.sin,
-    tanh=math.tanh,
-    exp=math.exp,
-    log10=math.log10,
-    abs=abs,
-    maximum=max,
-    minimum=min,
-    where=scalar_where,
-)
+#: The math functions the equations call: name -> (on floats, elementwise on numpy arrays).
+FUNCTIONS = {
+    "sqrt": (math.sqrt, np.sqrt),
+    "atan": (math.atan, np.arctan),
+    "atan2": (math.atan2, np.arctan2),
+    "acos": (math.acos, np.arccos),
+    "cos": (math.cos, np.cos),
+    "sin": (math.sin, np.sin),
+    "tanh": (math.tanh, np.tanh),
+    "exp": (math.exp, np.exp),
+    "log10": (math.log10, np.log10),
+    "abs": (abs, np.abs),
+    "maximum": (max, np.maximum),
+    "minimum": (min, np.minimum),
+    "where": (scalar_where, np.where),
+}
 
-ARRAY = namespace(
-    "catapult_twin.model.backend.ARRAY",
-    sqrt=np.sqrt,
-    atan=np.arctan,
-    atan2=np.arctan2,
-    acos=np.arccos,
-    cos=np.cos,
-    sin=np.sin,
-    tanh=np.tanh,
-    exp=np.exp,
-    log10=np.log10,
-    abs=np.abs,
-    maximum=np.maximum,
-    minimum=np.minimum,
-    where=np.where,
-)
+SCALAR = namespace("catapult_twin.model.backend.SCALAR", **{name: f for name, (f, _) in FUNCTIONS.items()})
+ARRAY = namespace("catapult_twin.model.backend.ARRAY", **{name: f for name, (_, f) in FUNCTIONS.items()})
 
 
 #: The globals a variant presets (``preset`` reads them): the backend, the jit, the modules it uses.

@@ -19,11 +19,10 @@ then fall back to the interpreted kernel (same algorithm, same results to roundi
 from __future__ import annotations
 
 import functools
-import math
 import os
 
 from . import adaptive, dense_output, dynamics, gas, geometry, roots
-from .backend import namespace, scalar_where, variant
+from .backend import FUNCTIONS, namespace, scalar_where, variant
 
 #: Set (to anything but "" or "0") to run the interpreted kernel even where numba is installed.
 NO_JIT_ENV = "CATAPULT_TWIN_NO_JIT"
@@ -74,11 +73,9 @@ def module():
     import numba
 
     numba.config.CACHE_DIR = cache_dir()  # read when each dispatcher's cache is set up, below
-    xp = namespace(
-        "catapult_twin.model.compiled.NUMBA",
-        sqrt=math.sqrt, atan=math.atan, atan2=math.atan2, acos=math.acos, cos=math.cos, sin=math.sin,
-        tanh=math.tanh, exp=math.exp, log10=math.log10, abs=abs, maximum=max, minimum=min, where=_jit(scalar_where),
-    )  # fmt: skip
+    # the scalar functions (numba compiles math's and the builtins), ``where`` compiled as well
+    scalar = {name: f for name, (f, _) in FUNCTIONS.items()}
+    xp = namespace("catapult_twin.model.compiled.NUMBA", **{**scalar, "where": _jit(scalar_where)})
     pkg = geometry.__name__.rpartition(".")[0]
     geo = variant(geometry, f"{pkg}._jit_geometry", xp=xp, jit=_jit)
     gas_ = variant(gas, f"{pkg}._jit_gas", xp=xp, jit=_jit)

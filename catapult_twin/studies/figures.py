@@ -41,6 +41,14 @@ def _mark_separation(ax, st: Study, mass: float) -> None:
         ax.axvline(sep.t, color=COLOURS[mass], ls=":", lw=1.0)
 
 
+def _decorate(fig, axes, heading: str, **legend) -> None:
+    """Every panel gridded, with its legend (``legend``: more legend options); the figure's ``heading``."""
+    for ax in np.ravel(axes):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, **legend)
+    fig.suptitle(heading, fontsize=11)
+
+
 def _finish(fig, path: Path, dpi: int) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
@@ -62,10 +70,9 @@ def fig6(st: Study, path: Path, dpi: int) -> Path:
         p = case.params.receiver.charge_pressure_gauge / 1e6
         ax.set_title(f"({tag}) M = {mass:g} kg, p = {p:.2f} MPa (gauge)")
         ax.set_xlabel("time after release, s")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="lower left", title="dotted: separation", fontsize=8, title_fontsize=8)
     axes[0].set_ylabel("speed, m/s")
-    fig.suptitle(f"Fig. 6 - trolley and piston speed, pressure designed for {TARGET_SPEED:g} m/s", fontsize=11)
+    title = f"Fig. 6 - trolley and piston speed, pressure designed for {TARGET_SPEED:g} m/s"
+    _decorate(fig, axes, title, loc="lower left", title="dotted: separation", title_fontsize=8)
     return _finish(fig, path, dpi)
 
 
@@ -86,9 +93,7 @@ def fig7(st: Study, path: Path, dpi: int) -> Path:
     axes[1].set_ylabel("a_p, m/s²")
     for ax in axes:
         ax.set_xlabel("time after release, s")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, title="dotted: separation", title_fontsize=8)
-    fig.suptitle("Fig. 7 - accelerations during launch and braking", fontsize=11)
+    _decorate(fig, axes, "Fig. 7 - accelerations during launch and braking", title="dotted: separation", title_fontsize=8)
     return _finish(fig, path, dpi)
 
 
@@ -113,9 +118,7 @@ def fig8(st: Study, path: Path, dpi: int) -> Path:
     axes[1].set_xlabel("cable angle β, deg (< 0 past the pulley)")
     for ax in axes:
         ax.set_ylabel("travel, m")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Fig. 8 - trolley and piston travel: launch, then self-braking past the pulley", fontsize=11)
+    _decorate(fig, axes, "Fig. 8 - trolley and piston travel: launch, then self-braking past the pulley")
     return _finish(fig, path, dpi)
 
 
@@ -143,10 +146,7 @@ def fig9(st: Study, path: Path, dpi: int) -> Path:
     axes[2].set_ylabel("charge pressure, MPa (gauge)")
     for ax in axes[1:]:
         ax.set_xlabel("radial piston gap δ, mm")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Fig. 9 - air leakage through the piston gap", fontsize=11)
+    _decorate(fig, axes, "Fig. 9 - air leakage through the piston gap")
     return _finish(fig, path, dpi)
 
 
@@ -166,9 +166,7 @@ def fig10(st: Study, path: Path, dpi: int) -> Path:
     axes[1].set_ylabel("pressure increase over level, %")
     for ax in axes:
         ax.set_xlabel("elevation φ, deg")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Fig. 10 - launcher elevation", fontsize=11)
+    _decorate(fig, axes, "Fig. 10 - launcher elevation")
     return _finish(fig, path, dpi)
 
 
@@ -193,10 +191,7 @@ def fig11(st: Study, path: Path, dpi: int) -> Path:
         ax.set_ylabel("launch speed, m/s")
     for ax in axes[1]:
         ax.set_ylabel("peak UAV acceleration, g")
-    for ax in axes.flat:
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Fig. 11 - engine power and charge pressure (other parameters at the designed case)", fontsize=11)
+    _decorate(fig, axes, "Fig. 11 - engine power and charge pressure (other parameters at the designed case)")
     return _finish(fig, path, dpi)
 
 
@@ -216,10 +211,7 @@ def fig12(st: Study, path: Path, dpi: int) -> Path:
     axes[1].set_title("(b) peak piston acceleration vs attachment height")
     axes[1].set_xlabel("H / d (attachment height over pulley diameter), -")
     axes[1].set_ylabel("peak piston acceleration |a_p|, m/s²")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Fig. 12 - design parameters at fixed charge pressure", fontsize=11)
+    _decorate(fig, axes, "Fig. 12 - design parameters at fixed charge pressure")
     return _finish(fig, path, dpi)
 
 

@@ -96,6 +96,17 @@ def _speed(params: list[CatapultParams]) -> np.ndarray:
     return np.where(res.separated, res.launch_speed, 0.0)
 
 
+def _speed_and_pressure(cases, key: str, values) -> tuple[dict[float, np.ndarray], dict[float, np.ndarray]]:
+    """Per mass, along ``key``: the launch speed at the designed case's charge, m/s, and the
+    charge for TARGET_SPEED, Pa gauge (up to DESIGN_LIMIT)."""
+    speed, pressure = {}, {}
+    for mass in MASSES:
+        params = _vary(cases[mass].params, key, values)
+        speed[mass] = _speed(params)
+        pressure[mass] = design_batch(_unrated(params), TARGET_SPEED).charge_pressure_gauge
+    return speed, pressure
+
+
 def study(progress: Callable[[str], None] | None = None) -> Study:
     """Compute every figure's data (a few seconds to tens of seconds on one core)."""
     say = progress or (lambda _msg: None)
@@ -128,19 +139,11 @@ def study(progress: Callable[[str], None] | None = None) -> Study:
     for gap in GAPS_HISTORY:
         run = simulate(config.build({"cylinder.piston_gap": gap}, short))
         gap_history[gap] = {"t": run.series["t"], "p": run.series["p"]}
-    gap_speed, gap_pressure = {}, {}
-    for mass in MASSES:
-        params = _vary(cases[mass].params, "cylinder.piston_gap", GAPS)
-        gap_speed[mass] = _speed(params)
-        gap_pressure[mass] = design_batch(_unrated(params), TARGET_SPEED).charge_pressure_gauge
+    gap_speed, gap_pressure = _speed_and_pressure(cases, "cylinder.piston_gap", GAPS)
     lap("fig9")
 
     say("Fig. 10: elevation")
-    elevation_speed, elevation_pressure = {}, {}
-    for mass in MASSES:
-        params = _vary(cases[mass].params, "launcher.elevation_deg", ELEVATIONS)
-        elevation_speed[mass] = _speed(params)
-        elevation_pressure[mass] = design_batch(_unrated(params), TARGET_SPEED).charge_pressure_gauge
+    elevation_speed, elevation_pressure = _speed_and_pressure(cases, "launcher.elevation_deg", ELEVATIONS)
     lap("fig10")
 
     say("Fig. 11: engine power and charge pressure")
