@@ -20,6 +20,7 @@ import pytest
 from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM, Gcs
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.client.domains import free_udp_port
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.mavlink.settings import MavlinkSettings
 from catapult_twin.mavlink.signing import signing_key_from_file, signing_timestamp_now
@@ -217,6 +218,14 @@ class MonoClock:
 
     def __call__(self) -> float:
         return self.t
+
+
+def gcs_and_link(started: list, twin: FakeTwin, **values) -> tuple[Gcs, mavlink_link.MavlinkLink]:
+    """A ground station listening (udpin) on a free port, ready, and a link sending to it (udpout)."""
+    port = free_udp_port()
+    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
+    gcs.wait_ready()
+    return gcs, make_link(twin, f"udpout:127.0.0.1:{port}", **values)
 
 
 def link_with_clock(twin: FakeTwin, url: str, clock: MonoClock, key_file: str = "", **values) -> mavlink_link.MavlinkLink:

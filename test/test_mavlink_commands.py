@@ -29,10 +29,10 @@ from mavlink_rig import (
     acks,
     diag_values,
     frame,
+    gcs_and_link,
     link_with_clock,
     make_link,
     pump,
-    start_gcs,
     texts,
     wait_wire,
 )
@@ -51,10 +51,7 @@ def test_arm_abort_takeoff_acks_in_each_state(rig):
     """msg_docs "Messages accepted": ARM_DISARM 1/0/other, NAV_TAKEOFF, other commands; COMMAND_ACK results in each
     state (retry_later -> TEMPORARILY_REJECTED); routing (another system ignored); a retransmission re-acked."""
     clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    gcs, link = gcs_and_link(started, twin)
     pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
     ARM, TKO = mav2.MAV_CMD_COMPONENT_ARM_DISARM, mav2.MAV_CMD_NAV_TAKEOFF
 
@@ -109,10 +106,7 @@ def test_arm_abort_takeoff_acks_in_each_state(rig):
 def test_ground_station_setup_as_qgroundcontrol_asks(rig):
     """AUTOPILOT_VERSION on request, one read-only parameter, empty mission lists: QGC's connect sequence completes."""
     clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    gcs, link = gcs_and_link(started, twin)
     pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
     gcs.command_long(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
     gcs.send("param_request_list", SYS, COMP)

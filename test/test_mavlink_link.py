@@ -33,9 +33,9 @@ from mavlink_rig import (
     Wire,
     a_separation,
     acks,
+    gcs_and_link,
     make_link,
     pump,
-    start_gcs,
     texts,
     wait_wire,
 )
@@ -107,10 +107,7 @@ def test_heartbeat_rate_and_content(rig):
     everything before it has arrived (one socket to one socket on loopback keeps the order).
     """
     _, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    gcs, link = gcs_and_link(started, twin)
     rng = random.Random(5)
     stamps = [twin.boot_ns]
     while stamps[-1] < twin.boot_ns + 20_500_000_000:  # 21 heartbeats: a period 5 % off gives 20 or 22
@@ -168,10 +165,7 @@ def test_heartbeat_type_is_fixed_wing(rig):
 def test_full_launch_over_mavlink(rig):
     """Arm and release by COMMAND_LONG; landed states in order; HUD; LAUNCH_SPD and its STATUSTEXT."""
     clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    gcs, link = gcs_and_link(started, twin)
     pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
 
     gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
@@ -384,10 +378,7 @@ def test_mode_names_in_mavproxy_and_qgroundcontrol_as_documented(rig):
 
 def test_fault_and_long_reason_statustext(rig):
     clock, twin, started = rig
-    port = free_udp_port()
-    gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    link = make_link(twin, f"udpout:127.0.0.1:{port}")
+    gcs, link = gcs_and_link(started, twin)
     reason = "receiver overpressure: 3.21 MPa gauge above the rated 3.00 MPa; vented to SAFE, check the regulator"
     link.on_fault("overpressure", reason, clock.now())
     want = f"Fault overpressure: {reason}"

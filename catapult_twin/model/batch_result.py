@@ -12,6 +12,7 @@ from typing import ClassVar
 import numpy as np
 
 from .adaptive import EVENT_FIELDS
+from .backend import ARRAY
 from .constants import GRAVITY
 from .geometry import vectorised
 from .params import CatapultParams
@@ -134,7 +135,7 @@ def assemble(params: Sequence[CatapultParams], o: Outputs, to_separation: bool =
             sin_b[rows] = vectorised().cable(x, r, h, geometry).sin_beta
     uav = np.array([p.uav.mass for p in params])
     m = np.array([p.trolley.mass for p in params])
-    balance = energy_balance_rel(uav, m, mp, v["sep_v"], sin_b, o.y)
+    balance = energy_balance_rel(uav, m, mp, v["sep_v"], sin_b, o.y, ARRAY)
     nan = np.nan
     lift_off = np.array([p.lift_off_speed for p in params])
     launch = np.where(sep, v["sep_v"], nan)

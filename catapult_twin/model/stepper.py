@@ -12,8 +12,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numpy as np
-
+from . import backend
 from .coefficients import Coefficients, coefficients
 from .constants import GRAVITY, SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 from .dynamics import N_DYNAMIC, Derived, derive, rates
@@ -294,7 +293,7 @@ def launch_result(
         min_temperature=peaks.min_temperature,
         leaked_air_mass=leaked,
         gas_work=w_gas,
-        energy_balance_rel=float(balance),
+        energy_balance_rel=balance,
         propeller_diameter=p.propeller_diameter,
         engine_power=p.engine_power,
         lift_off_speed=p.lift_off_speed,
@@ -305,21 +304,22 @@ def launch_result(
     )
 
 
-def energy_balance_rel(uav_mass, trolley_mass, piston_mass, sep_v, sin_beta, y):
-    """The energy balance's residual over the gas work, -, elementwise (floats or arrays):
-    (gas work + thrust work - kinetic energy - friction, drag and gravity work) / gas work
-    (``docs/model.md``), NaN where no gas work was done.
+def energy_balance_rel(uav_mass, trolley_mass, piston_mass, sep_v, sin_beta, y, xp=backend.SCALAR):
+    """The energy balance's residual over the gas work, -: (gas work + thrust work - kinetic
+    energy - friction, drag and gravity work) / gas work (``docs/model.md``), NaN where no gas
+    work was done. On floats (``xp = backend.SCALAR``, plain Python: the node calls it at
+    separation and at the end) or elementwise on arrays (``backend.ARRAY``, the batch).
 
     Masses in kg; ``sep_v``: launch speed, m/s (NaN: the UAV never left, it moves with the
     trolley); ``sin_beta``: sin of the cable angle at the end, - (the piston's speed is
-    v sin beta; any value where ``piston_mass`` is 0); ``y``: the final state (its items
-    1, 4-9: v and the integrals, ``dynamics``), as a tuple of floats or a list of arrays.
+    v sin beta; any finite value where ``piston_mass`` is 0); ``y``: the final state (its
+    items 1, 5-9: v and the work integrals, ``dynamics``), a tuple of floats or of arrays.
     """
     w_gas, w_thrust, w_fric, w_drag, w_grav = y[5], y[6], y[7], y[8], y[9]
     v_end = y[1]
-    separated = ~np.isnan(sep_v)
-    ke = np.where(separated, 0.5 * uav_mass * sep_v**2 + 0.5 * trolley_mass * v_end**2, 0.5 * (uav_mass + trolley_mass) * v_end**2)
-    ke = np.where(piston_mass > 0.0, ke + 0.5 * piston_mass * (v_end * sin_beta) ** 2, ke)
+    separated = sep_v == sep_v  # not NaN
+    ke = xp.where(separated, 0.5 * uav_mass * sep_v**2 + 0.5 * trolley_mass * v_end**2, 0.5 * (uav_mass + trolley_mass) * v_end**2)
+    ke = xp.where(piston_mass > 0.0, ke + 0.5 * piston_mass * (v_end * sin_beta) ** 2, ke)
     residual = w_gas + w_thrust - ke - w_fric - w_drag - w_grav
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(w_gas != 0.0, residual / np.where(w_gas != 0.0, w_gas, 1.0), np.nan)
+    done = w_gas != 0.0
+    return xp.where(done, residual / xp.where(done, w_gas, 1.0), math.nan)
