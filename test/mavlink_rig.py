@@ -12,6 +12,7 @@ Shared by the test_mavlink_*.py files.
 from __future__ import annotations
 
 import io
+import logging
 import random
 import socket
 import time
@@ -21,6 +22,7 @@ from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM, Gcs
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.client.domains import free_udp_port
+from catapult_twin.log import launch_log
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.mavlink.settings import MavlinkSettings
 from catapult_twin.mavlink.signing import signing_key_from_file, signing_timestamp_now
@@ -226,6 +228,23 @@ def gcs_and_link(started: list, twin: FakeTwin, **values) -> tuple[Gcs, mavlink_
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
     gcs.wait_ready()
     return gcs, make_link(twin, f"udpout:127.0.0.1:{port}", **values)
+
+
+def linked_log(directory, url: str, logger: str, **link_values) -> tuple:
+    """(launch log, MAVLink link) wired as the node wires them: the link's frames fanned out to the
+    log's MAVLink record; the log writes into ``directory``, the link talks to ``url``."""
+    holder: dict = {}
+    ctx = ObserverContext(
+        "catapult",
+        "/",
+        time.time_ns(),
+        time.time_ns,
+        lambda command, source: CommandResult(False, "refused in test"),
+        logging.getLogger(logger),
+        mavlink_frame=lambda d, data, ns: holder["log"].on_mavlink_frame(d, data, ns),  # the node's fan-out
+    )
+    holder["log"] = launch_log.create({"log.directory": str(directory)}, ctx)
+    return holder["log"], mavlink_link.create({"mavlink.url": url, **link_values}, ctx)
 
 
 def link_with_clock(twin: FakeTwin, url: str, clock: MonoClock, key_file: str = "", **values) -> mavlink_link.MavlinkLink:

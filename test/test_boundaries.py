@@ -41,18 +41,23 @@ class SimClock:
         self.pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
 
 
-def clock_status(ros: RosClient, predicate, timeout: float, what: str, after: float = 0.0):
-    """The first ': clock' status on /diagnostics received after ``after`` with ``predicate``."""
+def diagnostic_status(ros: RosClient, part: str, predicate, timeout: float, what: str, after: float = 0.0):
+    """The first status named ``...{part}`` on /diagnostics received after ``after`` with ``predicate``."""
     log = ros.messages["/diagnostics"]
 
     def find():
         for t, m in log:
-            st = status(m, ": clock")
+            st = status(m, part)
             if t >= after and st is not None and predicate(st):
                 return st
         return None
 
     return ros.wait_for(find, timeout, what)
+
+
+def clock_status(ros: RosClient, predicate, timeout: float, what: str, after: float = 0.0):
+    """The first ': clock' status received after ``after`` with ``predicate``."""
+    return diagnostic_status(ros, ": clock", predicate, timeout, what, after)
 
 
 def sim_node(domain: int, directory, *args: str):
@@ -234,16 +239,8 @@ def test_a_request_the_twin_thread_took_is_answered_with_its_outcome(ros_domain,
 
 # --- 5: two nodes with one name -----------------------------------------------------------------
 def name_status(ros: RosClient, predicate, timeout: float, what: str, after: float = 0.0):
-    log = ros.messages["/diagnostics"]
-
-    def find():
-        for t, m in log:
-            st = status(m, ": name")
-            if t >= after and st is not None and predicate(st):
-                return st
-        return None
-
-    return ros.wait_for(find, timeout, what)
+    """The first ': name' status received after ``after`` with ``predicate``."""
+    return diagnostic_status(ros, ": name", predicate, timeout, what, after)
 
 
 @ros

@@ -1,12 +1,8 @@
 """The MAVLink link plug-in: what it does with what a ground station sends (msg_docs "Messages accepted").
 
-The link is driven directly, as the node drives it (test/mavlink_rig.py: a fake context
-whose ``request`` is answered by a small stand-in state machine, and a real
-``LaunchStepper`` run producing the samples and the separation, so every value on the
-wire is physical). It is heard by ``test/mavlink_gcs.py`` (pymavlink ``mavutil`` in a
-spawned process) or by a raw socket decoded here. Expected values are computed here from
-the stepper, the MAVLink spec and msg_docs/mavlink.md, not read back from the link.
-What it sends: test_mavlink_link.py.
+Driven and heard as test_mavlink_link.py says (test/mavlink_rig.py, test/mavlink_gcs.py);
+expected values come from the stepper, the MAVLink spec and msg_docs/mavlink.md, never from
+the link. What it sends: test_mavlink_link.py.
 """
 
 from __future__ import annotations

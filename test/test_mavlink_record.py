@@ -9,17 +9,16 @@ the ground station captured or sent — an independent account of what was on th
 
 from __future__ import annotations
 
-import logging
 import socket
 import time
 
 from conftest import free_udp_port
+from mavlink_rig import linked_log
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.log import launch_log, mavlink_channel
-from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, simulate
 from catapult_twin.plugin_api import observers
 from catapult_twin.plugin_api.events import CommandResult, TwinObserver
@@ -70,19 +69,7 @@ def test_frames_sent_and_received_are_in_the_log(tmp_path):
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", port))
     gcs.settimeout(0.05)
-    holder: dict = {}
-    ctx = ObserverContext(
-        "catapult",
-        "/",
-        time.time_ns(),
-        time.time_ns,
-        lambda command, source: CommandResult(False, "refused in test"),
-        logging.getLogger("test_mavlink_record"),
-        mavlink_frame=lambda d, data, ns: holder["log"].on_mavlink_frame(d, data, ns),  # the node's fan-out
-    )
-    log = launch_log.create({"log.directory": str(tmp_path)}, ctx)
-    holder["log"] = log
-    link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{port}"}, ctx)
+    log, link = linked_log(tmp_path, f"udpout:127.0.0.1:{port}", "test_mavlink_record")
     params = CatapultParams()
     log.on_arm(params, None, 1, time.time_ns())
     link.on_arm(params, simulate(params, series=False).result, 1, time.time_ns())

@@ -11,7 +11,6 @@ error under 5 ms at rate 1, judged against the host's own wake-up stalls in the 
 
 from __future__ import annotations
 
-import logging
 import os
 import socket
 import subprocess
@@ -24,13 +23,11 @@ import numpy as np
 import pytest
 from conftest import free_udp_port
 from host_probe import HostStallProbe
+from mavlink_rig import linked_log
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.log import launch_log
-from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
-from catapult_twin.plugin_api.events import CommandResult
-from catapult_twin.plugin_api.observers import ObserverContext
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Median timing error allowed at rate 1 (issue 16), ms.
@@ -71,19 +68,7 @@ def recorded(tmp_path_factory):
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", port))
     gcs.setblocking(False)
-    holder: dict = {}
-    ctx = ObserverContext(
-        "catapult",
-        "/",
-        time.time_ns(),
-        time.time_ns,
-        lambda command, source: CommandResult(False, "refused in test"),
-        logging.getLogger("test_replay_mavlink"),
-        mavlink_frame=lambda d, data, ns: holder["log"].on_mavlink_frame(d, data, ns),
-    )
-    log = launch_log.create({"log.directory": str(directory)}, ctx)
-    holder["log"] = log
-    link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{port}", "mavlink.vfr_hud_rate": 25.0}, ctx)
+    log, link = linked_log(directory, f"udpout:127.0.0.1:{port}", "test_replay_mavlink", **{"mavlink.vfr_hud_rate": 25.0})
     params = CatapultParams()
     gcs_mav = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
     captured: list[bytes] = []
