@@ -135,21 +135,21 @@ class _Runner:
             elif str(got) != str(want):
                 raise StepFailedError(f"expected {kind} {key} = {want!r}, got {got!r}")
 
-    def _report(self, a: dict) -> str:
+    def _checked(self, kind: str, what: str, fetch, a: dict) -> dict:
+        """``fetch(within)``'s values (None as NaN) checked against ``a["checks"]``; ``what`` names it in a failure."""
         try:
-            report = self.twin.report(a["within"])
+            got = fetch(a["within"])
         except self.waits as exc:
-            raise StepFailedError(f"expected a launch report within {a['within']:g} s, got none: {exc}") from None
-        self._check_values("report", {k: (math.nan if v is None else v) for k, v in report.items()}, a["checks"])
+            raise StepFailedError(f"expected {what} within {a['within']:g} s, got none: {exc}") from None
+        self._check_values(kind, {k: (math.nan if v is None else v) for k, v in got.items()}, a["checks"])
+        return got
+
+    def _report(self, a: dict) -> str:
+        self._checked("report", "a launch report", self.twin.report, a)
         return "report as expected"
 
     def _prediction(self, a: dict) -> str:
-        try:
-            pred = self.twin.prediction(a["within"])
-        except self.waits as exc:
-            raise StepFailedError(f"expected a prediction within {a['within']:g} s, got none: {exc}") from None
-        self._check_values("prediction", {k: (math.nan if v is None else v) for k, v in pred.items()}, a["checks"])
-        return pred["message"]
+        return self._checked("prediction", "a prediction", self.twin.prediction, a)["message"]
 
     def _diagnostics(self, a: dict) -> str:
         end = time.monotonic() + a["within"]

@@ -36,6 +36,17 @@ class Endpoint:
         return self.kind in ("udpout", "udpin", "udp")
 
 
+def _integer_in(url: str, what: str, text: str, lo: int, hi: int) -> int:
+    """``text`` as an integer in lo..hi; ValueError naming the url, ``what`` and the range."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise ValueError(f"mavlink.url {url!r}: {what} {text!r} is not an integer in {lo}..{hi}") from None
+    if not lo <= value <= hi:
+        raise ValueError(f"mavlink.url {url!r}: {what} {value} is outside {lo}..{hi}")
+    return value
+
+
 def parse_url(url: str) -> Endpoint:
     """Parse a pymavlink connection string; ValueError names the bad value and the allowed forms."""
     allowed = "udpout:HOST:PORT, udpin:HOST:PORT, udp:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or a serial device /dev/NAME[,BAUD]"
@@ -47,23 +58,12 @@ def parse_url(url: str) -> Endpoint:
         host, sep2, port_text = rest.rpartition(":")
         if not sep2 or not host:
             raise ValueError(f"mavlink.url {url!r}: expected {head}:HOST:PORT")
-        try:
-            port = int(port_text)
-        except ValueError:
-            raise ValueError(f"mavlink.url {url!r}: port {port_text!r} is not an integer in 1..65535") from None
-        if not 1 <= port <= 65535:
-            raise ValueError(f"mavlink.url {url!r}: port {port} is outside 1..65535")
-        return Endpoint(head, host, port, "", 0, url)
+        return Endpoint(head, host, _integer_in(url, "port", port_text, 1, 65535), "", 0, url)
     if url.startswith("/") or url.upper().startswith("COM"):
         device, _, baud_text = url.partition(",")
         baud = DEFAULT_BAUD
         if baud_text:
-            try:
-                baud = int(baud_text)
-            except ValueError:
-                raise ValueError(f"mavlink.url {url!r}: baud {baud_text!r} is not an integer in 50..10000000") from None
-            if not 50 <= baud <= 10_000_000:
-                raise ValueError(f"mavlink.url {url!r}: baud {baud} is outside 50..10000000")
+            baud = _integer_in(url, "baud", baud_text, 50, 10_000_000)
         return Endpoint("serial", "", 0, device, baud, url)
     raise ValueError(f"mavlink.url {url!r} is not supported; allowed: {allowed}")
 
