@@ -13,7 +13,7 @@ from typing import ClassVar
 
 import pytest
 from builtin_interfaces.msg import Time
-from fault_node import NODE, client_logs, node, offline, status, values
+from fault_node import NODE, client_logs, node, offline, values, wait_status
 from node_process import RosClient
 from rosgraph_msgs.msg import Clock
 
@@ -41,23 +41,9 @@ class SimClock:
         self.pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
 
 
-def diagnostic_status(ros: RosClient, part: str, predicate, timeout: float, what: str, after: float = 0.0):
-    """The first status named ``...{part}`` on /diagnostics received after ``after`` with ``predicate``."""
-    log = ros.messages["/diagnostics"]
-
-    def find():
-        for t, m in log:
-            st = status(m, part)
-            if t >= after and st is not None and predicate(st):
-                return st
-        return None
-
-    return ros.wait_for(find, timeout, what)
-
-
 def clock_status(ros: RosClient, predicate, timeout: float, what: str, after: float = 0.0):
     """The first ': clock' status received after ``after`` with ``predicate``."""
-    return diagnostic_status(ros, ": clock", predicate, timeout, what, after)
+    return wait_status(ros, ": clock", predicate, timeout, what, after)
 
 
 def sim_node(domain: int, directory, *args: str):
@@ -240,7 +226,7 @@ def test_a_request_the_twin_thread_took_is_answered_with_its_outcome(ros_domain,
 # --- 5: two nodes with one name -----------------------------------------------------------------
 def name_status(ros: RosClient, predicate, timeout: float, what: str, after: float = 0.0):
     """The first ': name' status received after ``after`` with ``predicate``."""
-    return diagnostic_status(ros, ": name", predicate, timeout, what, after)
+    return wait_status(ros, ": name", predicate, timeout, what, after)
 
 
 @ros
