@@ -1,6 +1,6 @@
 """The launch kernel compiled by numba, for the offline paths (simulate, batch, design, sweep).
 
-The same source as the interpreted kernel: ``geometry``, ``gas``, ``dynamics``,
+The same source as the interpreted kernel: ``geometry``, ``gas``, ``dynamics``, ``roots``,
 ``dense_output`` and ``adaptive`` executed once more (``backend.variant``) over a numba backend, each function
 wrapped by ``numba.njit``. Compiled code is cached on disk, so only the first run on a
 machine pays the compilation (about 30 s; ``make venv`` does it); later processes load it in
