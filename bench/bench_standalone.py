@@ -29,8 +29,7 @@ import psutil  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mav2  # noqa: E402
 
-from catapult_twin.client.domains import claim_domain, release_domain, ros_environment  # noqa: E402
-from catapult_twin.client.scenario import free_udp_port  # noqa: E402
+from catapult_twin.client.domains import claim_domain, free_udp_port, release_domain, ros_environment  # noqa: E402
 
 PARAMS = REPO / "config" / "catapult.params.yaml"
 DEADLINE = 60.0  # s for any one wait: a deadline, not a timing

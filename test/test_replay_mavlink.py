@@ -11,7 +11,6 @@ error under 5 ms at rate 1, judged against the host's own wake-up stalls in the 
 
 from __future__ import annotations
 
-import logging
 import os
 import socket
 import subprocess
@@ -24,13 +23,11 @@ import numpy as np
 import pytest
 from conftest import free_udp_port
 from host_probe import HostStallProbe
+from mavlink_rig import linked_log
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.log import launch_log
-from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
-from catapult_twin.plugin_api.events import CommandResult
-from catapult_twin.plugin_api.observers import ObserverContext
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Median timing error allowed at rate 1, ms (the goal docs/testing.md states for the MAVLink replay).
@@ -38,6 +35,22 @@ MEDIAN_MS = 5.0
 TIMING_ATTEMPTS = 3
 #: The host counts as quiet during an attempt when none of its own 1 ms sleeps overshot by more than this, ms.
 QUIET_HOST_MAX_MS = 10.0
+
+
+def sent_frames(path) -> list[tuple[int, bytes]]:
+    """(log time ns, frame) of every frame the log says the twin sent, read from its MAVLink record."""
+    from catapult_twin.log import mavlink_channel
+    from catapult_twin.log.reader import read
+
+    log = read(path)
+    record = [c.id for c in log.channels.values() if c.type_name == mavlink_channel.TYPE_NAME]
+    out = []
+    for t, _pub, cid, data in log.messages:
+        if cid in record:
+            _stamp, _frame_id, direction, _msgid, frame = mavlink_channel.decode(data)
+            if direction == mavlink_channel.SENT:
+                out.append((t, frame))
+    return out
 
 
 def _payload(frame: bytes) -> tuple[int, bytes, int, int]:
@@ -55,19 +68,7 @@ def recorded(tmp_path_factory):
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", port))
     gcs.setblocking(False)
-    holder: dict = {}
-    ctx = ObserverContext(
-        "catapult",
-        "/",
-        time.time_ns(),
-        time.time_ns,
-        lambda command, source: CommandResult(False, "refused in test"),
-        logging.getLogger("test_replay_mavlink"),
-        mavlink_frame=lambda d, data, ns: holder["log"].on_mavlink_frame(d, data, ns),
-    )
-    log = launch_log.create({"log.directory": str(directory)}, ctx)
-    holder["log"] = log
-    link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{port}", "mavlink.vfr_hud_rate": 25.0}, ctx)
+    log, link = linked_log(directory, f"udpout:127.0.0.1:{port}", "test_replay_mavlink", **{"mavlink.vfr_hud_rate": 25.0})
     params = CatapultParams()
     gcs_mav = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
     captured: list[bytes] = []
@@ -175,10 +176,7 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
     path, captured = recorded
     # the log's record of a sent frame is stamped after the write; the capture is the reference
     # for content, the log's stamps for timing (what the replay reproduces)
-    from catapult_twin.cli.replay import sent_frames
-    from catapult_twin.log.reader import read
-
-    log_frames = sent_frames(read(path))
+    log_frames = sent_frames(path)
     assert [f for _t, f in log_frames][: len(captured)] == captured
     want = [_payload(f) for f in captured]
     results = []
@@ -224,10 +222,7 @@ def test_rate_scales_the_intervals(recorded):
     finally:
         listener.close()
     assert done.returncode == 0, done.stderr
-    from catapult_twin.cli.replay import sent_frames
-    from catapult_twin.log.reader import read
-
-    log_frames = sent_frames(read(path))
+    log_frames = sent_frames(path)
     span_log = (log_frames[-1][0] - log_frames[0][0]) / 1e9
     span_got = listener.frames[-1][0] - listener.frames[0][0]
     # a quarter of the recorded span (host stalls only lengthen it; 50 ms allows for one)

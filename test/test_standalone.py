@@ -124,9 +124,10 @@ def test_a_ground_station_launches_the_no_ros_twin(tmp_path):
     )
     assert report.returncode == 0, report.stderr
     # its MAVLink stream replays to a ground station as a node's does (replay --mavlink, ROS-free)
-    from catapult_twin.cli.replay import sent_frames
+    from catapult_twin.log import mavlink_channel
 
-    sent = sent_frames(log)
+    mavlink = log.by_topic()["/catapult/mavlink"].id
+    sent = [d for _, _, c, d in log.messages if c == mavlink and mavlink_channel.decode(d)[2] == mavlink_channel.SENT]
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         sock.settimeout(0.5)

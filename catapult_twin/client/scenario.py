@@ -9,12 +9,12 @@ twin did not start, crashed, or printed a traceback). ``catapult-twin scenario``
 from __future__ import annotations
 
 import math
-import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .domains import free_udp_port
 from .scenario_file import DIAGNOSTIC_LEVELS, Scenario, Step
 
 
@@ -36,13 +36,6 @@ class ScenarioOutcome:
     @property
     def passed(self) -> bool:
         return self.status == "passed"
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _within(expected: tuple[float, float], got: float) -> bool:
@@ -142,21 +135,21 @@ class _Runner:
             elif str(got) != str(want):
                 raise StepFailedError(f"expected {kind} {key} = {want!r}, got {got!r}")
 
-    def _report(self, a: dict) -> str:
+    def _checked(self, kind: str, what: str, fetch, a: dict) -> dict:
+        """``fetch(within)``'s values (None as NaN) checked against ``a["checks"]``; ``what`` names it in a failure."""
         try:
-            report = self.twin.report(a["within"])
+            got = fetch(a["within"])
         except self.waits as exc:
-            raise StepFailedError(f"expected a launch report within {a['within']:g} s, got none: {exc}") from None
-        self._check_values("report", {k: (math.nan if v is None else v) for k, v in report.items()}, a["checks"])
+            raise StepFailedError(f"expected {what} within {a['within']:g} s, got none: {exc}") from None
+        self._check_values(kind, {k: (math.nan if v is None else v) for k, v in got.items()}, a["checks"])
+        return got
+
+    def _report(self, a: dict) -> str:
+        self._checked("report", "a launch report", self.twin.report, a)
         return "report as expected"
 
     def _prediction(self, a: dict) -> str:
-        try:
-            pred = self.twin.prediction(a["within"])
-        except self.waits as exc:
-            raise StepFailedError(f"expected a prediction within {a['within']:g} s, got none: {exc}") from None
-        self._check_values("prediction", {k: (math.nan if v is None else v) for k, v in pred.items()}, a["checks"])
-        return pred["message"]
+        return self._checked("prediction", "a prediction", self.twin.prediction, a)["message"]
 
     def _diagnostics(self, a: dict) -> str:
         end = time.monotonic() + a["within"]

@@ -14,4 +14,5 @@ Imports ``plugin_api``, ``model`` and pymavlink; never rclpy or the node.
 - ``transport``: UDP out and serial through pymavlink, and opening any URL.
 - ``peers``: UDP in: only a sender of a valid frame becomes a peer.
 - ``tcp``: TCP client and server transports, non-blocking.
+- ``resend``: recorded frames packed afresh and sent to a ground station (``catapult-twin replay --mavlink``).
 """

@@ -21,12 +21,16 @@ import it). The presets are YAML (``config``).
   ``LaunchResult`` and its ``outcome``, the arm-time prediction and check.
 - ``flyout``: the UAV's climb-out after separation (docs/model.md §15): one derivative, its
   real-time stepper ``FlyoutStepper``, the offline ``fly_out`` and the check of the climb law.
-- ``design``: inverse design, the charge for a target launch speed (secant steps on v², §13).
-- ``batch`` (the public face of ``batch_run``, ``batch_result``, ``batch_design``): many
-  configurations at once, ``simulate_batch``, ``BatchResult``, ``design_batch``.
+- ``roots``: the Illinois root finder, once, for the events and the designs (floats, arrays, numba).
+- ``design``: inverse design, the charge for a target launch speed (Illinois on v_target² - v², §13).
+- ``batch_run``, ``batch_result``, ``batch_design``: many configurations at once (sweeps, Monte
+  Carlo, inverse design), ``simulate_batch``, ``BatchResult``, ``design_batch``; results that do
+  not depend on the number of processes.
 """
 
-from .batch import BatchResult, DesignBatch, design_batch, simulate_batch
+from .batch_design import DesignBatch, design_batch
+from .batch_result import BatchResult
+from .batch_run import simulate_batch
 from .params import (
     CatapultParams,
     CylinderParams,

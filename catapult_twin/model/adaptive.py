@@ -27,7 +27,8 @@ import math
 from . import backend
 from . import dense_output as _dense_output
 from . import dynamics as _dynamics
-from .coefficients import Coefficients
+from . import roots as _roots
+from .coefficients import COLUMN, Coefficients
 from .constants import SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW
 
 #: Relative tolerance of the steps up to separation (error per step over the state's size).
@@ -69,13 +70,14 @@ EVENT_FIELDS = (
 )  # fmt: skip
 
 
-_settings = backend.preset(globals(), jit=backend.identity, dynamics=_dynamics, dense_output=_dense_output)
-jit, dynamics, dense_output = _settings["jit"], _settings["dynamics"], _settings["dense_output"]
+_settings = backend.preset(globals(), jit=backend.identity, dynamics=_dynamics, dense_output=_dense_output, roots=_roots)
+jit, dynamics, dense_output, roots = _settings["jit"], _settings["dynamics"], _settings["dense_output"], _settings["roots"]
 rates, derive = dynamics.rates, dynamics.derive
 geometry = dynamics.geometry
 dense, dense_state = dense_output.dense, dense_output.dense_state
 sample_values, peak_max, vertex, with_item = dense_output.sample_values, dense_output.peak_max, dense_output.vertex, dense_output.with_item
 PEAK_PROBE = dense_output.PEAK_PROBE
+illinois_point, illinois_update = roots.illinois_point, roots.illinois_update
 
 @jit
 def stages(y, k1, h, c, att):
@@ -131,18 +133,17 @@ def error_norm(y, y5, k1, k3, k4, k5, k6, k7, h, rtol, scale):
 @jit
 def crossing(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level, g_lo, g_hi):
     """``(theta, evaluations)``: theta in (0, 1] where an event function changes sign inside the
-    step (Illinois on the dense state; ``g_lo``, ``g_hi`` its values at the step's ends) and the
-    derivative evaluations that took. The function: dense component ``i`` minus ``level``, or
-    for ``i = SEPARATION_MARGIN`` the separation margin (docs/model.md §8; at the step's end <= 0)."""
+    step (``roots``' Illinois rule on the dense state; ``g_lo``, ``g_hi`` its values at the
+    step's ends) and the derivative evaluations that took. The function: dense component ``i``
+    minus ``level``, or for ``i = SEPARATION_MARGIN`` the separation margin (docs/model.md §8;
+    at the step's end <= 0)."""
     lo, hi = 0.0, 1.0
     side = 0
     n = 0
     for _ in range(EVENT_ITER):
         if (hi - lo) * h <= EVENT_TOL:
             break
-        th = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-        if not lo < th < hi:
-            th = 0.5 * (lo + hi)
+        th = illinois_point(lo, hi, g_lo, g_hi)
         if i == SEPARATION_MARGIN:
             g = derive(dense_state(y0, y1, k1, k3, k4, k5, k6, k7, h, th), c, 1.0)[1].separation_margin
             n += 1
@@ -150,16 +151,7 @@ def crossing(y0, y1, k1, k3, k4, k5, k6, k7, h, c, i, level, g_lo, g_hi):
         else:
             g = dense(y0, y1, k1, k3, k4, k5, k6, k7, h, th, i) - level
             past = (g < 0.0) == (g_hi < 0.0)
-        if past:
-            hi, g_hi = th, g
-            if side == -1:
-                g_lo *= 0.5
-            side = -1
-        else:
-            lo, g_lo = th, g
-            if side == 1:
-                g_hi *= 0.5
-            side = 1
+        lo, hi, g_lo, g_hi, side = illinois_update(lo, hi, g_lo, g_hi, side, th, g, past)
     return hi, n
 
 
@@ -407,11 +399,22 @@ def run(c, y0, t_max, until_separation, rtol, rtol_free):
 
 @jit
 def coefficients_from_row(r):
-    """The ``Coefficients`` of one row of ``coefficient_rows`` (the fields in their order)."""
+    """The ``Coefficients`` of one row of ``offline.coefficient_rows``, each field read by name from
+    its column (``coefficients.COLUMN``): a field added to the tuple is missed here loudly (a
+    missing argument), never read from its neighbour's column."""
     return Coefficients(
-        r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12], r[13], r[14], r[15],
-        r[16], r[17], r[18], r[19], r[20], r[21], r[22], r[23], int(r[24]), r[25] != 0.0, r[26] != 0.0, r[27] != 0.0,
-    )  # fmt: skip
+        r=r[COLUMN.r], h=r[COLUMN.h], start_distance=r[COLUMN.start_distance], length0=r[COLUMN.length0],
+        stroke=r[COLUMN.stroke], piston_area=r[COLUMN.piston_area], receiver_volume=r[COLUMN.receiver_volume],
+        dead_length=r[COLUMN.dead_length], p0=r[COLUMN.p0], uav_mass=r[COLUMN.uav_mass],
+        trolley_mass=r[COLUMN.trolley_mass], piston_mass=r[COLUMN.piston_mass], g_cos=r[COLUMN.g_cos],
+        g_sin=r[COLUMN.g_sin], lift_factor=r[COLUMN.lift_factor], drag_factor=r[COLUMN.drag_factor],
+        static_thrust=r[COLUMN.static_thrust], inv_zero_thrust_speed=r[COLUMN.inv_zero_thrust_speed],
+        roller_friction=r[COLUMN.roller_friction], bearing_friction=r[COLUMN.bearing_friction], gap_area=r[COLUMN.gap_area],
+        hydraulic_diameter=r[COLUMN.hydraulic_diameter], friction_length=r[COLUMN.friction_length],
+        xi_minor=r[COLUMN.xi_minor],
+        substeps=int(r[COLUMN.substeps]), has_leak=r[COLUMN.has_leak] != 0.0,
+        paper_geometry=r[COLUMN.paper_geometry] != 0.0, contact_separation=r[COLUMN.contact_separation] != 0.0,
+    )
 
 
 @jit

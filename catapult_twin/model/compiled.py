@@ -1,6 +1,6 @@
 """The launch kernel compiled by numba, for the offline paths (simulate, batch, design, sweep).
 
-The same source as the interpreted kernel: ``geometry``, ``gas``, ``dynamics``,
+The same source as the interpreted kernel: ``geometry``, ``gas``, ``dynamics``, ``roots``,
 ``dense_output`` and ``adaptive`` executed once more (``backend.variant``) over a numba backend, each function
 wrapped by ``numba.njit``. Compiled code is cached on disk, so only the first run on a
 machine pays the compilation (about 30 s; ``make venv`` does it); later processes load it in
@@ -19,11 +19,10 @@ then fall back to the interpreted kernel (same algorithm, same results to roundi
 from __future__ import annotations
 
 import functools
-import math
 import os
 
-from . import adaptive, dense_output, dynamics, gas, geometry
-from .backend import namespace, variant
+from . import adaptive, dense_output, dynamics, gas, geometry, roots
+from .backend import FUNCTIONS, namespace, scalar_where, variant
 
 #: Set (to anything but "" or "0") to run the interpreted kernel even where numba is installed.
 NO_JIT_ENV = "CATAPULT_TWIN_NO_JIT"
@@ -42,7 +41,7 @@ def cache_dir() -> str:
     from . import backend, coefficients, constants
 
     digest = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
-    for mod in (backend, constants, coefficients, geometry, gas, dynamics, dense_output, adaptive):
+    for mod in (backend, constants, coefficients, geometry, gas, dynamics, dense_output, roots, adaptive):
         digest.update(Path(mod.__file__).read_bytes())
     digest.update(Path(__file__).read_bytes())
     base = os.environ.get(CACHE_ENV) or os.path.join(os.path.expanduser("~"), ".cache", "catapult_twin")
@@ -68,32 +67,22 @@ def _jit(f):
     return numba.njit(cache=True, error_model="numpy")(f)
 
 
-def _where(cond, a, b):
-    return a if cond else b
-
-
 @functools.cache
 def module():
     """The compiled variant of ``adaptive`` (numba must be available): ``module().run``."""
     import numba
 
     numba.config.CACHE_DIR = cache_dir()  # read when each dispatcher's cache is set up, below
-    xp = namespace(
-        "catapult_twin.model.compiled.NUMBA",
-        sqrt=math.sqrt, atan=math.atan, atan2=math.atan2, acos=math.acos, cos=math.cos, sin=math.sin,
-        tanh=math.tanh, exp=math.exp, log10=math.log10, abs=abs, maximum=max, minimum=min, where=_jit(_where),
-    )  # fmt: skip
+    # the scalar functions (numba compiles math's and the builtins), ``where`` compiled as well
+    scalar = {name: f for name, (f, _) in FUNCTIONS.items()}
+    xp = namespace("catapult_twin.model.compiled.NUMBA", **{**scalar, "where": _jit(scalar_where)})
     pkg = geometry.__name__.rpartition(".")[0]
     geo = variant(geometry, f"{pkg}._jit_geometry", xp=xp, jit=_jit)
     gas_ = variant(gas, f"{pkg}._jit_gas", xp=xp, jit=_jit)
     dyn = variant(dynamics, f"{pkg}._jit_dynamics", xp=xp, jit=_jit, geometry=geo, gas=gas_)
     dense = variant(dense_output, f"{pkg}._jit_dense_output", jit=_jit, dynamics=dyn)
-    return variant(adaptive, f"{pkg}._jit_adaptive", jit=_jit, dynamics=dyn, dense_output=dense)
+    illinois = variant(roots, f"{pkg}._jit_roots", xp=xp, jit=_jit)
+    return variant(adaptive, f"{pkg}._jit_adaptive", jit=_jit, dynamics=dyn, dense_output=dense, roots=illinois)
 
 
-def kernel():
-    """The compiled ``adaptive.run``."""
-    return module().run
-
-
-__all__ = ["CACHE_ENV", "NO_JIT_ENV", "available", "cache_dir", "kernel", "module"]
+__all__ = ["CACHE_ENV", "NO_JIT_ENV", "available", "cache_dir", "module"]
