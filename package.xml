@@ -7,7 +7,10 @@
   <maintainer email="catapult-twin@example.com">catapult_twin developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- ROS packages (Jazzy): the ones the code imports -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosidl_parser</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -19,22 +22,24 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- rosdep keys (rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-pymavlink</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-mcap-ros2-support</exec_depend>
-  <exec_depend>python3-lz4</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
-  <!-- Optional (the studies' --dask, --sobol and Parquet output; setup.py extras "studies"):
+  <exec_depend>python3-pymavlink-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- No key of their own: mcap, lz4 and zstandard. The mcap-ros2-support key installs it with
+       pip, and pip brings mcap with it and mcap's compressors lz4 and zstandard (Debian also has
+       python3-lz4 and python3-zstandard).
+       Optional (the studies' Dask clusters, Sobol indices and Parquet output; setup.py extras "studies"):
        dask, distributed, SALib, pyarrow. ROS's rosdep base (rosdep/python.yaml) has no key for any
        of them, so none is declared here (an unknown key breaks `rosdep install`); install them with
        `pip install 'catapult_twin[studies]'` (requirements.txt pins them for make test). Debian has
-       python3-dask and python3-distributed, should keys be added upstream. -->
+       python3-dask and python3-distributed, should keys be added upstream.
+       A double hyphen is not allowed inside an XML comment: write option names without it. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -11,9 +11,9 @@ What it sends: test_mavlink_link.py.
 
 from __future__ import annotations
 
-import re
 import socket
 import time
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import mavlink_rig
@@ -297,7 +297,7 @@ def test_autopilot_version_encodes_the_package_version(rig):
     The version comes from package.xml (what colcon installs), FIRMWARE_VERSION_TYPE_DEV is 0 in common.xml.
     """
     clock, twin, _ = rig
-    version = re.search(r"<version>([^<]+)</version>", (REPO / "package.xml").read_text()).group(1)
+    version = ET.parse(REPO / "package.xml").getroot().findtext("version")  # an XML parser: a malformed manifest fails here too
     major, minor, patch = (int(x) for x in version.split("."))
     wire = Wire()
     try:
