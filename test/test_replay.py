@@ -306,6 +306,122 @@ def test_replay_waits_for_subscribers_by_default_and_says_so(short_launch, ros_d
     assert "waiting up to 3 s for subscribers" in err and "replaying anyway" in err, err
 
 
+class _WithClock:
+    """The launch log as the node drives it at ``time_scale`` != 1: the node is the clock
+    source, so ``/clock`` is advertised and published (here with every other message's stamp)
+    and the log records it like any topic."""
+
+    def __init__(self, log):
+        self._log = log
+        self.clock_stamps: list[int] = []
+
+    def __getattr__(self, name):
+        return getattr(self._log, name)
+
+    def on_advertise(self, topic, type_name, qos):
+        self._log.on_advertise(topic, type_name, qos)
+        if topic == TOPICS[0][0]:  # once, with the node's first topic
+            self._log.on_advertise("/clock", "rosgraph_msgs/msg/Clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+
+    def on_publish(self, topic, data, stamp_ns):
+        from builtin_interfaces.msg import Time
+        from rosgraph_msgs.msg import Clock
+
+        from catapult_twin.log.cdr import serialize_exact
+
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        self._log.on_publish("/clock", serialize_exact(Clock(clock=Time(sec=sec, nanosec=nanosec))), stamp_ns)
+        self.clock_stamps.append(stamp_ns)
+        self._log.on_publish(topic, data, stamp_ns)
+
+
+@pytest.fixture(scope="module")
+def clock_launch(tmp_path_factory):
+    """An aborted 0.3 s launch whose log recorded the node's /clock: (file, recorded clock stamps ns)."""
+    from mcap.reader import make_reader
+
+    directory = tmp_path_factory.mktemp("replay_clock")
+    log = _WithClock(launch_log.create({"log.directory": str(directory)}, context()))
+    drive(log, max_steps=300, publish_every=10)
+    log._log.close()
+    (path,) = [p for p in directory.iterdir() if p.name.endswith(".mcap")]
+    with open(path, "rb") as f:
+        recorded = [ch.topic for _s, ch, _m in make_reader(f).iter_messages(topics=["/clock"])]
+    assert len(recorded) > 20, "the precondition: the log has a recorded /clock"
+    return path, log.clock_stamps
+
+
+def recorded_channels(path: Path) -> dict[str, dict[str, str]]:
+    """Topic -> channel metadata, read with the mcap library (not the replay's reader)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return {ch.topic: dict(ch.metadata) for ch in make_reader(f).get_summary().channels.values()}
+
+
+def replay_publishers(path: Path, domain: int, *extra: str) -> set[str]:
+    """The topics the replay node advertises (ROS graph), it kept alive until they are seen."""
+    probe = Subscriber([], name="graph_probe")
+    proc = start_replay(path, domain, "--rate", "20", "--keep-alive", "--wait-for-subscribers", "0", *extra)
+    try:
+
+        def advertised():
+            try:
+                pubs = {t for t, _types in probe.node.get_publisher_names_and_types_by_node("catapult_replay", "/")}
+            except Exception:  # not discovered yet
+                return None
+            pubs -= {"/rosout", "/parameter_events"}
+            return pubs if pubs else None
+
+        deadline = time.monotonic() + 30
+        seen, since = None, time.monotonic()
+        while time.monotonic() < deadline:  # the set, once it stopped growing for 1 s
+            now = advertised()
+            if now != seen:
+                seen, since = now, time.monotonic()
+            elif seen and time.monotonic() - since >= 1.0:
+                return seen
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.05)
+        raise AssertionError(f"timed out after 30 s waiting for the replay's publishers; saw {seen}")
+    finally:
+        stop(proc)
+        probe.close()
+
+
+def test_replay_sends_the_nodes_topics_and_no_clock_unless_asked(clock_launch, ros_domain):
+    # msg_docs/log_format.md: replay sends the node's recorded topics, not the log-only
+    # channels (physics, mavlink) and no /clock unless --clock or --topics /clock asks for it
+    path, _ = clock_launch
+    channels = recorded_channels(path)
+    log_only = {topic for topic, meta in channels.items() if meta.get("catapult_twin_log_only") == "true"}
+    assert log_only == {"/catapult/physics", "/catapult/mavlink"}, log_only
+    node_topics = {t for t, _ty, _q in TOPICS}
+    assert set(channels) == node_topics | log_only | {"/clock"}, sorted(channels)
+    assert replay_publishers(path, ros_domain) == node_topics
+
+
+def test_a_recorded_clock_is_replayed_only_by_name(clock_launch, ros_domain):
+    from rosgraph_msgs.msg import Clock
+
+    path, stamps = clock_launch
+    arm_ns = T0_NS - 2_000_000_000  # the file starts at arm: what the node published before is not in it
+    want = [s for s in stamps if s >= arm_ns]
+    sub = Subscriber([("/clock", "rosgraph_msgs/msg/Clock", QoSProfile(depth=1000)), ("/catapult/joint_states", "sensor_msgs/msg/JointState", QoSProfile(depth=1000))])
+    try:
+        proc = start_replay(path, ros_domain, "--rate", "4", "--topics", "/clock", "/catapult/joint_states", "--wait-for-subscribers", "15", "--delay", "0.5")
+        try:
+            proc.wait(timeout=60)
+            assert proc.returncode == 0, proc.stderr.read()
+        finally:
+            stop(proc)
+        got = sub.wait_for(lambda r: sum(t == "/clock" for t, _, _ in r) >= len(want), 10, f"the {len(want)} recorded /clock messages")
+    finally:
+        sub.close()
+    times = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for t, m, _ in got if isinstance(m, Clock)]
+    assert times == want, "the recorded /clock, as recorded"
+
+
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "catapult_twin", "replay", *args], cwd=ROOT, capture_output=True, text=True, timeout=60)
 

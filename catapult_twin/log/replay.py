@@ -4,14 +4,16 @@
         [--topics T ...] [--clock [HZ]] [--delay S] [--wait-for-subscribers S] [--keep-alive]
         [--ros-args -r /catapult/state:=/pad2/state ...]
 
-Every recorded topic (the log-only physics channel excepted) gets a publisher on its
-original name (ROS remapping applies) with the recorded QoS (``offered_qos_profiles``:
-reliability, durability, depth — so latched topics are transient_local again); the
-recorded CDR is published as is (raw bytes, no re-serialization) at the recorded
-log-time intervals divided by ``--rate``. ``--clock`` publishes ``rosgraph_msgs/Clock``
-with the log time on ``/clock`` (at HZ of log time, default 100, and before each message),
-so subscribers on ``use_sim_time`` see the recorded clock; a recorded ``/clock`` channel is
-then not replayed.
+Every recorded topic of the node gets a publisher on its original name (ROS remapping
+applies) with the recorded QoS (``offered_qos_profiles``: reliability, durability, depth —
+so latched topics are transient_local again), except the log-only channels (``<node>/physics``
+and ``<node>/mavlink``: no ROS topic of the node) and a recorded ``/clock`` (the twin's own
+clock at ``time_scale`` != 1: played into a graph that has a clock source it would make two).
+The recorded CDR is published as is (raw bytes, no re-serialization) at the recorded log-time
+intervals divided by ``--rate``. ``--clock`` publishes ``rosgraph_msgs/Clock`` with the log time
+on ``/clock`` (at HZ of log time, default 100, and before each message), so subscribers on
+``use_sim_time`` see the recorded clock; ``--topics /clock`` (without ``--clock``) replays the
+recorded ``/clock`` messages instead.
 
 Discovery takes a moment (~0.2 s here): messages published before a subscriber has matched
 are lost to it. So by default the replay first waits, at most ``DEFAULT_WAIT`` s, until
@@ -38,6 +40,8 @@ import time
 from .reader import BadLogFileError, ChannelInfo, LaunchLogFile, read
 
 EXIT_USAGE = 2
+#: The clock topic: a recorded one is not replayed unless named in --topics.
+CLOCK_TOPIC = "/clock"
 #: The last part of a wait is a busy spin (time.sleep wakes up to ~0.1 ms late); short, so a
 #: mostly sleeping process keeps its scheduling priority on a busy machine, s.
 SPIN_WINDOW = 0.0003
@@ -119,9 +123,11 @@ def select(log: LaunchLogFile, topics: list[str] | None, clock: bool) -> list[Ch
         if log_only:
             raise ReplayError(f"{', '.join(log_only)} is a log-only channel (no ROS message type to publish it)")
     else:
-        chosen = [c for c in log.channels.values() if not c.log_only]
-    if clock:
-        chosen = [c for c in chosen if c.topic != "/clock"]
+        # a recorded /clock (the twin's own at time_scale != 1) would be a second clock source
+        # in a graph that has one: replayed only when asked for by name
+        chosen = [c for c in log.channels.values() if not c.log_only and c.topic != CLOCK_TOPIC]
+    if clock:  # --clock's /clock, made from the log time, replaces a recorded one
+        chosen = [c for c in chosen if c.topic != CLOCK_TOPIC]
     for c in chosen:
         if c.message_encoding != "cdr" or c.schema_encoding != "ros2msg":
             raise ReplayError(f"{log.path}: {c.topic}: encoding {c.message_encoding}/{c.schema_encoding}, expected cdr/ros2msg")
@@ -297,13 +303,13 @@ def _run(argv, args, chosen: list[ChannelInfo], events, sinks=None) -> int:
         if args.clock is not None:
             from rosgraph_msgs.msg import Clock
 
-            clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1))
+            clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=1))
         explicit = args.wait_for_subscribers is not None
         wait_s = args.wait_for_subscribers if explicit else DEFAULT_WAIT
         if wait_s > 0:
             waited = {c.topic: publishers[c.id] for c in chosen}
             if clock_pub is not None:
-                waited["/clock"] = clock_pub
+                waited[CLOCK_TOPIC] = clock_pub
             # an explicit wait is for every topic (no early start on a quiet discovery)
             wait_for_subscribers(node.get_logger(), waited, wait_s, stop, math.inf if explicit else DISCOVERY_QUIET)
         if args.delay > 0:
