@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 import time
+from pathlib import Path
 from typing import ClassVar
 
 import pytest
@@ -53,6 +54,16 @@ def clock_status(ros: RosClient, predicate, timeout: float, what: str, after: fl
         return None
 
     return ros.wait_for(find, timeout, what)
+
+
+def documented_clock_refusal(words: str) -> re.Pattern:
+    """The arm refusal of msg_docs/services.md that contains ``words``, as a pattern: its
+    numbers (the seconds) may be any."""
+    page = (Path(__file__).resolve().parents[1] / "msg_docs" / "services.md").read_text()
+    lines = [m for m in re.findall(r"^- `(arm refused: use_sim_time[^`]*)`", page, flags=re.M) if words in m]
+    assert len(lines) == 1, f"msg_docs/services.md documents {len(lines)} arm refusals with {words!r}"
+    parts = re.split(r"\d+\.\d+", lines[0])
+    return re.compile(r"\d+\.\d".join(re.escape(part) for part in parts))
 
 
 def sim_node(domain: int, directory, *args: str):
@@ -141,7 +152,7 @@ def test_sim_clock_missing_stopped_or_back_is_reported_and_arm_needs_it_running(
         client_logs(ros)
         # no /clock at all: arm is refused (it would charge for ever at stamp 0), and WARN says so
         r = ros.trigger(f"{NODE}/arm")
-        assert not r.success and "/clock" in r.message and "try again" in r.message, r.message
+        assert not r.success and documented_clock_refusal("no advancing /clock").fullmatch(r.message), r.message
         st = clock_status(ros, lambda s: s.level == WARN, 5.0, "clock WARN without /clock")
         assert "no advancing /clock" in st.message, st.message
         # running: arm is taken, the status is OK
@@ -172,13 +183,19 @@ def test_sim_clock_missing_stopped_or_back_is_reported_and_arm_needs_it_running(
         assert re.search(r"went back (1\.9\d\d|2\.000) s", st.message), st.message
         assert int(values(st)["backwards_jumps"]) == 1, values(st)
         assert 0.0 < float(values(st)["behind_highest_s"]) <= 2.0, values(st)
-        # in SAFE the switch is taken
         assert ros.trigger(f"{NODE}/abort").success
         ros.wait_for_state(f"{NODE}/state", "SAFE", 10.0)
+        # stopped in SAFE: arm refused with the other wording of msg_docs/services.md
+        sim.running = False
+        t3 = time.monotonic()
+        clock_status(ros, lambda s: s.level == WARN and float(values(s)["stopped_for_s"]) > 1.0, 6.0, "clock WARN: stopped in SAFE", after=t3)
+        r = ros.trigger(f"{NODE}/arm")
+        assert not r.success and documented_clock_refusal("has not advanced").fullmatch(r.message), r.message
+        # in SAFE the switch is taken
         (res,) = ros.set_parameters(NODE, {"use_sim_time": False})
         assert res.successful, res.reason
-        t3 = time.monotonic()
-        st = clock_status(ros, lambda s: s.level == b"\x00", 5.0, "clock OK on the system clock", after=t3)
+        t4 = time.monotonic()
+        st = clock_status(ros, lambda s: s.level == b"\x00", 5.0, "clock OK on the system clock", after=t4)
         assert values(st)["source"] == "system clock", values(st)
         assert proc.alive(), proc.stderr()
 

@@ -167,3 +167,40 @@ def test_every_behaviour_row_of_the_pages_is_named_by_a_test():
                 if not re.search(rf"(?<![\w/~.]){re.escape(key)}(?![\w.])", said):
                     missing.append(f"{name}: {key}")
     assert not missing, "rows no test names (add a '# msg_docs/<page>: <row>' comment to the test that checks it):\n" + "\n".join(missing)
+
+
+#: The placeholder topics.md writes status names with, and what it stands for here.
+FQN_PLACEHOLDER = "<fully qualified node name>"
+
+
+@pytest.mark.ros
+def test_status_names_are_the_documented_fully_qualified_ones(ros_domain):
+    """topics.md writes each status name as ``"<fully qualified node name>: <kind>"``; a node in
+    a namespace tells that apart from the bare node name ("/pad7/catapult: ..." vs "catapult: ...")."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import String
+
+    documented = {kind: holder for holder, kind in re.findall(r'`name = "(<[^>]+>): ([a-z ]+)"`', page("topics.md"))}
+    assert {"transition", "launch report", "predicted launch"} <= set(documented), documented
+    assert set(documented.values()) == {FQN_PLACEHOLDER}, documented
+    fqn, node_name = "/pad7/catapult", "catapult"
+    args = ["-r", "__ns:=/pad7", "-p", "log.enabled:=false", "-p", "mavlink.enabled:=false", "-p", "charge.instant:=true", "-p", "time_scale:=10.0"]
+    with NodeProcess(ros_domain, args) as twin, RosClient(ros_domain) as ros:
+        logs = {leaf: ros.subscribe_latched(f"{fqn}/{leaf}", DiagnosticArray) for leaf in ("transitions", "predicted_launch", "launch_report")}
+        ros.subscribe_latched(f"{fqn}/state", String)
+        diagnostics = ros.subscribe("/diagnostics", DiagnosticArray)
+        ros.wait_for_service(f"{fqn}/arm", 30.0)
+        ros.wait_for_state(f"{fqn}/state", "SAFE", 30.0)
+        assert ros.trigger(f"{fqn}/arm").success
+        ros.wait_for_state(f"{fqn}/state", "ARMED", 30.0)
+        assert ros.trigger(f"{fqn}/release").success
+        ros.wait_for_state(f"{fqn}/state", "LAUNCHED", 60.0)
+        ros.wait_for(lambda: logs["launch_report"] and diagnostics, 10.0, "the launch report and /diagnostics")
+        assert twin.alive(), twin.stderr()
+    for leaf, kind in (("transitions", "transition"), ("predicted_launch", "predicted launch"), ("launch_report", "launch report")):
+        want = f"{documented[kind].replace(FQN_PLACEHOLDER, fqn)}: {kind}"
+        statuses = [st for _, m in logs[leaf] for st in m.status]
+        assert statuses and {st.name for st in statuses} == {want}, (leaf, {st.name for st in statuses})
+        assert {st.hardware_id for st in statuses} == {node_name}, (leaf, {st.hardware_id for st in statuses})
+    names = {st.name for _, m in diagnostics for st in m.status}
+    assert f"{fqn}: state" in names and all(n.startswith(f"{fqn}: ") for n in names), names
