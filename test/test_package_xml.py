@@ -161,9 +161,9 @@ def test_every_dependency_is_a_rosdep_key_or_a_ros_package(root):
 
 
 def _third_party_imports() -> set[str]:
-    """Top-level modules the package's code imports that are not the standard library's."""
+    """Top-level modules the package's code (and its launch file) imports that are not the standard library's."""
     found = set()
-    for path in (REPO / "catapult_twin").rglob("*.py"):
+    for path in [*(REPO / "catapult_twin").rglob("*.py"), *(REPO / "launch").glob("*.py")]:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 found |= {a.name.split(".")[0] for a in node.names}

@@ -79,7 +79,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (> 0), default 1")
     p.add_argument("--loop", action="store_true", help="start over at the end, until interrupted")
     p.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds of the log (>= 0)")
-    p.add_argument("--topics", nargs="+", metavar="T", help="replay only these topics (recorded names)")
+    p.add_argument("--topics", nargs="+", metavar="T", help="replay only these topics (recorded names; /clock: the recorded clock, not replayed otherwise)")
     p.add_argument(
         "--clock", nargs="?", const=DEFAULT_CLOCK_HZ, type=float, metavar="HZ", help=f"publish /clock from the log time (default {DEFAULT_CLOCK_HZ:g} Hz)"
     )
