@@ -74,6 +74,16 @@ def _executor(context):
     return SingleThreadedExecutor(context=context)
 
 
+def spin(executor, context, stop: StopSignals, node) -> None:
+    """Answer services until a signal (``stop.requested``), a shutdown or a refused start.
+
+    ``executor.spin()`` waits without a timeout: each wait here ends within ``SPIN_TIMEOUT``,
+    so a request is seen at the latest that long after it came.
+    """
+    while context.ok() and stop.requested is None and node.refusal is None:
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the node until SIGINT/SIGTERM; returns the exit status."""
     import rclpy
@@ -109,8 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         gc.freeze()
         node.start()
         context = rclpy.get_default_context()
-        while context.ok() and stop.requested is None and node.refusal is None:  # executor.spin() waits without a timeout: see SPIN_TIMEOUT
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        spin(executor, context, stop, node)
         if node.refusal is not None:  # its name was taken when it started
             raise StartupError(node.refusal)
     except (KeyboardInterrupt, ExternalShutdownException):
