@@ -24,8 +24,10 @@ from .mcap_writer import McapWriter
 
 #: Largest chunk, bytes (uncompressed): bounds what a SIGKILL can lose (~0.25 s of a 1 kHz launch).
 CHUNK_BYTES = 64 * 1024
-#: Longest span of log time in one chunk, node-clock seconds: a message this much later than
-#: the chunk's first one starts the next chunk, so slow topics are on disk soon too.
+#: Span of log time one chunk stays under, node-clock seconds (earliest to latest message: a
+#: message that would widen it to this much starts the next chunk), so slow topics are on disk
+#: soon too. Counted at both ends: a topic can be logged after another stamped later (a /clock
+#: or MAVLink message stamped now, then the physics steps of a stall's catch-up).
 CHUNK_SECONDS = 0.25
 CHUNK_NS = round(CHUNK_SECONDS * 1e9)
 
@@ -80,8 +82,8 @@ class LaunchFile:
     def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int) -> None:
         cid = self.channels[topic]
         writer = self.writer
-        start = writer.chunk_start
-        if start is not None and log_ns - start >= CHUNK_NS:
+        span = writer.chunk_span_with(log_ns)
+        if span is not None and span >= CHUNK_NS:
             writer.flush()  # ends the chunk before this message: on disk (page cache) from now on
         self.counts[topic] += 1
         writer.add_message(cid, log_ns, data, publish_ns, self.counts[topic])

@@ -135,6 +135,14 @@ class McapWriter:
         """Earliest log time in the open chunk, ns (None while it is empty)."""
         return self._chunk_start if self._chunk_messages else None
 
+    def chunk_span_with(self, log_time: int) -> int | None:
+        """The open chunk's span of log times, earliest to latest, ns, if a message at
+        ``log_time`` joined it (None while it is empty). Messages of different channels can
+        come out of log-time order, so a message can widen the span at either end."""
+        if not self._chunk_messages:
+            return None
+        return max(self._chunk_end, log_time) - min(self._chunk_start, log_time)
+
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
         buf = self._buf
         if self._chunk_messages and len(buf) + _MSG_HEAD + len(data) > self._chunk_size:

@@ -4,8 +4,10 @@ A recording that did not finish (SIGKILL, power cut, crash) leaves ``<name>.mcap
 header, schemas, channels, metadata and every chunk written before the end, but no
 summary or footer. ``salvage`` reads it as a stream up to the first incomplete record,
 writes what it got to ``<name>.mcap`` (same schemas, channels, messages and metadata
-records, a fresh ``rosbag2`` record with the real message counts, and a
-``catapult_twin/salvaged`` record saying so), then removes the ``.part``. Any other
+records, a fresh ``rosbag2`` record with the real message counts, a ``catapult_twin``
+record when the recording had not written its own (the arm keys, ``end_stamp_ns`` and what the
+logged messages give: ``logged.py``), and a ``catapult_twin/salvaged`` record saying so), then
+removes the ``.part``. Any other
 truncated MCAP ``X.mcap`` is salvaged to ``X.salvaged.mcap`` beside it and kept.
 
 The launch log plug-in salvages the ``.part`` files of its node at start (``salvager.Salvager``:
@@ -30,7 +32,8 @@ from . import files as log_files
 from .bag_metadata import bag_metadata
 from .launch_file import CHUNK_BYTES
 from .mcap_writer import COMPRESSIONS, McapWriter
-from .reader import read_records
+from .logged import logged_values
+from .reader import _channel_info, read_records
 
 
 @dataclass(frozen=True)
@@ -96,8 +99,10 @@ def salvage_file(part: Path) -> Salvaged | None:
         ]
         start, end = (min(times), max(times)) if times else (0, 0)
         w.add_metadata("rosbag2", {"serialized_metadata": bag_metadata(final.name, topics, start, end)})
-        if "catapult_twin" not in names:  # what the launch was, from its arm record
-            w.add_metadata("catapult_twin", {**arm, "end_reason": "salvaged", "messages": str(len(times))})
+        if "catapult_twin" not in names:  # what the launch was (its arm record) and what its messages say of its end
+            infos = {cid: _channel_info(cid, c, schemas.get(c.schema_id)) for cid, c in kept.items()}
+            ended = logged_values(infos, ((m.log_time, m.publish_time, m.channel_id, m.data) for m in messages))
+            w.add_metadata("catapult_twin", {**arm, **ended, "end_reason": "salvaged", "end_stamp_ns": str(end), "messages": str(len(times))})
         w.add_metadata(
             "catapult_twin/salvaged",
             {"from": part.name, "bytes_read": str(len(data)), "messages": str(len(times)), "end_reason": "salvaged after an unfinished recording"},

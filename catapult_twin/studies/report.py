@@ -14,14 +14,13 @@ LaunchResult); a file without the closing record (salvaged after a crash, or sti
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..log import files as log_files
-from ..log import physics_channel
+from ..log import logged, physics_channel
 from ..log.reader import BadLogFileError, LaunchLogFile, read, read_unfinished
 from ..model.results import RESULT_FIELDS, UNITS
 
@@ -80,11 +79,17 @@ def load(path: str | Path, with_series: bool = True, progress: bool = True) -> L
     """Read a launch file (BadLogFileError for a bad one)."""
     log = read(path, with_messages=with_series)
     meta = log.latest_metadata("catapult_twin") or log.latest_metadata("catapult_twin/arm")
-    launch = Launch(Path(path), meta)
-    if "result.launch_speed" not in meta and "separation.v" not in meta:  # no closing record (salvaged)
+    # a record the salvage wrote (the recording wrote none) takes its end from the logged messages:
+    # the report names them as the source
+    salvage_written = meta.get("end_reason") == "salvaged" and "end_reason_recorded" not in meta
+    logged = {}
+    if salvage_written or ("result.launch_speed" not in meta and "separation.v" not in meta):  # no closing record
         if not with_series:
             log = read(path)  # the messages hold what the metadata lacks
-        launch.logged = logged_values(log)
+        logged = logged_values(log)
+        meta = {k: v for k, v in meta.items() if k not in logged}
+    launch = Launch(Path(path), meta)
+    launch.logged = logged
     if with_series:
         launch.series = _physics(log, progress)
     return launch
@@ -101,30 +106,7 @@ def load_unfinished(path: str | Path) -> Launch:
 def logged_values(log: LaunchLogFile) -> dict[str, str]:
     """``separation.v`` from the last logged ``~/launch_speed`` and ``result.<field>`` from the last
     ``~/launch_report`` (the node's topics; msg_docs/topics.md), for files without a closing record."""
-    speed = report = None
-    for _t, _p, cid, data in log.messages:
-        ch = log.channels[cid]
-        if ch.topic.endswith("/launch_speed") and ch.type_name == "std_msgs/msg/Float64":
-            speed = data
-        elif ch.topic.endswith("/launch_report") and ch.type_name == "diagnostic_msgs/msg/DiagnosticArray":
-            report = (ch, data)
-    out: dict[str, str] = {}
-    if speed is not None and len(speed) >= 12:
-        out["separation.v"] = repr(struct.unpack_from("<d" if speed[1] == 1 else ">d", speed, 4)[0])  # CDR: 4-byte header, float64
-    if report is not None:
-        from mcap.records import Schema
-        from mcap_ros2.decoder import DecoderFactory
-
-        ch, data = report
-        decode = DecoderFactory().decoder_for("cdr", Schema(ch.id, ch.type_name, ch.schema_encoding, ch.schema_text.encode()))
-        try:
-            msg = decode(data)
-        except Exception:  # a damaged message: the report is then simply not used
-            msg = None
-        for status in getattr(msg, "status", ()):
-            if status.name.endswith("launch report"):
-                out.update({f"result.{kv.key}": kv.value for kv in status.values if kv.key in RESULT_FIELDS})
-    return out
+    return logged.logged_values(log.channels, log.messages)
 
 
 def _physics(log: LaunchLogFile, progress: bool) -> dict[str, np.ndarray]:
