@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 from conftest import free_udp_port, next_domain_id, release_domain
+from mcap_stream import stream_records
 
 from catapult_twin.log import salvage
 from catapult_twin.log.launch_file import LaunchFile
@@ -26,21 +27,6 @@ from catapult_twin.model.results import RESULT_FIELDS
 DOC_CHUNK_SPAN_NS = 250_000_000
 #: msg_docs/log_format.md "Files": "a chunk's messages take at most 64 KiB (65,536 B, uncompressed".
 DOC_CHUNK_BYTES = 65_536
-
-
-def stream_records(path: Path) -> list:
-    """Every record of the file in file order, chunks kept whole (``emit_chunks``) and their
-    messages decompressed after each, as a stream reader sees them."""
-    from mcap.records import Chunk
-    from mcap.stream_reader import StreamReader, breakup_chunk
-
-    out = []
-    with open(path, "rb") as f:
-        for record in StreamReader(io.BytesIO(f.read()), emit_chunks=True, validate_crcs=True).records:
-            out.append(record)
-            if isinstance(record, Chunk):
-                out.extend(breakup_chunk(record, validate_crc=True))
-    return out
 
 
 def check_chunks_and_order(path: Path) -> dict[str, int]:

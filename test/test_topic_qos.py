@@ -1,0 +1,141 @@
+"""Every topic's QoS as msg_docs/topics.md states it, read from the running node's publishers
+and from a launch file's ``offered_qos_profiles``; and a taken name's single stderr line.
+
+The expectation is written here literally (reliability, durability, depth), and the page's
+table is checked against it, so a changed publisher or a changed page each fail.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import free_udp_port
+from node_process import NodeProcess, RosClient
+
+DOCS = Path(__file__).resolve().parents[1] / "msg_docs"
+LATCHED = ("reliable", "transient_local", 1)
+HISTORY = ("reliable", "transient_local", 100)
+STREAM = ("reliable", "volatile", 10)
+#: msg_docs/topics.md's topic table, row by row: (reliability, durability, keep-last depth).
+DOC_QOS = {
+    "~/state": LATCHED,
+    "~/transitions": HISTORY,
+    "~/joint_states": STREAM,
+    "~/pressure": STREAM,
+    "~/temperature": STREAM,
+    "~/trolley_accel": STREAM,
+    "~/piston_accel": STREAM,
+    "~/cable_angle": STREAM,
+    "~/uav_aero": STREAM,
+    "~/launch_speed": LATCHED,
+    "~/launch_report": LATCHED,
+    "~/predicted_launch": LATCHED,
+    "~/markers": STREAM,
+    "/diagnostics": STREAM,
+    "/clock": ("reliable", "volatile", 1),
+}
+
+
+def _qos_words(cell: str) -> tuple[str, str, int]:
+    """(reliability, durability, depth) of a QoS cell of the topics table."""
+    if cell.startswith("latched"):
+        return LATCHED
+    if cell.startswith("history"):
+        return HISTORY
+    if cell.startswith("stream"):
+        return STREAM
+    m = re.fullmatch(r"(\w+), (\w+), depth (\d+)", cell)
+    assert m, f"a QoS cell the test does not know: {cell!r}"
+    return m[1], m[2], int(m[3])
+
+
+def test_the_page_states_these_qos():
+    text = (DOCS / "topics.md").read_text()
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `") and len(cells) == 4:
+            rows[cells[0].strip("`")] = _qos_words(cells[2])
+    assert rows == DOC_QOS
+    # the QoS names as the page defines them
+    assert "**latched** = reliable, transient_local, keep last 1" in text
+    assert "**history** = reliable,\ntransient_local, keep last 100" in text
+    assert "**stream** = reliable,\nvolatile, keep last 10" in text
+
+
+def _resolved(topic: str) -> str:
+    return topic.replace("~/", "/catapult/")
+
+
+@pytest.mark.ros
+def test_every_publisher_offers_the_documented_qos_and_a_taken_name_is_one_stderr_line(ros_domain):
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    reliability = {ReliabilityPolicy.RELIABLE: "reliable", ReliabilityPolicy.BEST_EFFORT: "best_effort"}
+    durability = {DurabilityPolicy.TRANSIENT_LOCAL: "transient_local", DurabilityPolicy.VOLATILE: "volatile"}
+    args = ["-p", "time_scale:=2.0", "-p", "log.enabled:=false", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
+    with NodeProcess(ros_domain, args) as twin, RosClient(ros_domain) as ros:
+        ros.wait_for_service("/catapult/arm", 30.0)
+
+        def offered():
+            got = {}
+            for topic in DOC_QOS:
+                infos = [i for i in ros.node.get_publishers_info_by_topic(_resolved(topic)) if i.node_name == "catapult"]
+                if not infos:
+                    return None
+                got[topic] = infos
+            return got
+
+        infos = ros.wait_for(offered, 20.0, "a publisher of the node on every documented topic")
+        for topic, want in DOC_QOS.items():
+            (info,) = infos[topic]
+            q = info.qos_profile
+            # DDS discovery carries reliability and durability, not the history depth (the graph
+            # reports depth 0 for a remote writer): the depth is judged from the launch file below
+            got = (reliability.get(q.reliability), durability.get(q.durability))
+            assert got == want[:2], f"{topic}: the node offers {got}, msg_docs/topics.md says {want[:2]}"
+        # a second twin under the taken name: exit 2 and exactly one line on stderr
+        second = NodeProcess(ros_domain, args).start()
+        try:
+            code = second.wait(timeout=60.0)
+        finally:
+            second.stop()
+        err = second.stderr()
+        assert code == 2, err
+        lines = err.strip("\n").splitlines()
+        errors = [line for line in lines if line.startswith("sim: error:")]
+        assert len(errors) == 1 and lines[-1] == errors[0], f"stderr must end in one sim: error: line:\n{err}"
+        pattern = (
+            rf"sim: error: a node named /catapult is already on the ROS graph \(ROS_DOMAIN_ID {ros_domain}\): "
+            r".+ --ros-args -r __node:=NAME"
+        )
+        assert re.fullmatch(pattern, lines[-1]), lines[-1]
+        log_line = re.compile(r"\[(INFO|WARN|ERROR)\] \[\d+\.\d+\] \[catapult\]: .+")
+        assert all(log_line.fullmatch(line) for line in lines[:-1]), f"stderr holds more than the node's log lines:\n{err}"
+        assert twin.alive(), twin.stderr()
+
+
+@pytest.mark.ros
+def test_a_launch_file_records_the_documented_qos(tmp_path):
+    """``offered_qos_profiles`` of every topic channel (msg_docs/log_format.md, rosbag2's YAML):
+    the node's own publisher profiles, depth included."""
+    from conftest import next_domain_id, release_domain
+    from mcap.records import Channel
+    from mcap_stream import stream_records
+    from twin_log import record_launch
+
+    domain = next_domain_id()
+    try:
+        path = record_launch(domain, tmp_path, {"mavlink.url": f"udpout:127.0.0.1:{free_udp_port()}"})
+    finally:
+        release_domain(domain)
+    channels = {r.topic: r for r in stream_records(path) if isinstance(r, Channel)}
+    for topic, (rel, dur, depth) in DOC_QOS.items():
+        name = _resolved(topic)
+        assert name in channels, f"no channel {name} in {path.name}: {sorted(channels)}"
+        (profile,) = yaml.safe_load(channels[name].metadata["offered_qos_profiles"])
+        got = (profile["reliability"], profile["durability"], profile["depth"], profile["history"])
+        assert got == (rel, dur, depth, "keep_last"), f"{name}: recorded {got}, msg_docs/topics.md says {(rel, dur, depth)}"
