@@ -97,7 +97,16 @@ def test_every_publisher_offers_the_documented_qos_and_a_taken_name_is_one_stder
             # reports depth 0 for a remote writer): the depth is judged from the launch file below
             got = (reliability.get(q.reliability), durability.get(q.durability))
             assert got == want[:2], f"{topic}: the node offers {got}, msg_docs/topics.md says {want[:2]}"
-        # a second twin under the taken name: exit 2 and exactly one line on stderr
+        # a second twin under the taken name, once the first has passed its own 5 s start check
+        # (a clash inside it would stop the first too): exit 2, one sim: error: line
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        ros.subscribe("/diagnostics", DiagnosticArray)
+
+        def start_check_done(msg) -> bool:
+            return any(s.name == "/catapult: name" and {"start_check": "done"}.items() <= {v.key: v.value for v in s.values}.items() for s in msg.status)
+
+        ros.wait_for_message("/diagnostics", start_check_done, 20.0, "the first twin's start check done")
         second = NodeProcess(ros_domain, args).start()
         try:
             code = second.wait(timeout=60.0)
@@ -107,14 +116,16 @@ def test_every_publisher_offers_the_documented_qos_and_a_taken_name_is_one_stder
         assert code == 2, err
         lines = err.strip("\n").splitlines()
         errors = [line for line in lines if line.startswith("sim: error:")]
-        assert len(errors) == 1 and lines[-1] == errors[0], f"stderr must end in one sim: error: line:\n{err}"
+        assert len(errors) == 1, f"stderr must hold one sim: error: line:\n{err}"
         pattern = (
             rf"sim: error: a node named /catapult is already on the ROS graph \(ROS_DOMAIN_ID {ros_domain}\): "
             r".+ --ros-args -r __node:=NAME"
         )
-        assert re.fullmatch(pattern, lines[-1]), lines[-1]
+        assert re.fullmatch(pattern, errors[0]), errors[0]
         log_line = re.compile(r"\[(INFO|WARN|ERROR)\] \[\d+\.\d+\] \[catapult\]: .+")
-        assert all(log_line.fullmatch(line) for line in lines[:-1]), f"stderr holds more than the node's log lines:\n{err}"
+        others = [line for line in lines if line != errors[0]]
+        assert others and all(log_line.fullmatch(line) for line in others), f"stderr holds more than the node's log lines:\n{err}"
+        assert any(errors[0].removeprefix("sim: error: ") in line for line in others if "[ERROR]" in line), err
         assert twin.alive(), twin.stderr()
 
 
