@@ -116,7 +116,7 @@ def test_every_publisher_offers_the_documented_qos_and_a_taken_name_is_one_stder
         assert code == 2, err
         lines = err.strip("\n").splitlines()
         errors = [line for line in lines if line.startswith("sim: error:")]
-        assert len(errors) == 1, f"stderr must hold one sim: error: line:\n{err}"
+        assert len(errors) == 1 and lines[-1] == errors[0], f"stderr must end in one sim: error: line:\n{err}"
         pattern = (
             rf"sim: error: a node named /catapult is already on the ROS graph \(ROS_DOMAIN_ID {ros_domain}\): "
             r".+ --ros-args -r __node:=NAME"

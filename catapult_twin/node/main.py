@@ -121,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         context = rclpy.get_default_context()
         spin(executor, context, stop, node)
         if node.refusal is not None:  # its name was taken when it started
+            node.get_logger().error(node.refusal)  # to /rosout too; before the stderr line, never inside it
             raise StartupError(node.refusal)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -208,9 +208,9 @@ class TwinLoopMixin:
         """The name check, the observers' poll and /diagnostics, when due (``now``: monotonic s)."""
         check = self._name_check
         if now >= check.due and check.refusal is None:
+            # a refusal: main() logs it and exits with status 2 (logged there, in the main thread
+            # before its stderr line: logged here, rcl's line could land inside that line)
             check.observe(self.get_fully_qualified_node_names().count(check.fqn), now)
-            if check.refusal is not None:  # main() sees it and exits with status 2
-                self.get_logger().error(check.refusal)
         mono, schedule = time.monotonic, self._schedule
         timed = self._stepping()  # the longest runs are those of a launch (the loop status's longest_*)
         if now >= self._next_poll:
