@@ -166,3 +166,36 @@ def test_a_salvaged_record_has_what_the_logged_messages_give(launch_file, tmp_pa
     assert float(got["separation.v"]) == float(closing["separation.v"])
     assert not [k for k in got if k.startswith("result.") or k == "separation.stamp_ns"], sorted(got)
     assert int(got["end_stamp_ns"]) < int(closing["end_stamp_ns"])
+
+
+#: msg_docs/log_format.md "Metadata records", the keys of ``catapult_twin/arm`` besides
+#: ``param.<key>`` and ``prediction.<field>``, and those ``catapult_twin`` adds at close.
+DOC_ARM_KEYS = {
+    "package", "package_version", "node", "namespace", "file_counter", "launch_number", "arm_utc", "arm_stamp_ns",
+    "physics_topic", "mavlink_topic", "log.directory", "log.enabled", "log.max_files", "log.compression",
+}  # fmt: skip
+DOC_CLOSING_KEYS = {
+    "end_reason", "end_stamp_ns", "faults", "messages",
+    "separation.t", "separation.s", "separation.v", "separation.p", "separation.peak_accel_g", "separation.stamp_ns",
+}  # fmt: skip
+
+
+@pytest.mark.ros
+def test_the_arm_and_closing_records_have_the_documented_keys(launch_file):
+    from catapult_twin.model.config import SCHEMA
+
+    records = _metadata(launch_file)
+    arm, closing = records["catapult_twin/arm"], records["catapult_twin"]
+    assert DOC_ARM_KEYS <= set(arm), sorted(DOC_ARM_KEYS - set(arm))
+    assert {f"param.{k}" for k in SCHEMA} <= set(arm)
+    assert {f"prediction.{f}" for f in RESULT_FIELDS} <= set(arm), "the arm's prediction (the node gives one)"
+    documented = DOC_ARM_KEYS | {f"param.{k}" for k in SCHEMA} | {f"prediction.{f}" for f in RESULT_FIELDS}
+    assert set(arm) == documented, sorted(set(arm) ^ documented)
+    assert (arm["physics_topic"], arm["mavlink_topic"], arm["node"], arm["log.compression"]) == ("/catapult/physics", "/catapult/mavlink", "catapult", "zstd")
+    # the closing record: everything of the arm record, plus the documented keys and result.*
+    assert {k: closing[k] for k in arm} == arm
+    assert set(closing) == set(arm) | DOC_CLOSING_KEYS | {f"result.{f}" for f in RESULT_FIELDS}, sorted(set(closing) ^ (set(arm) | DOC_CLOSING_KEYS))
+    assert closing["end_reason"] == "settled" and closing["faults"] == ""
+    counts = check_chunks_and_order(launch_file)
+    assert closing["messages"] == str(sum(counts.values()))
+    assert "serialized_metadata" in records["rosbag2"]

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import ast
+import functools
 import importlib.util
 import re
 from pathlib import Path
 
+import doc_rows
 import pytest
 from node_process import NodeProcess, RosClient
 from rclpy._rclpy_pybind11 import NodeNameNonExistentError
@@ -96,74 +99,131 @@ def test_live_node_interfaces_all_documented(ros_domain):
         assert f"`{private}`" in services_text, f"service {srv} not in msg_docs/services.md"
 
 
-# --- every behaviour row is named by a test -------------------------------------------------
-#: The pages whose tables state behaviour (issue 15), and for each the header of each table
-#: whose rows must each be named in a test's ``# msg_docs/<page>: <row>, <row>`` comment; a
-#: table checked row by row by one test that parses it needs that test to say "every row of
-#: the <first header cell> table" instead.
-ROW_TABLES = {
-    "topics.md": {"topic": "rows"},
-    "services.md": {"service": "rows"},
-    "state_machine.md": {"state": "rows", "state \\ command": "every row"},
-    "faults.md": {"parameter": "rows"},
-    "parameters.md": {"name": "every row"},
-}
+# --- every row of every page is tied to the test that asserts it ------------------------------
+TESTS = Path(__file__).resolve().parent
 
 
-def table_rows(text: str) -> dict[str, list[str]]:
-    """First header cell -> the first cell of each row, of every Markdown table on a page."""
-    tables, header = {}, None
+def page_tables(text: str) -> list[tuple[str, list[str]]]:
+    """(table name, row keys) of every Markdown table on a page, indented ones too.
+
+    A table is named by its first header cell, ``#2`` added for the page's second table of that
+    header; a row by the first cell's first `backticked` name when the cell starts with one,
+    else by its text without backticks (the second cell's when the first is empty).
+    """
+    tables: list[tuple[str, list[str]]] = []
+    header, fenced = None, False
     for line in text.splitlines():
-        if not line.startswith("|"):
+        stripped = line.strip()
+        if stripped.startswith("```"):
+            fenced = not fenced
+        if fenced or not stripped.startswith("|"):
             header = None
             continue
-        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", stripped.strip("|"))]
         if header is None:
             header = cells[0]
-            tables.setdefault(header, [])
-        elif not set(cells[0]) <= set("-: "):
-            tables[header].append(cells[0])
+            seen = sum(1 for name, _ in tables if name.split("#")[0] == header)
+            tables.append((header if not seen else f"{header}#{seen + 1}", []))
+            continue
+        if all(set(c) <= set("-: ") for c in cells):
+            continue
+        m = re.match(r"`([^`]+)`", cells[0])
+        cell = cells[0] or (cells[1] if len(cells) > 1 else "")
+        tables[-1][1].append(m[1] if m else re.sub(r"\s+", " ", cell.replace("`", "")))
     return tables
 
 
-def row_key(cell: str) -> str:
-    """The name a test comment uses for a row: the first `backticked` name, else the cell."""
-    m = re.search(r"`([^`]+)`", cell)
-    return m[1] if m else cell
+@functools.cache
+def _module(path: Path) -> tuple[ast.Module, str]:
+    text = path.read_text()
+    return ast.parse(text), text
 
 
-def marker_texts() -> dict[str, str]:
-    """Page -> the text of every ``# msg_docs/<page>: ...`` comment in the tests (a comment block
-    may name several pages; each page's part runs to the next page named or the block's end)."""
-    out: dict[str, str] = {}
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        block: list[str] = []
-        for line in [*path.read_text().splitlines(), ""]:
-            stripped = line.strip()
-            if stripped.startswith("#"):
-                block.append(stripped.lstrip("# "))
-                continue
-            parts = re.split(r"msg_docs/(\w+\.md): ", " ".join(block))
-            for name, text in zip(parts[1::2], parts[2::2], strict=True):
-                out[name] = out.get(name, "") + " " + text
-            block = []
+def resolve_test(test_id: str) -> tuple[Path, ast.FunctionDef, ast.Module, str]:
+    """The test function ``file.py::name`` (a file split into ``file_*.py``: looked for there)."""
+    file_name, _, name = test_id.partition("::")
+    path = TESTS / file_name
+    candidates = [path] if path.exists() else sorted(TESTS.glob(f"{path.stem}_*.py"))
+    for candidate in candidates:
+        tree, text = _module(candidate)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef) and node.name == name:
+                return candidate, node, tree, text
+    elsewhere = [p.name for p in sorted(TESTS.glob("test_*.py")) if re.search(rf"^\s*def {re.escape(name)}\(", p.read_text(), re.M)]
+    raise AssertionError(f"{test_id}: no such test" + (f" (it is in {', '.join(elsewhere)})" if elsewhere else ""))
+
+
+def reached(func: ast.FunctionDef, tree: ast.Module, depth: int = 2) -> list[ast.AST]:
+    """``func`` and the module-level functions and constants it names, to ``depth`` levels."""
+    top = {}
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            top[node.name] = node
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            for target in node.targets if isinstance(node, ast.Assign) else [node.target]:
+                if isinstance(target, ast.Name):
+                    top[target.id] = node
+    out, frontier = [func], [func]
+    for _ in range(depth):
+        names = {n.id for f in frontier for n in ast.walk(f) if isinstance(n, ast.Name)}
+        frontier = [top[n] for n in sorted(names) if n in top and top[n] not in out]
+        out += frontier
     return out
 
 
-def test_every_behaviour_row_of_the_pages_is_named_by_a_test():
-    markers = marker_texts()
-    missing = []
-    for name, tables in ROW_TABLES.items():
-        found = table_rows(page(name))
-        said = markers.get(name, "")
-        for header, how in tables.items():
-            assert header in found, f"{name}: no table headed {header!r}"
-            if how == "every row":
-                if f"every row of the {header} table" not in said:
-                    missing.append(f"{name}: every row of the {header} table")
+def judges(nodes: list[ast.AST]) -> bool:
+    """An ``assert``, ``pytest.raises`` or ``pytest.fail`` in the test or what it calls."""
+    for node in nodes:
+        for n in ast.walk(node):
+            if isinstance(n, ast.Assert):
+                return True
+            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "pytest" and n.attr in ("raises", "fail"):
+                return True
+    return False
+
+
+def needle(page_name: str, key: str) -> str:
+    return doc_rows.NEEDLES.get((page_name, key), key.removeprefix("~/").removeprefix("/"))
+
+
+def test_every_row_of_every_page_is_tied_to_a_test():
+    missing, stale = [], []
+    pages = sorted(p.name for p in DOCS.glob("*.md"))
+    assert {"mavlink.md", "log_format.md"} <= set(pages)
+    for name in pages:
+        tables = page_tables(page(name))
+        tied = doc_rows.ROWS.get(name, {})
+        for table, keys in tables:
+            assert len(keys) == len(set(keys)), f"{name}: table {table!r} has two rows of one key: {keys}"
+            if (name, table) in doc_rows.NOT_PROMISES or (name, table) in doc_rows.EVERY_ROW:
                 continue
-            for cell in found[header]:
-                key = row_key(cell)
-                if not re.search(rf"(?<![\w/~.]){re.escape(key)}(?![\w.])", said):
-                    missing.append(f"{name}: {key}")
-    assert not missing, "rows no test names (add a '# msg_docs/<page>: <row>' comment to the test that checks it):\n" + "\n".join(missing)
+            missing += [f"{name}: {table}: {key}" for key in keys if key not in tied.get(table, {})]
+            stale += [f"{name}: {table}: {key}" for key in tied.get(table, {}) if key not in keys]
+        stale += [f"{name}: {table}" for table in tied if table not in dict(tables)]
+    for (name, table) in [*doc_rows.EVERY_ROW, *doc_rows.NOT_PROMISES]:
+        if table not in dict(page_tables(page(name))):
+            stale.append(f"{name}: {table}")
+    assert not missing, "rows no test is tied to (add them to test/doc_rows.py with the test that asserts each):\n" + "\n".join(missing)
+    assert not stale, "test/doc_rows.py names rows the pages no longer have:\n" + "\n".join(stale)
+
+
+def test_every_tied_test_exists_asserts_and_names_its_row():
+    wrong = []
+    ties = [(name, key, tests) for name, tables in doc_rows.ROWS.items() for rows in tables.values() for key, tests in rows.items()]
+    ties += [(name, name, tests) for (name, _table), tests in doc_rows.EVERY_ROW.items()]  # such a test reads the page
+    for name, key, tests in ties:
+        assert tests, f"{name}: {key}: no test"
+        for test_id in tests:
+            try:
+                _path, func, tree, text = resolve_test(test_id)
+            except AssertionError as exc:
+                wrong.append(str(exc))
+                continue
+            nodes = reached(func, tree)
+            if not judges(nodes):
+                wrong.append(f"{test_id} ({name}: {key}): asserts nothing")
+            spelled = needle(name, key)
+            source = "\n".join(ast.get_source_segment(text, n) or "" for n in [*nodes, *func.decorator_list])
+            if spelled.lower() not in source.lower():
+                wrong.append(f"{test_id} ({name}: {key}): never names {spelled!r}")
+    assert not wrong, "\n".join(wrong)
