@@ -142,9 +142,9 @@ def test_the_pressure_rises_linearly_while_charging(live_node):
     slope, offset = np.polyfit(t - t[0], p, 1)
     assert slope == pytest.approx(rate, rel=1e-3), f"{slope:.1f} Pa/s, by hand {rate:.1f} Pa/s"
     residual = float(np.max(np.abs(p - (offset + slope * (t - t[0])))))
-    # a sample is the charge at its own stamp: off the line by rounding only (~1e-9 of 0.1 MPa),
-    # or by one publish period (0.01 s of node time at 200 Hz, time_scale 2) if stamp and value disagree
-    assert residual < 0.01 * rate * 0.1, f"{residual:.3f} Pa off the line"
+    # a sample is the charge at its own stamp: off the line by rounding only (0.0015 Pa measured);
+    # a value 10 µs of node time older than its stamp would be 0.06 Pa off (one 1 ms tick: 6 Pa)
+    assert residual < 0.05, f"{residual:.3f} Pa off the line: a sample is not the charge at its stamp"
     assert twin.alive(), twin.stderr()
 
 

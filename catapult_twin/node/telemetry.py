@@ -18,7 +18,7 @@ from ..log.cdr import serialize_exact
 from ..model import RESULT_FIELDS, LaunchResult, Sample
 from .diagnostics import _fmt
 from .faults import sensor_full_scale
-from .state_machine import COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
+from .state_machine import CHARGING, COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
 from .timing import CLOCK_PERIOD, LISTENER_REFRESH, _stamp
 
 RCLError = _rclpy.RCLError
@@ -62,7 +62,7 @@ class TelemetryMixin:
 
     Sets ``_listeners``, ``_listeners_due``, ``_matched_counted``, ``_last_clock_ns``. Relies on the
     node for ``_pubs``, ``_topic_names``, ``_telemetry_layouts``, ``_hooked``, ``_matched_events``,
-    ``_params``, ``_stepper``, ``_schedule``, ``_sensor``, ``_pressure``, ``_temperature``,
+    ``_params``, ``_stepper``, ``_schedule``, ``_sensor``, ``_pressure``, ``_charge``, ``_charge_start_ns``, ``_sm``, ``_temperature``,
     ``_launch_number``, ``_transitions`` (count), ``_max_accel_g``, ``_min_speed_margin``, ``_min_launch_speed``, ``_time_scale``, ``_running``, and
     on ``_notify``, ``now_ns`` and rclpy's ``Node``.
     """
@@ -124,7 +124,10 @@ class TelemetryMixin:
             a = a_p = beta = 0.0
             stream("joint_states", stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         env = self._params.environment
-        shown = self._sensor.read(float(self._pressure), sensor_full_scale(env.ambient_pressure, self._params.receiver.max_pressure_gauge))
+        pressure = self._pressure
+        if self._charge is not None and self._sm.state == CHARGING:  # the charge at this round's stamp, not at the last tick
+            pressure = self._charge.pressure((stamp_ns - self._charge_start_ns) * 1e-9)
+        shown = self._sensor.read(float(pressure), sensor_full_scale(env.ambient_pressure, self._params.receiver.max_pressure_gauge))
         if shown is not None:  # dropout: no message at all
             stream("pressure", stamp_ns, float(shown), 0.0)
         stream("temperature", stamp_ns, float(self._temperature - KELVIN), 0.0)
