@@ -17,7 +17,7 @@ TELEMETRY = ("test_node_contract.py::test_telemetry_before_release_is_at_rest_an
 ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
     "topics.md": {
         "topic": {
-            "~/state": (*QOS, "test_node.py::test_late_subscriber_gets_state_and_launch_speed", "test_state_machine.py::test_full_launch_sequence_reports_each_transition"),
+            "~/state": (*QOS, "test_node.py::test_late_subscriber_gets_state_and_launch_speed", "test_node.py::test_full_launch_through_services"),
             "~/transitions": (*QOS, "test_boundaries.py::test_transitions_topic_carries_every_change_also_to_a_late_subscriber"),
             "~/joint_states": (*QOS, *TELEMETRY, "test_node.py::test_full_launch_through_services"),
             "~/pressure": (*QOS, *TELEMETRY, "test_topic_qos.py::test_the_pressure_rises_linearly_while_charging", "test_node_faults.py::test_pressure_sensor_noisy_dropout_stuck_change_only_what_is_published"),
@@ -41,8 +41,14 @@ ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
     },
     "services.md": {
         "service": {
-            name: ("test_hardening.py::test_every_service_in_every_state_follows_the_documented_table", "test_state_machine.py::test_command_table")
-            for name in ("~/arm", "~/release", "~/abort", "~/reset", "~/clear_fault")
+            name: ("test_hardening.py::test_every_service_in_every_state_follows_the_documented_table", *tests)
+            for name, tests in {
+                "~/arm": ("test_node.py::test_refused_commands", "test_node.py::test_full_launch_through_services"),
+                "~/release": ("test_node.py::test_full_launch_through_services", "test_node.py::test_refused_in_armed_launching_launched"),
+                "~/abort": ("test_node.py::test_refused_commands", "test_state_machine.py::test_abort_refusal_says_why_in_each_state"),
+                "~/reset": ("test_node_contract.py::test_reset_vents_and_holds_nothing", "test_node.py::test_refused_in_armed_launching_launched"),
+                "~/clear_fault": ("test_node_faults.py::test_valve_stuck_closed_times_out_into_fault_and_clear_fault_waits_for_the_repair",),
+            }.items()
         },
     },
     "state_machine.md": {
@@ -168,6 +174,7 @@ NOT_PROMISES: dict[tuple[str, str], str] = {
 
 #: (page, row) -> what the tests of that row spell (default: the row's key, ``~/`` dropped).
 NEEDLES: dict[tuple[str, str], str] = {
+    ("topics.md", "~/markers"): "markers",  # the rate is judged on the markers mixin itself (test_doc_figures.py)
     ("mavlink.md", "udpin:HOST:PORT"): "udpin",
     ("mavlink.md", "PARAM_REQUEST_LIST"): "param_request",
     ("mavlink.md", "OK"): "level",

@@ -1,4 +1,5 @@
-"""msg_docs/ stays true to the code: every parameter, topic, service and state is documented."""
+"""msg_docs/ stays true to the code: every parameter, topic, service and state is documented, and every
+row of every table is tied to the tests that assert it (test/doc_rows.py)."""
 
 from __future__ import annotations
 
@@ -182,8 +183,14 @@ def judges(nodes: list[ast.AST]) -> bool:
     return False
 
 
-def needle(page_name: str, key: str) -> str:
-    return doc_rows.NEEDLES.get((page_name, key), key.removeprefix("~/").removeprefix("/"))
+def needles(page_name: str, key: str) -> tuple[str, ...]:
+    """What a test of the row spells, any of: ``NEEDLES``, else the key (a private name as
+    ``/name`` or the quoted ``"name"``)."""
+    if (page_name, key) in doc_rows.NEEDLES:
+        return (doc_rows.NEEDLES[page_name, key],)
+    if key.startswith("~/"):
+        return key[1:], f'"{key[2:]}"', f"'{key[2:]}'"
+    return (key,)
 
 
 def test_every_row_of_every_page_is_tied_to_a_test():
@@ -222,8 +229,8 @@ def test_every_tied_test_exists_asserts_and_names_its_row():
             nodes = reached(func, tree)
             if not judges(nodes):
                 wrong.append(f"{test_id} ({name}: {key}): asserts nothing")
-            spelled = needle(name, key)
-            source = "\n".join(ast.get_source_segment(text, n) or "" for n in [*nodes, *func.decorator_list])
-            if spelled.lower() not in source.lower():
-                wrong.append(f"{test_id} ({name}: {key}): never names {spelled!r}")
+            spelled = needles(name, key)
+            source = "\n".join(ast.get_source_segment(text, n) or "" for n in [*nodes, *func.decorator_list]).lower()
+            if not any(s.lower() in source for s in spelled):
+                wrong.append(f"{test_id} ({name}: {key}): never names {' or '.join(spelled)}")
     assert not wrong, "\n".join(wrong)
