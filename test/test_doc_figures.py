@@ -173,3 +173,29 @@ def test_a_second_signal_ends_the_process_at_once(sig):
     assert done.stdout.splitlines() == [f"asked {number}"], (done.stdout, done.stderr)
     assert done.returncode == -number, f"status {done.returncode}: the second {sig} did not end the process (stderr: {done.stderr})"
     assert took < 5.0, f"{took:.1f} s: the second {sig} waited"
+
+
+@pytest.mark.ros
+def test_a_second_signal_while_the_node_closes_ends_it_at_once(ros_domain):
+    """The real node: its twin thread held asleep 4 s (the test-only injected stall, on the arm
+    job it then never runs), so closing after the first SIGTERM waits for it; the second SIGTERM,
+    0.5 s later, must end the process at once, by the signal's default action."""
+    import os
+
+    from node_process import NodeProcess, RosClient
+
+    stall = {"CATAPULT_TWIN_TEST_STALL": "answer_timeout=0.5,before=4,jobs=1"}
+    args = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]
+    with NodeProcess(ros_domain, args, env=stall) as twin, RosClient(ros_domain) as ros:
+        ros.wait_for_service("/catapult/arm", 30.0)
+        answer = ros.trigger("/catapult/arm")
+        assert not answer.success and "withdrawn" in answer.message, answer.message  # the twin thread sleeps on
+        os.kill(twin.pid, signal.SIGTERM)
+        with pytest.raises(subprocess.TimeoutExpired):
+            twin.proc.wait(timeout=0.5)  # closing: it waits for the sleeping twin thread
+        os.kill(twin.pid, signal.SIGTERM)
+        t0 = time.monotonic()
+        code = twin.proc.wait(timeout=10.0)
+        took = time.monotonic() - t0
+    assert code == -signal.SIGTERM, f"status {code} after the second SIGTERM (documented: it ends the process at once)"
+    assert took < 1.0, f"the process ended {took:.2f} s after the second signal"
