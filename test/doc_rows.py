@@ -165,6 +165,8 @@ EVERY_ROW: dict[tuple[str, str], tuple[str, ...]] = {
     },
     ("state_machine.md", "state \\ command"): ("test_hardening.py::test_every_service_in_every_state_follows_the_documented_table",),
     ("mavlink.md", "twin state"): ("test_mavlink_link.py::test_mode_names_in_mavproxy_and_qgroundcontrol_as_documented",),
+    ("mavlink.md", "name"): ("test_doc_tables.py::test_the_mavlink_parameter_table_is_what_the_plugin_declares",),
+    ("log_format.md", "parameter"): ("test_doc_tables.py::test_the_log_parameter_table_is_what_the_plugin_declares",),
 }
 
 #: (page, table) -> why its rows are not promises a test can hold the code to.
