@@ -1,7 +1,8 @@
 """msg_docs/log_format.md read as a stream reader reads a launch file (mcap's ``StreamReader``:
 file order, no index), at the figures the page states, written here literally:
 
-- log times never decrease within a channel (across channels the file order may step back);
+- log times never decrease within a channel (across channels the file order may step back),
+  and each channel's message sequence runs 1, 2, 3, ...;
 - every chunk's messages span less than 0.25 s of log time, earliest to latest, and take at
   most 64 KiB uncompressed;
 - a salvaged file's ``catapult_twin`` record has the arm keys, ``end_reason``, ``messages``,
@@ -62,6 +63,8 @@ def check_chunks_and_order(path: Path) -> dict[str, int]:
             )
             last[record.channel_id] = record.log_time
             counts[topics[record.channel_id]] += 1
+            # "Message sequence: per channel, 1, 2, 3, ..."
+            assert record.sequence == counts[topics[record.channel_id]], (topics[record.channel_id], record.sequence)
     close_chunk()
     return counts
 
@@ -82,6 +85,12 @@ def test_chunks_span_under_0_25_s_when_channels_come_out_of_order(tmp_path):
     lf.finish()
     counts = check_chunks_and_order(lf.final)
     assert counts == {"/clock": 5, "/catapult/mavlink": 5, "/catapult/physics": 5 * 801}
+    # salvaged from a .part of it, the file keeps the promise too
+    part = tmp_path / lf.final.name.replace(".mcap", ".mcap.part")
+    part.write_bytes(_unclosed(lf.final))
+    lf.final.unlink()
+    done = salvage.salvage_file(part)
+    assert done is not None and check_chunks_and_order(done.path) == counts
 
 
 @pytest.fixture(scope="module")
@@ -165,7 +174,8 @@ def test_a_salvaged_record_has_what_the_logged_messages_give(launch_file, tmp_pa
     got = _metadata(done.path)["catapult_twin"]
     assert float(got["separation.v"]) == float(closing["separation.v"])
     assert not [k for k in got if k.startswith("result.") or k == "separation.stamp_ns"], sorted(got)
-    assert int(got["end_stamp_ns"]) < int(closing["end_stamp_ns"])
+    full_last = max(m.log_time for m in stream_records(launch_file) if type(m).__name__ == "Message")
+    assert int(got["end_stamp_ns"]) < full_last, "the killed file ends before the whole launch's last message"
 
 
 #: msg_docs/log_format.md "Metadata records", the keys of ``catapult_twin/arm`` besides

@@ -30,7 +30,7 @@ from pathlib import Path
 from .. import __version__
 from . import files as log_files
 from .bag_metadata import bag_metadata
-from .launch_file import CHUNK_BYTES
+from .launch_file import CHUNK_BYTES, CHUNK_NS
 from .mcap_writer import COMPRESSIONS, McapWriter
 from .logged import logged_values
 from .reader import _channel_info, read_records
@@ -92,6 +92,9 @@ def salvage_file(part: Path) -> Salvaged | None:
         times = [m.log_time for m in messages if m.channel_id in channel_ids]
         for m in messages:
             if m.channel_id in channel_ids:
+                span = w.chunk_span_with(m.log_time)
+                if span is not None and span >= CHUNK_NS:  # chunked as the recording was (launch_file.write)
+                    w.flush()
                 w.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
         topics = [
             (c.topic, schemas[c.schema_id].name if c.schema_id in schemas else "", c.metadata.get("offered_qos_profiles", ""), counts[cid])
