@@ -152,8 +152,15 @@ def test_a_salvaged_record_has_what_the_logged_messages_give(launch_file, tmp_pa
     part.write_bytes(_unclosed(launch_file))
     done = salvage.salvage_file(part)
     assert done is not None and not part.exists()
-    got = _metadata(done.path)["catapult_twin"]
+    records = _metadata(done.path)
+    got = records["catapult_twin"]
     assert got["end_reason"] == "salvaged"
+    assert records["catapult_twin/salvaged"] == {
+        "from": part.name,
+        "bytes_read": str(len(_unclosed(launch_file))),
+        "messages": got["messages"],
+        "end_reason": "salvaged after an unfinished recording",
+    }
     arm = finished["catapult_twin/arm"]
     assert {k: got.get(k) for k in arm} == arm, "the arm keys"
     # the launch speed and the LaunchResult of the logged messages: the same values the
