@@ -18,6 +18,7 @@ Imports ``plugin_api`` and ``model``; never the node. The reader (``reader``, ``
 - ``salvage``: a killed node's ``.mcap.part`` made into a complete file.
 - ``salvager``: the plug-in's care of its directory: checked at start, salvage, leftovers
   removed, retries.
+- ``logged``: what a file's own messages say of its end (the launch speed, the report), for salvage and reports.
 - ``reader``: reading a launch back, one-line errors for bad files.
 - ``replay``: ``replay FILE.mcap``: republish a launch into ROS 2.
 """

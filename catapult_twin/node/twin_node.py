@@ -135,9 +135,9 @@ class CatapultNode(Node):
     def _check_name(self, now: float) -> None:
         check = self.name_check
         if now >= check.due and check.refusal is None:
+            # a refusal: main() logs it and exits with status 2 (logged there, in the main thread
+            # before its stderr line: logged here, rcl's line could land inside that line)
             check.observe(self.get_fully_qualified_node_names().count(check.fqn), now)
-            if check.refusal is not None:  # main() sees it and exits with status 2
-                self.get_logger().error(check.refusal)
 
     def _stopped(self) -> None:
         self.thread.running = False

@@ -22,7 +22,7 @@ from ..model import RESULT_FIELDS, LaunchResult, Sample
 from ..twin import scene
 from ..twin.faults import sensor_full_scale
 from ..twin.outlet import Outlet
-from ..twin.state_machine import COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
+from ..twin.state_machine import CHARGING, COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
 from ..twin.timing import next_time
 from . import telemetry_cdr
 from .frames import FRAME_GUIDES, FRAME_RECEIVER, FRAME_UAV, JOINTS, KELVIN, stamp
@@ -176,7 +176,11 @@ class TopicOutlet(Outlet):
             a = a_p = beta = 0.0
             stream("joint_states", stamp_ns, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         env = p.environment
-        shown = twin.sensor.read(float(twin.pressure), sensor_full_scale(env.ambient_pressure, p.receiver.max_pressure_gauge))
+        pressure = twin.pressure
+        rec = twin.launch
+        if rec is not None and rec.charge is not None and twin.state == CHARGING:  # the charge at this round's stamp, not at the last tick
+            pressure = rec.charge.pressure((stamp_ns - rec.armed_ns) * 1e-9)
+        shown = twin.sensor.read(float(pressure), sensor_full_scale(env.ambient_pressure, p.receiver.max_pressure_gauge))
         if shown is not None:  # dropout: no message at all
             stream("pressure", stamp_ns, float(shown), 0.0)
         stream("temperature", stamp_ns, float(twin.temperature - KELVIN), 0.0)
