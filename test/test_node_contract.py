@@ -318,10 +318,12 @@ def test_predicted_launch_carries_the_documented_values(live):
     v = values(st)
     documented = [
         "launch_speed", "peak_launch_accel_g", "separation_time", "separation_travel", "pressure_at_separation",
-        "peak_cable_tension", "peak_piston_accel", "min_temperature", "lift_off_speed", "speed_margin", "accepted",
-        "receiver.charge_pressure_gauge", "uav.max_accel_g", "uav.min_speed_margin", "uav.min_launch_speed",
+        "peak_cable_tension", "peak_piston_accel", "min_temperature", "lift_off_speed", "speed_margin", "flyout_min_height",
+        "accepted", "receiver.charge_pressure_gauge", "uav.max_accel_g", "uav.min_speed_margin", "uav.min_launch_speed",
+        "uav.min_flyout_height",
     ]  # fmt: skip
     assert list(v) == documented
+    assert v["flyout_min_height"] == "nan" and v["uav.min_flyout_height"] == "-inf"  # uav.check_flyout off: not flown
     # The prediction is the adaptive kernel's (model.arm.predict), the launch the fixed 1 ms
     # steps: they agree to the offline model's accuracy, not to the bit. Launch speed: 1e-7
     # relative to the exact solution documented, 2.8e-7 measured against the 1 ms steps for

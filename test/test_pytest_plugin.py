@@ -20,10 +20,7 @@ import pytest
 from catapult_twin.client.process import _float_keys
 from catapult_twin.client.scenario import free_udp_port
 from catapult_twin.model import config, simulate
-from catapult_twin.plugin_api.observers import load_plugins
 from catapult_twin.twin.charging import charge_for
-from catapult_twin.twin.faults import FAULT_KEYS
-from catapult_twin.twin.keys import NODE_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 #: A real charge at the paper's 150 L/min takes 111 s of node time: 11 s of wall time at time_scale 10.
@@ -128,12 +125,12 @@ def test_a_twin_that_dies_fails_the_test_and_a_traceback_at_exit_is_an_error(tmp
     assert "exited with status 1" in text and "RuntimeError: broke while shutting down" in text, text[-6000:]
 
 
-def test_float_keys_match_the_node_declarations():
-    declared = {k.name for k in NODE_KEYS if k.type is float}
-    declared |= {k.name for k in FAULT_KEYS if type(k.default) is float}
-    declared |= {s.name for m in load_plugins() for s in m.PARAMETERS if type(s.default) is float}
-    declared |= {k.name for k in config.SCHEMA.values() if k.type is float}
-    assert _float_keys() == declared
+def test_float_keys_are_the_documented_doubles():
+    # msg_docs/parameters.md: these are doubles (a whole number must go as 80.0), these integers
+    doubles = {"uav.mass", "time_scale", "publish_rate", "uav.min_flyout_height", "fault.piston_gap", "mavlink.vfr_hud_rate"}
+    integers = {"realtime_priority", "cpu_latency_limit_us", "fault.seed", "cylinder.labyrinth_grooves", "mavlink.system_id"}
+    keys = _float_keys()
+    assert doubles <= keys and not integers & keys, (doubles - keys, integers & keys)
 
 
 def test_instant_charge_is_at_the_target_at_once():

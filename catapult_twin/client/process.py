@@ -35,14 +35,19 @@ class TwinStartError(RuntimeError):
 
 
 def _float_keys() -> set[str]:
-    """Dotted keys whose ROS parameter is a double (a whole number must be sent as 80.0)."""
+    """Dotted keys whose ROS parameter is a double (a whole number must be sent as 80.0): read
+    from the twin's own tables (physics, node, fault and plug-in keys)."""
     from ..model import config
+    from ..plugin_api.observers import load_plugins
+    from ..twin.faults import FAULT_KEYS
+    from ..twin.keys import NODE_KEYS
 
-    return {k.name for k in config.SCHEMA.values() if k.type is float} | {
-        "time_scale", "publish_rate", "physics_dt", "loop_period", "compressor.free_air_flow",
-        "uav.max_accel_g", "uav.min_launch_speed", "uav.min_speed_margin", "mavlink.vfr_hud_rate",
-        "fault.piston_gap", "fault.compressor_flow_factor", "fault.pressure_noise_std", "fault.cable_break_at",
-    }  # fmt: skip
+    return (
+        {k.name for k in config.SCHEMA.values() if k.type is float}
+        | {k.name for k in NODE_KEYS if k.type is float}
+        | {k.name for k in FAULT_KEYS if type(k.default) is float}
+        | {s.name for m in load_plugins() for s in m.PARAMETERS if type(s.default) is float}
+    )
 
 
 class TwinProcess:
