@@ -32,9 +32,12 @@ $(STAMP): requirements.txt constraints.txt setup.py setup.cfg package.xml
 sim: $(STAMP)
 	$(PY) -m catapult_twin sim --ros-args --params-file config/catapult.params.yaml $(ARGS)
 
+# The whole suite: the tests that judge no wall-clock timing on both cores, then the timing
+# tests alone (``serial``, test/conftest.py), so no other test's load is billed to them.
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest $(ARGS)
+	$(PY) -m pytest -n 2 -m "not serial" $(ARGS)
+	$(PY) -m pytest -m serial $(ARGS)
 
 # The contributors' fast tier: ruff and every test that starts no process and no DDS (<= 60 s).
 check: $(STAMP)

@@ -50,6 +50,24 @@ def _no_process_in_the_fast_tier(request, monkeypatch):
     monkeypatch.setattr(multiprocessing.Process, "start", refuse)
 
 
+#: Test files that judge wall-clock timing (lateness, replay intervals, stalls, rates, a
+#: shutdown noticed in time): ``make test`` runs them alone, after the rest ran on both cores,
+#: so no other test's load is billed to them. Marked ``serial`` here, by file: a new timing
+#: test goes into one of these files or onto this list.
+SERIAL_FILES = {
+    "test_cpu_latency.py", "test_doc_figures.py", "test_hardening.py", "test_launch_log_node.py", "test_markers.py",
+    "test_mavlink_health.py", "test_mavlink_transport.py", "test_node.py", "test_realtime_path.py", "test_replay.py",
+    "test_replay_mavlink.py", "test_sim_clock.py", "test_soak.py", "test_twin_requests.py", "test_boundaries.py",
+    "test_standalone.py", "test_mavsdk_flow.py",
+}  # fmt: skip
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SERIAL_FILES:
+            item.add_marker(pytest.mark.serial)
+
+
 def next_domain_id() -> int:
     """A ROS_DOMAIN_ID claimed for the rest of this run (for module-scoped fixtures)."""
     return claim_domain()
