@@ -37,6 +37,9 @@
        python3-dask and python3-distributed, should keys be added upstream. -->
 
   <test_depend>python3-pytest</test_depend>
+  <!-- Test-only, pinned in requirements.txt: pytest-timeout (the per-test timeout of pytest.ini).
+       No rosdep key is declared for it here: none was confirmed in rosdep/python.yaml, and an
+       unknown key breaks `rosdep install`; Debian packages it as python3-pytest-timeout. -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -16,6 +16,7 @@ from builtin_interfaces.msg import Time
 from fault_node import NODE, client_logs, node, offline, status, values
 from node_process import RosClient
 from rosgraph_msgs.msg import Clock
+from shared import Lines
 
 ros = pytest.mark.ros
 
@@ -406,25 +407,6 @@ def logged_transitions(path) -> list[str]:
 
 
 # --- 6, 7, 8: the log directory, a full disk, salvaged and crashed files -----------------------------
-class Lines:
-    """A logger that keeps what it was told, by severity."""
-
-    def __init__(self):
-        self.lines: list[tuple[str, str]] = []
-
-    def info(self, text):
-        self.lines.append(("info", text))
-
-    def warning(self, text):
-        self.lines.append(("warning", text))
-
-    def error(self, text):
-        self.lines.append(("error", text))
-
-    def said(self, level: str, fragment: str) -> list[str]:
-        return [t for lv, t in self.lines if lv == level and fragment in t]
-
-
 def launch_file(directory, max_steps: int | None = None):
     """A complete launch file of the plug-in driven as the node drives it (launch_driver)."""
     from launch_driver import context, drive
@@ -461,7 +443,7 @@ import json, resource, signal, sys
 from pathlib import Path
 sys.path[:0] = [{root!r}, {test!r}]
 from catapult_twin.log.salvager import RETRY_S, Salvager
-from test_boundaries import Lines
+from shared import Lines
 directory, part = Path(sys.argv[1]), Path(sys.argv[2])
 wall = [0.0]
 lines = Lines()

@@ -80,7 +80,6 @@ def test_keys_that_act_alike_are_reported_as_indistinguishable():
 
 @pytest.fixture(scope="module")
 def twin_log(tmp_path_factory) -> Path:
-    pytest.importorskip("rclpy")
     from conftest import next_domain_id
     from twin_log import record_launch
 

@@ -17,6 +17,7 @@ SOURCES = ("catapult_twin", "config", "launch", "msg_docs", "scenarios", "resour
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(360)  # the colcon build's own 300 s subprocess bound, and the checks after it
 def test_colcon_build_install_layout(tmp_path):
     src = tmp_path / "ws" / "src" / "catapult_twin"
     src.mkdir(parents=True)

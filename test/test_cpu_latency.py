@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from shared import deep_idle_entries, idle_usage
 
 from catapult_twin.node.cpu_latency import DEVICE, NO_LIMIT_US, CpuLatencyRequest
 
@@ -62,33 +63,6 @@ def test_a_failed_write_leaves_it_unavailable():
     req = CpuLatencyRequest(0, "/dev/full")  # every write: ENOSPC
     assert not req.available
     assert req.status == "unavailable: /dev/full: No space left on device"
-
-
-def idle_usage() -> dict[str, tuple[int, int]]:
-    """Per CPU: (entries into any cpuidle state, entries into the states that take time to leave,
-    exit latency > 0 µs); empty without cpuidle."""
-    out: dict[str, tuple[int, int]] = {}
-    for state in Path("/sys/devices/system/cpu").glob("cpu[0-9]*/cpuidle/state[0-9]*"):
-        try:
-            usage, deep = int((state / "usage").read_text()), int((state / "latency").read_text()) > 0
-        except (OSError, ValueError):
-            continue
-        cpu = state.parent.parent.name
-        total, deep_total = out.get(cpu, (0, 0))
-        out[cpu] = (total + usage, deep_total + (usage if deep else 0))
-    return out
-
-
-def deep_idle_entries() -> int | None:
-    """Entries into cpuidle states that take time to leave (exit latency > 0 µs), all CPUs;
-    None where no such state exists."""
-    has_deep = False
-    for latency in Path("/sys/devices/system/cpu").glob("cpu[0-9]*/cpuidle/state[0-9]*/latency"):
-        try:
-            has_deep |= int(latency.read_text()) > 0
-        except (OSError, ValueError):
-            continue
-    return sum(deep for _, deep in idle_usage().values()) if has_deep else None
 
 
 def wait_until_every_cpu_idled(since: dict[str, tuple[int, int]], times: int, timeout: float) -> dict[str, tuple[int, int]]:

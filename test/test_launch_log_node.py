@@ -14,17 +14,13 @@ from itertools import pairwise
 from pathlib import Path
 
 import pytest
+from launch_driver import plain
+from node_process import NodeProcess, RosClient
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
 
-import catapult_twin.node.main  # noqa: F401  (the node's entry point: a broken node fails here, never a skip)
-
-rclpy = pytest.importorskip("rclpy")
-
-from launch_driver import plain  # noqa: E402
-from node_process import NodeProcess, RosClient  # noqa: E402
-from rosbags.highlevel import AnyReader  # noqa: E402
-from rosbags.typesys import Stores, get_typestore  # noqa: E402
-
-from catapult_twin.log.reader import read  # noqa: E402
+import catapult_twin.node.main  # noqa: F401  (the node's entry point: a broken node fails here)
+from catapult_twin.log.reader import read
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

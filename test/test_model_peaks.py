@@ -19,14 +19,12 @@ import math
 
 import pytest
 from independent import SETTLE_ACCEL, SETTLE_SPEED, SETTLE_WINDOW, release_closed_form, solve
+from shared import PEAK_RTOL, refined_peak
 
 from catapult_twin.model import LaunchStepper, simulate
 from catapult_twin.model.config import load
 
 G, K = 9.80665, 1.4
-#: Relative agreement of a peak with the independent solution's sample on the same grid: the
-#: fixed 1 ms RK4 step against DOP853 at 1e-11 differs by up to 7e-7 after 7 s of braking swings.
-PEAK_RTOL = 5e-6
 #: Relative agreement of a work integral with the independent one (gas work agrees to 1e-11,
 #: friction over the braking's many reversals to 7e-7), as a fraction of the gas work.
 WORK_RTOL = 5e-6
@@ -76,28 +74,6 @@ def peaks_of(samples, t_sep: float) -> dict[str, float]:
         "peak_cable_tension": max(q["tension"] for q in samples),
         "min_temperature": min(q["T"] for q in samples),
     }
-
-
-#: For each peak field: the sampled quantity, its sign (+1 a maximum, -1 a minimum) and the phase.
-QUANTITY = {
-    "peak_launch_accel_g": (lambda q: q["a"] / G, "attached"),
-    "peak_trolley_decel": (lambda q: -q["a"], "free"),
-    "peak_piston_accel": (lambda q: abs(q["a_p"]), "any"),
-    "peak_cable_tension": (lambda q: q["tension"], "any"),
-    "min_temperature": (lambda q: -q["T"], "any"),
-}
-
-
-def refined_peak(ind, samples, name: str, dt: float) -> float:
-    """The peak between the grid points: the largest value on a 10 µs grid within a step of the grid's peak."""
-    value, phase = QUANTITY[name]
-    ok = {"attached": lambda q: q["t"] <= ind.t_sep, "free": lambda q: q["t"] > ind.t_sep, "any": lambda q: True}[phase]
-    best = max((q for q in samples if ok(q) or q["t"] == 0.0), key=value)
-    fine = [best["t"] + k * dt / 100 for k in range(-100, 101)]
-    fine = [t for t in fine if 0.0 <= t <= samples[-1]["t"] and (phase == "any" or (t <= ind.t_sep) == (phase == "attached"))]
-    top = max(value(ind.sample(t)) for t in fine)
-    top = max(top, value(best))
-    return -top if name == "min_temperature" else top
 
 
 @pytest.mark.parametrize("case", CASES)

@@ -177,8 +177,7 @@ def test_statistics_and_probabilities_against_independent_computations(serial):
 
 
 def test_limit_keys_agree_with_the_node():
-    pytest.importorskip("rclpy")
-    from catapult_twin.node.ros_params import NODE_KEY
+    from catapult_twin.node.ros_params import NODE_KEY  # needs rclpy, pinned: an ImportError fails
 
     assert set(mc.LIMIT_KEYS) == {"uav.min_launch_speed", "uav.max_accel_g", "uav.min_speed_margin"}
     for name in mc.LIMIT_KEYS:  # the three arm-check keys, the margin among them
@@ -191,7 +190,7 @@ def test_limit_keys_agree_with_the_node():
 
 @pytest.fixture(scope="module")
 def dask_address():
-    distributed = pytest.importorskip("distributed")
+    import distributed  # pinned in requirements.txt: missing is an error, not a skip
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as cluster:
         yield cluster.scheduler_address
 
@@ -253,7 +252,7 @@ def test_cli_writes_samples_summary_and_figures(tmp_path, capsys):
     assert printed["sensitivity"]["sobol"]["runs"] == 4 * (len(VARY_250) + 2)
     for png in ("histograms.png", "sensitivity.png"):
         assert (out / png).read_bytes()[:8] == PNG_MAGIC
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq  # pinned in requirements.txt
     table = pq.read_table(out / "samples.parquet")
     assert table.num_rows == 8 and table.column("launch_speed").to_pylist() == speeds
     md = (out / "summary.md").read_text()

@@ -22,21 +22,15 @@ from host_probe import HostStallProbe
 from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
+from shared import FAST_FLOW, QUIET, START_TIMEOUT, deep_idle_entries, start_client
 from std_msgs.msg import Float64, String
-from test_cpu_latency import deep_idle_entries
 
 from catapult_twin.model import LaunchResult, config, simulate
 from catapult_twin.node.cpu_latency import DEVICE
 
 pytestmark = [pytest.mark.ros]
 
-#: Enough flow to charge 0.70 MPa gauge into 40 L in ~0.1 s (test speed, not physics).
-FAST_FLOW = "compressor.free_air_flow:=2.5"
-START_TIMEOUT = 30.0  # s: node start + discovery on a loaded 2-core machine
 LAUNCH_SPEED_TOL = 0.005  # relative, from the issue
-#: The node alone: no MAVLink datagrams, no MCAP files in ~/.ros (the full-launch test runs
-#: with both plug-ins on, logging into its tmp_path).
-QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]
 
 
 def offline(**overrides) -> LaunchResult:
@@ -47,20 +41,6 @@ def offline(**overrides) -> LaunchResult:
 def diag_values(msg: DiagnosticArray) -> dict[str, str]:
     assert len(msg.status) == 1, msg
     return {kv.key: kv.value for kv in msg.status[0].values}
-
-
-def start_client(ros: RosClient, ns: str = "/catapult") -> dict[str, list]:
-    logs = {
-        "state": ros.subscribe_latched(f"{ns}/state", String),
-        "launch_speed": ros.subscribe_latched(f"{ns}/launch_speed", Float64),
-        "launch_report": ros.subscribe_latched(f"{ns}/launch_report", DiagnosticArray),
-        "predicted": ros.subscribe_latched(f"{ns}/predicted_launch", DiagnosticArray),
-        "joint_states": ros.subscribe(f"{ns}/joint_states", JointState),
-        "pressure": ros.subscribe(f"{ns}/pressure", FluidPressure),
-    }
-    ros.wait_for_service(f"{ns}/arm", START_TIMEOUT)
-    ros.wait_for_state(f"{ns}/state", "SAFE", START_TIMEOUT)
-    return logs
 
 
 def release_and_stall(twin: NodeProcess, ros: RosClient, stops: int, seconds: float) -> None:

@@ -15,7 +15,7 @@ import subprocess
 import pytest
 from conftest import free_udp_port
 from node_process import NodeProcess, RosClient
-from test_node import FAST_FLOW, QUIET, START_TIMEOUT, start_client
+from shared import FAST_FLOW, QUIET, START_TIMEOUT, start_client
 
 from catapult_twin.model import config
 from catapult_twin.node.faults import FAULT_KEYS

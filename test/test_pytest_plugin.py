@@ -30,6 +30,10 @@ REPO = Path(__file__).resolve().parents[1]
 REAL_CHARGE_WALL_S = 111.0 / 10.0
 
 
+#: An inner pytest run (its own twins) gets its subprocess's 300 s, and a minute more for the checks.
+PYTEST_RUN_TIMEOUT = 360
+
+
 def run_pytest(directory: Path, source: str, *args: str) -> subprocess.CompletedProcess:
     """``python -m pytest`` on ``source`` in ``directory`` (its own rootdir: none of this repo's conftest)."""
     (directory / "test_tiny.py").write_text(textwrap.dedent(source))
@@ -52,6 +56,7 @@ def test_plugin_is_loaded_in_this_suite_without_clash(request):
     assert not hasattr(conftest, "catapult_twin"), "test/conftest.py would shadow the kit's fixture"
 
 
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_fixture_listed_and_switched_off(tmp_path):
     listed = run_pytest(tmp_path, "def test_nothing():\n    pass\n", "--fixtures")
     assert listed.returncode == 0, listed.stdout + listed.stderr
@@ -61,6 +66,7 @@ def test_fixture_listed_and_switched_off(tmp_path):
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
     speeds = {m: simulate(config.load(overrides={"uav.mass": m}), series=False).result.launch_speed for m in (40.0, 50.0)}
     source = f"""
@@ -98,6 +104,7 @@ def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_a_twin_that_dies_fails_the_test_and_a_traceback_at_exit_is_an_error(tmp_path):
     crashing = tmp_path / "crashing_sim"
     # the real node, then a traceback and status 1 when it has shut down (argv: -m catapult_twin sim ...)
@@ -149,6 +156,7 @@ def test_instant_charge_is_at_the_target_at_once():
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_the_first_test_of_docs_testing_md_passes(tmp_path):
     page = (REPO / "docs" / "testing.md").read_text()
     source = re.search(r"```python\n(.*?)```", page, re.S)[1]

@@ -11,23 +11,20 @@ import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from conftest import ros_environment
 from host_probe import HostStallProbe
 from launch_driver import T0_NS, TOPICS, context, drive, plain
 from mcap.writer import CompressionType, Writer
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from shared import Subscriber
 
 from catapult_twin.log import launch_log
-from catapult_twin.log.replay import message_class
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Start offset that skips the arm phase (arm is 2 s before release in the driver), s.
@@ -61,68 +58,6 @@ def stop(proc: subprocess.Popen) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=5)
-
-
-class Subscriber:
-    """rclpy subscriptions in their own context, spun on a thread; records (topic, msg, received ns)."""
-
-    def __init__(self, topics, name="replay_probe"):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.received: list[tuple[str, object, int]] = []
-        self.lock = threading.Lock()
-        for topic, type_name, qos in topics:
-            self.node.create_subscription(message_class(type_name), topic, self._callback(topic), qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.running = True
-        self.thread.start()
-
-    def _callback(self, topic):
-        def cb(msg, info):
-            with self.lock:
-                self.received.append((topic, msg, info["received_timestamp"]))
-
-        return cb
-
-    def _spin(self):
-        while self.running and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def wait_for(self, predicate, timeout: float, what: str):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self.lock:
-                if predicate(list(self.received)):
-                    return list(self.received)
-            time.sleep(0.02)
-        with self.lock:
-            per_topic = dict(Counter(topic for topic, _msg, _ns in self.received))
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}; got {len(self.received)} messages: {per_topic}")
-
-    def settled(self, quiet: float) -> list:
-        """What was received, once nothing new came for ``quiet`` s (at most 5 s)."""
-        deadline = time.monotonic() + 5.0
-        n, since = -1, time.monotonic()
-        while time.monotonic() < deadline:
-            with self.lock:
-                now_n = len(self.received)
-            if now_n != n:
-                n, since = now_n, time.monotonic()
-            elif time.monotonic() - since >= quiet:
-                break
-            time.sleep(0.02)
-        with self.lock:
-            return list(self.received)
-
-    def close(self):
-        self.running = False
-        self.thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 def subscriber_qos(qos: QoSProfile) -> QoSProfile:

@@ -303,7 +303,7 @@ def test_a_log_with_an_empty_record_sends_nothing(tmp_path):
 def test_with_ros_the_topics_and_the_mavlink_stream_play_together(recorded, ros_domain):
     from conftest import ros_environment
     from rclpy.qos import DurabilityPolicy, QoSProfile
-    from test_replay import Subscriber
+    from shared import Subscriber
 
     path, captured = recorded
     listener = Listener()

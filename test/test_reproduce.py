@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from independent import Physics, release_closed_form, solve
-from test_model_peaks import PEAK_RTOL, refined_peak
+from shared import PEAK_RTOL, refined_peak
 
 from catapult_twin.cli import main
 from catapult_twin.model import config, simulate

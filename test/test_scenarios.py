@@ -138,6 +138,7 @@ def cli(*args: str, env: dict | None = None, cwd: Path = REPO) -> subprocess.Com
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(360)  # the command's own 300 s subprocess bound
 def test_cli_attach_passes_and_writes_junit(shared_twin, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(shared_twin.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("ROS_LOCALHOST_ONLY", None)
@@ -153,6 +154,7 @@ def test_cli_attach_passes_and_writes_junit(shared_twin, tmp_path):
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(360)  # the command's own 300 s subprocess bound
 def test_cli_start_exit_1_names_step_expected_and_got(tmp_path):
     good = tmp_path / "good.yaml"
     good.write_text("start: {time_scale: 10.0, charge: instant}\nsteps:\n  - expect: {state: SAFE}\n  - call: {command: release, expect: refused}\n")

@@ -33,6 +33,8 @@ def same(a: float | str, b: float | str) -> bool:
     return (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-9, abs=1e-12)
 
 
+# ~1 s of wall time a launch at time_scale 20 on the loaded VM; 5 s each and a minute to start is the bound
+@pytest.mark.timeout(60 + 5 * LAUNCHES)
 def test_soak_memory_fds_logs_and_results(ros_domain, tmp_path):
     assert LAUNCHES > WARMUP
     log_dir = tmp_path / "launches"
