@@ -3,12 +3,16 @@
 Node processes (``FAST_FLOW``, ``QUIET``, ``START_TIMEOUT``, ``start_client``), the host's
 cpuidle counters (``idle_usage``, ``deep_idle_entries``), the peaks of an independent run
 between its grid points (``PEAK_RTOL``, ``refined_peak``), an rclpy subscriber on a thread of
-its own (``Subscriber``) and a logger that keeps its lines (``Lines``). Nothing here imports
-rclpy at import time: a physics-only module that uses a helper starts no ROS.
+its own (``Subscriber``), a logger that keeps its lines (``Lines``) and the launch-log tests'
+files and readers (``make_log``, ``finished``, ``full_launch_file``, ``read_all``,
+``metadata_records``, ``stream_messages``). Nothing here imports rclpy at import time: a
+physics-only module that uses a helper starts no ROS.
 """
 
 from __future__ import annotations
 
+import io
+import struct
 import threading
 import time
 from collections import Counter
@@ -190,3 +194,72 @@ class Lines:
 
     def said(self, level: str, fragment: str) -> list[str]:
         return [t for lv, t in self.lines if lv == level and fragment in t]
+
+
+# --- launch logs: a file of the plug-in, read back with independent readers ----------------------
+def make_log(directory: Path, **values):
+    """The MCAP plug-in logging into ``directory`` (``values``: more log.* parameters)."""
+    from launch_driver import context
+
+    from catapult_twin.log import launch_log
+
+    return launch_log.create({"log.directory": str(directory), **values}, context())
+
+
+def finished(directory: Path) -> list[Path]:
+    """The finished launch files in ``directory``, in name order."""
+    return sorted(p for p in directory.iterdir() if p.name.endswith(".mcap"))
+
+
+def full_launch_file(directory: Path):
+    """One complete, settled launch written by the plug-in into ``directory``: (file, what was
+    published, the plug-in)."""
+    from launch_driver import drive
+
+    log = make_log(directory)
+    pub = drive(log)
+    assert log.flush(), "the launch file was not finished in time"
+    files = finished(directory)
+    assert len(files) == 1, files
+    return files[0], pub, log
+
+
+def read_all(path: Path):
+    """(connections by topic, [(topic, msgtype, log_time, raw, decoded)]) with rosbags."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        msgs = [(c.topic, c.msgtype, t, bytes(raw), reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
+    return conns, msgs
+
+
+def metadata_records(path: Path) -> dict[str, list[dict[str, str]]]:
+    """The file's metadata records by name (mcap's indexed reader)."""
+    from mcap.reader import make_reader
+
+    out: dict[str, list[dict[str, str]]] = {}
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            out.setdefault(record.name, []).append(dict(record.metadata))
+    return out
+
+
+def stream_messages(data: bytes, topic: str | None = None) -> int:
+    """Messages (of ``topic``, or all) a streaming reader gets out of ``data`` before it ends or breaks."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    n = 0
+    topics: dict[int, str] = {}
+    try:
+        for record in StreamReader(io.BytesIO(data), skip_magic=False).records:
+            if isinstance(record, Channel):
+                topics[record.id] = record.topic
+            elif isinstance(record, Message) and (topic is None or topics.get(record.channel_id) == topic):
+                n += 1
+    except (McapError, EOFError, ValueError, struct.error):  # a truncated record ends the data
+        pass
+    return n

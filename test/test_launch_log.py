@@ -1,8 +1,11 @@
-"""The MCAP launch log plug-in, driven like the node drives it, read back with independent readers.
+"""The MCAP launch log plug-in, driven like the node drives it, read back with independent readers:
+what a file holds (every message, schema, QoS profile, metadata record) and when it is written.
 
 rosbags (its own Jazzy typestore and CDR decoder) decodes every message; the schema
 texts are rebuilt here from the installed .msg files; truncation is checked against the
-file's own chunk index read with the mcap library.
+file's own chunk index read with the mcap library. The files on disk (naming, rotation, a full
+disk) are in test_log_files.py, the chunked writer's crash safety and compression in
+test_launch_file.py, the CDR packers in test_log_cdr.py.
 """
 
 from __future__ import annotations
@@ -10,55 +13,33 @@ from __future__ import annotations
 import math
 import os
 import struct
-import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
 import yaml
-from launch_driver import TOPICS, context, drive, plain, same_float
+from launch_driver import TOPICS, drive, plain, same_float
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
-from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+from shared import finished, full_launch_file, make_log, metadata_records, read_all, stream_messages
 
 import catapult_twin
-from catapult_twin.log import files as log_files
 from catapult_twin.log import launch_file, launch_log, physics_channel, settings
 from catapult_twin.model.config import SCHEMA, load, to_flat
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
 SHARE = Path(sys.prefix) / "share"
+
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def make_log(directory: Path, **values):
-    return launch_log.create({"log.directory": str(directory), **values}, context())
-
-
-def finished(directory: Path) -> list[Path]:
-    return sorted(p for p in directory.iterdir() if p.name.endswith(".mcap"))
 
 
 @pytest.fixture(scope="module")
 def full_launch(tmp_path_factory):
     """One complete, settled launch written by the plug-in."""
-    directory = tmp_path_factory.mktemp("launches")
-    log = make_log(directory)
-    pub = drive(log)
-    assert log.flush(), "the launch file was not finished in time"
-    files = finished(directory)
-    assert len(files) == 1, files
-    return files[0], pub, log
-
-
-def read_all(path: Path):
-    """(connections by topic, [(topic, msgtype, log_time, raw, decoded)]) with rosbags."""
-    with AnyReader([path], default_typestore=TYPESTORE) as reader:
-        conns = {c.topic: c for c in reader.connections}
-        msgs = [(c.topic, c.msgtype, t, bytes(raw), reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
-    return conns, msgs
+    return full_launch_file(tmp_path_factory.mktemp("launches"))
 
 
 def test_every_message_decodes_with_rosbags_to_the_published_values(full_launch):
@@ -184,14 +165,6 @@ def test_offered_qos_profiles_are_rosbag2_yaml(full_launch):
     assert conns["/catapult/state"].ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
 
 
-def metadata_records(path: Path) -> dict[str, list[dict[str, str]]]:
-    out: dict[str, list[dict[str, str]]] = {}
-    with open(path, "rb") as f:
-        for record in make_reader(f).iter_metadata():
-            out.setdefault(record.name, []).append(dict(record.metadata))
-    return out
-
-
 def test_metadata_record_has_parameters_version_and_result(full_launch):
     path, pub, _ = full_launch
     records = metadata_records(path)
@@ -228,26 +201,6 @@ def chunk_layout(path: Path):
     return layout
 
 
-def stream_messages(data: bytes, topic: str | None = None) -> int:
-    """Messages (of ``topic``, or all) a streaming reader gets out of ``data`` before it ends or breaks."""
-    import io
-
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Message
-
-    n = 0
-    topics: dict[int, str] = {}
-    try:
-        for record in StreamReader(io.BytesIO(data), skip_magic=False).records:
-            if isinstance(record, Channel):
-                topics[record.id] = record.topic
-            elif isinstance(record, Message) and (topic is None or topics.get(record.channel_id) == topic):
-                n += 1
-    except (McapError, EOFError, ValueError, struct.error):  # a truncated record ends the data
-        pass
-    return n
-
-
 def test_truncated_file_is_readable_up_to_the_last_whole_chunk(full_launch):
     path, _pub, _ = full_launch
     data = path.read_bytes()
@@ -264,136 +217,6 @@ def test_truncated_file_is_readable_up_to_the_last_whole_chunk(full_launch):
 def open_messages(path: Path):
     with open(path, "rb") as f:
         yield from make_reader(f).iter_messages()
-
-
-KILL_SCRIPT = textwrap.dedent(
-    """
-    import os, signal, sys
-    sys.path[:0] = [{root!r}, {test!r}]
-    from launch_driver import context, drive
-    from catapult_twin.log import launch_log
-    log = launch_log.create({{"log.directory": sys.argv[1]}}, context())
-    drive(log, max_steps=int(sys.argv[2]), end=False)
-    # A real launch hands a chunk to the file's writer thread every 0.25 s of node time, and the
-    # writer has it written within ~1 ms; this script makes its 3 s of node time in a fraction of
-    # a second, so it gives the writer the time real timing would before the kill.
-    assert log._file.stream.drain(10.0), "the writer thread did not write the chunks handed to it"
-    print("written", flush=True)
-    os.kill(os.getpid(), signal.SIGKILL)
-    """
-)
-
-
-def test_sigkill_mid_launch_leaves_readable_chunks(tmp_path):
-    steps = 3000
-    script = KILL_SCRIPT.format(root=str(ROOT), test=str(ROOT / "test"))
-    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path), str(steps)], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == -9, proc.stderr
-    assert "written" in proc.stdout
-    parts = [p for p in tmp_path.iterdir() if p.name.endswith(".mcap.part")]
-    assert len(parts) == 1 and not finished(tmp_path), list(tmp_path.iterdir())
-    got = stream_messages(parts[0].read_bytes(), "/catapult/physics")
-    # at most the last chunk (CHUNK_SECONDS of node time, ~250 physics steps) is lost
-    lost_limit = int(launch_file.CHUNK_SECONDS * 1000) + 50
-    assert steps - lost_limit <= got <= steps, got
-    # the next start of the node salvages it into a complete file with those messages
-    log = make_log(tmp_path)
-    assert log.flush()
-    log.close()
-    (salvaged,) = finished(tmp_path)
-    assert not parts[0].exists() and salvaged.name == parts[0].name.removesuffix(".part")
-    _, msgs = read_all(salvaged)
-    assert sum(1 for m in msgs if m[0] == "/catapult/physics") == got
-    assert metadata_records(salvaged)["catapult_twin"][-1]["end_reason"] == "salvaged"
-    assert "salvaged" in log.diagnostics()[0].values and log.diagnostics()[0].values["salvaged"] == "1"
-
-
-def test_a_part_being_written_is_not_salvaged(tmp_path):
-    first = make_log(tmp_path)
-    drive(first, max_steps=400, end=False)  # a launch in progress: its .part is open and locked
-    second = make_log(tmp_path)  # e.g. a second process of the same node
-    assert second.flush()
-    parts = [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
-    assert len(parts) == 1 and not finished(tmp_path)
-    first.close()
-    second.close()
-    assert len(finished(tmp_path)) == 1
-
-
-def test_unwritable_directory_reports_error_and_never_raises(tmp_path):
-    blocker = tmp_path / "a_file"
-    blocker.write_text("not a directory")
-    log = make_log(blocker / "launches")
-    pub = drive(log, max_steps=300)
-    assert len(pub.samples) == 300
-    diags = log.diagnostics()
-    assert diags[0].level == 2, diags
-    assert "launches" in diags[0].message
-    assert not (blocker.parent / "launches").exists()
-    log.close()
-
-
-DISK_FULL_SCRIPT = textwrap.dedent(
-    """
-    import resource, signal, sys
-    sys.path[:0] = [{root!r}, {test!r}]
-    from launch_driver import context, drive
-    from catapult_twin.log import launch_log
-    log = launch_log.create({{"log.directory": sys.argv[1]}}, context())
-    drive(log, max_steps=100)          # small launch: fits
-    assert log.flush()
-    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)   # writes past the limit fail with EFBIG instead
-    limit = int(sys.argv[2])
-    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
-    pub = drive(log)                   # full launch: runs into the file size limit
-    log.flush()
-    d = log.diagnostics()[0]
-    print("steps", len(pub.samples), "level", d.level, "msg", d.message, flush=True)
-    log.close()
-    """
-)
-
-
-def test_disk_full_keeps_what_was_written_and_the_launch_goes_on(tmp_path):
-    limit = 300_000
-    script = DISK_FULL_SCRIPT.format(root=str(ROOT), test=str(ROOT / "test"))
-    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path), str(limit)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    words = proc.stdout.split()
-    assert int(words[words.index("steps") + 1]) > 5000, proc.stdout  # the launch ran to the end
-    assert words[words.index("level") + 1] == "2", proc.stdout  # ERROR in diagnostics
-    files = finished(tmp_path)
-    assert len(files) == 1  # the first launch, complete
-    _conns, msgs = read_all(files[0])
-    assert sum(1 for m in msgs if m[0] == "/catapult/physics") == 100
-    parts = [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
-    assert len(parts) == 1 and parts[0].stat().st_size <= limit
-    assert stream_messages(parts[0].read_bytes(), "/catapult/physics") > 500  # the chunks before the disk filled
-
-
-def test_max_files_rotation_removes_the_oldest(tmp_path):
-    (tmp_path / "notes.txt").write_text("keep me")
-    log = make_log(tmp_path, **{"log.max_files": 3})
-    for _ in range(5):
-        drive(log, max_steps=20)
-        assert log.flush()
-    counters = sorted(log_files.parse_name(p.name)[1] for p in finished(tmp_path))
-    assert counters == [3, 4, 5]
-    assert (tmp_path / "notes.txt").read_text() == "keep me"
-    log.close()
-
-
-def test_counter_continues_after_the_highest_file(tmp_path):
-    (tmp_path / "catapult_00041_20260101T000000Z.mcap").write_bytes(b"")
-    (tmp_path / "pad2_00045_20260101T000001Z.mcap.part").write_bytes(b"")
-    (tmp_path / "catapult_99999_garbage.mcap").write_bytes(b"")  # not a launch file name
-    log = make_log(tmp_path)
-    drive(log, max_steps=20)
-    drive(log, max_steps=20)
-    log.close()
-    new = sorted(p.name for p in finished(tmp_path) if p.stat().st_size > 0)
-    assert [log_files.parse_name(n)[1] for n in new] == [46, 47], new
-    assert all(n.startswith("catapult_") for n in new)
 
 
 def test_close_mid_launch_finishes_the_file(tmp_path):
@@ -442,12 +265,6 @@ def test_parameters_contract(monkeypatch):
     assert settings.settings_from({}).directory == Path(os.path.expanduser("~/.ros/catapult_twin/launches"))
 
 
-def test_ros_home_moves_the_default_directory(monkeypatch, tmp_path):
-    monkeypatch.setenv("ROS_HOME", str(tmp_path))
-    assert settings.settings_from({}).directory == tmp_path / "catapult_twin" / "launches"
-    assert settings.settings_from({"log.directory": "~/other"}).directory == Path(os.path.expanduser("~/other"))
-
-
 def test_file_is_a_valid_indexed_mcap(full_launch):
     """Chunk CRCs, statistics, message indexes and the footer's summary CRC, checked independently."""
     import zlib
@@ -484,85 +301,6 @@ def test_file_is_a_valid_indexed_mcap(full_launch):
         assert ci.chunk_length == chunk_head + ci.compressed_size
 
 
-EXACT_CDR_CASES = [
-    ("std_msgs/msg/Bool", lambda m: m.Bool(data=True)),
-    ("std_msgs/msg/Empty", lambda m: m.Empty()),
-    ("std_msgs/msg/String", lambda m: m.String(data="ünïcode")),
-    ("std_msgs/msg/Int8MultiArray", lambda m: m.Int8MultiArray(data=[1, -2, 3])),
-    ("sensor_msgs/msg/JointState", lambda m: m.JointState(name=["a", "bcd"], position=[1.0], effort=[2.0, 3.0])),
-    ("sensor_msgs/msg/FluidPressure", lambda m: m.FluidPressure(fluid_pressure=7e5, variance=1.0)),
-    ("sensor_msgs/msg/Imu", lambda m: m.Imu()),
-    ("geometry_msgs/msg/PoseArray", lambda m: m.PoseArray(poses=[m.Pose(), m.Pose()])),
-    ("geometry_msgs/msg/WrenchStamped", lambda m: m.WrenchStamped()),
-    ("diagnostic_msgs/msg/DiagnosticArray", lambda m: m.DiagnosticArray(status=[m.DiagnosticStatus(level=b"\x02", name="x", values=[m.KeyValue(key="k", value="")])])),
-    ("rosgraph_msgs/msg/Clock", lambda m: m.Clock()),
-]
-
-
-@pytest.mark.parametrize(("type_name", "make"), EXACT_CDR_CASES, ids=[c[0] for c in EXACT_CDR_CASES])
-def test_exact_cdr_is_what_rosbags_serializes(type_name, make):
-    import importlib
-
-    from rclpy.serialization import deserialize_message
-
-    from catapult_twin.log.cdr import rclpy_exact, serialize_exact
-
-    module = importlib.import_module(f"{type_name.split('/')[0]}.msg")
-    msg = make(module)
-    data = serialize_exact(msg)
-    decoded = TYPESTORE.deserialize_cdr(data, type_name)
-    assert plain(decoded) == plain(msg)
-    assert data == bytes(TYPESTORE.serialize_cdr(decoded, type_name))  # byte for byte, zero padding
-    assert len(rclpy_exact(msg)) == len(data)  # the rclpy path cuts at the same length
-    assert plain(deserialize_message(data, type(msg))) == plain(msg)  # and rclpy reads it back
-
-
-def test_generated_packers_match_rclpy_on_random_values():
-    """The node's message types with random contents: packer == rosbags bytes, rclpy reads it back."""
-    import random
-
-    import diagnostic_msgs.msg as dm
-    import geometry_msgs.msg as gm
-    import sensor_msgs.msg as sm
-    from rclpy.serialization import deserialize_message
-
-    from catapult_twin.log.cdr import serialize_exact
-
-    rng = random.Random(5)
-
-    def text():
-        return "".join(rng.choice("abcé_/ 0") for _ in range(rng.randrange(0, 12)))
-
-    def stamp(msg):
-        msg.header.stamp.sec = rng.randrange(-(2**31), 2**31)
-        msg.header.stamp.nanosec = rng.randrange(0, 10**9)
-        msg.header.frame_id = text()
-        return msg
-
-    for _ in range(200):
-        n = rng.randrange(0, 5)
-        js = stamp(sm.JointState(name=[text() for _ in range(n)], position=[rng.uniform(-1e3, 1e3) for _ in range(n)]))
-        js.velocity = [rng.gauss(0, 1) for _ in range(rng.randrange(0, 3))]
-        acc = stamp(gm.AccelStamped())
-        acc.accel.linear.x, acc.accel.angular.z = rng.uniform(-1e4, 1e4), rng.uniform(-1, 1)
-        fp = stamp(sm.FluidPressure(fluid_pressure=rng.uniform(0, 3e6), variance=rng.random()))
-        wr = stamp(gm.WrenchStamped())
-        wr.wrench.force.y = rng.uniform(-10, 10)
-        tmp = stamp(sm.Temperature(temperature=rng.uniform(-50, 50)))
-        diag = stamp(dm.DiagnosticArray())
-        diag.status = [
-            dm.DiagnosticStatus(level=bytes([rng.randrange(4)]), name=text(), message=text(), hardware_id=text(),
-                                values=[dm.KeyValue(key=text(), value=text()) for _ in range(rng.randrange(3))])
-            for _ in range(rng.randrange(3))
-        ]
-        for msg in (js, acc, fp, wr, tmp, diag):
-            cls = type(msg)
-            type_name = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
-            data = serialize_exact(msg)
-            assert plain(deserialize_message(data, cls)) == plain(msg), type_name
-            assert data == bytes(TYPESTORE.serialize_cdr(TYPESTORE.deserialize_cdr(data, type_name), type_name)), type_name
-
-
 def test_every_plugin_parameter_is_on_the_parameters_page():
     from catapult_twin.plugin_api.observers import load_plugins
 
@@ -574,9 +312,6 @@ def test_every_plugin_parameter_is_on_the_parameters_page():
     for spec in settings.PARAMETERS:
         default = str(spec.default).lower() if isinstance(spec.default, bool) else str(spec.default)
         assert default in rows[spec.name], spec.name
-
-
-# --- issue 14: what a file holds, and when -------------------------------------------------
 
 
 def log_order(path: Path) -> list[tuple[int, int, str, bytes]]:
@@ -664,32 +399,3 @@ def test_settled_launch_closes_at_once_when_the_state_came_first(tmp_path):
     log.close()
     files = finished(tmp_path)
     assert len(files) == 2 and metadata_records(files[1])["catapult_twin"][-1]["end_reason"] == "settled"
-
-
-@pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
-def test_chunk_compression_reads_back_the_same(tmp_path, compression):
-    log = make_log(tmp_path, **{"log.compression": compression})
-    pub = drive(log, max_steps=2000)
-    log.close()
-    (path,) = finished(tmp_path)
-    with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True)
-        chunks = reader.get_summary().chunk_indexes
-        n = sum(1 for _ in reader.iter_messages())
-    assert {c.compression for c in chunks} == {"" if compression == "none" else compression}
-    assert all(c.uncompressed_size <= launch_file.CHUNK_BYTES for c in chunks)
-    if compression != "none":
-        assert sum(c.compressed_size for c in chunks) < 0.8 * sum(c.uncompressed_size for c in chunks)
-    assert n == len(pub.samples) + len(pub.messages)
-    _conns, msgs = read_all(path)  # rosbags decompresses on its own
-    physics = [d for topic, _ty, _t, _raw, d in msgs if topic == "/catapult/physics"]
-    assert [d.v for d in physics] == [s.d.v for s, _ns in pub.samples]
-    assert metadata_records(path)["catapult_twin/arm"][0]["log.compression"] == compression
-
-
-def test_compression_parameter_is_validated():
-    assert settings.settings_from({}).compression == settings.DEFAULT_COMPRESSION
-    with pytest.raises(ValueError, match=r"log\.compression = 'gzip': must be one of none \| lz4 \| zstd"):
-        settings.settings_from({"log.compression": "gzip"})
-    spec = {p.name: p for p in settings.PARAMETERS}["log.compression"]
-    assert spec.choices == ("none", "lz4", "zstd") and spec.default == settings.DEFAULT_COMPRESSION
