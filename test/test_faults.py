@@ -92,5 +92,7 @@ def test_sensor_modes():
     assert sensor.read(1e5) == 1e5 + rng.gauss(0.0, 1000.0)  # (well inside the span: not clamped)
 
 
-def test_charge_timeout_exceeds_the_nominal_charge():
-    assert charge_timeout(10.0) > 10.0 and charge_timeout(0.0) > 0.0
+def test_charge_timeout_is_the_documented_1_5_times_the_nominal_charge_plus_2_s():
+    # msg_docs/faults.md: "1.5 x nominal charge duration + 2 s" (typed from the page)
+    for nominal in (0.0, 0.1, 10.0, 111.0):
+        assert charge_timeout(nominal) == pytest.approx(1.5 * nominal + 2.0, rel=1e-15), nominal

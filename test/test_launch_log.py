@@ -24,7 +24,7 @@ from rosbags.typesys import Stores, get_typestore
 from shared import finished, full_launch_file, make_log, metadata_records, read_all, stream_messages
 
 import catapult_twin
-from catapult_twin.log import launch_file, launch_log, physics_channel, settings
+from catapult_twin.log import launch_log, physics_channel, settings
 from catapult_twin.model.config import SCHEMA, load, to_flat
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -295,8 +295,9 @@ def test_file_is_a_valid_indexed_mcap(full_launch):
     default = settings.DEFAULT_COMPRESSION
     for ci in summary.chunk_indexes:
         assert ci.compression == ("" if default == "none" else default)
-        # the documented bound holds: no chunk's messages take more than CHUNK_BYTES (uncompressed)
-        assert ci.uncompressed_size <= launch_file.CHUNK_BYTES, ci.uncompressed_size
+        # the documented bound holds: no chunk's messages take more than 64 KiB (uncompressed;
+        # msg_docs/log_format.md, typed here: not launch_file.CHUNK_BYTES)
+        assert ci.uncompressed_size <= 64 * 1024, ci.uncompressed_size
         chunk_head = 9 + 8 + 8 + 8 + 4 + 4 + len(ci.compression) + 8  # opcode, length, times, size, crc, compression, records length
         assert ci.chunk_length == chunk_head + ci.compressed_size
 
@@ -350,10 +351,10 @@ def test_the_launch_report_is_logged_when_published(full_launch):
     (speed,) = [m for m in order if m[2] == "/catapult/launch_speed"]
     step = next(ns for _s, ns in pub.samples if ns >= pub.separation_ns)
     assert speed[0] == step and speed[0] - pub.separation_ns < 1_000_000
-    # so no chunk spans CHUNK_SECONDS of log time or more
+    # so no chunk spans 0.25 s of log time or more (msg_docs/log_format.md)
     with open(path, "rb") as f:
         spans = [ci.message_end_time - ci.message_start_time for ci in make_reader(f).get_summary().chunk_indexes]
-    assert max(spans) < launch_file.CHUNK_SECONDS * 1e9, max(spans) / 1e9
+    assert max(spans) < 0.25e9, max(spans) / 1e9
 
 
 def test_a_file_holds_this_launchs_values_only(tmp_path):

@@ -29,7 +29,7 @@ from mavlink_gcs import Gcs
 from node_process import RosClient
 
 from catapult_twin.log.reader import read
-from catapult_twin.node.faults import CHARGE_TIMEOUT_FACTOR, CHARGE_TIMEOUT_MARGIN, FAULT_KEYS, LOCK_RELEASE_TIMEOUT
+from catapult_twin.node.faults import FAULT_KEYS
 
 pytestmark = [pytest.mark.ros]
 
@@ -113,7 +113,8 @@ def test_valve_stuck_closed_times_out_into_fault_and_clear_fault_waits_for_the_r
     p0, q = AMBIENT, 10.0
     volume = 0.040 + 0.05 * math.pi * 0.075**2 / 4
     nominal = 2.92e6 * volume / (p0 * q)
-    assert f"within {CHARGE_TIMEOUT_FACTOR * nominal + CHARGE_TIMEOUT_MARGIN:.2f} s" in st.message, st.message
+    # msg_docs/faults.md: the charge times out after 1.5 x the nominal charge + 2 s (typed here)
+    assert f"within {1.5 * nominal + 2.0:.2f} s" in st.message, st.message
     assert "valve stuck closed" in st.message
     refused = ros.trigger(f"{NODE}/clear_fault")
     assert not refused.success and "fault.valve_stuck_closed" in refused.message, refused.message
@@ -155,12 +156,12 @@ def test_lock_release_fails_goes_to_fault_after_the_timeout_without_motion(live)
     ros.wait_for_state(f"{NODE}/state", "FAULT", 20.0)
     t_fault = next(t for t, m in logs["state"] if t >= t0 and m.data == "FAULT")
     assert states_since(logs, t0) == ["LAUNCHING", "FAULT"]
-    # not before the timeout (node clock at time_scale 10: wall >= timeout / 10)
-    assert t_fault - t0 >= LOCK_RELEASE_TIMEOUT / 10.0 * 0.9
+    # not before the documented 1 s of node time (msg_docs/faults.md; time_scale 10: wall >= 0.1 s)
+    assert t_fault - t0 >= 1.0 / 10.0 * 0.9
     moved = [m for t, m in logs["joint_states"] if t >= t0 and m.velocity and abs(m.velocity[0]) > 0.0]
     assert not moved, "the trolley moved with its locks holding"
     st = fault_diag(ros, "lock_release_fails", t0)
-    assert f"{LOCK_RELEASE_TIMEOUT:g} s" in st.message
+    assert "no trolley motion within 1 s of release" in st.message, st.message  # faults.md, word for word
     assert not [m for t, m in logs["launch_speed"] if t >= t0]
     assert not ros.trigger(f"{NODE}/clear_fault").success
 
