@@ -1,5 +1,9 @@
 # The UAV tolerates only 3 g; the default launch peaks at 5.4 g, so arm is refused by the
 # prediction and nothing changes: the twin stays SAFE, vented.
+# Expected numbers: by the independent derivation (test/independent.py, DOP853 at rtol 1e-11,
+# written from the model's equations, not from the twin's code) or by hand; test/test_scenarios.py
+# recomputes each from the parameters the steps set; times are wall seconds.
+# The 5.416 g peak: at release, by hand (see nominal_launch.yaml) and by independent.py.
 name: arm refused for over-g
 start: {time_scale: 10.0, charge: instant}
 steps:

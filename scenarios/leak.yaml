@@ -1,5 +1,11 @@
 # A worn piston seal: 0.5 mm radial gap. Air leaks past the piston, the launch is slower and
-# the report counts the leaked air (the offline model with cylinder.piston_gap = 0.0005).
+# the report counts the leaked air.
+# Expected numbers: by the independent derivation (test/independent.py, DOP853 at rtol 1e-11,
+# written from the model's equations, not from the twin's code) or by hand; test/test_scenarios.py
+# recomputes each from the parameters the steps set; times are wall seconds.
+# With cylinder.piston_gap = 0.0005 m (the piston-gap leak): launch speed 16.280 m/s,
+# leaked air 0.2735 kg to the settled sample (1 ms grid), both by independent.py; the margin
+# 16.280 / 15.606 = 1.0432 by hand.
 # At 16.28 m/s the default UAV (lift-off speed 15.61 m/s) has a speed margin of 1.04: below
 # the default uav.min_speed_margin 1.1, arm is refused until the margin is lowered.
 name: piston seal leak

@@ -1,8 +1,13 @@
 # A nominal launch of the default preset (the paper's 50 kg UAV at 0.70 MPa gauge) through the
 # ROS services: arm, ARMED, release, the launch speed and report, LAUNCHED, reset to SAFE.
-# Expected values: the offline model (`catapult-twin simulate --json`); times are wall seconds.
+# Expected numbers: by the independent derivation (test/independent.py, DOP853 at rtol 1e-11,
+# written from the model's equations, not from the twin's code) or by hand; test/test_scenarios.py
+# recomputes each from the parameters the steps set; times are wall seconds.
+# Launch speed 17.515 m/s (independent.py); peak 5.416 g at release (by hand: (F_p sin(beta) +
+# thrust - (M + m) g sin(phi)) / (M + m), M + m = UAV + trolley, F_p = 0.70 MPa x pi 0.075^2 / 4 = 3092.5 N); speed margin
+# 17.515 / 15.606 = 1.1223, the lift-off speed sqrt(2 M g cos(phi) / (rho S C_y)) by hand.
 name: nominal launch
-description: arm, release, launch speed and report as the offline model says, reset
+description: arm, release, launch speed and report as derived independently, reset
 start: {time_scale: 10.0, charge: instant}
 steps:
   - expect: {state: SAFE}

@@ -1,5 +1,10 @@
 # The pressure transducer drops out: ~/pressure goes silent, the diagnostics say so, and the
 # launch itself is nominal (the physics keep the true pressure).
+# Expected numbers: by the independent derivation (test/independent.py, DOP853 at rtol 1e-11,
+# written from the model's equations, not from the twin's code) or by hand; test/test_scenarios.py
+# recomputes each from the parameters the steps set; times are wall seconds.
+# The launch speed 17.515 m/s of the default preset: independent.py (see nominal_launch.yaml);
+# ambient 101325 Pa is environment.ambient_pressure.
 name: pressure-sensor dropout
 start: {time_scale: 10.0, charge: instant}
 steps:

@@ -30,6 +30,8 @@ G, K = 9.80665, 1.4
 WORK_RTOL = 5e-6
 
 CASES = {
+    # the default preset: a light UAV at low pressure, braked over ~7 s of gas-spring swings
+    "50 kg": ("paper_50kg", {}),
     "250 kg": ("paper_250kg", {}),
     "250 kg, piston 3 kg": ("paper_250kg", {"cylinder.piston_mass": 3.0}),
     # a heavy piston: the cable tension peaks in braking, when the gas spring stops the piston
@@ -106,7 +108,7 @@ def test_each_peak_of_the_offline_run_lies_between_the_grid_and_the_refined_peak
         assert lo * (1 - rtol) <= getattr(res, name) <= hi * (1 + rtol), (name, getattr(res, name), lo, hi)
 
 
-@pytest.mark.parametrize("case", ["250 kg", "250 kg, piston 3 kg"])
+@pytest.mark.parametrize("case", ["50 kg", "250 kg", "250 kg, piston 3 kg"])
 def test_cable_tension_and_launch_acceleration_at_release_by_hand(case):
     """At release the tension is F_p - m_pist a_p with a_p = a sin(beta); the launch acceleration
     peaks there (the gas only expands afterwards)."""
@@ -135,15 +137,16 @@ def test_a_heavy_pistons_cable_tension_peaks_near_the_pulley_above_the_gas_force
     assert res.peak_cable_tension == pytest.approx(top["tension"], rel=PEAK_RTOL)
 
 
-@pytest.mark.parametrize("case", ["250 kg", "250 kg, piston 3 kg"])
+@pytest.mark.parametrize("case", ["50 kg", "250 kg", "250 kg, piston 3 kg"])
 def test_min_temperature_is_the_adiabat_at_the_largest_gas_volume(case):
     """Without leak T V^(k-1) is constant: the coldest gas is at the largest volume, with the
     trolley over the pulley (x = 0, where the cable length is shortest); by hand from spec §3-§4.
     The 1 ms samples come within ~9 mm of x = 0, so within 2e-5 of it, never below (by more
     than rounding). The offline run finds the extreme inside its step, on a solution held to
     ``offline.RTOL_FREE`` = 5e-8 per step after separation (the trolley reaches the pulley
-    after it): its lowest temperature may lie that solution's error below, up to 1e-8 (3e-9
-    seen for the 250 kg case)."""
+    after it): its lowest temperature may lie that solution's error below: allowed 1e-7, the
+    per-step tolerance and as much again carried from the steps before (3e-9 seen for the 250 kg
+    case, 4.7e-8 for the 50 kg one, whose trolley reaches the pulley 0.7 s after separation)."""
     p = params(case)
     r, h, big_l = p.pulley.diameter / 2, p.trolley.attach_height, p.trolley.start_distance
 
@@ -159,7 +162,7 @@ def test_min_temperature_is_the_adiabat_at_the_largest_gas_volume(case):
     p_charge = p.receiver.charge_pressure_gauge + p.environment.ambient_pressure
     p_min = p_charge * (v0 / v_max) ** K
     assert p.environment.temperature * (p_min / p_charge) ** ((K - 1) / K) == pytest.approx(t_min, rel=1e-12)
-    for res, below in ((stepped(case)[1], 1e-9), (simulate(p, series=False).result, 1e-8)):
+    for res, below in ((stepped(case)[1], 1e-9), (simulate(p, series=False).result, 1e-7)):
         assert t_min * (1 - below) <= res.min_temperature <= t_min * (1 + 2e-5), (res.min_temperature, t_min)
 
 

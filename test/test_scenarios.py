@@ -1,8 +1,10 @@
-"""Scenario files: the shipped ones hold on the real twin and agree with the offline model;
-``catapult-twin scenario`` exits 0 / 1 / 2 and writes JUnit XML.
+"""Scenario files: the shipped ones hold on the real twin and agree with the independent
+derivation; ``catapult-twin scenario`` exits 0 / 1 / 2 and writes JUnit XML.
 
-Every number a scenario expects is recomputed here with ``catapult_twin.model.simulate`` from
-the parameters its steps set (never taken from the twin). The shipped scenarios run one after
+Ground-station teams copy the shipped files, so every number a scenario expects is recomputed
+here from the parameters its steps set, by the independent derivation of test/independent.py
+(DOP853 at rtol 1e-11, written from docs/model.md, not from ``catapult_twin.model``) or by hand
+(the lift-off speed), never by the code under test nor taken from the twin. The shipped scenarios run one after
 the other on one twin (time_scale 10, instant charge; each sets what it needs and ends in SAFE);
 the command line is run as a subprocess for its exit status, output and JUnit file.
 """
@@ -10,6 +12,7 @@ the command line is run as a subprocess for its exit status, output and JUnit fi
 from __future__ import annotations
 
 import functools
+import math
 import os
 import subprocess
 import sys
@@ -17,12 +20,13 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from independent import G, solve
 
 from catapult_twin.client.gcs import gcs_url_for
 from catapult_twin.client.process import TwinProcess
 from catapult_twin.client.scenario import free_udp_port, run_scenario
 from catapult_twin.client.scenario_file import ScenarioFileError, load, parse
-from catapult_twin.model import config, simulate
+from catapult_twin.model import config
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "scenarios").glob("*.yaml"))
@@ -40,13 +44,62 @@ REQUIRED = {
 
 
 @functools.cache
-def _model(params: tuple):
-    """The offline LaunchResult of the default preset with ``params`` (sorted items), once each."""
-    return simulate(config.load(overrides=dict(params)), series=False).result
+def _independent(params: tuple):
+    """The independent run (test/independent.py) of the default preset with ``params`` (sorted
+    items), and its samples on the 1 ms grid to the settling window's end: once each."""
+    p = config.load(overrides=dict(params))
+    run = solve(p)
+    return p, run
 
 
-def model_expectations(path: Path):
-    """(step label, quantity, [expected, tol] from the file, the offline model's value) for every
+@functools.cache
+def _settled(params: tuple):
+    p, run = _independent(params)
+    _t_window, samples = run.settling(p.solver.dt, p.solver.t_max)
+    return samples
+
+
+def lift_off_speed(p) -> float:
+    """sqrt(2 M g cos(phi) / (rho S C_y)), m/s (msg_docs/topics.md), the wing area scaled with the
+    mass (3.8 m^2 per 50 kg) where ``uav.wing_area`` is 0: by hand from the parameters."""
+    area = p.uav.wing_area or 3.8 * p.uav.mass / 50
+    weight = p.uav.mass * G * math.cos(math.radians(p.launcher.elevation_deg))
+    return math.sqrt(2 * weight / (p.environment.air_density * area * p.uav.lift_coefficient))
+
+
+def independent_value(params: tuple, what: str, key: str) -> float:
+    """A scenario's expected quantity by the independent derivation: ``what`` is ``prediction``
+    (release to separation), ``report`` (the whole run, sampled on the node's 1 ms grid, as the
+    twin's stepper samples) or ``launch_speed``. A key with no derivation here is an error, so a
+    new expectation in a shipped file needs one first."""
+    p, run = _independent(params)
+    if key == "launch_speed":
+        return run.launch_speed
+    if key == "speed_margin":
+        return run.launch_speed / lift_off_speed(p)
+    if key == "peak_launch_accel_g" and what == "prediction":
+        # inside the step (the prediction's adaptive kernel): 0.1 ms grid of the dense output
+        n = math.ceil(run.t_sep / 1e-4)
+        return max(run.sample(run.t_sep * k / n, attached=True)["a"] for k in range(n + 1)) / G
+    if what == "report":
+        samples = _settled(params)
+        free = [q for q in samples if q["t"] > run.t_sep]
+        attached = [q for q in samples if q["t"] <= run.t_sep]  # the t = 0 sample among them
+        grid = {
+            "peak_launch_accel_g": lambda: max(q["a"] for q in attached) / G,
+            "peak_trolley_decel": lambda: max(-q["a"] for q in free),
+            "peak_piston_accel": lambda: max(abs(q["a_p"]) for q in samples),
+            "peak_cable_tension": lambda: max(q["tension"] for q in samples),
+            "min_temperature": lambda: min(q["T"] for q in samples),
+            "leaked_air_mass": lambda: samples[-1]["leaked"],
+        }
+        if key in grid:
+            return grid[key]()
+    raise AssertionError(f"no independent derivation of {what} {key!r} in test_scenarios.py: add one")
+
+
+def expectations(path: Path):
+    """(step label, quantity, [expected, tol] from the file, the independent value) for every
     numeric expectation of a launch quantity, from the physics keys its steps set so far."""
     sc = load(path)
     overrides = {k: v for k, v in sc.start.params.items() if k in config.SCHEMA}
@@ -68,9 +121,9 @@ def model_expectations(path: Path):
             checks = {k: v for k, v in a["checks"].items() if isinstance(v, tuple)}
         else:
             continue
-        result = _model(tuple(sorted(params.items())))
+        key_params = tuple(sorted(params.items()))
         for key, expected in checks.items():
-            yield step.label(), key, expected, getattr(result, key)
+            yield step.label(), key, expected, independent_value(key_params, a["what"], key)
 
 
 def test_shipped_scenarios_cover_the_issue():
@@ -81,11 +134,11 @@ def test_shipped_scenarios_cover_the_issue():
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
-def test_scenario_numbers_agree_with_the_offline_model(path):
-    found = list(model_expectations(path))
-    for label, key, (value, tol), model in found:
+def test_scenario_numbers_agree_with_the_independent_derivation(path):
+    found = list(expectations(path))
+    for label, key, (value, tol), reference in found:
         # half the tolerance for the file's rounding; the other half is the twin's
-        assert abs(value - model) <= tol / 2, f"{path.name} {label}: {key} {value} ± {tol}, the model says {model:.6g}"
+        assert abs(value - reference) <= tol / 2, f"{path.name} {label}: {key} {value} ± {tol}, independently {reference:.6g}"
     if path.stem in ("nominal_launch", "leak", "pressure_sensor_dropout", "mavlink_launch"):
         assert any(k == "launch_speed" for _, k, _, _ in found), f"{path.name} checks no launch speed"
 
@@ -168,7 +221,7 @@ def test_cli_start_exit_1_names_step_expected_and_got(tmp_path):
     out = tmp_path / "junit.xml"
     run = cli(str(good), str(bad), "--junit", str(out), cwd=tmp_path)
     assert run.returncode == 1, run.stdout + run.stderr
-    expected_speed = _model(()).launch_speed
+    expected_speed = independent_value((), "prediction", "launch_speed")
     fail = next(line for line in run.stdout.splitlines() if line.startswith("FAIL wrong speed"))
     assert "step 2 (line 5, expect prediction)" in fail and "99 ± 0.1" in fail, fail
     assert f"{expected_speed:.4f}"[:5] in fail, fail  # what came: the twin's prediction
