@@ -243,14 +243,18 @@ class RosClient:
 
     # --- parameters --------------------------------------------------------------------
     def set_parameters(self, node: str, values: dict[str, Any], atomically: bool = False):
-        """Set parameters of ``node`` (e.g. "/catapult"); the list of SetParametersResult."""
+        """Set parameters of ``node`` (e.g. "/catapult"); the list of SetParametersResult, one per
+        parameter (one for an atomic set): a shorter answer is an error here, so that
+        ``all(r.successful for r in results)`` can never pass on an empty list."""
         from rcl_interfaces.srv import SetParameters, SetParametersAtomically
         from rclpy.parameter import Parameter
 
         params = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
         if atomically:
             return [self.call(SetParametersAtomically, f"{node}/set_parameters_atomically", SetParametersAtomically.Request(parameters=params)).result]
-        return self.call(SetParameters, f"{node}/set_parameters", SetParameters.Request(parameters=params)).results
+        results = self.call(SetParameters, f"{node}/set_parameters", SetParameters.Request(parameters=params)).results
+        assert len(results) == len(params), f"{node}/set_parameters answered {len(results)} results for {len(params)} parameters"
+        return results
 
     def get_parameters(self, node: str, names: list[str]) -> dict[str, Any]:
         from rcl_interfaces.srv import GetParameters

@@ -11,7 +11,9 @@ physics-only module that uses a helper starts no ROS.
 
 from __future__ import annotations
 
+import functools
 import io
+import math
 import struct
 import threading
 import time
@@ -20,6 +22,39 @@ from pathlib import Path
 
 #: Standard gravity, m/s^2 (the peaks' g), typed here as independent.py does.
 GRAVITY = 9.80665
+
+# --- what a launch must give, by the independent derivation (test/independent.py) ----------------
+#: The node's launch speed, its fixed RK4 1 ms stepper, against the independent derivation
+#: (DOP853 at rtol 1e-11): README "Accuracy and speed" gives 1.1e-9 for the 50 kg preset;
+#: measured up to 4.9e-9 on the presets the node tests use (250 kg with a 0.5 mm piston gap).
+SPEED_RTOL_NODE = 1e-8
+#: The arm-time prediction's launch speed: within 5.2e-7 of a tight-tolerance run (msg_docs/topics.md
+#: "within ~5e-7", README: 5.2e-7 on 41 configurations of the wide set), plus the node's 1e-8.
+SPEED_RTOL_PREDICTION = 5.2e-7 + SPEED_RTOL_NODE
+#: The prediction's peaks: "~1e-4, read inside the step rather than on the 1 ms grid" (msg_docs/topics.md).
+PEAK_RTOL_PREDICTION = 1e-4
+
+
+def independent_run(preset: str | None = None, **overrides):
+    """The independent run (test/independent.py) of ``preset`` (a config file; the default
+    preset when None) with ``overrides``, once each."""
+    return _independent_run(preset, tuple(sorted(overrides.items())))
+
+
+@functools.cache
+def _independent_run(preset, overrides: tuple):
+    from independent import solve
+
+    from catapult_twin.model import config
+
+    return solve(config.load(preset, dict(overrides)) if preset else config.load(overrides=dict(overrides)))
+
+
+def attached_peak_g(run) -> float:
+    """The run's peak launch acceleration, g: the largest on a 0.1 ms grid from release to
+    separation of its dense output (inside the step, as the prediction reads it)."""
+    n = math.ceil(run.t_sep / 1e-4)
+    return max(run.sample(run.t_sep * k / n, attached=True)["a"] for k in range(n + 1)) / GRAVITY
 
 # --- node processes ---------------------------------------------------------------------------
 #: Enough flow to charge 0.70 MPa gauge into 40 L in ~0.1 s (test speed, not physics).

@@ -10,18 +10,19 @@ import threading
 import time
 
 import pytest
-from fault_node import NODE, START_TIMEOUT, node, offline
+from fault_node import NODE, PRESET, START_TIMEOUT, node, offline
+from shared import SPEED_RTOL_NODE, SPEED_RTOL_PREDICTION, independent_run
 
 from catapult_twin.client import CommandResult, ParameterRefusedError, TwinClient, TwinFaultError, TwinTimeoutError
 from catapult_twin.model.results import RESULT_FIELDS
 
 pytestmark = [pytest.mark.ros]
 
-LAUNCH_SPEED_TOL = 0.005  # relative, as test_node
 
 
 def test_client_drives_a_launch_and_reports_it(ros_domain, tmp_path):
     expected = offline()
+    reference = independent_run(str(PRESET))  # the launch speed by test/independent.py
     with (
         node(ros_domain, tmp_path) as proc,
         TwinClient(NODE, domain=ros_domain, localhost=True, connect_timeout=START_TIMEOUT) as twin,
@@ -34,10 +35,10 @@ def test_client_drives_a_launch_and_reports_it(ros_domain, tmp_path):
         assert twin.wait_for_state("ARMED", timeout=10.0) == "ARMED"
         pred = twin.prediction()
         assert pred["accepted"] is True and pred["message"] == "arm accepted"
-        assert pred["launch_speed"] == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert pred["launch_speed"] == pytest.approx(reference.launch_speed, rel=SPEED_RTOL_PREDICTION)
         assert twin.release().success
         speed = twin.launch_speed(timeout=10.0)
-        assert speed == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert speed == pytest.approx(reference.launch_speed, rel=SPEED_RTOL_NODE)
         twin.wait_for_state("LAUNCHED", timeout=15.0)
         report = twin.report(timeout=10.0)
         assert set(report) == set(RESULT_FIELDS)
@@ -53,7 +54,7 @@ def test_client_drives_a_launch_and_reports_it(ros_domain, tmp_path):
         twin.wait_for_state("ARMED", timeout=10.0)
         assert twin.release().success
         second = twin.launch_speed(timeout=10.0)
-        assert second == pytest.approx(offline(**{"receiver.charge_pressure_gauge": 2.5e6}).launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert second == pytest.approx(independent_run(str(PRESET), **{"receiver.charge_pressure_gauge": 2.5e6}).launch_speed, rel=SPEED_RTOL_NODE)
         assert second < speed
     assert proc.returncode == 0, proc.stderr()
 

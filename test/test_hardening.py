@@ -20,8 +20,9 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import free_udp_port
-from fault_node import NODE, client_logs, node, offline, values, wait_status
+from fault_node import NODE, PRESET, client_logs, node, values, wait_status
 from node_process import REPO, RosClient
+from shared import SPEED_RTOL_NODE, independent_run
 
 from catapult_twin.log import files as log_files
 from catapult_twin.log.reader import read
@@ -150,7 +151,7 @@ def test_live_parameter_fuzz_rejects_all_applies_nothing_and_keeps_running(ros_d
         assert ros.trigger(f"{NODE}/release").success
         ros.wait_for_state(f"{NODE}/state", "LAUNCHED", 30.0)
         speed = logs[f"{NODE}/launch_speed"][-1][1].data
-        assert speed == pytest.approx(offline().launch_speed, rel=0.005)
+        assert speed == pytest.approx(independent_run(str(PRESET)).launch_speed, rel=SPEED_RTOL_NODE)
 
 
 # --- commands -----------------------------------------------------------------------------
@@ -321,7 +322,7 @@ def _launch_under(ros, logs, send) -> dict[str, str]:
     ros.wait_for(lambda: logs["state"][-1][1].data in ("LAUNCHED", "FAULT"), 30.0, "the launch to end")
     assert logs["state"][-1][1].data == "LAUNCHED", [m.data for _, m in logs["state"]]
     speeds = [m.data for t, m in logs["launch_speed"] if t >= t0]
-    assert speeds and speeds[-1] == pytest.approx(offline().launch_speed, rel=0.005)
+    assert speeds and speeds[-1] == pytest.approx(independent_run(str(PRESET)).launch_speed, rel=SPEED_RTOL_NODE)
     st = wait_status(ros, ": loop", lambda s: True, 5.0, "a loop status after the launch", time.monotonic())
     assert ros.trigger(f"{NODE}/reset").success
     ros.wait_for_state(f"{NODE}/state", "SAFE", 10.0)

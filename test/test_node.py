@@ -1,8 +1,10 @@
 """The real node over real Fast DDS on localhost (a private domain per test).
 
 Fast on 2 cores: a high compressor flow (a charge of ~0.1 s instead of 111 s) and a
-time_scale above 1 (the 50 kg trolley brakes ~6.7 s of node time). Expected values come
-from the offline model (``simulate``) of the same parameters, never from the node.
+time_scale above 1 (the 50 kg trolley brakes ~6.7 s of node time). Launch speeds and the
+prediction are judged against the independent derivation (test/independent.py) at the
+documented accuracy (``shared.SPEED_RTOL_NODE``, ``SPEED_RTOL_PREDICTION``); times and
+distances against the offline model (``simulate``) at their looser bounds; never against the node.
 """
 
 from __future__ import annotations
@@ -22,7 +24,18 @@ from host_probe import HostStallProbe
 from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
-from shared import FAST_FLOW, QUIET, START_TIMEOUT, deep_idle_entries, start_client
+from shared import (
+    FAST_FLOW,
+    PEAK_RTOL_PREDICTION,
+    QUIET,
+    SPEED_RTOL_NODE,
+    SPEED_RTOL_PREDICTION,
+    START_TIMEOUT,
+    attached_peak_g,
+    deep_idle_entries,
+    independent_run,
+    start_client,
+)
 from std_msgs.msg import Float64, String
 
 from catapult_twin.model import LaunchResult, config, simulate
@@ -30,7 +43,6 @@ from catapult_twin.node.cpu_latency import DEVICE
 
 pytestmark = [pytest.mark.ros]
 
-LAUNCH_SPEED_TOL = 0.005  # relative, from the issue
 
 
 def offline(**overrides) -> LaunchResult:
@@ -82,14 +94,15 @@ def test_full_launch_through_services(ros_domain, tmp_path):
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=5.0", *plugins_on]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
         expected = offline()
+        reference = independent_run()  # the launch speed and peak by test/independent.py
         r = ros.trigger("/catapult/arm")
         assert r.success, r.message
         ros.wait_for_state("/catapult/state", "ARMED", 20.0)
         # the prediction came with the arm, before release
         pred = diag_values(ros.wait_for_message("/catapult/predicted_launch", lambda m: True, 5.0))
         assert pred["accepted"] == "true"
-        assert float(pred["launch_speed"]) == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
-        assert float(pred["peak_launch_accel_g"]) == pytest.approx(expected.peak_launch_accel_g, rel=0.01)
+        assert float(pred["launch_speed"]) == pytest.approx(reference.launch_speed, rel=SPEED_RTOL_PREDICTION)
+        assert float(pred["peak_launch_accel_g"]) == pytest.approx(attached_peak_g(reference), rel=PEAK_RTOL_PREDICTION)
         # charged: the receiver shows the charge pressure (absolute, FluidPressure convention)
         p_abs = 0.70e6 + 101325.0
         ros.wait_for_message("/catapult/pressure", lambda m: abs(m.fluid_pressure - p_abs) < 1.0, 5.0, "pressure at charge")
@@ -100,7 +113,7 @@ def test_full_launch_through_services(ros_domain, tmp_path):
         assert states == ["SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED"], states
 
         speed = ros.wait_for_message("/catapult/launch_speed", lambda m: True, 5.0).data
-        assert speed == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert speed == pytest.approx(reference.launch_speed, rel=SPEED_RTOL_NODE)
         assert len(logs["launch_speed"]) == 1, "launch_speed is published once per launch"
 
         report_msg = ros.wait_for_message("/catapult/launch_report", lambda m: True, 5.0)
@@ -167,7 +180,8 @@ def test_refused_commands(ros_domain):
         assert r.message == f"arm refused: predicted peak launch acceleration {expected.peak_launch_accel_g:.2f} g exceeds uav.max_accel_g = {limit:g} g", r.message
         refused = diag_values(ros.wait_for_message("/catapult/predicted_launch", lambda m: True, 5.0))
         assert refused["accepted"] == "false"
-        assert ros.set_parameters("/catapult", {"uav.max_accel_g": 10.0, "uav.min_launch_speed": expected.launch_speed + 1.0})
+        results = ros.set_parameters("/catapult", {"uav.max_accel_g": 10.0, "uav.min_launch_speed": expected.launch_speed + 1.0})
+        assert len(results) == 2 and all(r.successful for r in results), [r.reason for r in results]
         r = ros.trigger("/catapult/arm")
         assert not r.success and "uav.min_launch_speed" in r.message, r.message
         assert ros.set_parameters("/catapult", {"uav.min_launch_speed": 12.0})[0].successful
@@ -257,12 +271,13 @@ def test_parameter_validation(ros_domain, tmp_path):
         # a good value in SAFE is taken and used by the next prediction
         # (70 kg on the scaled wing: 15.4 m/s against a 18.5 m/s lift-off speed, refused at the
         # default speed margin 1.1; the margin is lowered so the prediction can be read)
-        assert ros.set_parameters("/catapult", {"uav.mass": 70.0, "uav.wing_area": 0.0, "uav.min_speed_margin": 0.5})[0].successful
+        results = ros.set_parameters("/catapult", {"uav.mass": 70.0, "uav.wing_area": 0.0, "uav.min_speed_margin": 0.5})
+        assert len(results) == 3 and all(r.successful for r in results), [r.reason for r in results]
         assert ros.get_parameters("/catapult", ["uav.mass"])["uav.mass"] == 70.0
-        expected = offline(**{"uav.mass": 70.0, "uav.wing_area": 0.0})
+        expected = independent_run(**{"uav.mass": 70.0, "uav.wing_area": 0.0})
         assert ros.trigger("/catapult/arm").success
         pred = diag_values(ros.wait_for_message("/catapult/predicted_launch", lambda m: True, 5.0))
-        assert float(pred["launch_speed"]) == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert float(pred["launch_speed"]) == pytest.approx(expected.launch_speed, rel=SPEED_RTOL_PREDICTION)
         ros.wait_for_state("/catapult/state", "CHARGING", 5.0)
         res = ros.set_parameters("/catapult", {"uav.mass": 50.0})[0]
         assert not res.successful and "SAFE" in res.reason and "CHARGING" in res.reason, res.reason
@@ -294,7 +309,7 @@ def test_two_twins_side_by_side(ros_domain):
         launch(ros, "/pad2")
         assert [m.data for _, m in ros.messages["/catapult/state"]] == ["SAFE"], "pad2's launch moved /catapult"
         speed = ros.messages["/pad2/launch_speed"][-1][1].data
-        assert speed == pytest.approx(offline(**{"receiver.charge_pressure_gauge": 0.8e6}).launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert speed == pytest.approx(independent_run(**{"receiver.charge_pressure_gauge": 0.8e6}).launch_speed, rel=SPEED_RTOL_NODE)
         assert ros.messages["/catapult/launch_speed"] == []
 
 
@@ -364,7 +379,7 @@ def test_time_scale_runs_faster_and_publishes_clock(ros_domain):
         assert wall >= 0.95 * node_time / scale, f"launch took {wall:.3f} s wall for {node_time:.2f} s of node time"
         lost = probe.lost(t0, t1)
         assert wall < 0.6 * node_time + lost, f"launch took {wall:.2f} s wall for {node_time:.2f} s of node time ({lost:.2f} s host stalls)"
-        assert logs["launch_speed"][-1][1].data == pytest.approx(expected.launch_speed, rel=LAUNCH_SPEED_TOL)
+        assert logs["launch_speed"][-1][1].data == pytest.approx(independent_run().launch_speed, rel=SPEED_RTOL_NODE)
 
 
 def test_use_sim_time_steps_follow_clock(ros_domain):
@@ -498,7 +513,7 @@ def test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exac
     beyond it are given up and counted (lost_steps), the twin's time slips by exactly that much
     (one jump of the stamps), and every step that ran is still exactly dt: the launch speed is
     the offline model's."""
-    offline_speed = offline().launch_speed
+    offline_speed = independent_run().launch_speed  # test/independent.py
     with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
         logs = start_client(ros)
         ros.subscribe("/diagnostics", DiagnosticArray)
@@ -508,7 +523,7 @@ def test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exac
         ros.wait_for(lambda: logs["launch_speed"], 5.0, "the launch speed")
     lost = int(loop["lost_steps"])
     assert 50 <= lost <= 400, loop  # ~0.4 s - 0.25 s backlog - the 20 ms catch-up, give or take the host
-    assert logs["launch_speed"][-1][1].data == pytest.approx(offline_speed, rel=LAUNCH_SPEED_TOL)
+    assert logs["launch_speed"][-1][1].data == pytest.approx(offline_speed, rel=SPEED_RTOL_NODE)
     # the stamps on the physics grid (after the first-motion sample, before the settled one,
     # which is then held): 5 ms apart, but for the one jump of the lost steps
     msgs = [m for _, m in logs["joint_states"]]

@@ -16,6 +16,7 @@ import pytest
 from conftest import free_udp_port, next_domain_id
 from fault_node import (
     NODE,
+    PRESET,
     START_TIMEOUT,
     client_logs,
     launch,
@@ -27,6 +28,7 @@ from fault_node import (
 )
 from mavlink_gcs import Gcs
 from node_process import RosClient
+from shared import SPEED_RTOL_NODE, SPEED_RTOL_PREDICTION, independent_run
 
 from catapult_twin.log.reader import read
 from catapult_twin.node.faults import FAULT_KEYS
@@ -91,9 +93,10 @@ def test_piston_gap_leaks_from_the_next_launch(live):
     assert values(st)["fault.piston_gap"].startswith("worn piston seal")
     launch(ros)
     pred = {kv.key: kv.value for kv in logs["predicted"][-1][1].status[0].values}
-    assert float(pred["launch_speed"]) == pytest.approx(leaky.launch_speed, rel=0.005)
+    reference = independent_run(str(PRESET), **{"cylinder.piston_gap": gap}).launch_speed  # test/independent.py
+    assert float(pred["launch_speed"]) == pytest.approx(reference, rel=SPEED_RTOL_PREDICTION)
     speed = logs["launch_speed"][-1][1].data
-    assert speed == pytest.approx(leaky.launch_speed, rel=0.005)
+    assert speed == pytest.approx(reference, rel=SPEED_RTOL_NODE)
     report = ros.wait_for(lambda: [m for t, m in logs["launch_report"] if t >= t0], 5.0, "the launch report")[-1]
     assert report_values(report)["launch_speed"] == speed
 

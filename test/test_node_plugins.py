@@ -15,6 +15,7 @@ import textwrap
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from node_process import PYTHON, NodeProcess, RosClient
+from shared import SPEED_RTOL_NODE, attached_peak_g, independent_run
 from std_msgs.msg import String
 
 from catapult_twin.model import config, simulate
@@ -192,7 +193,8 @@ def test_plugin_contract(ros_domain, tmp_path):
     sep = next(e for e in events if e["hook"] == "on_separation")
     sep_shift = next(k for (t, _, _), k in zip(samples, shifts) if t >= sep["t"])
     assert sep["stamp"] - release - sep_shift * dt * 1e9 == pytest.approx(sep["t"] * 1e9, abs=1e3)
-    assert sep["v"] == pytest.approx(offline.launch_speed, rel=0.005)
-    assert sep["peak_g"] == pytest.approx(offline.peak_launch_accel_g, rel=0.01)
+    reference = independent_run()  # test/independent.py, the default preset
+    assert sep["v"] == pytest.approx(reference.launch_speed, rel=SPEED_RTOL_NODE)
+    assert sep["peak_g"] == pytest.approx(attached_peak_g(reference), rel=1e-6)  # at release, on the grid's first sample
     settled = next(e for e in events if e["hook"] == "on_settled")
     assert settled["result"]["launch_speed"] == sep["v"]

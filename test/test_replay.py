@@ -6,6 +6,7 @@ timing is the subscriber's DDS reception time against the recorded stamps.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import signal
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import ros_environment
-from host_probe import HostStallProbe
+from host_probe import StallProcess
 from launch_driver import T0_NS, TOPICS, context, drive, plain
 from mcap.writer import CompressionType, Writer
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -69,17 +70,23 @@ def expected_after(pub, offset_s: float):
     return [(topic, msg, ns) for topic, _type, msg, ns in pub.messages if ns >= start]
 
 
-#: Attempts of a timing measurement: the suite shares 2 cores with other work, and a wake-up
-#: can be late by tens of ms when something else holds both; a real timing fault fails every attempt.
+#: Attempts of a timing measurement: the suite shares 2 cores with other work; a real timing
+#: fault fails every attempt, so one attempt within the bounds passes.
 TIMING_ATTEMPTS = 3
-#: The host counts as quiet during an attempt when none of its own 1 ms sleeps overshot by more
-#: than this, ms. A p99 misses the single stalls of tens of ms seen here, which are what push a
-#: replay's p90 over 2 ms; the max does not.
-QUIET_HOST_MAX_MS = 10.0
+#: A host stall longer than this (a 1 ms sleep of the separate probe process ending this much
+#: late), s, may have delayed a message received within ``STALL_REACH_S`` of its end: such a
+#: message is left out of the timing (the bounds are 1 ms at p50 and 2 ms at p90).
+STALL_BEYOND_S = 0.001
+#: How long after a stall a message can still be late because of it, s: the send it delayed
+#: plus DDS delivery (~0.3 ms here) and the subscriber's own wake-up.
+STALL_REACH_S = 0.005
+#: The least share of the messages that must be judged (outside the stalled windows) for an
+#: attempt to count; fewer and the attempt neither passes nor fails (the next one is made).
+MIN_JUDGED = 0.3
 
 
 def replay_once(path, domain, rate, expected):
-    """Replay to a fresh subscriber: (received, timing errors in s less the constant latency, s of reception per s of log)."""
+    """Replay to a fresh subscriber: (received, their recorded log times, their reception times), ns."""
     topics = [(t, ty, subscriber_qos(q)) for t, ty, q in TOPICS]
     sub = Subscriber(topics)
     proc = start_replay(path, domain, "--rate", str(rate), "--start-offset", str(OFFSET), "--wait-for-subscribers", "15", "--delay", "0.5")
@@ -104,25 +111,39 @@ def replay_once(path, domain, rate, expected):
     for t, m, ns in expected:
         by_key.setdefault((t, repr(plain(m))), []).append(ns)
     log_ns = [by_key[(t, repr(plain(m)))].pop(0) for t, m, _ in got]
-    recv_ns = [r for _, _, r in got]
+    return got, log_ns, [r for _, _, r in got]
+
+
+def timing(log_ns, recv_ns, rate, probe: StallProcess):
+    """(timing errors in s less the constant latency, s of reception per s of log, which
+    messages no host stall can have delayed), from the probe process's stalls (after it ended)."""
+    # the stalls on the reception stamps' clock (DDS stamps CLOCK_REALTIME), s
+    stalls = [(a + probe.realtime_offset, b + probe.realtime_offset) for a, b in probe.stalled(STALL_BEYOND_S)]
+    clear = np.array([not any(a - STALL_REACH_S < r * 1e-9 and b > r * 1e-9 - STALL_REACH_S for a, b in stalls) for r in recv_ns])
     log_s = (np.array(log_ns) - log_ns[0]) / 1e9 / rate
     recv_s = (np.array(recv_ns) - recv_ns[0]) / 1e9
     err = recv_s - log_s
-    # robust slope (median of the slopes over half the record), so one host stall does not tilt it
+    # robust slope (median of the slopes over half the record, both ends outside the stalls)
     half = len(log_s) // 2
-    slope = float(np.median((recv_s[half:2 * half] - recv_s[:half]) / (log_s[half:2 * half] * rate - log_s[:half] * rate)))
-    return got, err - np.median(err), slope
+    both = clear[:half] & clear[half : 2 * half]
+    slopes = (recv_s[half : 2 * half] - recv_s[:half]) / (log_s[half : 2 * half] * rate - log_s[:half] * rate)
+    slope = float(np.median(slopes[both])) if both.any() else math.nan
+    return (err - np.median(err[clear]) if clear.any() else err), slope, clear
 
 
 @pytest.mark.parametrize("rate", [1.0, 4.0])
 def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ros_domain, rate):
+    """The recorded timing within 1 ms at the median and 2 ms at p90, and the intervals scaled by
+    exactly 1 / rate (1 %), judged on every message the host did not stall: a separate process
+    measures the host's stalls over the replay and only the messages received within 5 ms after
+    one are left out, so a late or slow replay fails however loaded the host is."""
     path, pub = short_launch
     expected = expected_after(pub, OFFSET)
     results = []
     for _ in range(TIMING_ATTEMPTS):
-        with HostStallProbe() as probe:
-            got, err, slope = replay_once(path, ros_domain, rate, expected)
-        host_p99, host_max = probe.percentile(99) * 1e3, probe.max_stall() * 1e3  # ms
+        with StallProcess() as probe:
+            got, log_ns, recv_ns = replay_once(path, ros_domain, rate, expected)
+        err, slope, clear = timing(log_ns, recv_ns, rate, probe)
         # per topic, the same messages in the same order (DDS orders per writer only); of a
         # best-effort topic, what arrived in order and at most 2 % lost
         for topic, _type, qos in TOPICS:
@@ -134,22 +155,19 @@ def test_replay_delivers_the_same_sequence_with_recorded_timing(short_launch, ro
                 it = iter(want)
                 assert all(any(h == w for w in it) for h in have), f"{topic}: out of order or not sent"
                 assert len(have) >= 0.98 * len(want), f"{topic}: {len(want) - len(have)} of {len(want)} lost"
-        a = np.abs(err) * 1e3
-        r = {k: round(float(np.percentile(a, q)), 3) for k, q in (("p50", 50), ("p90", 90), ("p99", 99))}
-        # intervals scaled by 1/rate: the slope of reception time over recorded time, per recorded second
-        r["slope_x_rate"] = round(slope * rate, 4)
-        r["host_sleep_p99"] = round(host_p99, 3)
-        r["host_sleep_max"] = round(host_max, 3)
+        r = {"judged": f"{int(clear.sum())} of {len(clear)}", "host_stalls_ms": round(sum(b - a for a, b in probe.stalled(STALL_BEYOND_S)) * 1e3, 1)}
+        if clear.mean() >= MIN_JUDGED:
+            a = np.abs(err[clear]) * 1e3
+            r.update({k: round(float(np.percentile(a, q)), 3) for k, q in (("p50", 50), ("p90", 90), ("p99", 99))})
+            # intervals scaled by 1/rate: the slope of reception time over recorded time, per recorded second
+            r["slope_x_rate"] = round(slope * rate, 4)
+            if r["p90"] < 2.0 and r["p50"] < 1.0 and abs(r["slope_x_rate"] - 1.0) < 0.01:
+                print(f"replay timing error at rate {rate}, ms: {[*results, r]}")
+                return
         results.append(r)
-        if r["p90"] < 2.0 and r["p50"] < 1.0 and abs(r["slope_x_rate"] - 1.0) < 0.01:
-            print(f"replay timing error at rate {rate}, ms: {results}")
-            return
-    # A miss while the host itself never stalled is the replay's fault.
-    quiet_misses = [r for r in results if r["host_sleep_max"] <= QUIET_HOST_MAX_MS]
-    assert not quiet_misses, f"timing error at rate {rate} on a quiet host: {quiet_misses} ms"
-    # p90 and the median, not the max: on 2 shared cores the host stalls any process now and then;
-    # bench/bench_log.py reports the p99 next to the host's own wake-up delays.
-    pytest.skip(f"host too loaded to time replay to 2 ms (every attempt saw a host stall > {QUIET_HOST_MAX_MS} ms): {results}")
+    # p90 and the median, not the max: the probe process does not see every delay of the replay's
+    # own process; bench/bench_log.py reports the p99 next to the host's own wake-up delays.
+    pytest.fail(f"replay timing at rate {rate} outside 1 ms p50 / 2 ms p90 / 1 % slope on the messages no host stall delayed, in each of {TIMING_ATTEMPTS} attempts: {results}")
 
 
 def test_latched_topics_latch_after_replay(short_launch, ros_domain):

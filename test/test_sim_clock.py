@@ -13,9 +13,10 @@ import time
 
 import pytest
 from builtin_interfaces.msg import Time
-from fault_node import NODE, client_logs, node, offline, status, values
+from fault_node import NODE, PRESET, client_logs, node, status, values
 from node_process import RosClient
 from rosgraph_msgs.msg import Clock
+from shared import SPEED_RTOL_NODE, independent_run
 
 ros = pytest.mark.ros
 
@@ -128,7 +129,7 @@ def test_a_bad_clock_mid_launch_is_refused_and_counted_never_fatal(ros_domain, t
         assert "Traceback" not in proc.stderr(), proc.stderr()
         states = [m.data for _, m in logs["state"]]
         assert "FAULT" not in states, states
-        assert logs["launch_speed"][-1][1].data == pytest.approx(offline().launch_speed, rel=0.005)
+        assert logs["launch_speed"][-1][1].data == pytest.approx(independent_run(str(PRESET)).launch_speed, rel=SPEED_RTOL_NODE)
 
 
 @ros
