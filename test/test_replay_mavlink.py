@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import free_udp_port
-from host_probe import HostStallProbe
+from host_probe import StallProcess
 from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.log import launch_log
@@ -36,8 +36,11 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Median timing error allowed at rate 1 (issue 16), ms.
 MEDIAN_MS = 5.0
 TIMING_ATTEMPTS = 3
-#: The host counts as quiet during an attempt when none of its own 1 ms sleeps overshot by more than this, ms.
-QUIET_HOST_MAX_MS = 10.0
+#: A frame received within STALL_REACH_S after a host stall longer than STALL_BEYOND_S (as a
+#: separate probe process sees it) is left out of the timing, s: the stall can have delayed it.
+STALL_BEYOND_S, STALL_REACH_S = 0.001, 0.005
+#: The least share of the frames that must be judged for an attempt to count.
+MIN_JUDGED = 0.3
 
 
 def _payload(frame: bytes) -> tuple[int, bytes, int, int]:
@@ -154,7 +157,7 @@ class Listener:
                 data = self.sock.recv(4096)
             except TimeoutError:
                 continue
-            t = time.perf_counter()
+            t = time.monotonic()  # the clock of host_probe.StallProcess's stall windows
             for msg in self.mav.parse_buffer(data) or []:
                 self.frames.append((t, msg))
 
@@ -184,12 +187,12 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
     for _ in range(TIMING_ATTEMPTS):
         listener = Listener()
         try:
-            with HostStallProbe() as probe:
+            with StallProcess() as probe:
                 done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "1")
                 deadline = time.monotonic() + 5
                 while len(listener.frames) < len(log_frames) and time.monotonic() < deadline:
                     time.sleep(0.01)
-            host_max = probe.max_stall() * 1e3  # ms
+            stalls = probe.stalled(STALL_BEYOND_S)
         finally:
             listener.close()
         assert done.returncode == 0, done.stderr
@@ -202,15 +205,17 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
         log_s = (np.array([t for t, _f in log_frames]) - log_frames[0][0]) / 1e9
         recv_s = np.array([t for t, _m in got]) - got[0][0]
         err = recv_s - log_s
-        err_ms = np.abs(err - np.median(err)) * 1e3
-        r = {"p50": round(float(np.median(err_ms)), 3), "p90": round(float(np.percentile(err_ms, 90)), 3), "host_sleep_max": round(host_max, 3)}
+        # only the frames no host stall can have delayed are judged (the rest of them, always)
+        clear = np.array([not any(a - STALL_REACH_S < t and b > t - STALL_REACH_S for a, b in stalls) for t, _m in got])
+        r = {"judged": f"{int(clear.sum())} of {len(clear)}", "host_stalls_ms": round(sum(b - a for a, b in stalls) * 1e3, 1)}
+        if clear.mean() >= MIN_JUDGED:
+            err_ms = np.abs(err - np.median(err[clear]))[clear] * 1e3
+            r.update(p50=round(float(np.median(err_ms)), 3), p90=round(float(np.percentile(err_ms, 90)), 3))
+            if r["p50"] < MEDIAN_MS:
+                print(f"MAVLink replay timing error at rate 1, ms ({len(got)} frames over {log_s[-1]:.2f} s): {[*results, r]}")
+                return
         results.append(r)
-        if r["p50"] < MEDIAN_MS:
-            print(f"MAVLink replay timing error at rate 1, ms ({len(got)} frames over {log_s[-1]:.2f} s): {results}")
-            return
-    quiet_misses = [r for r in results if r["host_sleep_max"] <= QUIET_HOST_MAX_MS]
-    assert not quiet_misses, f"MAVLink replay timing error on a quiet host: {quiet_misses} ms"
-    pytest.skip(f"host too loaded to time the replay (every attempt saw a host stall > {QUIET_HOST_MAX_MS} ms): {results}")
+    pytest.fail(f"MAVLink replay timing outside {MEDIAN_MS} ms p50 on the frames no host stall delayed, in each of {TIMING_ATTEMPTS} attempts: {results}")
 
 
 def test_rate_scales_the_intervals(recorded):
