@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import random
 import socket
-import threading
+import subprocess
+import sys
 import time
 
 import mavlink_rig
 import numpy as np
 import pytest
 from conftest import free_tcp_port, free_udp_port
+from host_probe import StallProcess
 from mavlink_rig import (
     COMP,
     DEADLINE_S,
@@ -45,28 +47,24 @@ rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
 # --- robustness ------------------------------------------------------------------------------
 
 
-class StallProbe:
-    """The host's own longest stall while it runs (s): a thread sleeping 1 ms, its largest overshoot.
-
-    A freeze of the VM (up to 150 ms here, both vCPUs) delays this thread as much as the link.
-    """
-
-    def __init__(self):
-        self.worst = 0.0
-        self._running = True
-        self._thread = threading.Thread(target=self._loop, daemon=True)
-        self._thread.start()
-
-    def _loop(self) -> None:
-        while self._running:
-            t = time.perf_counter()
-            time.sleep(0.001)
-            self.worst = max(self.worst, time.perf_counter() - t - 0.001)
-
-    def stop(self) -> float:
-        self._running = False
-        self._thread.join(timeout=2.0)
-        return self.worst
+#: A separate process sending 2 kB junk datagrams to 127.0.0.1:argv[1] until it is killed.
+FLOOD_SCRIPT = """
+import random, socket, sys
+tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+junk, to = random.Random(98).randbytes(2000), ("127.0.0.1", int(sys.argv[1]))
+print("flooding", flush=True)
+while True:
+    try:
+        tx.sendto(junk, to)
+    except BlockingIOError:
+        pass
+"""
+#: msg_docs/mavlink.md "Link health": a poll() reads at most 256 chunks or 2 ms (typed from the page).
+POLL_READ_BUDGET_S = 0.002
+#: What a poll may take beyond its reading budget, s: the chunk it was parsing when the budget
+#: ran out (a fuzz datagram: ~0.1 ms in pymavlink) and the rest of the poll (the transport's
+#: service, a heartbeat): measured up to 0.3 ms here, 1 ms allowed.
+POLL_OVERHEAD_S = 0.001
 
 
 def test_fuzz_and_flood_then_link_still_works(rig):
@@ -85,17 +83,16 @@ def test_fuzz_and_flood_then_link_still_works(rig):
     transport.read = counted_read
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
-    worst, per_poll = 0.0, []
-    probe = StallProbe()
+    polls, per_poll = [], []  # (start, end, thread CPU), s; chunks read
 
     def timed_poll():
-        nonlocal worst
         reads[0] = 0
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.monotonic()
         link.poll(clock.now())
-        worst = max(worst, time.perf_counter() - t0)
+        polls.append((t0, time.monotonic(), time.thread_time() - c0))
         per_poll.append(reads[0])
 
+    probe = StallProcess().__enter__()
     try:
         for batch in range(20):
             for d in fuzz_datagrams(seed=batch, n=100):
@@ -110,16 +107,36 @@ def test_fuzz_and_flood_then_link_still_works(rig):
                 break
         for _ in range(5):
             timed_poll()
+        # A flood that does not stop: another process keeps the socket full of 2 kB junk
+        # datagrams (~0.1 ms to parse each), so only the 2 ms budget ends a poll (256 chunks
+        # would take ~30 ms)
+        flood = subprocess.Popen([sys.executable, "-c", FLOOD_SCRIPT, str(port)], stdout=subprocess.PIPE)
+        try:
+            assert flood.stdout.readline().strip() == b"flooding"
+            for _ in range(20):
+                time.sleep(0.005)  # the socket fills again between polls
+                timed_poll()
+        finally:
+            flood.kill()
+            flood.wait(timeout=5)
     finally:
         tx.close()
-        host_stall = probe.stop()
+        probe.__exit__(None, None, None)
     diag = link.diagnostics()[0].values
     assert int(diag["bad_data"]) > 100 and int(diag["read_budget_exhausted"]) >= 1
     assert diag["hook_errors"] == "0"
     assert max(per_poll) <= 256, per_poll  # READ_MAX_CHUNKS, msg_docs: "at most 256 chunks"
-    # The 2 ms budget on wall time, with room for a loaded 2-core box, beyond the host's own stall
-    # measured meanwhile (a VM freeze stops the link and the probe alike).
-    assert worst - host_stall < 0.5, f"a poll() under a flood took {worst * 1e3:.0f} ms (host stall {host_stall * 1e3:.0f} ms)"
+    # The 2 ms budget, each poll on its own: its wall time or, when other processes held this one
+    # off the CPU meanwhile, its thread's CPU time, less what the host stalled a separate probe
+    # process in the poll's window (a VM freeze stops the link and the probe alike).
+    stalls = probe.stalled(0.0005)  # beyond the timer slack of a 1 ms sleep
+    over = []
+    for t0, t1, cpu in polls:
+        stalled = sum(min(b, t1) - max(a, t0) for a, b in stalls if a < t1 and b > t0)
+        took = min(t1 - t0, cpu) - stalled
+        if took > POLL_READ_BUDGET_S + POLL_OVERHEAD_S:
+            over.append((round((t1 - t0) * 1e3, 2), round(cpu * 1e3, 2), round(stalled * 1e3, 2)))
+    assert not over, f"polls over 2 ms + {POLL_OVERHEAD_S * 1e3:g} ms, (wall, CPU, host stall) ms: {over}"
     assert all(call[1] == "mavlink" for call in twin.calls)
     twin.calls.clear()
     twin.state = "SAFE"
