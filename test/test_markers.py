@@ -135,7 +135,7 @@ def test_node_publishes_and_logs_markers(ros_domain, tmp_path):
         states = ros.subscribe_latched("/catapult/state", String)
         markers = ros.subscribe("/catapult/markers", MarkerArray)
         ros.wait_for_service("/catapult/arm", 30.0)
-        ros.wait_for(lambda: len(markers) >= 3, 15.0, "three markers at rest")
+        ros.wait_for(lambda: len(markers) >= 4, 15.0, "four markers at rest")
         rest = [stamp_ns(m.markers[0].header.stamp) for _, m in markers]
         assert ros.trigger("/catapult/arm").success
         ros.wait_for_state("/catapult/state", "ARMED", 20.0)
@@ -145,16 +145,24 @@ def test_node_publishes_and_logs_markers(ros_domain, tmp_path):
         ros.spin_for(0.3)
         launch = markers[n_before:]
         assert [m.data for _, m in states][-1] == "LAUNCHED"
-    # at rest 1 Hz of wall time (node clock runs time_scale times faster)
+    # The documented rates (msg_docs/topics.md, typed here): 1 Hz of wall time at rest, 30 Hz
+    # while the physics runs, each riding on the next telemetry round after it is due. A round
+    # goes out every 1 / publish_rate = 5 ms of wall time (at rest on the wall clock; launching
+    # on the physics grid, time_scale / publish_rate = 25 ms of physics), so an interval is the
+    # period rounded to the rounds: 1.000 s (+-5 ms) at rest, 30 or 35 ms launching. The node
+    # clock runs time_scale times faster than the wall.
+    round_s = 1.0 / 200.0
     gaps = np.diff(rest) / 1e9 / scale
-    assert 0.8 < float(np.median(gaps)) < 1.5, gaps
-    # while launching ~30 Hz of wall time: the trolley marker moves forward between frames
+    # the due times are kept on a 1 s grid, so the intervals average out a stall between them
+    assert abs(float(np.mean(gaps)) - 1.0) <= round_s + 0.002, gaps
+    # while launching: the trolley marker moves forward between frames
     trolley_x = [next(mk.pose.position.x for mk in m.markers if mk.ns == "trolley") for _, m in launch]
     moving = [b - a for a, b in itertools.pairwise(trolley_x) if abs(b - a) > 1e-9]
     assert len(moving) >= 5, f"only {len(moving)} moving marker frames"
     stamps = [stamp_ns(m.markers[0].header.stamp) for _, m in launch]
-    run = [b - a for a, b, x0, x1 in zip(stamps, stamps[1:], trolley_x, trolley_x[1:]) if x1 != x0]
-    assert 0.5 / 30 < float(np.median(run)) / 1e9 / scale < 2.0 / 30, run
+    run = [(b - a) / 1e9 / scale for a, b, x0, x1 in zip(stamps, stamps[1:], trolley_x, trolley_x[1:]) if x1 != x0]
+    # the median: a host stall makes the physics catch up, stretching the one interval across it
+    assert 1 / 30 - round_s - 1e-6 <= float(np.median(run)) <= 1 / 30 + round_s + 1e-6, run
     params = CatapultParams()
     assert min(trolley_x) == pytest.approx(-params.trolley.start_distance, abs=0.05)
     assert {mk.header.frame_id for _, m in markers for mk in m.markers} == {"guides"}
