@@ -9,7 +9,12 @@ rtol 1e-11 integrates it through separation (a terminal event) and, on request, 
 braking until the settling criterion of spec §8 holds on the sampling grid.
 
 ``solve(p)`` returns an ``IndependentRun``: the separation event, dense output of both phases
-and ``sample(t)`` with every quantity the LaunchResult reports on.
+and ``sample(t)`` with every quantity the LaunchResult reports on. ``solver.geometry: paper``
+takes the paper's eq. 3 instead, tan beta = [x + r (sqrt(1 + (x/H)^2) - 1)] / H, its derivative
+by hand, the cable length of its eqs. 4-5 (l1 = (H - r sin beta) / cos beta) and v_p = v sin beta
+as the paper writes it. ``ends(p, horizon)`` finds the ends of the guides the same way: the
+piston past the front of its stroke (x_p > stroke, the end stop) and the trolley back on its
+start buffer after the launch (s < 0, the rear stop), as events of the integration.
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ class Physics:
         dia = p.uav.propeller_diameter or ((self.thrust0 / (0.1 * self.rho * n_rev**2)) ** 0.25 if self.thrust0 > 0 else 0.0)
         self.v_zero = 0.8 * n_rev * dia
         self.contact = p.solver.separation == "contact"
+        self.paper_geometry = p.solver.geometry == "paper"
+        self.stroke = p.cylinder.stroke
         # leak (spec §5): gap area, hydraulic diameter, friction length, the minor losses
         delta, bore = p.cylinder.piston_gap, p.cylinder.bore
         self.gap_area = math.pi * bore * delta
@@ -63,6 +70,14 @@ class Physics:
     def geometry(self, x):
         """beta (rad), l1 + l2 (m) and d beta / dx (rad/m) at the paper's coordinate x."""
         r, h = self.r, self.h
+        if self.paper_geometry:
+            # the paper's eq. 3 and its eqs. 4-5 for the free cable; d tan(beta)/dx by hand
+            root = math.sqrt(1 + (x / h) ** 2)
+            tan_b = (x + r * (root - 1)) / h
+            beta = math.atan(tan_b)
+            l1 = (h - r * math.sin(beta)) / math.cos(beta)
+            dtan_dx = (1 + r * x / (h * h * root)) / h
+            return beta, l1 + r * (math.pi / 2 + beta), dtan_dx / (1 + tan_b * tan_b)
         rr = math.hypot(x - r, h)
         l1 = math.sqrt(rr * rr - r * r)
         beta = math.atan2(x - r, h) + math.asin(r / rr)
@@ -247,3 +262,42 @@ def release_closed_form(p):
     # at rest the piston's acceleration is a sin(beta) (the v^2 term vanishes); the cable pulls
     # the trolley with F_p less what accelerates the piston
     return a, f_p - p.cylinder.piston_mass * a * math.sin(beta)
+
+
+@dataclass
+class Ends:
+    """Where a run met the ends of the guides (NaN: it did not, within the horizon)."""
+
+    end_stop_t: float = math.nan  #: first time the piston passed the front of its stroke, s
+    rear_stop_t: float = math.nan  #: when the trolley came back onto its start buffer after the launch, s
+    rear_stop_v: float = math.nan  #: its speed there, m/s
+
+
+def ends(p, horizon: float) -> Ends:
+    """The end stop (x_p - stroke rising through 0, attached or free) and the rear stop (s falling
+    through 0 after separation: the run ends there) of ``p``'s launch, to ``horizon`` s."""
+    run = solve(p)
+    phys = run.physics
+
+    def end_stop(_t, y):
+        return phys.forces(y, False)["x_p"] - phys.stroke
+
+    end_stop.direction = 1
+
+    def rear_stop(_t, y):
+        return y[0]
+
+    rear_stop.terminal, rear_stop.direction = True, -1
+    out = Ends()
+    # attached: the end stop between release and separation, read on the dense output
+    hit = solve_ivp(phys.rhs(True), (0, run.t_sep), [0.0, 0.0, phys.p_charge, phys.t0_gas] + [0.0] * (N - 4),
+                    method="DOP853", rtol=RTOL, atol=ATOL, events=end_stop)  # fmt: skip
+    if hit.t_events[0].size:
+        out.end_stop_t = float(hit.t_events[0][0])
+    free = solve_ivp(phys.rhs(False), (run.t_sep, horizon), run.y_sep, method="DOP853", rtol=RTOL, atol=ATOL, events=[end_stop, rear_stop])
+    assert free.success, free.message
+    if math.isnan(out.end_stop_t) and free.t_events[0].size:
+        out.end_stop_t = float(free.t_events[0][0])
+    if free.t_events[1].size:
+        out.rear_stop_t, out.rear_stop_v = float(free.t_events[1][0]), float(free.y_events[1][0][1])
+    return out
