@@ -222,8 +222,9 @@ def test_rate_scales_the_intervals(recorded):
     path, _captured = recorded
     listener = Listener()
     try:
-        done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "4")
-        time.sleep(0.2)
+        with StallProcess() as probe:
+            done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "4")
+            time.sleep(0.2)  # the last frames on their way
     finally:
         listener.close()
     assert done.returncode == 0, done.stderr
@@ -233,8 +234,12 @@ def test_rate_scales_the_intervals(recorded):
     log_frames = sent_frames(read(path))
     span_log = (log_frames[-1][0] - log_frames[0][0]) / 1e9
     span_got = listener.frames[-1][0] - listener.frames[0][0]
-    # a quarter of the recorded span (host stalls only lengthen it; 50 ms allows for one)
-    assert span_log / 4 - 0.005 <= span_got <= span_log / 4 + 0.05, (span_log, span_got)
+    # a quarter of the recorded span: a host stall delaying the first frame shortens it (by what
+    # the separate probe process saw stalled just before that frame came), a later one lengthens
+    # it (50 ms allows for one)
+    first = listener.frames[0][0]
+    late_first = sum(b - a for a, b in probe.stalled(STALL_BEYOND_S) if a < first and b > first - STALL_REACH_S)
+    assert span_log / 4 - 0.005 - late_first <= span_got <= span_log / 4 + 0.05, (span_log, span_got, late_first)
 
 
 def test_replay_without_ros_never_imports_rclpy(recorded):
