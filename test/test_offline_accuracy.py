@@ -28,6 +28,10 @@ from catapult_twin.studies.random_set import wide_set
 #: 24 draws of the wide set, cut at 6 s (settled or not, a reference run stays under ~2 s of CPU).
 CASES = [config.build({"solver.t_max": 6.0}, p) for p in wide_set(24, seed=17)]
 
+#: The reference runs of the 24 draws (the ``pairs`` fixture) took 29-37 s here on a loaded VM:
+#: the first test that uses it gets more than pytest.ini's 120 s default.
+pytestmark = pytest.mark.timeout(300)
+
 TOLERANCE = {"launch_speed": 1e-7, "separation_time": 1e-6, "braking_distance": 1e-5, "settle_time": 1e-3}
 
 
