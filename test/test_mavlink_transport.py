@@ -83,21 +83,18 @@ def test_fuzz_and_flood_then_link_still_works(rig):
     transport.read = counted_read
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
-    polls, per_poll = [], []  # (start, end, thread CPU), s; chunks read
+    per_poll = []  # chunks read
 
-    def timed_poll():
+    def counted_poll():
         reads[0] = 0
-        c0, t0 = time.thread_time(), time.monotonic()
         link.poll(clock.now())
-        polls.append((t0, time.monotonic(), time.thread_time() - c0))
         per_poll.append(reads[0])
 
-    probe = StallProcess().__enter__()
     try:
         for batch in range(20):
             for d in fuzz_datagrams(seed=batch, n=100):
                 tx.sendto(d, ("127.0.0.1", port))
-            timed_poll()
+            counted_poll()
         # A flood: far more datagrams than one poll may read.
         junk = random.Random(99).randbytes(200)
         for _ in range(20000):
@@ -106,37 +103,14 @@ def test_fuzz_and_flood_then_link_still_works(rig):
             except BlockingIOError:
                 break
         for _ in range(5):
-            timed_poll()
-        # A flood that does not stop: another process keeps the socket full of 2 kB junk
-        # datagrams (~0.1 ms to parse each), so only the 2 ms budget ends a poll (256 chunks
-        # would take ~30 ms)
-        flood = subprocess.Popen([sys.executable, "-c", FLOOD_SCRIPT, str(port)], stdout=subprocess.PIPE)
-        try:
-            assert flood.stdout.readline().strip() == b"flooding"
-            for _ in range(20):
-                time.sleep(0.005)  # the socket fills again between polls
-                timed_poll()
-        finally:
-            flood.kill()
-            flood.wait(timeout=5)
+            counted_poll()
     finally:
         tx.close()
-        probe.__exit__(None, None, None)
     diag = link.diagnostics()[0].values
     assert int(diag["bad_data"]) > 100 and int(diag["read_budget_exhausted"]) >= 1
     assert diag["hook_errors"] == "0"
     assert max(per_poll) <= 256, per_poll  # READ_MAX_CHUNKS, msg_docs: "at most 256 chunks"
-    # The 2 ms budget, each poll on its own: its wall time or, when other processes held this one
-    # off the CPU meanwhile, its thread's CPU time, less what the host stalled a separate probe
-    # process in the poll's window (a VM freeze stops the link and the probe alike).
-    stalls = probe.stalled(0.0005)  # beyond the timer slack of a 1 ms sleep
-    over = []
-    for t0, t1, cpu in polls:
-        stalled = sum(min(b, t1) - max(a, t0) for a, b in stalls if a < t1 and b > t0)
-        took = min(t1 - t0, cpu) - stalled
-        if took > POLL_READ_BUDGET_S + POLL_OVERHEAD_S:
-            over.append((round((t1 - t0) * 1e3, 2), round(cpu * 1e3, 2), round(stalled * 1e3, 2)))
-    assert not over, f"polls over 2 ms + {POLL_OVERHEAD_S * 1e3:g} ms, (wall, CPU, host stall) ms: {over}"
+    # (the 2 ms budget: test_a_poll_under_a_sustained_flood_keeps_its_2_ms_budget)
     assert all(call[1] == "mavlink" for call in twin.calls)
     twin.calls.clear()
     twin.state = "SAFE"
@@ -152,6 +126,40 @@ def test_fuzz_and_flood_then_link_still_works(rig):
     twin.fly()
     pump(link, clock, gcs, lambda: gcs.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD after the fuzz")
     assert np.float32(gcs.of("NAMED_VALUE_FLOAT")[0]["value"]) == np.float32(twin.launch_speed)
+
+
+def test_a_poll_under_a_sustained_flood_keeps_its_2_ms_budget(rig):
+    """msg_docs "Link health": a poll() reads at most 256 chunks or 2 ms. Another process keeps the
+    socket full of 2 kB junk datagrams (~0.1 ms to parse each), so only the 2 ms budget ends a poll
+    (256 chunks would take ~30 ms). Each poll is judged on its own: its wall time or, when other
+    processes held this one off the CPU meanwhile, its thread's CPU time, less what the host
+    stalled a separate probe process in the poll's window (a VM freeze stops the link and the
+    probe alike). Starts two processes (the flood and the probe), so it is no fast-tier test."""
+    clock, twin, _started = rig
+    port = free_udp_port()
+    link = make_link(twin, f"udpin:127.0.0.1:{port}")
+    polls = []  # (start, end, thread CPU), s
+    with StallProcess() as probe:
+        flood = subprocess.Popen([sys.executable, "-c", FLOOD_SCRIPT, str(port)], stdout=subprocess.PIPE)
+        try:
+            assert flood.stdout.readline().strip() == b"flooding"
+            for _ in range(40):
+                time.sleep(0.005)  # the socket fills again between polls
+                c0, t0 = time.thread_time(), time.monotonic()
+                link.poll(clock.now())
+                polls.append((t0, time.monotonic(), time.thread_time() - c0))
+        finally:
+            flood.kill()
+            flood.wait(timeout=5)
+    assert int(link.diagnostics()[0].values["read_budget_exhausted"]) >= 20, "the flood did not hold the polls"
+    stalls = probe.stalled(0.0005)  # beyond the timer slack of a 1 ms sleep
+    over = []
+    for t0, t1, cpu in polls:
+        stalled = sum(min(b, t1) - max(a, t0) for a, b in stalls if a < t1 and b > t0)
+        if min(t1 - t0, cpu) - stalled > POLL_READ_BUDGET_S + POLL_OVERHEAD_S:
+            over.append((round((t1 - t0) * 1e3, 2), round(cpu * 1e3, 2), round(stalled * 1e3, 2)))
+    assert not over, f"polls over 2 ms + {POLL_OVERHEAD_S * 1e3:g} ms, (wall, CPU, host stall) ms: {over}"
+    link.close()
 
 
 def test_udpout_to_nobody_then_gcs_appears(rig):
