@@ -16,6 +16,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from shared import SPEED_RTOL_NODE, independent_run
 
 from catapult_twin.client.process import _float_keys
 from catapult_twin.client.scenario import free_udp_port
@@ -68,7 +69,7 @@ def test_fixture_listed_and_switched_off(tmp_path):
 @pytest.mark.ros
 @pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
-    speeds = {m: simulate(config.load(overrides={"uav.mass": m}), series=False).result.launch_speed for m in (40.0, 50.0)}
+    speeds = {m: independent_run(**{"uav.mass": m}).launch_speed for m in (40.0, 50.0)}  # test/independent.py
     source = f"""
         import json, os
         from pathlib import Path
@@ -97,8 +98,8 @@ def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
     run = run_pytest(tmp_path, source)
     assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-3000:]
     got = json.loads(out.read_text())
-    assert got["light"] == pytest.approx(speeds[40.0], rel=0.005)
-    assert got["pad2"] == pytest.approx(speeds[50.0], rel=0.005)
+    assert got["light"] == pytest.approx(speeds[40.0], rel=SPEED_RTOL_NODE)
+    assert got["pad2"] == pytest.approx(speeds[50.0], rel=SPEED_RTOL_NODE)
     logs = sorted(Path(got["logs"]).iterdir())
     assert [p.suffix for p in logs] == [".mcap"], logs
 
