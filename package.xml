@@ -42,8 +42,10 @@
        A double hyphen is not allowed inside an XML comment: write option names without it. -->
 
   <test_depend>python3-pytest</test_depend>
-  <!-- Test tooling from pip, pinned in requirements.txt for make test / make check: pytest-xdist
-       (the fast tier on both cores), mavsdk (the ground-station flow tests). -->
+  <!-- Test-only, pinned in requirements.txt: pytest-timeout (the per-test timeout of pytest.ini),
+       pytest-xdist (the suite on both cores), mavsdk (the ground-station flow tests). No rosdep
+       key is declared for them here: none was confirmed in rosdep/python.yaml, and an unknown key
+       breaks `rosdep install`; Debian packages python3-pytest-timeout and python3-pytest-xdist. -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -57,7 +57,7 @@ def _no_process_in_the_fast_tier(request, monkeypatch):
 SERIAL_FILES = {
     "test_cpu_latency.py", "test_doc_figures.py", "test_hardening.py", "test_launch_log_node.py", "test_markers.py",
     "test_mavlink_health.py", "test_mavlink_transport.py", "test_node.py", "test_realtime_path.py", "test_replay.py",
-    "test_replay_mavlink.py", "test_sim_clock.py", "test_soak.py", "test_twin_requests.py", "test_boundaries.py",
+    "test_replay_mavlink.py", "test_sim_clock.py", "test_soak.py", "test_twin_requests.py", "test_node_name.py",
     "test_standalone.py", "test_mavsdk_flow.py",
 }  # fmt: skip
 

@@ -18,7 +18,7 @@ ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
     "topics.md": {
         "topic": {
             "~/state": (*QOS, "test_node.py::test_late_subscriber_gets_state_and_launch_speed", "test_node.py::test_full_launch_through_services"),
-            "~/transitions": (*QOS, "test_boundaries.py::test_transitions_topic_carries_every_change_also_to_a_late_subscriber"),
+            "~/transitions": (*QOS, "test_transitions.py::test_transitions_topic_carries_every_change_also_to_a_late_subscriber"),
             "~/joint_states": (*QOS, *TELEMETRY, "test_node.py::test_full_launch_through_services"),
             "~/pressure": (*QOS, *TELEMETRY, "test_topic_qos.py::test_the_pressure_rises_linearly_while_charging", "test_node_faults.py::test_pressure_sensor_noisy_dropout_stuck_change_only_what_is_published"),
             "~/temperature": (*QOS, *TELEMETRY),
@@ -128,10 +128,10 @@ ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
     },
     "log_format.md": {
         "parameter": {
-            "log.directory": ("test_launch_log.py::test_parameters_contract", "test_launch_log.py::test_ros_home_moves_the_default_directory"),
+            "log.directory": ("test_launch_log.py::test_parameters_contract", "test_log_files.py::test_ros_home_moves_the_default_directory"),
             "log.enabled": ("test_launch_log.py::test_parameters_contract", "test_launch_log.py::test_disabled_writes_nothing"),
-            "log.max_files": ("test_launch_log.py::test_parameters_contract", "test_launch_log.py::test_max_files_rotation_removes_the_oldest"),
-            "log.compression": ("test_launch_log.py::test_compression_parameter_is_validated", "test_launch_log.py::test_chunk_compression_reads_back_the_same"),
+            "log.max_files": ("test_launch_log.py::test_parameters_contract", "test_log_files.py::test_max_files_rotation_removes_the_oldest"),
+            "log.compression": ("test_launch_file.py::test_compression_parameter_is_validated", "test_launch_file.py::test_chunk_compression_reads_back_the_same"),
         },
         "channel": {
             "every topic the node publishes (msg_docs/topics.md: /catapult/state, /catapult/joint_states, /catapult/pressure, ..., /diagnostics, /clock when time_scale != 1)": (
@@ -148,7 +148,7 @@ ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
                 "test_launch_log.py::test_metadata_record_has_parameters_version_and_result",
                 "test_log_format_stream.py::test_the_arm_and_closing_records_have_the_documented_keys",
                 "test_log_format_stream.py::test_a_salvaged_record_has_what_the_logged_messages_give",
-                "test_boundaries.py::test_a_crash_ends_the_open_launch_as_crashed_a_signal_as_shutdown",
+                "test_log_salvage.py::test_a_crash_ends_the_open_launch_as_crashed_a_signal_as_shutdown",
             ),
         },
     },

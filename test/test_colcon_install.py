@@ -83,6 +83,7 @@ def in_sourced_shell(ws: Path, command: str, env: dict[str, str]) -> subprocess.
 
 @pytest.mark.process
 @pytest.mark.slow
+@pytest.mark.timeout(360)  # the colcon build's own 300 s subprocess bound, and the checks after it
 def test_colcon_identifies_builds_and_ros_finds_the_package(tmp_path):
     ws = tmp_path / "ws"
     src = ws / "src" / "catapult_twin"

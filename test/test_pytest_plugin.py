@@ -16,6 +16,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from shared import SPEED_RTOL_NODE, independent_run
 
 from catapult_twin.client.process import _float_keys
 from catapult_twin.client.scenario import free_udp_port
@@ -25,6 +26,10 @@ from catapult_twin.twin.charging import charge_for
 REPO = Path(__file__).resolve().parents[1]
 #: A real charge at the paper's 150 L/min takes 111 s of node time: 11 s of wall time at time_scale 10.
 REAL_CHARGE_WALL_S = 111.0 / 10.0
+
+
+#: An inner pytest run (its own twins) gets its subprocess's 300 s, and a minute more for the checks.
+PYTEST_RUN_TIMEOUT = 360
 
 
 def run_pytest(directory: Path, source: str, *args: str) -> subprocess.CompletedProcess:
@@ -50,6 +55,7 @@ def test_plugin_is_loaded_in_this_suite_without_clash(request):
 
 
 @pytest.mark.process
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_fixture_listed_and_switched_off(tmp_path):
     listed = run_pytest(tmp_path, "def test_nothing():\n    pass\n", "--fixtures")
     assert listed.returncode == 0, listed.stdout + listed.stderr
@@ -59,8 +65,9 @@ def test_fixture_listed_and_switched_off(tmp_path):
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
-    speeds = {m: simulate(config.load(overrides={"uav.mass": m}), series=False).result.launch_speed for m in (40.0, 50.0)}
+    speeds = {m: independent_run(**{"uav.mass": m}).launch_speed for m in (40.0, 50.0)}  # test/independent.py
     source = f"""
         import json, os
         from pathlib import Path
@@ -89,13 +96,14 @@ def test_two_twins_in_one_test_launch_as_the_model_says(tmp_path, monkeypatch):
     run = run_pytest(tmp_path, source)
     assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-3000:]
     got = json.loads(out.read_text())
-    assert got["light"] == pytest.approx(speeds[40.0], rel=0.005)
-    assert got["pad2"] == pytest.approx(speeds[50.0], rel=0.005)
+    assert got["light"] == pytest.approx(speeds[40.0], rel=SPEED_RTOL_NODE)
+    assert got["pad2"] == pytest.approx(speeds[50.0], rel=SPEED_RTOL_NODE)
     logs = sorted(Path(got["logs"]).iterdir())
     assert [p.suffix for p in logs] == [".mcap"], logs
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_a_twin_that_dies_fails_the_test_and_a_traceback_at_exit_is_an_error(tmp_path):
     crashing = tmp_path / "crashing_sim"
     # the real node, then a traceback and status 1 when it has shut down (argv: -m catapult_twin sim ...)
@@ -147,6 +155,7 @@ def test_instant_charge_is_at_the_target_at_once():
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(PYTEST_RUN_TIMEOUT)
 def test_the_first_test_of_docs_testing_md_passes(tmp_path):
     page = (REPO / "docs" / "testing.md").read_text()
     source = re.search(r"```python\n(.*?)```", page, re.S)[1]
