@@ -37,6 +37,8 @@
        python3-dask and python3-distributed, should keys be added upstream. -->
 
   <test_depend>python3-pytest</test_depend>
+  <!-- Test only: mavsdk (the native MAVSDK binding, pinned in requirements.txt; the ground-station
+       end-to-end test). rosdep has no key for it, so it is not declared; pip install mavsdk. -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -37,6 +37,7 @@
       max_pressure_gauge: 3000000.0   # Pa
     launcher:
       elevation_deg: 0.0   # deg
+      azimuth_deg: 353.0   # deg, true heading of the guides (ArduPilot SITL's CMAC runway heading)
     environment:
       ambient_pressure: 101325.0   # Pa
       air_density: 1.225   # kg/m^3
@@ -47,6 +48,10 @@
       method: rk4
       separation: contact
       geometry: exact
+    site:   # ArduPilot SITL's default home (CMAC); the launcher's position for ground stations
+      latitude_deg: -35.363261   # deg (WGS-84)
+      longitude_deg: 149.16523   # deg (WGS-84)
+      altitude_m: 584.0   # m above mean sea level
     # the node's own keys
     compressor:
       free_air_flow: 0.0025   # m^3/s of free air (150 L/min, the paper's compressor)

@@ -120,6 +120,10 @@ class LauncherParams:
     """The launcher's installation."""
 
     elevation_deg: float = spec(0.0, "deg", "elevation angle phi of the guides", 0.0, 60.0)
+    # The default is ArduPilot SITL's default home heading at CMAC (see SiteParams).
+    azimuth_deg: float = spec(
+        353.0, "deg", "azimuth psi of the guides: true heading of the launch, clockwise from north", 0.0, 360.0, hi_open=True
+    )
 
 
 @dataclass(frozen=True)
@@ -147,6 +151,27 @@ class SolverParams:
     )
 
 
+#: The default site: ArduPilot SITL's default home, Canberra Model Aircraft Club (CMAC),
+#: -35.363261 deg, 149.165230 deg, 584 m, heading 353 deg (ArduPilot Tools/autotest/locations.txt),
+#: a place ground-station teams know from SITL.
+DEFAULT_SITE = (-35.363261, 149.165230, 584.0)
+
+
+@dataclass(frozen=True)
+class SiteParams:
+    """Where the launcher stands on the Earth (WGS-84); the guides' start is the site point.
+
+    Used only by the vehicle's position for ground stations (catapult_twin/twin/site.py), never
+    by the launch physics.
+    """
+
+    latitude_deg: float = spec(DEFAULT_SITE[0], "deg", "site latitude (WGS-84, north positive)", -90.0, 90.0)
+    longitude_deg: float = spec(DEFAULT_SITE[1], "deg", "site longitude (WGS-84, east positive)", -180.0, 180.0)
+    altitude_m: float = spec(
+        DEFAULT_SITE[2], "m", "site altitude above mean sea level (the guides' start, the home position)", -500.0, 9000.0
+    )
+
+
 @dataclass(frozen=True)
 class CatapultParams:
     """The whole configuration; derived quantities are properties."""
@@ -159,6 +184,7 @@ class CatapultParams:
     launcher: LauncherParams = field(default_factory=LauncherParams)
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     solver: SolverParams = field(default_factory=SolverParams)
+    site: SiteParams = field(default_factory=SiteParams)
 
     # --- derived (spec §4, §6) -------------------------------------------------------
     @property
@@ -180,6 +206,11 @@ class CatapultParams:
     def elevation(self) -> float:
         """phi, rad."""
         return math.radians(self.launcher.elevation_deg)
+
+    @property
+    def azimuth(self) -> float:
+        """psi, rad (true heading of the guides, clockwise from north)."""
+        return math.radians(self.launcher.azimuth_deg)
 
     @property
     def charge_pressure(self) -> float:
