@@ -1,6 +1,6 @@
 """The package's architecture, read from the source (ast): folders as layers, imports pointing down.
 
-Layers (README "Layout"): ``model`` < ``plugin_api`` < ``mavlink`` / ``log`` < ``node`` / ``studies``
+Layers (README "Layout"): ``model`` < ``plugin_api`` < ``mavlink`` / ``log`` / ``twin`` < ``node`` / ``studies``
 < ``client`` < ``cli``. A module may import its own folder and any lower layer, never a higher
 one or a sibling of its own layer; no import cycle between modules; ``model`` imports nothing of
 the package outside itself and only numpy/scipy outside the standard library; the ROS-free parts
@@ -19,14 +19,14 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "catapult_twin"
 PKG = "catapult_twin"
 
 #: folder -> layer; a module imports only its own folder and lower layers.
-LAYERS = {"model": 0, "plugin_api": 1, "mavlink": 2, "log": 2, "node": 3, "studies": 3, "client": 4, "cli": 5}
+LAYERS = {"model": 0, "plugin_api": 1, "mavlink": 2, "log": 2, "twin": 2, "node": 3, "studies": 3, "client": 4, "cli": 5}
 #: Top-level distributions that are ROS 2 (rclpy and generated interface packages).
 ROS_TOPS = {
     "rclpy", "rcl_interfaces", "std_msgs", "sensor_msgs", "geometry_msgs", "std_srvs", "diagnostic_msgs",
     "rosgraph_msgs", "builtin_interfaces", "visualization_msgs", "rosidl_runtime_py", "launch", "launch_ros",
 }
 #: Modules that must run without ROS (the offline model, the studies, the log reader and its helpers).
-ROS_FREE_PREFIXES = ("catapult_twin.model", "catapult_twin.studies", "catapult_twin.log.reader")
+ROS_FREE_PREFIXES = ("catapult_twin.model", "catapult_twin.twin", "catapult_twin.studies", "catapult_twin.log.reader")
 #: Outside the standard library, what the physics core may import (brief: "numpy/scipy only").
 MODEL_EXTERNAL = {"numpy", "scipy"}
 #: The named exceptions: the presets are YAML, and an installed package finds its share/ folder

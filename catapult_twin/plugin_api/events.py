@@ -42,8 +42,41 @@ class DiagnosticEntry:
     values: dict[str, str]
 
 
+@dataclass(frozen=True)
+class VehicleState:
+    """The aircraft as an autopilot would report it (``catapult_twin/twin/vehicle.py``), SI units.
+
+    Position WGS-84; velocity in the local north-east-down frame; attitude in radians (roll
+    right wing down positive, pitch nose up positive, yaw = true heading clockwise from north,
+    [0, 2 pi)). The site (the guides' start) is the home position.
+    """
+
+    lat_deg: float  #: latitude, deg
+    lon_deg: float  #: longitude, deg
+    alt_msl_m: float  #: altitude above mean sea level, m
+    rel_alt_m: float  #: altitude above the home position (the site), m
+    vn: float  #: velocity north, m/s
+    ve: float  #: velocity east, m/s
+    vd: float  #: velocity down, m/s
+    roll: float  #: rad
+    pitch: float  #: rad
+    yaw: float  #: rad, true heading of the body
+    airspeed: float  #: m/s (still air: equal to the speed along the path)
+    groundspeed: float  #: horizontal speed, m/s
+    climb_rate: float  #: m/s, up positive
+    heading_deg: float  #: heading of the track, deg in [0, 360)
+    in_air: bool  #: off the trolley
+    phase: str  #: on_trolley | released (fly-out off) | climb_out | loiter (twin/vehicle.py)
+    ready_to_arm: bool = False  #: set by the core: an arm would be accepted now
+
+
 class TwinObserver:
-    """Base class with no-op hooks; override what you need."""
+    """Base class with no-op hooks; override what you need.
+
+    Every hook is called from the core's one thread, never concurrently, and must return
+    quickly (``on_sample`` and ``on_vehicle`` run at the physics rate): store what you need
+    and do the slow work (sockets, files) in ``poll()``.
+    """
 
     def on_advertise(self, topic: str, type_name: str, qos: Any) -> None:
         """A publisher exists: ``type_name`` like ``sensor_msgs/msg/JointState``, ``qos`` an rclpy QoSProfile."""
@@ -72,6 +105,10 @@ class TwinObserver:
 
     def on_launch_end(self, reason: str, result: LaunchResult | None, stamp_ns: int) -> None:
         """The launch is over (settled, aborted or faulted): close what belongs to it."""
+
+    def on_vehicle(self, vehicle: VehicleState, stamp_ns: int) -> None:
+        """The aircraft's state at ``stamp_ns``: at the physics rate while the trolley or the UAV
+        moves, at the telemetry rate at rest. Keep it cheap per call: store it, send in ``poll()``."""
 
     def on_command(self, command: str, source: str, result: CommandResult, stamp_ns: int) -> None:
         """A command was taken or refused (from any source)."""
