@@ -224,7 +224,7 @@ def test_command_int_broadcast_force_and_unsupported_commands(rig):
         av_ack = g.ask(_command_long(mav2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1.0))
         assert av_ack.result == mav2.MAV_RESULT_ACCEPTED
         wait_wire(g.link, twin.clock.now, [g.wire], lambda: g.wire.of("AUTOPILOT_VERSION"), "AUTOPILOT_VERSION")
-        for cmd, p1 in ((mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_GPS_RAW_INT)), (mav2.MAV_CMD_DO_SET_MODE, 1.0)):
+        for cmd, p1 in ((mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_RC_CHANNELS)), (mav2.MAV_CMD_DO_SET_MODE, 1.0)):
             ack = g.ask(_command_long(cmd, p1))
             assert (ack.command, ack.result) == (cmd, mav2.MAV_RESULT_UNSUPPORTED)
             assert g.texts_between(ack, f"after {cmd}") == [], "an unsupported command got a STATUSTEXT"

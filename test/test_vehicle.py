@@ -84,6 +84,7 @@ def test_on_the_trolley_position_velocity_attitude_follow_the_guides():
     at_rest = veh.state(0, ready_to_arm=True)
     assert_at(at_rest, (p.site.latitude_deg, p.site.longitude_deg, p.site.altitude_m))
     assert at_rest.ready_to_arm and not at_rest.in_air and at_rest.phase == "on_trolley"
+    assert (at_rest.home_lat_deg, at_rest.home_lon_deg, at_rest.home_alt_msl_m) == (p.site.latitude_deg, p.site.longitude_deg, p.site.altitude_m)
     veh.on_sample(sample(3.0, 10.0))
     st = veh.state(10**8)
     phi = math.radians(20.0)

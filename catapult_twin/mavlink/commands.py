@@ -56,7 +56,12 @@ class CommandHandler:
         counts: dict[str, int],
         hook_error: Callable[[str, Exception], None],
         clock: Callable[[], float],
+        telemetry_command: Callable[[int, Any], tuple[int, Callable[[], None] | None] | None] | None = None,
     ):
+        #: ``telemetry_command(command, msg)``: the link's stream commands (SET/GET_MESSAGE_INTERVAL,
+        #: REQUEST_MESSAGE of a streamed message, GET_HOME_POSITION): (MAV_RESULT, what to send
+        #: after the ACK) or None when the command is not one of them.
+        self._telemetry_command = telemetry_command
         self._mav = mav
         self._settings = settings
         self._request = request
@@ -134,6 +139,13 @@ class CommandHandler:
         ):
             self._ack(cmd, mav2.MAV_RESULT_ACCEPTED, src)
             self._autopilot_version()
+            return
+        answer = self._telemetry_command(cmd, msg) if self._telemetry_command is not None else None
+        if answer is not None:
+            code, then = answer
+            self._ack(cmd, code, src)
+            if then is not None:
+                then()
             return
         if cmd in (CMD_ARM_DISARM, CMD_TAKEOFF):
             self._commands_this_poll += 1

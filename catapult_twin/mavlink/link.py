@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mav2
 
 from ..model import CatapultParams, LaunchResult, Sample, Separation
 from ..model.results import speed_margin
-from ..plugin_api.events import CommandResult, DiagnosticEntry, TwinObserver
+from ..plugin_api.events import CommandResult, DiagnosticEntry, TwinObserver, VehicleState
 from ..plugin_api.observers import ObserverContext
 from .commands import CommandHandler
 from .health import SIGNING_WARN_WINDOW_S, Backoff, GcsPresence, RecentEvents, link_level
@@ -42,6 +42,7 @@ from .messages import (
     heartbeat_fields,
     hud_values,
     launch_text,
+    propeller_thrust,
     schedule,
     severity_name,
     statustext_chunks,
@@ -49,7 +50,11 @@ from .messages import (
 from .receive import Receiver
 from .settings import PARAMETERS, MavlinkSettings
 from .signing import enable_signing, follow_wall_clock, signing_key_from_file, signing_timestamp_now
+from .streams import ENCODERS, HOME_POSITION, STREAM_ORDER, VFR_HUD, Streams
 from .transport import Endpoint, Transport, monotonic, open_transport, parse_url
+
+#: Messages MAV_CMD_REQUEST_MESSAGE sends once (AUTOPILOT_VERSION is the command handler's).
+REQUESTABLE = frozenset({*ENCODERS, VFR_HUD, mav2.MAVLINK_MSG_ID_HEARTBEAT, mav2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE})
 
 __all__ = ["PARAMETERS", "DisabledLink", "MavlinkLink", "MavlinkSettings", "create", "severity_name", "signing_timestamp_now"]
 
@@ -120,12 +125,17 @@ class MavlinkLink(TwinObserver):
         self._takeoff_sent = False
         self._last_sample: Sample | None = None
         self._statustext_id = 0
+        # the aircraft (on_vehicle) and its telemetry streams
+        self._vehicle: VehicleState | None = None
+        self._streams = Streams()
         # counters for diagnostics
         self.counts: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self._errors_logged: set[str] = set()
         self._gcs = GcsPresence(clock)
         self._rejections = RecentEvents(clock, SIGNING_WARN_WINDOW_S)
-        self._commands = CommandHandler(mav, settings, context.request, self._send, self.statustext, self.counts, self._hook_error, clock)
+        self._commands = CommandHandler(mav, settings, context.request, self._send, self.statustext, self.counts, self._hook_error, clock,
+            telemetry_command=self._telemetry_command,
+        )
         self._receiver = Receiver(
             mav, self.counts, self._gcs, self._commands, self._hook_error, self._rejections,
             on_frame=lambda frame: self._record("received", frame),
@@ -221,7 +231,56 @@ class MavlinkLink(TwinObserver):
 
     def _hud(self, sample: Sample | None, stamp_ns: int, at_release: bool = False) -> None:
         speed, throttle, alt, climb = hud_values(self._params, self._separation, self._separation_ns, sample, stamp_ns, at_release)
-        self._send(self._mav.vfr_hud_encode(speed, speed, 0, throttle, alt, climb))
+        ground, heading = speed, 0
+        v = self._vehicle
+        if v is not None:  # the twin tells where the aircraft is: the HUD follows it (MSL altitude, heading)
+            speed, ground, alt, climb, heading = v.airspeed, v.groundspeed, v.alt_msl_m, v.climb_rate, int(v.heading_deg) % 360
+            p = self._params
+            if v.in_air and p is not None and p.static_thrust > 0.0:
+                throttle = max(0, min(100, round(100.0 * propeller_thrust(p, v.airspeed) / p.static_thrust)))
+        self._send(self._mav.vfr_hud_encode(speed, ground, heading, throttle, alt, climb))
+
+    # --- the aircraft's telemetry ------------------------------------------------------------
+    def _telemetry(self, msg_id: int, stamp_ns: int) -> None:
+        """Send one position/health message of the current vehicle state."""
+        if msg_id == VFR_HUD:
+            self._hud(self._last_sample, stamp_ns)
+            return
+        ms = self._boot_ms(stamp_ns)
+        us = max(0, stamp_ns - self.context.boot_ns) // 1000
+        self._send(ENCODERS[msg_id](self._mav, self._vehicle, ms, us))
+
+    def _send_streams(self, stamp_ns: int) -> None:
+        v = self._vehicle
+        if v is None:
+            return  # the twin has not said where the aircraft is: no position to send
+        for msg_id in STREAM_ORDER:
+            if msg_id == VFR_HUD and (self._hud_active or not v.in_air):
+                continue  # the launch's HUD, or the 1 Hz ground HUD with the heartbeat
+            if self._streams.due(msg_id, stamp_ns):
+                self._telemetry(msg_id, stamp_ns)
+
+    def _telemetry_command(self, cmd: int, msg) -> tuple[int, Callable[[], None] | None] | None:
+        """The stream commands (msg_docs/mavlink.md "Telemetry streams"); None for any other."""
+        stamp_ns = self.context.now_ns()
+        if cmd == mav2.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._streams.set_interval(int(msg.param1), float(msg.param2)), None
+        if cmd == mav2.MAV_CMD_GET_MESSAGE_INTERVAL:
+            mid = int(msg.param1)
+            return mav2.MAV_RESULT_ACCEPTED, lambda: self._send(self._mav.message_interval_encode(mid, self._streams.interval_us(mid)))
+        if cmd == mav2.MAV_CMD_GET_HOME_POSITION:
+            mid = HOME_POSITION
+        elif cmd == mav2.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) in REQUESTABLE:
+            mid = int(msg.param1)
+        else:
+            return None
+        if mid == mav2.MAVLINK_MSG_ID_HEARTBEAT:
+            return mav2.MAV_RESULT_ACCEPTED, self._heartbeat
+        if mid == mav2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return mav2.MAV_RESULT_ACCEPTED, self._extended_sys_state
+        if self._vehicle is None and mid != VFR_HUD:
+            return mav2.MAV_RESULT_TEMPORARILY_REJECTED, None  # no position known yet
+        return mav2.MAV_RESULT_ACCEPTED, lambda: self._telemetry(mid, stamp_ns)
 
     # --- TwinObserver hooks ----------------------------------------------------------------
     def on_state(self, state: str, previous: str, reason: str, stamp_ns: int) -> None:
@@ -303,6 +362,9 @@ class MavlinkLink(TwinObserver):
     def on_launch_end(self, reason: str, result: LaunchResult | None, stamp_ns: int) -> None:
         self._hud_active = False
 
+    def on_vehicle(self, vehicle: VehicleState, stamp_ns: int) -> None:
+        self._vehicle = vehicle  # at the physics rate: store only; poll() sends
+
     def on_command(self, command: str, source: str, result: CommandResult, stamp_ns: int) -> None:
         try:
             self._commands.on_command(command, source, result)
@@ -324,8 +386,10 @@ class MavlinkLink(TwinObserver):
             if due:
                 self._heartbeat()
                 self._extended_sys_state()
-                if not self._hud_active:
+                v = self._vehicle
+                if not self._hud_active and (v is None or not v.in_air):
                     self._hud(None, stamp_ns)  # on the ground / settled: 1 Hz, so a HUD is never stale
+            self._send_streams(stamp_ns)
         except Exception as exc:
             self._hook_error("poll", exc)
 

@@ -177,6 +177,9 @@ class Vehicle:
             heading_deg=math.degrees(yaw % TWO_PI) % 360.0,
             in_air=phase != ON_TROLLEY,
             phase=phase,
+            home_lat_deg=self.site.latitude_deg,
+            home_lon_deg=self.site.longitude_deg,
+            home_alt_msl_m=self.site.altitude_m,
             ready_to_arm=ready_to_arm,
         )
 
