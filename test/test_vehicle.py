@@ -188,13 +188,35 @@ def test_duration_read_from_the_parameters():
 
 
 @pytest.mark.skipif(not HAS_FLYOUT, reason="model/flyout.py not merged yet")
-def test_with_the_model_stepper_the_climb_out_starts_at_the_separation():
+def test_with_the_model_stepper_the_vehicle_flies_its_states():
+    """The vehicle steps model.flyout.FlyoutStepper once per physics step: its height and track
+    are the stepper's own, run beside it here, mapped along the azimuth."""
+    from catapult_twin.model.flyout import FlyoutStepper
+
     p = params(elevation_deg=10.0, azimuth_deg=0.0, duration=3.0)
+    sep = Separation(t=0.4, s=4.5, v=25.0, p=4e5)
     veh = Vehicle(p, DT)
-    veh.on_separation(Separation(t=0.4, s=4.5, v=25.0, p=4e5), 0)
+    veh.on_separation(sep, 0)
     st = veh.state(0)
     phi = math.radians(10.0)
-    assert_at(st, exact_position(p, 0.0, 4.5 * math.cos(phi), 4.5 * math.sin(phi)), tol_m=0.05)
-    assert st.airspeed == pytest.approx(25.0)
-    later = veh.state(1_000_000_000)
-    assert later.phase == "climb_out" and later.in_air
+    assert_at(st, exact_position(p, 0.0, 4.5 * math.cos(phi), 4.5 * math.sin(phi)))
+    assert st.airspeed == pytest.approx(25.0) and st.pitch == pytest.approx(phi)
+    beside = FlyoutStepper(p, sep, DT)
+    for _ in range(1500):
+        f = beside.step()
+    st = veh.state(1_500_000_000)
+    assert st.phase == "climb_out" and st.in_air
+    assert_at(st, exact_position(p, 0.0, f.x, f.h))
+    assert st.airspeed == pytest.approx(f.v) and st.pitch == pytest.approx(f.gamma)
+    assert veh.state(5_000_000_000).phase == "loiter"
+
+
+@pytest.mark.skipif(not HAS_FLYOUT, reason="model/flyout.py not merged yet")
+def test_a_launch_too_slow_ends_on_the_ground_not_in_a_loiter():
+    p = params(elevation_deg=0.0, azimuth_deg=0.0, duration=20.0)
+    veh = Vehicle(p, DT)
+    veh.on_separation(Separation(t=0.4, s=4.5, v=6.0, p=4e5), 0)  # far below the lift-off speed
+    st = veh.state(20_000_000_000)
+    assert st.phase == "on_ground" and not st.in_air and st.airspeed == 0.0
+    # on the ground: release_height below the release point (the site)
+    assert st.rel_alt_m == pytest.approx(-p.flyout.release_height, abs=0.01)

@@ -260,6 +260,11 @@ class MavlinkLink(TwinObserver):
             if self._streams.due(msg_id, stamp_ns):
                 self._telemetry(msg_id, stamp_ns)
 
+    def _landed_by_flight(self) -> bool:
+        """True when the twin says the UAV came down after its flight (vehicle phase on_ground)."""
+        v = self._vehicle
+        return v is not None and v.phase == "on_ground"
+
     def _telemetry_command(self, cmd: int, msg) -> tuple[int, Callable[[], None] | None] | None:
         """The stream commands (msg_docs/mavlink.md "Telemetry streams"); None for any other."""
         stamp_ns = self.context.now_ns()
@@ -291,7 +296,7 @@ class MavlinkLink(TwinObserver):
                 self._set_landed(mav2.MAV_LANDED_STATE_ON_GROUND)
             elif state == "LAUNCHING":
                 self._set_landed(mav2.MAV_LANDED_STATE_TAKEOFF)
-            elif state in ("BRAKING", "LAUNCHED"):
+            elif state in ("BRAKING", "LAUNCHED") and not self._landed_by_flight():
                 self._set_landed(mav2.MAV_LANDED_STATE_IN_AIR)
             self._heartbeat()  # the armed flag and mode show at once, not up to 1 s later
         except Exception as exc:
@@ -389,6 +394,8 @@ class MavlinkLink(TwinObserver):
                 v = self._vehicle
                 if not self._hud_active and (v is None or not v.in_air):
                     self._hud(None, stamp_ns)  # on the ground / settled: 1 Hz, so a HUD is never stale
+            if self._landed_by_flight():
+                self._set_landed(mav2.MAV_LANDED_STATE_ON_GROUND)  # the climb-out ended on the ground
             self._send_streams(stamp_ns)
         except Exception as exc:
             self._hook_error("poll", exc)

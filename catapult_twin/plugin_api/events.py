@@ -66,7 +66,7 @@ class VehicleState:
     climb_rate: float  #: m/s, up positive
     heading_deg: float  #: heading of the track, deg in [0, 360)
     in_air: bool  #: off the trolley
-    phase: str  #: on_trolley | released (fly-out off) | climb_out | loiter (twin/vehicle.py)
+    phase: str  #: on_trolley | released (fly-out off) | climb_out | loiter | on_ground (twin/vehicle.py)
     home_lat_deg: float  #: the home position = the site (the guides' start), deg
     home_lon_deg: float  #: deg
     home_alt_msl_m: float  #: m above mean sea level

@@ -16,6 +16,9 @@ node-clock time. Its phases:
   on the circle tangent to the climb-out track at its end, so position, velocity and heading
   are continuous (only the roll steps to the bank). Its centre is R to the right of the
   climb-out's end, within ``x_end + R`` of the site. Until ``reset``.
+- ``on_ground``: the climb-out reached the ground (``FlightState.on_ground``: h =
+  -``flyout.release_height``, a launch too slow that sank or stalled): the UAV rests there,
+  speed 0, not in the air, until ``reset``. An outcome, not an error.
 - ``released`` (``flyout.duration`` = 0, the fly-out off): the twin does not model the flight.
   The UAV stays at the separation point, reported with the launch speed along the guides
   (airspeed = groundspeed / cos(elevation) = the launch speed, climb = speed * sin(elevation)),
@@ -43,7 +46,7 @@ LOITER_BANK_DEG = 30.0
 #: Smallest loiter radius, m: a UAV that left the climb-out nearly at rest still draws a circle.
 LOITER_MIN_RADIUS_M = 10.0
 #: Phases (``VehicleState.phase``).
-ON_TROLLEY, RELEASED, CLIMB_OUT, LOITER = "on_trolley", "released", "climb_out", "loiter"
+ON_TROLLEY, RELEASED, CLIMB_OUT, LOITER, ON_GROUND = "on_trolley", "released", "climb_out", "loiter", "on_ground"
 TWO_PI = 2.0 * math.pi
 
 
@@ -127,6 +130,9 @@ class Vehicle:
         while self._steps < due:
             self._flight = self._stepper.step()
             self._steps += 1
+            if getattr(self._flight, "on_ground", False):
+                self.phase = ON_GROUND  # the flight ended on the ground: no loiter
+                return
         if self._steps >= last:
             self._start_loiter(self._separation_ns + round(self._duration * 1e9))
 
@@ -145,7 +151,7 @@ class Vehicle:
         self.advance(stamp_ns)
         phase = self.phase
         roll = 0.0
-        if phase == CLIMB_OUT:
+        if phase in (CLIMB_OUT, ON_GROUND):
             f = self._flight
             e, n, u = flight_to_enu((0.0, 0.0, 0.0), float(f.x), float(f.h), self._psi)
             speed, gamma, yaw = float(f.v), float(f.gamma), self._psi
@@ -175,7 +181,7 @@ class Vehicle:
             groundspeed=abs(horizontal),
             climb_rate=-vd,
             heading_deg=math.degrees(yaw % TWO_PI) % 360.0,
-            in_air=phase != ON_TROLLEY,
+            in_air=phase not in (ON_TROLLEY, ON_GROUND),
             phase=phase,
             home_lat_deg=self.site.latitude_deg,
             home_lon_deg=self.site.longitude_deg,
