@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import mavlink_rig
 import pytest
@@ -85,6 +86,27 @@ class Rig:
 
     def close(self):
         self.wire.close()
+
+
+def doc_stream_table() -> dict[str, tuple[int, float]]:
+    """msg_docs/mavlink.md's "Telemetry streams" table: stream -> (message id, default rate Hz)."""
+    text = (Path(__file__).resolve().parents[1] / "msg_docs" / "mavlink.md").read_text()
+    section = text[text.index("## Telemetry streams") :]
+    rows = {}
+    for line in section[: section.index("\n#")].splitlines():
+        cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[1].isdigit():
+            rows[cells[0]] = (int(cells[1]), float(cells[2].split()[0]))
+    return rows
+
+
+def test_the_documented_stream_table_is_px4_normal_mode_and_the_ids_are_mavlinks():
+    # msg_docs/mavlink.md: every row of the stream table
+    table = doc_stream_table()
+    assert {k: hz for k, (_, hz) in table.items() if k != "VFR_HUD"} == PX4_NORMAL_HZ
+    assert table["VFR_HUD"][1] == 4.0  # PX4 normal mode's VFR_HUD
+    for name, (mid, _) in table.items():
+        assert getattr(mav2, f"MAVLINK_MSG_ID_{name}") == mid, name
 
 
 def counts(msgs: list) -> dict[str, int]:
@@ -214,7 +236,7 @@ def test_home_on_request_and_before_any_vehicle(rig):
         for mid, name in ((24, "GPS_RAW_INT"), (33, "GLOBAL_POSITION_INT"), (30, "ATTITUDE"), (1, "SYS_STATUS"), (147, "BATTERY_STATUS"),
                           (74, "VFR_HUD"), (245, "EXTENDED_SYS_STATE"), (0, "HEARTBEAT")):
             r.command(mav2.MAV_CMD_REQUEST_MESSAGE, float(mid))
-            ack, msg = r.answer(mav2.MAV_CMD_REQUEST_MESSAGE, then=name)
+            ack, _reply = r.answer(mav2.MAV_CMD_REQUEST_MESSAGE, then=name)
             assert ack.result == mav2.MAV_RESULT_ACCEPTED, name
     finally:
         r.close()

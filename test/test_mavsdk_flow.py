@@ -98,7 +98,7 @@ def test_mavsdk_standard_takeoff_flow_sees_an_aircraft():
         drone_sdk.destroy()
     print("\nMAVSDK flow, seconds per wait: " + ", ".join(f"{k} {v:.2f}" for k, v in times.items()))
     assert not twin.loop_errors, twin.loop_errors
-    (ta, lat_a, lon_a, rel_a, abs_a), (tb, lat_b, lon_b, rel_b, abs_b) = track[1], track[-1]
+    (ta, lat_a, lon_a, rel_a, _), (tb, lat_b, lon_b, rel_b, abs_b) = track[1], track[-1]
     north = (lat_b - lat_a) * M_PER_DEG_LAT
     east = (lon_b - lon_a) * M_PER_DEG_LAT * math.cos(math.radians(lat_a))
     bearing = math.degrees(math.atan2(east, north)) % 360.0
