@@ -123,3 +123,22 @@ def test_site_from_params_defaults_to_sitl_cmac():
     site = Site.from_params(CatapultParams())
     # ArduPilot SITL's default home: CMAC=-35.363261,149.165230,584,353 (Tools/autotest/locations.txt)
     assert (site.latitude_deg, site.longitude_deg, site.altitude_m, site.azimuth_deg) == (-35.363261, 149.165230, 584.0, 353.0)
+
+
+@pytest.mark.parametrize(
+    "key, value, fragment",
+    [
+        ("site.latitude_deg", 90.5, "[-90, 90]"),
+        ("site.longitude_deg", -180.01, "[-180, 180]"),
+        ("site.altitude_m", 9500.0, "[-500, 9000]"),
+        ("launcher.azimuth_deg", 360.0, "[0, 360)"),
+        ("launcher.azimuth_deg", -1.0, "[0, 360)"),
+    ],
+)
+def test_site_out_of_range_is_a_clear_error_naming_key_and_range(key, value, fragment):
+    from catapult_twin.model import config
+
+    with pytest.raises(config.ConfigError) as err:
+        config.build({key: value})
+    text = str(err.value)
+    assert key in text and fragment in text, text
