@@ -220,3 +220,16 @@ def test_a_launch_too_slow_ends_on_the_ground_not_in_a_loiter():
     assert st.phase == "on_ground" and not st.in_air and st.airspeed == 0.0
     # on the ground: release_height below the release point (the site)
     assert st.rel_alt_m == pytest.approx(-p.flyout.release_height, abs=0.01)
+
+
+def test_at_rest_a_new_site_moves_the_aircraft_at_once():
+    p = params()
+    veh = Vehicle(p, DT)
+    first = veh.state(0, ready_to_arm=True)
+    assert veh.state(10**9, ready_to_arm=True) == first
+    assert veh.state(10**9, ready_to_arm=False).ready_to_arm is False  # the core's verdict is not cached
+    moved = replace(p, site=replace(p.site, latitude_deg=51.5, longitude_deg=-0.1, altitude_m=20.0))
+    veh.set_params(moved)
+    st = veh.state(2 * 10**9)
+    assert (st.lat_deg, st.lon_deg, st.alt_msl_m) == pytest.approx((51.5, -0.1, 20.0), abs=1e-9)
+    assert (st.home_lat_deg, st.home_lon_deg, st.home_alt_msl_m) == (51.5, -0.1, 20.0)

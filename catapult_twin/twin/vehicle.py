@@ -97,6 +97,7 @@ class Vehicle:
         self._flight: Any = None
         self._steps = 0
         self._loiter: tuple[float, float, float, float, float, float, int] | None = None
+        self._still: tuple[tuple, VehicleState] | None = None  # the last state while not moving
 
     def on_sample(self, sample: Sample) -> None:
         """A physics sample: while the UAV rides the trolley, its travel and speed."""
@@ -147,9 +148,21 @@ class Vehicle:
         self.phase = LOITER
 
     def state(self, stamp_ns: int, ready_to_arm: bool = False) -> VehicleState:
-        """The aircraft at node-clock ``stamp_ns`` (steps the climb-out up to it first)."""
+        """The aircraft at node-clock ``stamp_ns`` (steps the climb-out up to it first); the
+        same object again while it is at rest and nothing changed."""
         self.advance(stamp_ns)
         phase = self.phase
+        # At rest (on the trolley before release, released, on the ground) the state does not
+        # change between calls: the core asks at the telemetry rate, so keep the geodesy's ~10 us.
+        still = phase in (ON_TROLLEY, RELEASED, ON_GROUND) and (phase != ON_TROLLEY or self._v == 0.0)
+        key = (phase, self._s, self._v, ready_to_arm, self.site, self._steps)
+        if still and self._still is not None and self._still[0] == key:
+            return self._still[1]
+        state = self._compute(stamp_ns, phase, ready_to_arm)
+        self._still = (key, state) if still else None
+        return state
+
+    def _compute(self, stamp_ns: int, phase: str, ready_to_arm: bool) -> VehicleState:
         roll = 0.0
         if phase in (CLIMB_OUT, ON_GROUND):
             f = self._flight
