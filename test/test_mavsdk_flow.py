@@ -3,15 +3,23 @@ home are OK, read home, arm, take off (the release), wait in_air, watch the posi
 flight. The same steps as MAVSDK's takeoff example, through its native C++ core (the ``mavsdk``
 wheel); every wait bounded, and the time each took printed (run with ``-s`` to see them).
 
-The twin is test/vehicle_rig.py's MiniTwin (launch physics, vehicle and MAVLink link in a
-real-time thread, as the core drives them), with the 50 kg preset, the fly-out on for 10 s.
+Two twins, the 50 kg preset with the fly-out on for 10 s: ``no_ros``, the MAVLink-only twin
+``catapult-twin sim --no-ros`` in a process of its own (the core with the vehicle, charge
+instant), where the package has it; and ``mini``, test/vehicle_rig.py's MiniTwin (the launch
+physics, the vehicle and the MAVLink link in a real-time thread, as the core drives them).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
+import os
+import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from conftest import free_udp_port
@@ -26,8 +34,8 @@ from mavsdk.plugins.telemetry import FixType, Telemetry  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
-#: Bounds of each wait, s (generous: a loaded 2-core host).
-DISCOVER_S, HEALTH_S, ARMED_S, IN_AIR_S, WATCH_S = 15.0, 20.0, 15.0, 10.0, 6.0
+#: Bounds of each wait, s (generous: a loaded 2-core host; discovery includes the twin's start).
+DISCOVER_S, HEALTH_S, ARMED_S, IN_AIR_S, WATCH_S = 30.0, 20.0, 15.0, 10.0, 6.0
 #: Metres per degree of latitude near the default site (WGS-84 meridian arc at 35.4 deg S, rounded).
 M_PER_DEG_LAT = 110_950.0
 
@@ -44,13 +52,47 @@ def wait_for(what: str, timeout: float, check):
         time.sleep(0.05)
 
 
-def test_mavsdk_standard_takeoff_flow_sees_an_aircraft():
-    base = config.build(config.load_file("config/paper_50kg.yaml"))
-    params = dataclasses.replace(base, flyout=dataclasses.replace(base.flyout, duration=10.0))
+REPO = Path(__file__).resolve().parents[1]
+HAS_NO_ROS = importlib.util.find_spec("catapult_twin.standalone") is not None
+FLYOUT_S = 10.0
+
+
+class NoRosTwin:
+    """``catapult-twin sim --no-ros`` in a process of its own, its MAVLink sent to ``url``."""
+
+    def __init__(self, url: str):
+        args = ["--params-file", str(REPO / "config" / "catapult.params.yaml"), "-p", f"mavlink.url:={url}",
+                "-p", f"flyout.duration:={FLYOUT_S}", "-p", "charge.instant:=true", "-p", "log.enabled:=false"]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "catapult_twin", "sim", "--no-ros", *args], cwd=REPO,
+            env={**os.environ, "PYTHONPATH": str(REPO)}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )
+        self.loop_errors: list[str] = []
+
+    def stop(self) -> None:
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            _, err = self.proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            _, err = self.proc.communicate()
+            self.loop_errors.append("did not stop within 20 s of SIGINT")
+        if self.proc.returncode != 0:
+            self.loop_errors.append(f"exit status {self.proc.returncode}: {err[-2000:]}")
+
+
+@pytest.mark.parametrize("kind", [
+    pytest.param("no_ros", marks=pytest.mark.skipif(not HAS_NO_ROS, reason="no catapult_twin.standalone (sim --no-ros) yet")),
+    "mini",
+])
+def test_mavsdk_standard_takeoff_flow_sees_an_aircraft(kind):
+    base = config.build(config.load_file(REPO / "config" / "paper_50kg.yaml"))
+    params = dataclasses.replace(base, flyout=dataclasses.replace(base.flyout, duration=FLYOUT_S))
     port = free_udp_port()
     drone_sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     drone_sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-    twin = MiniTwin(params, f"udpout:127.0.0.1:{port}").start()
+    url = f"udpout:127.0.0.1:{port}"
+    twin = NoRosTwin(url) if kind == "no_ros" else MiniTwin(params, url).start()
     times: dict[str, float] = {}
     try:
         def autopilot():
@@ -96,7 +138,7 @@ def test_mavsdk_standard_takeoff_flow_sees_an_aircraft():
     finally:
         twin.stop()
         drone_sdk.destroy()
-    print("\nMAVSDK flow, seconds per wait: " + ", ".join(f"{k} {v:.2f}" for k, v in times.items()))
+    print(f"\nMAVSDK flow against the {kind} twin, seconds per wait: " + ", ".join(f"{k} {v:.2f}" for k, v in times.items()))
     assert not twin.loop_errors, twin.loop_errors
     (ta, lat_a, lon_a, rel_a, _), (tb, lat_b, lon_b, rel_b, abs_b) = track[1], track[-1]
     north = (lat_b - lat_a) * M_PER_DEG_LAT
