@@ -156,6 +156,8 @@ def hud_values(
     the guides, T(0) = T0, so throttle 100. After ``separation`` (at node-clock
     ``separation_ns``) the twin does not model the flight: the UAV keeps its launch speed
     along the guides' direction (thrust at that speed). None of these (on the ground): all zero.
+    Once the twin reports the aircraft (``on_vehicle``) the link takes speed, altitude, climb
+    and heading from the ``VehicleState`` instead and keeps only the throttle from here.
     """
     p = params
     sin_phi = math.sin(p.elevation) if p is not None else 0.0
