@@ -7,7 +7,8 @@ air, so also the speed over the ground), flight-path angle gamma (rad), then the
 thrust and of the drag so far (J, quadratures for the energy balance). One derivative,
 ``rates``, serves every path:
 
-- ``FlyoutStepper``: fixed RK4 steps for the real-time twin (a step costs ~20 µs interpreted);
+- ``FlyoutStepper``: fixed RK4 steps for the real-time twin (a step costs ~5 µs interpreted,
+  ``bench/bench_flyout.py``);
 - ``fly_out``: the offline flight (scipy's DOP853 with events) and its ``FlyoutResult``;
 - ``steepest_climb``: the steepest steady climb, for the configuration check.
 
@@ -30,6 +31,7 @@ from .dynamics import propeller_thrust
 from .integrators import rk4_step
 from .params import CatapultParams
 from .results import FLYOUT_FIELDS, LaunchResult, Separation
+from .stepper import locate_event
 
 #: Airspeed below which the point-mass model is not used as it stands, m/s: the turn rate
 #: (L - W cos gamma) / (m v) and the lift coefficient L / (q S) divide by v and q. Below it they
@@ -37,9 +39,11 @@ from .results import FLYOUT_FIELDS, LaunchResult, Separation
 MIN_AIRSPEED = 0.5
 
 #: Offline integration tolerances (DOP853): relative, and absolute per state entry (m, m, m/s,
-#: rad, J, J). The fly-out then agrees with a solution at 1e-12 to ~1e-8 m in height.
-RTOL = 1.0e-9
-ATOL = (1.0e-9, 1.0e-9, 1.0e-9, 1.0e-12, 1.0e-6, 1.0e-6)
+#: rad, J, J). Measured against an independent solution at rtol 1e-12 (test_flyout): heights
+#: within 5e-11 m where the stall limit switches in and out (6e-8 m at rtol 1e-9, 3e-9 m at
+#: 1e-10), in 3-7 ms a 20 s fly-out, no more than at 1e-9 (fewer rejected steps at the kinks).
+RTOL = 1.0e-11
+ATOL = (1.0e-10, 1.0e-10, 1.0e-11, 1.0e-13, 1.0e-6, 1.0e-6)
 
 #: Speeds searched for the steepest steady climb, as multiples of the 1 g stall speed: from it
 #: to well beyond any climb speed (the thrust vanishes at the zero-thrust speed anyway).
@@ -209,8 +213,6 @@ class FlyoutStepper:
         return self.state
 
     def _touch_down(self, y_new) -> FlightState:
-        from .stepper import locate_event
-
         f, c, h = self._f, self.c, self.dt
         tau, y_g = locate_event(
             lambda y0, tau: rk4_step(f, y0, tau, None, 4), lambda yy: yy[1] - c.ground, self.y, h, self.y[1] - c.ground, y_new[1] - c.ground, y_new
