@@ -7,9 +7,8 @@ stepping and loiter, not the fly-out physics (test_flyout.py's).
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from types import SimpleNamespace
 from typing import Any
 
@@ -22,22 +21,12 @@ from catapult_twin.twin.vehicle import LOITER_BANK_DEG, Vehicle
 
 G = 9.80665  # standard gravity, m/s^2
 DT = 0.001
-HAS_FLYOUT = any(f.name == "flyout" for f in dataclasses.fields(CatapultParams))
-
-
-@dataclass(frozen=True)
-class _WithFlyout(CatapultParams):
-    """CatapultParams with a fly-out group, for runs before model/flyout.py's parameters exist."""
-
-    flyout: Any = field(default_factory=lambda: SimpleNamespace(duration=0.0))
 
 
 def params(elevation_deg: float = 20.0, azimuth_deg: float = 90.0, duration: float = 0.0) -> CatapultParams:
     base = CatapultParams()
     base = replace(base, launcher=replace(base.launcher, elevation_deg=elevation_deg, azimuth_deg=azimuth_deg))
-    if HAS_FLYOUT:
-        return replace(base, flyout=replace(base.flyout, duration=duration))
-    return _WithFlyout(**{f.name: getattr(base, f.name) for f in dataclasses.fields(CatapultParams)}, flyout=SimpleNamespace(duration=duration))
+    return replace(base, flyout=replace(base.flyout, duration=duration))
 
 
 def sample(s: float, v: float, attached: bool = True) -> Any:
@@ -58,7 +47,7 @@ class StraightLine:
         t = n * self.dt
         return SimpleNamespace(
             t=t, x=self.x0 + self.V * math.cos(self.GAMMA) * t, h=self.h0 + self.V * math.sin(self.GAMMA) * t,
-            v=self.V, gamma=self.GAMMA, stalled=False,
+            v=self.V, gamma=self.GAMMA, stalled=False, on_ground=False,
         )
 
     def step(self) -> Any:
@@ -187,7 +176,6 @@ def test_duration_read_from_the_parameters():
     assert vehicle_mod.flyout_duration(params(duration=3.5)) == 3.5
 
 
-@pytest.mark.skipif(not HAS_FLYOUT, reason="model/flyout.py not merged yet")
 def test_with_the_model_stepper_the_vehicle_flies_its_states():
     """The vehicle steps model.flyout.FlyoutStepper once per physics step: its height and track
     are the stepper's own, run beside it here, mapped along the azimuth."""
@@ -211,7 +199,6 @@ def test_with_the_model_stepper_the_vehicle_flies_its_states():
     assert veh.state(5_000_000_000).phase == "loiter"
 
 
-@pytest.mark.skipif(not HAS_FLYOUT, reason="model/flyout.py not merged yet")
 def test_a_launch_too_slow_ends_on_the_ground_not_in_a_loiter():
     p = params(elevation_deg=0.0, azimuth_deg=0.0, duration=20.0)
     veh = Vehicle(p, DT)

@@ -51,9 +51,8 @@ TWO_PI = 2.0 * math.pi
 
 
 def flyout_duration(params: CatapultParams) -> float:
-    """``flyout.duration``, s (0 = off; 0 as well where the parameters have no fly-out group)."""
-    group = getattr(params, "flyout", None)
-    return float(getattr(group, "duration", 0.0)) if group is not None else 0.0
+    """``flyout.duration``, s (0 = off)."""
+    return float(params.flyout.duration)
 
 
 def default_stepper(params: CatapultParams, separation: Separation, dt: float) -> Any:
@@ -68,7 +67,7 @@ class Vehicle:
 
     ``dt`` is the core's physics step, s; ``stepper`` builds the fly-out stepper
     (``FlyoutStepper(params, separation, dt)`` with ``.step()`` returning a state with
-    ``x``, ``h``, ``v``, ``gamma``; tests pass their own).
+    ``x``, ``h``, ``v``, ``gamma``, ``on_ground``: ``model.flyout.FlightState``; tests pass their own).
     """
 
     def __init__(self, params: CatapultParams, dt: float, stepper: Callable[[CatapultParams, Separation, float], Any] = default_stepper):
@@ -131,7 +130,7 @@ class Vehicle:
         while self._steps < due:
             self._flight = self._stepper.step()
             self._steps += 1
-            if getattr(self._flight, "on_ground", False):
+            if self._flight.on_ground:
                 self.phase = ON_GROUND  # the flight ended on the ground: no loiter
                 return
         if self._steps >= last:
