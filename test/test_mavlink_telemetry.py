@@ -240,3 +240,23 @@ def test_home_on_request_and_before_any_vehicle(rig):
             assert ack.result == mav2.MAV_RESULT_ACCEPTED, name
     finally:
         r.close()
+
+
+def test_a_climb_out_that_ends_on_the_ground_lands_the_vehicle(rig):
+    # msg_docs/mavlink.md: EXTENDED_SYS_STATE, on_ground
+    _, twin, _ = rig
+    r = Rig(twin, FLYING)
+    try:
+        r.link.on_state("LAUNCHING", "ARMED", "", r.steps.t_ns)
+        r.link.on_separation(mavlink_rig.a_separation(), 5.0, r.steps.t_ns)
+        r.link.on_state("BRAKING", "LAUNCHING", "", r.steps.t_ns)
+        flying = [m.landed_state for m in r.run(1.5) if m.get_type() == "EXTENDED_SYS_STATE"]
+        r.vehicle = dataclasses.replace(FLYING, phase="on_ground", in_air=False, airspeed=0.0, groundspeed=0.0, vn=0.0, ve=0.0, vd=0.0)
+        down = [m.landed_state for m in r.run(1.5) if m.get_type() == "EXTENDED_SYS_STATE"]
+        r.link.on_state("LAUNCHED", "BRAKING", "", r.steps.t_ns)  # the trolley settles later: still on the ground
+        later = [m.landed_state for m in r.run(1.5) if m.get_type() == "EXTENDED_SYS_STATE"]
+    finally:
+        r.close()
+    assert flying and flying[-1] == mav2.MAV_LANDED_STATE_IN_AIR  # (TAKEOFF from LAUNCHING first)
+    assert down and down[-1] == mav2.MAV_LANDED_STATE_ON_GROUND
+    assert later and set(later) == {mav2.MAV_LANDED_STATE_ON_GROUND}
