@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: the climb-out after separation (docs/model.md §9), what each path costs.
+"""Benchmark: the climb-out after separation (docs/model.md §15), what each path costs.
 
 - ``FlyoutStepper.step()`` (the real-time twin's, fixed RK4 at 1 ms, interpreted): the median
   over ``--repeat`` blocks of 5 000 steps, and p50 / p99 / max of single steps timed one by one;

@@ -1,5 +1,5 @@
-"""What a wake-up from sleep costs on this host, and how often the host freezes (the README's
-"CPU" and "Lateness" paragraphs). Prints each figure beside its baseline from the same run;
+"""What a wake-up from sleep costs on this host, and how often the host freezes (docs/performance.md,
+"What a wake-up costs"). Prints each figure beside its baseline from the same run;
 asserts nothing.
 
 - one physics step (``LaunchStepper.step``: the 50 kg preset, 1 ms, steps from release on
@@ -35,7 +35,7 @@ sys.path[:0] = [str(REPO / "test"), str(REPO)]
 from conftest import claim_domain, release_domain, ros_environment  # noqa: E402
 
 from catapult_twin.model import LaunchStepper, config  # noqa: E402
-from catapult_twin.node.cpu_latency import DEVICE, CpuLatencyRequest  # noqa: E402
+from catapult_twin.twin.cpu_latency import DEVICE, CpuLatencyRequest  # noqa: E402
 
 SLEEP = 0.002  # s: the node's default loop_period
 BLOCK = 50  # samples per mode before switching to the next

@@ -1,4 +1,4 @@
-# The paper's case (Khrulev 2023 §3.2, spec §9) with a 50 kg UAV.
+# The paper's case (Khrulev 2023 §3.2, docs/model.md §2) with a 50 kg UAV.
 # Charge pressure: `catapult-twin design --target-speed 17.5` gives about 0.70 MPa.
 uav:
   mass: 50.0                 # kg
@@ -41,7 +41,7 @@ environment:
   temperature: 293.15        # K
 solver:
   dt: 0.001                  # s
-  t_max: 30.0                # s (the 50 kg trolley needs ~7 s to settle, see README)
+  t_max: 30.0                # s (the 50 kg trolley needs ~7 s to settle, docs/model.md §9)
   method: rk4
   separation: contact
   geometry: exact

@@ -1,4 +1,4 @@
-"""Where the node meets time and other processes (issue 13): /clock, a stalled twin thread,
+"""Where the node meets time and other processes: /clock, a stalled twin thread,
 a clashing name, a full disk, the transitions topic.
 
 Real node processes on the 250 kg preset (``fault_node``). Expected values come from the
@@ -185,7 +185,7 @@ def test_sim_clock_missing_stopped_or_back_is_reported_and_arm_needs_it_running(
 
 # --- 3: an answer says what happened to the request -----------------------------------------------
 def stalled_node(domain: int, directory, stall: str):
-    """The node with the test-only stall of its twin thread (node/injected_stall.py)."""
+    """The node with the test-only stall of its twin thread (twin/injected_stall.py)."""
     proc = node(domain, directory)
     proc.env["CATAPULT_TWIN_TEST_STALL"] = stall
     return proc
@@ -285,7 +285,7 @@ def test_a_taken_name_refuses_to_start_and_a_later_clash_is_an_error(ros_domain,
 def test_a_noisy_pressure_sensor_reads_within_its_range():
     from statistics import NormalDist
 
-    from catapult_twin.node.faults import PressureSensor
+    from catapult_twin.twin.faults import PressureSensor
 
     ambient, max_gauge = 101325.0, 3.0e6
     full_scale = 1.5 * (ambient + max_gauge)  # msg_docs/faults.md: 1.5 x the rated maximum, absolute
@@ -483,6 +483,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.process
 def test_a_salvage_that_fails_on_a_full_disk_leaves_no_litter_logs_and_succeeds_when_space_returns(tmp_path):
     import json
     import subprocess
@@ -528,6 +529,7 @@ except OSError as exc:
 """
 
 
+@pytest.mark.process
 def test_a_salvage_failing_on_a_full_disk_leaves_only_the_part(tmp_path):
     """Before: a .mcap.part.salvage of what fitted stayed beside the .part."""
     import subprocess

@@ -1,7 +1,7 @@
-"""The UAV's climb-out after separation (docs/model.md, the climb-out after separation).
+"""The UAV's climb-out after separation (docs/model.md §15).
 
 The expected values come from an independent solution written here from the page's equations
-(eqs. 9.1-9.6, from the raw configuration values: the wing area, the propeller diameter and
+(eqs. 15.1-15.6, from the raw configuration values: the wing area, the propeller diameter and
 the zero-thrust speed recomputed), integrated by scipy at rtol 1e-12; from the energy balance
 with forces recomputed on the stepper's own trajectory; and from the closed form of a steady
 climb. Never from the fields under test.
@@ -35,7 +35,7 @@ def _cfg(**values):
 
 
 class Independent:
-    """The climb-out from docs/model.md eqs. 9.1-9.6, from the raw configuration values."""
+    """The climb-out from docs/model.md eqs. 15.1-15.6, from the raw configuration values."""
 
     def __init__(self, p):
         u = p.uav
@@ -55,7 +55,7 @@ class Independent:
         return self.t0 * max(0.0, 1.0 - v / self.v_zero) if self.v_zero > 0 else 0.0
 
     def lift_coefficient(self, v, gamma):
-        """The climb law (eq. 9.6): the C_L it asks, clipped to +-C_L,max."""
+        """The climb law (eq. 15.6): the C_L it asks, clipped to +-C_L,max."""
         qs = 0.5 * self.rho * v * v * self.s
         asked = (self.m * v * (self.gamma_c - gamma) / self.tau + self.w * math.cos(gamma)) / qs
         return min(max(asked, -self.cl_max), self.cl_max)
@@ -75,7 +75,7 @@ class Independent:
         ]
 
     def stall_margin(self, v, gamma):
-        """> 0 exactly when stalled (docs/model.md eq. 9.10): the climb law asks more than
+        """> 0 exactly when stalled (docs/model.md eq. 15.10): the climb law asks more than
         C_L,max and v is below the 1 g stall speed."""
         qs = 0.5 * self.rho * v * v * self.s
         asked = (self.m * v * (self.gamma_c - gamma) / self.tau + self.w * math.cos(gamma)) / qs
@@ -89,7 +89,7 @@ class Independent:
         return sol.sol
 
     def steepest_climb_deg(self) -> float:
-        """The steepest steady climb (eq. 9.9 with C_L <= C_L,max), by brute force over speeds."""
+        """The steepest steady climb (eq. 15.9 with C_L <= C_L,max), by brute force over speeds."""
         best = -90.0
         for v in np.linspace(5.0, 60.0, 5501):
             qs = 0.5 * self.rho * v * v * self.s
@@ -210,7 +210,7 @@ def test_energy_balance_with_forces_recomputed_on_the_trajectory():
 
 def test_steady_climb_matches_the_closed_form():
     """t >> tau (and >> the speed's own time constant, ~16 s here): gamma = gamma_c, dv/dt = 0, and
-    sin gamma = (T - D) / W with T and D from the final state (eq. 9.9); the speed is the root
+    sin gamma = (T - D) / W with T and D from the final state (eq. 15.9); the speed is the root
     of that equation, found here by brentq."""
     p = _cfg(**{"flyout.duration": 300.0})
     ind = Independent(p)
@@ -251,14 +251,14 @@ def test_slow_launch_stalls_and_sinks_as_an_outcome():
     assert min(s.h for s in states) >= -p.flyout.release_height - 1e-9
     # through the offline model: a weak charge, speed margin below 1
     weak = replace(p, receiver=replace(p.receiver, charge_pressure_gauge=0.3e6))
-    res = simulate(weak, series=False).result
+    res = simulate(weak, series=False, compiled=False).result
     assert res.speed_margin < 0.8
     assert res.flyout_stalled == 1.0 and res.flyout_min_height < 0 and res.flyout_ground_time > 0
 
 
 def test_fast_launch_climbs():
     p = _cfg(**{"flyout.duration": 10.0})
-    res = simulate(p, series=False).result
+    res = simulate(p, series=False, compiled=False).result
     assert res.speed_margin > 1.1
     assert res.flyout_stalled == 0.0 and math.isnan(res.flyout_stall_time) and math.isnan(res.flyout_ground_time)
     assert res.flyout_min_height == 0.0  # gamma >= 0 throughout: never below the separation point
@@ -267,9 +267,9 @@ def test_fast_launch_climbs():
 
 def test_duration_zero_is_todays_result_and_the_flyout_only_adds_its_fields():
     for name in FLYOUT_FIELDS:
-        assert math.isnan(getattr(simulate(BASE, series=False).result, name)), name
+        assert math.isnan(getattr(simulate(BASE, series=False, compiled=False).result, name)), name
     on_p = _cfg(**{"flyout.duration": 6.0})
-    for kw in ({"series": False}, {"series": True}, {"series": False, "until": "separation"}):
+    for kw in ({"series": False, "compiled": False}, {"series": True}, {"series": False, "compiled": False, "until": "separation"}):
         off, on = simulate(BASE, **kw).result, simulate(on_p, **kw).result
         for name in NUMERIC_FIELDS:
             if name not in FLYOUT_FIELDS:

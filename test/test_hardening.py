@@ -1,4 +1,4 @@
-"""Hardening (issue 7): bad configuration, commands in every state, MAVLink garbage, crashes.
+"""Hardening: bad configuration, commands in every state, MAVLink garbage, crashes.
 
 Real node processes on the 250 kg preset over Fast DDS on localhost. Expected answers come
 from the documents (msg_docs/state_machine.md's table and diagram, the schema's documented
@@ -26,8 +26,8 @@ from node_process import REPO, RosClient
 from catapult_twin.log import files as log_files
 from catapult_twin.log.reader import read
 from catapult_twin.model import config
-from catapult_twin.node.faults import FAULT_KEYS
-from catapult_twin.node.ros_params import AT_START, NODE_KEYS
+from catapult_twin.twin.faults import FAULT_KEYS
+from catapult_twin.twin.keys import AT_START, NODE_KEYS
 
 pytestmark = [pytest.mark.ros]
 

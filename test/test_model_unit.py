@@ -1,4 +1,4 @@
-"""Unit tier: geometry, gas and leak against independent hand computations (spec §3-§5)."""
+"""Unit tier: geometry, gas and leak against independent hand computations (docs/model.md §3-§5)."""
 
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ def test_geometry_vectorises():
 
 
 def test_default_needs_4_25_m_of_stroke():
-    # spec §8: "the default case needs 4.25 m of its 4.4 m"
+    # docs/model.md §9: "the default case needs 4.25 m of its 4.4 m"
     assert piston_travel(0.0, 4.5, R_PULLEY, H) == pytest.approx(4.25, abs=0.005)
 
 
@@ -139,6 +139,7 @@ def test_derived_parameters():
     assert p.engine_power == pytest.approx(0.2 * 50 * 9.80665 * 0.45 * 100 * p.propeller_diameter)
 
 
+@pytest.mark.process
 def test_model_imports_no_ros_mavlink_or_mcap():
     code = (
         "import sys, catapult_twin.model, catapult_twin.model.design, catapult_twin.cli;"

@@ -157,7 +157,7 @@ def test_statistics_and_probabilities_against_independent_computations(serial):
         lo = math.floor(h)
         expected = ranked[lo] + (h - lo) * (ranked[min(lo + 1, N - 1)] - ranked[lo])
         assert math.isclose(st[f"p{q}"], expected, rel_tol=1e-12)
-    # speed margin: spec §12 from the sampled parameters
+    # speed margin: docs/model.md §10 from the sampled parameters
     for i, p in enumerate(serial.samples.params):
         lift_off = math.sqrt(2 * p.uav.mass * GRAVITY * math.cos(math.radians(p.launcher.elevation_deg)) / (p.environment.air_density * p.wing_area * p.uav.lift_coefficient))
         assert math.isclose(serial.speed_margin[i], speed[i] / lift_off, rel_tol=1e-12)
@@ -178,7 +178,7 @@ def test_statistics_and_probabilities_against_independent_computations(serial):
 
 def test_limit_keys_agree_with_the_node():
     pytest.importorskip("rclpy")
-    from catapult_twin.node.ros_params import NODE_KEY
+    from catapult_twin.twin.keys import NODE_KEY
 
     assert set(mc.LIMIT_KEYS) == {"uav.min_launch_speed", "uav.max_accel_g", "uav.min_speed_margin"}
     for name in mc.LIMIT_KEYS:  # the three arm-check keys, the margin among them

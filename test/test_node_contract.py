@@ -1,4 +1,4 @@
-"""The node against the rows of msg_docs/ (issue 15): topics, QoS, telemetry fields, reports,
+"""The node against the rows of msg_docs/: topics, QoS, telemetry fields, reports,
 the parameter tables and faults taken at arm. One node (default preset, fast compressor,
 time_scale 10) serves the module; each test starts from SAFE and leaves it so.
 
@@ -92,7 +92,7 @@ def live(twin):
         ros.wait_for(lambda: logs["state"][-1][1].data in ("LAUNCHED", "FAULT"), 30.0, "the launch to end")
         state = logs["state"][-1][1].data
     command = {"FAULT": "clear_fault", "LAUNCHED": "reset", "CHARGING": "abort", "ARMED": "abort"}.get(state)
-    from catapult_twin.node.faults import FAULT_KEYS
+    from catapult_twin.twin.faults import FAULT_KEYS
 
     results = ros.set_parameters(NODE, {k.name: k.default for k in FAULT_KEYS})
     assert all(r.successful for r in results), [r.reason for r in results]
@@ -334,7 +334,7 @@ def test_predicted_launch_carries_the_documented_values(live):
     result = to_separation().result()
     for key in documented[:10]:
         assert float(v[key]) == pytest.approx(getattr(result, key), rel=tolerance[key]), key
-    # spec §12: lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)), here from the preset's numbers
+    # docs/model.md eq. 10.4: lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)), here from the preset's numbers
     # (M 50 kg, S 3.8 m^2, Cy 0.865, rho 1.225 kg/m^3, phi 0)
     lift_off = math.sqrt(2.0 * 50.0 * G * math.cos(0.0) / (1.225 * 3.8 * 0.865))
     assert float(v["lift_off_speed"]) == pytest.approx(lift_off, rel=1e-12)
@@ -517,7 +517,7 @@ def test_diagnostics_statuses_and_rate_as_documented(live):
     assert list(values(state)) == ["state", "launch_number", "pressure_gauge", "faults"]
     assert values(state)["state"] == state.message == "SAFE" and values(state)["faults"] == "none"
     assert float(values(state)["pressure_gauge"]) == 0.0 and int(values(state)["launch_number"]) >= 1
-    from catapult_twin.node.ros_params import NODE_KEYS
+    from catapult_twin.twin.keys import NODE_KEYS
 
     cfg_keys = ["uav.mass", "receiver.charge_pressure_gauge", "receiver.volume", "trolley.mass", "launcher.elevation_deg"]
     assert list(values(cfg)) == cfg_keys + [k.name for k in NODE_KEYS]

@@ -1,4 +1,4 @@
-"""The node's start and stop as a user meets them (issue 14, "The node"): the start values it
+"""The node's start and stop as a user meets them: the start values it
 refuses, each in one line with status 2, the standard ROS parameters it takes, the refusal of
 unknown names at run time, and a quiet exit on SIGINT mid-launch.
 
@@ -18,9 +18,9 @@ from node_process import NodeProcess, RosClient
 from test_node import FAST_FLOW, QUIET, START_TIMEOUT, start_client
 
 from catapult_twin.model import config
-from catapult_twin.node.faults import FAULT_KEYS
-from catapult_twin.node.ros_params import NODE_KEYS
 from catapult_twin.plugin_api.observers import load_plugins
+from catapult_twin.twin.faults import FAULT_KEYS
+from catapult_twin.twin.keys import NODE_KEYS
 
 pytestmark = [pytest.mark.ros]
 

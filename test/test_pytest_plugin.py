@@ -20,10 +20,10 @@ import pytest
 from catapult_twin.client.process import _float_keys
 from catapult_twin.client.scenario import free_udp_port
 from catapult_twin.model import config, simulate
-from catapult_twin.node.charging import charge_for
-from catapult_twin.node.faults import FAULT_KEYS
-from catapult_twin.node.ros_params import NODE_KEYS
 from catapult_twin.plugin_api.observers import load_plugins
+from catapult_twin.twin.charging import charge_for
+from catapult_twin.twin.faults import FAULT_KEYS
+from catapult_twin.twin.keys import NODE_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 #: A real charge at the paper's 150 L/min takes 111 s of node time: 11 s of wall time at time_scale 10.
@@ -52,6 +52,7 @@ def test_plugin_is_loaded_in_this_suite_without_clash(request):
     assert not hasattr(conftest, "catapult_twin"), "test/conftest.py would shadow the kit's fixture"
 
 
+@pytest.mark.process
 def test_fixture_listed_and_switched_off(tmp_path):
     listed = run_pytest(tmp_path, "def test_nothing():\n    pass\n", "--fixtures")
     assert listed.returncode == 0, listed.stdout + listed.stderr
@@ -139,7 +140,7 @@ def test_instant_charge_is_at_the_target_at_once():
     params = config.load()
     real = charge_for(params, 150e-3 / 60.0)
     instant = charge_for(params, 150e-3 / 60.0, instant=True)
-    # spec: (p_charge - p0) (V_r + l0 f_p) / (p0 Q), 111 s for the paper's case
+    # docs/model.md eq. 11.2: (p_charge - p0) (V_r + l0 f_p) / (p0 Q), 111 s for the paper's case
     volume = params.receiver.volume + params.cylinder.dead_length * params.piston_area
     p0 = params.environment.ambient_pressure
     assert real.duration == pytest.approx(params.receiver.charge_pressure_gauge * volume / (p0 * 150e-3 / 60.0))

@@ -1,4 +1,4 @@
-"""The paper's claims (spec §10) against the model, and the ``reproduce`` command's output.
+"""The paper's claims (docs/model.md §14) against the model, and the ``reproduce`` command's output.
 
 Each claim test computes its numbers with the model directly (scalar runs, inverse design,
 the batch API where many points are needed), not from ``reproduce``'s own tables, and checks
@@ -245,6 +245,7 @@ def test_docs_claims_table_is_current(reproduced):
         assert r in doc, f"docs/reproduction.md is stale: run `catapult-twin reproduce --out docs/figures`\n{r}"
 
 
+@pytest.mark.process
 def test_model_imports_no_plotting():
     """Plotting stays out of the physics core (and so does the progress bar)."""
     code = "import sys, catapult_twin.model.batch; print(sorted({'matplotlib', 'tqdm'} & set(sys.modules)))"
@@ -338,7 +339,7 @@ def test_figures_plot_6_7_8_the_launch_and_braking_of_both_designed_cases(plotte
         label = f"M = {mass:g} kg"
         assert_series(run, *drawn["fig07_acceleration.png"][0][label], "a")
         assert_series(run, *drawn["fig07_acceleration.png"][1][label], "a_p")
-        # Fig. 8: travel over time; travel against the cable angle in degrees (pure kinematics, spec §3)
+        # Fig. 8: travel over time; travel against the cable angle in degrees (pure kinematics, docs/model.md §3)
         ax, by_angle = drawn["fig08_travel.png"]
         t, s = ax[f"trolley s, {label}"]
         assert_series(run, t, s, "s")

@@ -26,7 +26,7 @@ from catapult_twin.model import config, simulate
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "scenarios").glob("*.yaml"))
-#: What issue 16 asks the shipped set to cover (file stem -> the issue's words).
+#: What the shipped set must cover (file stem -> the case, as docs/testing.md lists them).
 REQUIRED = {
     "nominal_launch": "a nominal launch",
     "arm_refused_over_g": "arm refused for over-g",
@@ -204,6 +204,7 @@ def test_malformed_file_names_its_line(text, line, what):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.process
 def test_cli_malformed_file_exit_2_one_line(tmp_path):
     bad = tmp_path / "typo.yaml"
     bad.write_text("name: typo\nsteps:\n  - call: arm\n  - wiat: {state: ARMED}\n")

@@ -51,7 +51,7 @@ def spec(
 
 @dataclass(frozen=True)
 class UavParams:
-    """The UAV riding the trolley (paper §3.1.2, spec §6)."""
+    """The UAV riding the trolley (paper §3.1.2, docs/model.md §6-§8)."""
 
     mass: float = spec(50.0, "kg", "UAV take-off mass M", 0.0, 10000.0, lo_open=True)
     wing_area: float = spec(
@@ -66,9 +66,9 @@ class UavParams:
     propeller_diameter: float = spec(
         0.0, "m", "propeller diameter D; 0 = from paper eq. 18", 0.0, 10.0
     )
-    # The drag polar of the climb-out (docs/model.md, the climb-out after separation): the
-    # paper gives none; the defaults and their sources are there (Raymer's estimates for an
-    # assumed aspect ratio 8 wing). The launch keeps lift_coefficient and lift_to_drag.
+    # The drag polar of the climb-out (docs/model.md §15): the paper gives none; the defaults
+    # and their sources are there (Raymer's estimates for an assumed aspect ratio 8 wing).
+    # The launch keeps lift_coefficient and lift_to_drag.
     cd0: float = spec(0.033, "-", "zero-lift drag coefficient C_D0 of the fly-out's polar C_D = C_D0 + k C_L^2", 0.0, 1.0, lo_open=True)
     induced_drag: float = spec(0.049, "-", "induced-drag factor k = 1 / (pi e A) of the fly-out's polar", 0.0, 1.0)
     max_lift_coefficient: float = spec(
@@ -100,7 +100,7 @@ class PulleyParams:
 
 @dataclass(frozen=True)
 class CylinderParams:
-    """The pneumatic cylinder and its piston (paper §3.1.3, spec §4-5)."""
+    """The pneumatic cylinder and its piston (paper §3.1.3, docs/model.md §4-5)."""
 
     bore: float = spec(0.075, "m", "cylinder bore d_p", 0.0, 2.0, lo_open=True)
     dead_length: float = spec(0.05, "m", "dead length l0 (channel + cylinder ahead of piston)", 0.0, 100.0)
@@ -136,7 +136,7 @@ class LauncherParams:
 
 @dataclass(frozen=True)
 class EnvironmentParams:
-    """Ambient conditions (spec §9)."""
+    """Ambient conditions (docs/model.md §2)."""
 
     ambient_pressure: float = spec(101325.0, "Pa", "ambient pressure p0", 1.0e4, 2.0e5)
     air_density: float = spec(1.225, "kg/m^3", "ambient air density rho", 0.0, 5.0, lo_open=True)
@@ -145,10 +145,10 @@ class EnvironmentParams:
 
 @dataclass(frozen=True)
 class SolverParams:
-    """Numerics (spec §7, §11)."""
+    """Numerics (docs/model.md §8, §12)."""
 
     dt: float = spec(0.001, "s", "fixed integration step", 1.0e-6, 0.02)
-    # spec §8 says 5 s; the 50 kg default needs ~6.7 s after separation to settle, so 30 s (see README).
+    # 30 s, not 5 s: the 50 kg default needs ~6.7 s after separation to settle (docs/model.md §9).
     t_max: float = spec(30.0, "s", "longest simulated time after release", 0.0, 600.0, lo_open=True)
     method: str = spec("rk4", "-", "integrator: rk4 | heun (the paper's improved Euler)", choices=("rk4", "heun"))
     separation: str = spec(
@@ -182,7 +182,7 @@ class SiteParams:
 
 @dataclass(frozen=True)
 class FlyoutParams:
-    """The UAV's climb-out after separation (docs/model.md, the climb-out after separation)."""
+    """The UAV's climb-out after separation (docs/model.md §15)."""
 
     duration: float = spec(0.0, "s", "how long the UAV flies after separation; 0 = off (no fly-out)", 0.0, 3600.0)
     climb_angle_deg: float = spec(
@@ -214,7 +214,7 @@ class CatapultParams:
     flyout: FlyoutParams = field(default_factory=FlyoutParams)
     site: SiteParams = field(default_factory=SiteParams)
 
-    # --- derived (spec §4, §6) -------------------------------------------------------
+    # --- derived (docs/model.md §4, §6) -------------------------------------------------------
     @property
     def pulley_radius(self) -> float:
         """r = d/2, m."""
@@ -227,7 +227,7 @@ class CatapultParams:
 
     @property
     def gap_area(self) -> float:
-        """Annular leak area A_g = pi d_p delta, m^2 (spec §5 erratum of eq. 30)."""
+        """Annular leak area A_g = pi d_p delta, m^2 (docs/model.md eq. 5.1; the paper's eq. 30 misprints f_p)."""
         return math.pi * self.cylinder.bore * self.cylinder.piston_gap
 
     @property
@@ -247,7 +247,7 @@ class CatapultParams:
 
     @property
     def wing_area(self) -> float:
-        """S, m^2: as given, or 3.8 m^2 * M / 50 kg (spec §9)."""
+        """S, m^2: as given, or 3.8 m^2 * M / 50 kg (docs/model.md §2)."""
         if self.uav.wing_area > 0.0:
             return self.uav.wing_area
         return REFERENCE_WING_AREA * self.uav.mass / REFERENCE_UAV_MASS
@@ -259,7 +259,7 @@ class CatapultParams:
 
     @property
     def static_thrust(self) -> float:
-        """T0 = k_T M g, N (spec §6)."""
+        """T0 = k_T M g, N (docs/model.md eq. 6.2)."""
         return self.uav.static_thrust_ratio * self.uav.mass * GRAVITY
 
     @property
@@ -277,12 +277,12 @@ class CatapultParams:
 
     @property
     def zero_thrust_speed(self) -> float:
-        """Speed of zero thrust J0 f D, m/s (spec §6, eq. 21)."""
+        """Speed of zero thrust J0 f D, m/s (docs/model.md eq. 6.4, paper eq. 21)."""
         return ZERO_THRUST_ADVANCE_RATIO * self.propeller_rev_per_s * self.propeller_diameter
 
     @property
     def lift_off_speed(self) -> float:
-        """Speed at which the lift equals the weight's normal component, m/s (spec §12):
+        """Speed at which the lift equals the weight's normal component, m/s (docs/model.md eq. 10.4):
         sqrt(2 M g cos phi / (rho S Cy)); inf when Cy = 0 (the UAV never lifts)."""
         lift = self.environment.air_density * self.wing_area * self.uav.lift_coefficient
         if lift <= 0.0:
@@ -291,5 +291,5 @@ class CatapultParams:
 
     @property
     def engine_power(self) -> float:
-        """N = T0 (C_n / C_T0) f D, W (paper eq. 19, spec §6)."""
+        """N = T0 (C_n / C_T0) f D, W (paper eq. 19, docs/model.md eq. 6.5)."""
         return self.static_thrust * (POWER_COEFFICIENT / THRUST_COEFFICIENT_STATIC) * self.propeller_rev_per_s * self.propeller_diameter

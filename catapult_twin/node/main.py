@@ -17,8 +17,9 @@ ends an open launch as ``crashed``, a signal as ``shutdown``.
 from __future__ import annotations
 
 import gc
-import signal
 import sys
+
+from ..twin.signals import StopSignals
 
 USAGE = """usage: sim [--ros-args ...]
 
@@ -26,6 +27,7 @@ Start the ROS 2 node `catapult` (the catapult digital twin). Everything after --
 goes to ROS, e.g.
   sim --ros-args --params-file config/catapult.params.yaml -p time_scale:=10.0 -r __node:=pad2
 Interfaces: msg_docs/topics.md, services.md, parameters.md, state_machine.md.
+Without ROS (the MAVLink link and the launch log only): catapult-twin sim --no-ros --help
 """
 
 EXIT_USAGE = 2
@@ -35,40 +37,12 @@ EXIT_USAGE = 2
 #: node notices within 0.25 s, for four extra wake-ups a second (~0.1 ms of CPU each here).
 SPIN_TIMEOUT = 0.25
 
-#: Executor: rclpy 7.1.6's experimental EventsExecutor never fires timers here and spins a
-#: core at 100 % (measured); the node has no timers (its twin thread does the timing), so
-#: the SingleThreadedExecutor only answers services and parameters and is idle otherwise.
-USE_EVENTS_EXECUTOR = False
-
-
-class StopSignals:
-    """SIGINT and SIGTERM ask the node to stop (``requested``); a second one takes the default action.
-
-    Python runs the handler in the main thread between two bytecodes, so the spin loop sees
-    the request at its next turn (within ``SPIN_TIMEOUT``); nothing is done inside the handler.
-    """
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self):
-        self.requested: int | None = None  # the signal that asked
-        for sig in self.SIGNALS:
-            signal.signal(sig, self._handle)
-
-    def _handle(self, signum, frame) -> None:
-        self.requested = signum
-        for sig in self.SIGNALS:  # a second signal while closing: the user insists, end now
-            signal.signal(sig, signal.SIG_DFL)
 
 
 def _executor(context):
-    if USE_EVENTS_EXECUTOR:
-        try:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor(context=context)
-        except ImportError:  # older rclpy: no experimental executor
-            pass
+    """The SingleThreadedExecutor: the node has no timers (its twin thread does the timing), so
+    it only answers services and parameters and is idle otherwise. (rclpy 7.1.6's experimental
+    EventsExecutor was measured spinning a core at 100 % here.)"""
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor(context=context)
