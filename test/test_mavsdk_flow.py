@@ -32,7 +32,8 @@ from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action import Action  # noqa: E402
 from mavsdk.plugins.telemetry import FixType, Telemetry  # noqa: E402
 
-pytestmark = pytest.mark.slow
+#: A ground station (MAVSDK's core, its own threads) and a twin (a process, or the real-time thread): not the fast tier.
+pytestmark = [pytest.mark.slow, pytest.mark.process]
 
 #: Bounds of each wait, s (generous: a loaded 2-core host; discovery includes the twin's start).
 DISCOVER_S, HEALTH_S, ARMED_S, IN_AIR_S, WATCH_S = 30.0, 20.0, 15.0, 10.0, 6.0

@@ -20,6 +20,7 @@ node (``node``), the MAVLink-only twin (``standalone``) and the in-process twin 
 | ``injected_stall`` | test only: a stall of the twin thread injected through the environment |
 | ``scene`` | the launcher's geometry drawn to scale (``~/markers``) |
 | ``site`` | the site's east-north-up frame <-> WGS-84 (tangent plane to second order), the guides and the flight along the azimuth |
+| ``aircraft`` | ``Aircraft``: what the core tells its vehicle each physics step and telemetry round; ``on_vehicle`` with ``ready_to_arm`` |
 | ``vehicle`` | ``Vehicle``: the aircraft's ``VehicleState`` on the trolley, in the climb-out, the loiter, after a reset |
 | ``signals`` | ``StopSignals``: SIGINT / SIGTERM ask a driver to stop, a second one ends the process |
 """

@@ -27,6 +27,7 @@ from ..model import CatapultParams, LaunchResult, LaunchStepper, arm, config, fl
 from ..model.arm import ArmLimits
 from ..plugin_api import observers as plugins
 from ..plugin_api.events import CommandResult, TwinObserver
+from .aircraft import Aircraft
 from .charging import charge_for
 from .faults import (
     FAULT_KEYS,
@@ -86,6 +87,7 @@ class Twin:
         self._now = 0
         self.observers: list[TwinObserver] = []
         self._hooked: dict[str, list[TwinObserver]] = {}
+        self.aircraft = Aircraft(self)  #: the aircraft a ground station sees (``on_vehicle``)
         self.set_observers(list(observers))
 
     # --- configuration ------------------------------------------------------------------
@@ -426,6 +428,7 @@ class Twin:
                 rec.first_motion_sent = True
             if stepper.separation is not None and not rec.separation_sent:
                 self._separated()
+            self.aircraft.step(sample, stamp)
             if stepper.settled or stepper.t >= self.params.solver.t_max - 1e-9:
                 self._settled(stamp)
                 return
@@ -488,6 +491,7 @@ class Twin:
         """One telemetry round: the current sample to the outlet (``Outlet.telemetry``)."""
         sample, stamp = self.current(now_ns)
         self.out.telemetry(self, sample, stamp)
+        self.aircraft.at_rest(now_ns)
 
     def poll(self, now_ns: int) -> None:
         """The observers' poll (about 100 Hz: sockets, periodic messages)."""

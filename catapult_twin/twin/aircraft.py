@@ -1,0 +1,75 @@
+"""The core's side of the vehicle: what the ``Twin`` tells its ``Vehicle``, and ``on_vehicle``.
+
+``Aircraft(twin)`` is built by the core and called from two places only: ``step(sample,
+stamp)`` after each physics step's events (its separation included), and ``at_rest(now)`` from
+each telemetry round outside the physics. From the twin's state it keeps the vehicle's
+parameters (the launch's from release on, the current set at rest), its separation and its
+reset (a UAV on the trolley again once the pad is SAFE, CHARGING or ARMED), and it tells the
+observers ``on_vehicle`` with ``ready_to_arm``: SAFE, arm allowed and the arm check passing
+for the next launch (``Twin.predict``, ~2 ms, kept until the parameters or limits change).
+
+The twin is duck-typed (``sm``, ``params``, ``launch``, ``schedule``, ``stepping``,
+``physics_dt``, ``faults_cfg``, ``limits``, ``predict``, ``hooked``, ``notify``): this
+module does not import the core.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..model import Sample
+from .vehicle import ON_TROLLEY, Vehicle
+
+#: States in which the UAV on the trolley is a fresh one (the pad vented or charging for it).
+PAD_STATES = frozenset({"SAFE", "CHARGING", "ARMED"})
+
+
+class Aircraft:
+    """The aircraft of a ``Twin`` (module docstring)."""
+
+    def __init__(self, twin: Any):
+        self.twin = twin
+        self.vehicle = Vehicle(twin.params, twin.physics_dt)
+        self._launch: Any = None  # the launch record whose parameters the vehicle flies
+        self._verdict: tuple[Any, bool] | None = None  # (parameters, limits) -> arm check passed
+
+    def step(self, sample: Sample, stamp_ns: int) -> None:
+        """After one physics step and its events: the trolley's travel, the separation, ``on_vehicle``."""
+        twin, veh = self.twin, self.vehicle
+        rec = twin.launch
+        if rec is not None and rec is not self._launch:  # the first step of a launch: its parameters
+            self._launch = rec
+            veh.set_params(rec.params)
+            veh.reset()
+        veh.on_sample(sample)
+        sep = rec.stepper.separation if rec is not None and rec.stepper is not None else None
+        if sep is not None and veh.phase == ON_TROLLEY:
+            veh.on_separation(sep, twin.schedule.stamp_ns(sep.t))
+        self._tell(stamp_ns, False)
+
+    def at_rest(self, now_ns: int) -> None:
+        """A telemetry round outside the physics: the pad's UAV, or the flight after the trolley settled."""
+        twin, veh = self.twin, self.vehicle
+        if twin.stepping:
+            return  # every physics step tells it
+        if twin.sm.state in PAD_STATES and (veh.phase != ON_TROLLEY or self._launch is not None):
+            self._launch = None  # vented (reset, abort, clear_fault): a new UAV on the trolley
+            veh.reset()
+        if self._launch is None and (veh.params is not twin.params or veh.dt != twin.physics_dt):
+            veh.dt = twin.physics_dt
+            veh.set_params(twin.params)  # a new site shows at once
+        self._tell(now_ns, self.ready_to_arm())
+
+    def ready_to_arm(self) -> bool:
+        """An arm would be accepted now (module docstring)."""
+        twin = self.twin
+        if twin.sm.state != "SAFE" or not twin.sm.allowed("arm"):
+            return False
+        key = (twin.params, twin.faults_cfg.piston_gap, twin.limits)
+        if self._verdict is None or self._verdict[0] != key:
+            self._verdict = (key, twin.predict()[2] is None)
+        return self._verdict[1]
+
+    def _tell(self, stamp_ns: int, ready: bool) -> None:
+        if self.twin.hooked("on_vehicle"):
+            self.twin.notify("on_vehicle", self.vehicle.state(stamp_ns, ready), stamp_ns)
