@@ -10,6 +10,7 @@ an arm is accepted.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -68,7 +69,7 @@ def test_a_launch_as_a_ground_station_sees_it(twin):
     moving = rec.seen[n_before:]
     # every physics step told it while the physics ran (1 ms grid)
     stamps = [s for s, v in moving if v.phase == "on_trolley" and v.airspeed > 0]
-    assert stamps and all(b - a == 1_000_000 for a, b in zip(stamps, stamps[1:], strict=False))
+    assert stamps and all(b - a == 1_000_000 for a, b in itertools.pairwise(stamps))
     # on the trolley: along the guides (azimuth 353 deg, elevation 5 deg), no faster than the launch speed
     last_attached = [v for _, v in moving if v.phase == "on_trolley"][-1]
     assert last_attached.heading_deg == pytest.approx(353.0) and last_attached.pitch == pytest.approx(math.radians(5.0))
