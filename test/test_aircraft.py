@@ -16,6 +16,7 @@ import math
 import pytest
 from test_site import exact_enu_to_geodetic
 
+from catapult_twin.client.errors import ParameterRefusedError
 from catapult_twin.client.in_process import InProcessTwin
 from catapult_twin.model import Separation
 from catapult_twin.model.flyout import fly_out
@@ -119,3 +120,12 @@ def test_a_new_site_moves_the_aircraft_before_any_launch(twin):
     t.advance(0.1)
     v = rec.last
     assert (v.lat_deg, v.lon_deg, v.alt_msl_m, v.home_lat_deg) == pytest.approx((47.4, 8.5, 430.0, 47.4), abs=1e-9)
+
+
+def test_a_site_out_of_range_is_refused_at_set_naming_key_and_range(twin):
+    t, rec = twin
+    with pytest.raises(ParameterRefusedError) as err:
+        t.set_params({"site.latitude_deg": 95.0})
+    assert "site.latitude_deg" in str(err.value) and "[-90, 90]" in str(err.value), str(err.value)
+    t.advance(0.1)
+    assert rec.last.lat_deg == pytest.approx(t.twin.params.site.latitude_deg), "nothing applied"
