@@ -34,6 +34,7 @@ receiver:
   max_pressure_gauge: 3.0e6       # Pa
 launcher:
   elevation_deg: 0.0         # deg
+  azimuth_deg: 353.0         # deg (true heading; ArduPilot SITL's CMAC, a site ground stations know)
 environment:
   ambient_pressure: 101325.0 # Pa
   air_density: 1.225         # kg/m^3
@@ -50,3 +51,7 @@ flyout:
   response_time: 1.0         # s (climb law time constant)
   check_time: 5.0            # s (height and climb rate reported at this time after separation)
   release_height: 1.5        # m (UAV above the ground at release)
+site:                        # ArduPilot SITL's default home (CMAC): where ground stations show the launcher
+  latitude_deg: -35.363261   # deg (WGS-84)
+  longitude_deg: 149.16523   # deg (WGS-84)
+  altitude_m: 584.0          # m above mean sea level
