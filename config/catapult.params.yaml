@@ -42,6 +42,7 @@
       max_pressure_gauge: 3000000.0   # Pa
     launcher:
       elevation_deg: 0.0   # deg
+      azimuth_deg: 353.0   # deg, true heading of the guides (ArduPilot SITL's CMAC runway heading)
     environment:
       ambient_pressure: 101325.0   # Pa
       air_density: 1.225   # kg/m^3
@@ -58,6 +59,10 @@
       response_time: 1.0   # s (climb law time constant)
       check_time: 5.0   # s (height and climb rate reported at this time after separation)
       release_height: 1.5   # m (UAV above the ground at release)
+    site:   # ArduPilot SITL's default home (CMAC); the launcher's position for ground stations
+      latitude_deg: -35.363261   # deg (WGS-84)
+      longitude_deg: 149.16523   # deg (WGS-84)
+      altitude_m: 584.0   # m above mean sea level
     # the node's own keys
     compressor:
       free_air_flow: 0.0025   # m^3/s of free air (150 L/min, the paper's compressor)

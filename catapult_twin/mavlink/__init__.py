@@ -6,6 +6,8 @@ Imports ``plugin_api``, ``model`` and pymavlink; never rclpy or the node.
   autopilot for a ground station.
 - ``settings``: the plug-in's parameters, validated.
 - ``messages``: what is sent: heartbeats, VFR_HUD, STATUSTEXT, the launch messages.
+- ``streams``: the aircraft's telemetry (GPS, position, home, attitude, health, battery) at PX4's
+  default rates, and SET_MESSAGE_INTERVAL's schedule.
 - ``commands``: what is received: commands and QGroundControl's set-up requests.
 - ``receive``: bounded non-blocking reads, parsing, dispatch.
 - ``signing``: MAVLink 2 signing: the key, timestamps, the signature check.
