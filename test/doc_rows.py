@@ -18,6 +18,8 @@ ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
     "topics.md": {
         "topic": {
             "~/state": (*QOS, "test_node.py::test_late_subscriber_gets_state_and_launch_speed", "test_node.py::test_full_launch_through_services"),
+            "~/uav/odometry": (*QOS, "test_uav_topics.py::test_the_outlet_publishes_both_for_a_listener_or_a_logger_only", "test_uav_topics.py::test_the_body_axes_point_along_the_flight_path"),
+            "~/uav/fix": (*QOS, "test_uav_topics.py::test_the_outlet_publishes_both_for_a_listener_or_a_logger_only", "test_uav_topics.py::test_the_fix_is_the_wgs84_position"),
             "~/transitions": (*QOS, "test_transitions.py::test_transitions_topic_carries_every_change_also_to_a_late_subscriber"),
             "~/joint_states": (*QOS, *TELEMETRY, "test_node.py::test_full_launch_through_services"),
             "~/pressure": (*QOS, *TELEMETRY, "test_topic_qos.py::test_the_pressure_rises_linearly_while_charging", "test_node_faults.py::test_pressure_sensor_noisy_dropout_stuck_change_only_what_is_published"),
@@ -99,6 +101,20 @@ ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
             "AUTOPILOT_VERSION": ("test_mavlink_commands.py::test_autopilot_version_encodes_the_package_version", "test_mavlink_commands.py::test_flight_sw_version_of_other_versions"),
             "PARAM_VALUE": ("test_mavlink_commands.py::test_ground_station_setup_as_qgroundcontrol_asks", "test_mavlink_commands.py::test_system_and_component_ids_are_ours"),
             "MISSION_COUNT": ("test_mavlink_commands.py::test_ground_station_setup_as_qgroundcontrol_asks",),
+            "SYS_STATUS": ("test_mavlink_telemetry.py::test_sys_status_sensors_and_the_prearm_bit", "test_mavlink_telemetry.py::test_streams_at_px4_normal_rates_and_nothing_without_a_vehicle"),
+            "GPS_RAW_INT": ("test_mavlink_telemetry.py::test_field_values_follow_the_vehicle_state",),
+            "GLOBAL_POSITION_INT": ("test_mavlink_telemetry.py::test_field_values_follow_the_vehicle_state",),
+            "HOME_POSITION": ("test_mavlink_telemetry.py::test_home_on_request_and_before_any_vehicle", "test_mavlink_telemetry.py::test_field_values_follow_the_vehicle_state"),
+            "ATTITUDE": ("test_mavlink_telemetry.py::test_field_values_follow_the_vehicle_state",),
+            "BATTERY_STATUS": ("test_mavlink_telemetry.py::test_field_values_follow_the_vehicle_state",),
+            "MESSAGE_INTERVAL": ("test_mavlink_telemetry.py::test_set_message_interval_rate_off_default_and_refusals",),
+        },
+        "phase": {
+            "on_trolley": ("test_vehicle.py::test_on_the_trolley_position_velocity_attitude_follow_the_guides", "test_vehicle.py::test_reset_puts_the_uav_back_on_the_trolley"),
+            "climb_out": ("test_vehicle.py::test_climb_out_follows_the_stepper_then_loiters_level_on_a_continuous_circle",),
+            "loiter": ("test_vehicle.py::test_climb_out_follows_the_stepper_then_loiters_level_on_a_continuous_circle",),
+            "on_ground": ("test_vehicle.py::test_a_launch_too_slow_ends_on_the_ground_not_in_a_loiter", "test_mavlink_telemetry.py::test_a_climb_out_that_ends_on_the_ground_lands_the_vehicle"),
+            "released": ("test_vehicle.py::test_fly_out_off_stays_at_the_separation_point_with_the_launch_speed",),
         },
         "event": {
             "separation (the takeoff-speed event, right after LAUNCH_SPD)": ("test_mavlink_link.py::test_full_launch_over_mavlink", "test_mavlink_node.py::test_launch_commanded_over_mavlink_matches_launch_speed_topic"),
@@ -110,6 +126,10 @@ ROWS: dict[str, dict[str, dict[str, tuple[str, ...]]]] = {
             "an injected fault switched on, and at each arm while it is on (on_fault, msg_docs/faults.md)": ("test_mavlink_node.py::test_launch_commanded_over_mavlink_matches_launch_speed_topic", "test_node_faults.py::test_faults_reach_mavlink_statustext_and_the_launch_log"),
         },
         "message#2": {
+            "MAV_CMD_REQUEST_MESSAGE (512) param1 = 242 HOME_POSITION, 24 GPS_RAW_INT, 33 GLOBAL_POSITION_INT, 30 ATTITUDE, 1 SYS_STATUS, 147 BATTERY_STATUS, 74 VFR_HUD, 245 EXTENDED_SYS_STATE, 0 HEARTBEAT": ("test_mavlink_telemetry.py::test_home_on_request_and_before_any_vehicle",),
+            "MAV_CMD_GET_HOME_POSITION (410)": ("test_mavlink_telemetry.py::test_home_on_request_and_before_any_vehicle",),
+            "MAV_CMD_SET_MESSAGE_INTERVAL (511) param1 = message id, param2 = interval µs": ("test_mavlink_telemetry.py::test_set_message_interval_rate_off_default_and_refusals",),
+            "MAV_CMD_GET_MESSAGE_INTERVAL (510) param1 = message id": ("test_mavlink_telemetry.py::test_set_message_interval_rate_off_default_and_refusals",),
             "COMMAND_LONG": ("test_mavlink_commands.py::test_arm_abort_takeoff_acks_in_each_state", "test_mavlink_commands.py::test_command_int_broadcast_force_and_unsupported_commands"),
             "MAV_CMD_COMPONENT_ARM_DISARM, param1 = 0": ("test_mavlink_commands.py::test_arm_abort_takeoff_acks_in_each_state",),
             "MAV_CMD_COMPONENT_ARM_DISARM, other param1": ("test_mavlink_commands.py::test_arm_abort_takeoff_acks_in_each_state",),
@@ -166,6 +186,7 @@ EVERY_ROW: dict[tuple[str, str], tuple[str, ...]] = {
     ("state_machine.md", "state \\ command"): ("test_hardening.py::test_every_service_in_every_state_follows_the_documented_table",),
     ("mavlink.md", "twin state"): ("test_mavlink_link.py::test_mode_names_in_mavproxy_and_qgroundcontrol_as_documented",),
     ("mavlink.md", "name"): ("test_doc_tables.py::test_the_mavlink_parameter_table_is_what_the_plugin_declares",),
+    ("mavlink.md", "stream"): ("test_mavlink_telemetry.py::test_the_documented_stream_table_is_px4_normal_mode_and_the_ids_are_mavlinks",),
     ("log_format.md", "parameter"): ("test_doc_tables.py::test_the_log_parameter_table_is_what_the_plugin_declares",),
 }
 
@@ -178,6 +199,10 @@ NOT_PROMISES: dict[tuple[str, str], str] = {
 NEEDLES: dict[tuple[str, str], str] = {
     ("topics.md", "~/markers"): "markers",  # the rate is judged on the markers mixin itself (test_doc_figures.py)
     ("mavlink.md", "udpin:HOST:PORT"): "udpin",
+    ("mavlink.md", "MAV_CMD_REQUEST_MESSAGE (512) param1 = 242 HOME_POSITION, 24 GPS_RAW_INT, 33 GLOBAL_POSITION_INT, 30 ATTITUDE, 1 SYS_STATUS, 147 BATTERY_STATUS, 74 VFR_HUD, 245 EXTENDED_SYS_STATE, 0 HEARTBEAT"): "MAV_CMD_REQUEST_MESSAGE",
+    ("mavlink.md", "MAV_CMD_GET_HOME_POSITION (410)"): "MAV_CMD_GET_HOME_POSITION",
+    ("mavlink.md", "MAV_CMD_SET_MESSAGE_INTERVAL (511) param1 = message id, param2 = interval µs"): "MAV_CMD_SET_MESSAGE_INTERVAL",
+    ("mavlink.md", "MAV_CMD_GET_MESSAGE_INTERVAL (510) param1 = message id"): "MAV_CMD_GET_MESSAGE_INTERVAL",
     ("mavlink.md", "PARAM_REQUEST_LIST"): "param_request",
     ("mavlink.md", "OK"): "level",
     ("mavlink.md", "WARN"): "level",

@@ -28,7 +28,7 @@ LAYERS = {
 #: Top-level distributions that are ROS 2 (rclpy and generated interface packages).
 ROS_TOPS = {
     "rclpy", "rcl_interfaces", "std_msgs", "sensor_msgs", "geometry_msgs", "std_srvs", "diagnostic_msgs",
-    "rosgraph_msgs", "builtin_interfaces", "visualization_msgs", "rosidl_runtime_py", "launch", "launch_ros",
+    "rosgraph_msgs", "builtin_interfaces", "visualization_msgs", "nav_msgs", "rosidl_runtime_py", "launch", "launch_ros",
 }
 #: Modules that must run without ROS (the offline model, the studies, the log reader and its helpers).
 ROS_FREE_PREFIXES = ("catapult_twin.model", "catapult_twin.studies", "catapult_twin.log.reader", "catapult_twin.twin")

@@ -85,6 +85,7 @@ ROS_PACKAGES = {
     "diagnostic_msgs",
     "rosgraph_msgs",
     "visualization_msgs",
+    "nav_msgs",
     "builtin_interfaces",
     "ament_index_python",
     "launch",

@@ -36,6 +36,8 @@ DOC_QOS = {
     "~/launch_report": LATCHED,
     "~/predicted_launch": LATCHED,
     "~/markers": STREAM,
+    "~/uav/odometry": STREAM,
+    "~/uav/fix": STREAM,
     "/diagnostics": STREAM,
     "/clock": ("reliable", "volatile", 1),
 }

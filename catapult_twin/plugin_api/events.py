@@ -71,6 +71,9 @@ class VehicleState:
     home_lon_deg: float  #: deg
     home_alt_msl_m: float  #: m above mean sea level
     ready_to_arm: bool = False  #: set by the core: an arm would be accepted now
+    east_m: float = 0.0  #: position in the site's local east-north-up frame (the guides' start), m
+    north_m: float = 0.0  #: m
+    up_m: float = 0.0  #: m
 
 
 class TwinObserver:

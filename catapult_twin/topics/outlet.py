@@ -19,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64, String
 
 from ..model import RESULT_FIELDS, LaunchResult, Sample
+from ..plugin_api.events import VehicleState
 from ..twin import scene
 from ..twin.faults import sensor_full_scale
 from ..twin.outlet import Outlet
@@ -27,6 +28,7 @@ from ..twin.timing import next_time
 from . import telemetry_cdr
 from .frames import FRAME_GUIDES, FRAME_RECEIVER, FRAME_UAV, JOINTS, KELVIN, stamp
 from .markers import MARKERS_RATE_AT_REST, MARKERS_RATE_LAUNCHING, encode_markers
+from .vehicle import VEHICLE_KEYS, nav_sat_fix, odometry
 
 if TYPE_CHECKING:
     from ..twin.core import Twin
@@ -105,14 +107,14 @@ class TopicOutlet(Outlet):
             "cable_angle": telemetry_cdr.vector3_stamped(FRAME_GUIDES),
             "uav_aero": telemetry_cdr.wrench_stamped(FRAME_UAV),
         }
-        self.stream_keys = tuple(self._layouts)
-        self._listeners: dict[str, int] = dict.fromkeys(self._layouts, 0)
+        self.stream_keys = (*self._layouts, *VEHICLE_KEYS)
+        self._listeners: dict[str, int] = dict.fromkeys(self.stream_keys, 0)
         self._markers_due = -math.inf
         self._markers_stepping = False
 
     def refresh_listeners(self) -> None:
         """Recount the streams' subscribers (the node does it on matched events and every 0.1 s)."""
-        self._listeners = {key: self.pub.subscribers(key) for key in self._layouts}
+        self._listeners = {key: self.pub.subscribers(key) for key in self.stream_keys}
 
     def _status(self, what: str, level: bytes, message: str, values: list[KeyValue]) -> DiagnosticStatus:
         return DiagnosticStatus(name=f"{self.fqn}: {what}", hardware_id=self.node_name, level=level, message=message, values=values)
@@ -162,6 +164,13 @@ class TopicOutlet(Outlet):
         values = [KeyValue(key=k, value=fmt(getattr(result, k))) for k in RESULT_FIELDS]
         status = self._status("launch report", DiagnosticStatus.OK if settled else DiagnosticStatus.WARN, message, values)
         self.pub.publish("launch_report", self._array(status, stamp_ns), stamp_ns)
+
+    def vehicle(self, state: VehicleState, stamp_ns: int) -> None:
+        """``~/uav/odometry`` and ``~/uav/fix``: the aircraft in the site frame and on the Earth."""
+        for key, build in (("uav_odometry", odometry), ("uav_fix", nav_sat_fix)):
+            listeners = self._listeners.get(key, 0)
+            if listeners or self._logging():
+                self.pub.publish(key, build(state, stamp_ns), stamp_ns, to_dds=listeners > 0)
 
     def telemetry(self, twin: Twin, sample: Sample | None, stamp_ns: int) -> None:
         """One telemetry round: the current sample on the seven stream topics (CDR bytes)."""

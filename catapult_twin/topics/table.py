@@ -75,6 +75,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("launch_report", "~/launch_report", "diagnostic_msgs/msg/DiagnosticArray", LATCHED),
     Topic("predicted_launch", "~/predicted_launch", "diagnostic_msgs/msg/DiagnosticArray", LATCHED),
     Topic("markers", "~/markers", "visualization_msgs/msg/MarkerArray", STREAM),
+    Topic("uav_odometry", "~/uav/odometry", "nav_msgs/msg/Odometry", STREAM),
+    Topic("uav_fix", "~/uav/fix", "sensor_msgs/msg/NavSatFix", STREAM),
     Topic("diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", STREAM),
 )
 #: Only while time_scale != 1 (the node is then the clock source).

@@ -48,17 +48,20 @@ class Aircraft:
         self._tell(stamp_ns, False)
 
     def at_rest(self, now_ns: int) -> None:
-        """A telemetry round outside the physics: the pad's UAV, or the flight after the trolley settled."""
+        """A telemetry round: the aircraft to the outlet (``Outlet.vehicle``); outside the physics
+        also ``on_vehicle`` (the pad's UAV, or the flight after the trolley settled)."""
         twin, veh = self.twin, self.vehicle
-        if twin.stepping:
-            return  # every physics step tells it
+        if twin.stepping:  # every physics step tells the observers; the outlet gets the round's
+            stamp = twin.schedule.step_stamp_ns(twin.schedule.steps)
+            twin.out.vehicle(veh.state(stamp, False), stamp)
+            return
         if twin.sm.state in PAD_STATES and (veh.phase != ON_TROLLEY or self._launch is not None):
             self._launch = None  # vented (reset, abort, clear_fault): a new UAV on the trolley
             veh.reset()
         if self._launch is None and (veh.params is not twin.params or veh.dt != twin.physics_dt):
             veh.dt = twin.physics_dt
             veh.set_params(twin.params)  # a new site shows at once
-        self._tell(now_ns, self.ready_to_arm())
+        self._tell(now_ns, self.ready_to_arm(), outlet=True)
 
     def ready_to_arm(self) -> bool:
         """An arm would be accepted now (module docstring)."""
@@ -70,6 +73,11 @@ class Aircraft:
             self._verdict = (key, twin.predict()[2] is None)
         return self._verdict[1]
 
-    def _tell(self, stamp_ns: int, ready: bool) -> None:
-        if self.twin.hooked("on_vehicle"):
-            self.twin.notify("on_vehicle", self.vehicle.state(stamp_ns, ready), stamp_ns)
+    def _tell(self, stamp_ns: int, ready: bool, outlet: bool = False) -> None:
+        hooked = self.twin.hooked("on_vehicle")
+        if hooked or outlet:
+            state = self.vehicle.state(stamp_ns, ready)
+            if hooked:
+                self.twin.notify("on_vehicle", state, stamp_ns)
+            if outlet:
+                self.twin.out.vehicle(state, stamp_ns)

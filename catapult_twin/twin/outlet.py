@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..model import LaunchResult, Sample
+from ..plugin_api.events import VehicleState
 from .state_machine import Transition
 
 #: The core hands itself in (``twin``): an outlet reads what it needs of it (``core.Twin``).
@@ -51,6 +52,9 @@ class Outlet:
 
     def report(self, twin: Twin, result: LaunchResult, stamp_ns: int) -> None:
         """The launch's report (every LaunchResult field), stamped at separation."""
+
+    def vehicle(self, state: VehicleState, stamp_ns: int) -> None:
+        """Where the aircraft is (``VehicleState``), at each telemetry round."""
 
 
 class RecordingOutlet(Outlet):

@@ -199,6 +199,9 @@ class Vehicle:
             home_lon_deg=self.site.longitude_deg,
             home_alt_msl_m=self.site.altitude_m,
             ready_to_arm=ready_to_arm,
+            east_m=e,
+            north_m=n,
+            up_m=u,
         )
 
     @property
