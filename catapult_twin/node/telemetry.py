@@ -16,11 +16,8 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from ..log.cdr import serialize_exact
-from ..topics.frames import stamp
 from ..topics.outlet import Publisher
 from ..twin.core import Twin
-from ..twin.timing import CLOCK_PERIOD
 from .ros_interfaces import CLOCK_TOPIC, STREAM, TOPICS, message_class
 
 #: Wall period of the telemetry topics' subscriber counts, s: each count is a call into the
@@ -54,7 +51,6 @@ class RosPublisher(Publisher):
         self._matched_events = 0  # matched events seen (executor thread), and counted (twin thread)
         self._matched_counted = 0
         self._listeners_due = -float("inf")  # monotonic s
-        self._last_clock_ns = 0
         self.outlet = None  # set by the node: its TopicOutlet, whose stream counts this refreshes
 
     def advertise(self) -> None:
@@ -90,12 +86,4 @@ class RosPublisher(Publisher):
                 self._on_stopped()
                 return
             raise
-        if self.twin.hooked("on_publish"):
-            data = msg if isinstance(msg, bytes) else serialize_exact(msg)
-            self.twin.notify("on_publish", self.topic_names[key], data, stamp_ns)
-
-    def publish_clock(self, now_ns: int) -> None:
-        """/clock, when a CLOCK_PERIOD of wall time has passed (the node is the clock source)."""
-        if now_ns - self._last_clock_ns >= CLOCK_PERIOD * 1e9 * self.twin.time_scale * 0.9:
-            self._last_clock_ns = now_ns
-            self.publish("clock", ClockMsg(clock=stamp(now_ns)), now_ns)
+        self.to_observers(key, msg, stamp_ns)

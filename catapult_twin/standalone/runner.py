@@ -17,20 +17,15 @@ import threading
 import time
 from typing import Any
 
-from rosgraph_msgs.msg import Clock as ClockMsg
-
-from ..log.cdr import serialize_exact
 from ..plugin_api import observers as plugins
 from ..plugin_api.events import CommandResult
 from ..topics.diagnostics import diagnostics_array, twin_statuses
-from ..topics.frames import stamp
 from ..topics.outlet import Publisher, TopicOutlet
 from ..topics.table import CLOCK_TOPIC, TOPICS, resolve
 from ..twin.core import Twin
 from ..twin.cpu_latency import CpuLatencyRequest
 from ..twin.injected_stall import InjectedStall
 from ..twin.realtime import TwinThread
-from ..twin.timing import CLOCK_PERIOD
 
 
 class StderrLog:
@@ -85,7 +80,6 @@ class ObserverPublisher(Publisher):
         topics = [*TOPICS, CLOCK_TOPIC] if self.clock_source else list(TOPICS)
         self.topics = {t.key: t for t in topics}
         self.topic_names = {t.key: resolve(t.name, node_name, namespace) for t in topics}
-        self._last_clock_ns = 0
 
     def advertise(self) -> None:
         """``on_advertise`` of every topic (the launch log creates its channels)."""
@@ -96,15 +90,7 @@ class ObserverPublisher(Publisher):
         """Nothing to count: no middleware."""
 
     def publish(self, key: str, msg: Any, stamp_ns: int, to_dds: bool = True) -> None:
-        if self.twin.hooked("on_publish"):
-            data = msg if isinstance(msg, bytes) else serialize_exact(msg)
-            self.twin.notify("on_publish", self.topic_names[key], data, stamp_ns)
-
-    def publish_clock(self, now_ns: int) -> None:
-        """/clock to the observers at ``CLOCK_PERIOD`` of wall time, as the node publishes it."""
-        if now_ns - self._last_clock_ns >= CLOCK_PERIOD * 1e9 * self.twin.time_scale * 0.9:
-            self._last_clock_ns = now_ns
-            self.publish("clock", ClockMsg(clock=stamp(now_ns)), now_ns)
+        self.to_observers(key, msg, stamp_ns)
 
 
 class StandaloneTwin:

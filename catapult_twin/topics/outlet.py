@@ -16,15 +16,17 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, String
 
+from ..log.cdr import serialize_exact
 from ..model import RESULT_FIELDS, LaunchResult, Sample
 from ..plugin_api.events import VehicleState
 from ..twin import scene
 from ..twin.faults import sensor_full_scale
 from ..twin.outlet import Outlet
 from ..twin.state_machine import CHARGING, COMMAND_TABLE, EVENT_TABLE, FAULT, Transition
-from ..twin.timing import next_time
+from ..twin.timing import CLOCK_PERIOD, next_time
 from . import telemetry_cdr
 from .frames import FRAME_GUIDES, FRAME_RECEIVER, FRAME_UAV, JOINTS, KELVIN, stamp
 from .markers import MARKERS_RATE_AT_REST, MARKERS_RATE_LAUNCHING, encode_markers
@@ -71,7 +73,12 @@ def transition_cause(t: Transition) -> str:
 class Publisher:
     """Where the messages go: ``publish(key, msg, stamp_ns, to_dds)`` takes a message object or its
     CDR bytes; ``subscribers(key)`` counts the middleware's subscribers of the topic ``key``
-    (0 where there is no middleware). The base class sends nothing."""
+    (0 where there is no middleware). The base class sends nothing; its subclasses set ``twin``
+    (the core: its observers get every message) and ``topic_names`` (key -> full name)."""
+
+    twin = None
+    topic_names: dict[str, str]
+    _last_clock_ns = 0
 
     def subscribers(self, key: str) -> int:
         """Subscribers of topic ``key`` on the middleware."""
@@ -79,6 +86,18 @@ class Publisher:
 
     def publish(self, key: str, msg: Any, stamp_ns: int, to_dds: bool = True) -> None:
         """Send ``msg`` on topic ``key`` (to the middleware only when ``to_dds``)."""
+
+    def to_observers(self, key: str, msg: Any, stamp_ns: int) -> None:
+        """``on_publish`` of the observers that log: the message's exact CDR bytes under its full name."""
+        if self.twin.hooked("on_publish"):
+            data = msg if isinstance(msg, bytes) else serialize_exact(msg)
+            self.twin.notify("on_publish", self.topic_names[key], data, stamp_ns)
+
+    def publish_clock(self, now_ns: int) -> None:
+        """/clock, when ``CLOCK_PERIOD`` of wall time has passed (the twin is the clock source)."""
+        if now_ns - self._last_clock_ns >= CLOCK_PERIOD * 1e9 * self.twin.time_scale * 0.9:
+            self._last_clock_ns = now_ns
+            self.publish("clock", ClockMsg(clock=stamp(now_ns)), now_ns)
 
 
 class TopicOutlet(Outlet):
