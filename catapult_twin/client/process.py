@@ -35,14 +35,19 @@ class TwinStartError(RuntimeError):
 
 
 def _float_keys() -> set[str]:
-    """Dotted keys whose ROS parameter is a double (a whole number must be sent as 80.0)."""
+    """Dotted keys whose ROS parameter is a double (a whole number must be sent as 80.0), from the
+    twin's own tables: the physics (``model.config.SCHEMA``), the node's keys (``twin.keys.NODE_KEYS``),
+    the faults (``twin.faults.FAULT_KEYS``) and the plug-ins' ``PARAMETERS`` (a float default)."""
     from ..model import config
+    from ..plugin_api.observers import load_plugins
+    from ..twin.faults import FAULT_KEYS
+    from ..twin.keys import NODE_KEYS
 
-    return {k.name for k in config.SCHEMA.values() if k.type is float} | {
-        "time_scale", "publish_rate", "physics_dt", "loop_period", "compressor.free_air_flow",
-        "uav.max_accel_g", "uav.min_launch_speed", "uav.min_speed_margin", "mavlink.vfr_hud_rate",
-        "fault.piston_gap", "fault.compressor_flow_factor", "fault.pressure_noise_std", "fault.cable_break_at",
-    }  # fmt: skip
+    floats = {k.name for k in config.SCHEMA.values() if k.type is float}
+    floats |= {k.name for k in NODE_KEYS if k.type is float}
+    floats |= {k.name for k in FAULT_KEYS if type(k.default) is float}
+    floats |= {spec.name for module in load_plugins() for spec in module.PARAMETERS if type(spec.default) is float}
+    return floats
 
 
 class TwinProcess:

@@ -130,7 +130,7 @@ class TwinClient:
         stream = QoSProfile(depth=10, reliability=STREAM.reliability)
         name = self.node_name
 
-        def on_state(msg) -> None:
+        def on_state(msg) -> None:  # CHARGING/ARMED begins a launch, whoever armed (MAVLink too)
             with rec.cond:
                 rec.add(rec.states, msg.data)
                 if msg.data in LAUNCH_START_STATES:
@@ -293,13 +293,21 @@ class TwinClient:
     def launch_speed(self, timeout: float = 10.0) -> float:
         """The launch speed of the current launch (the one under way, else the last), m/s.
 
-        Waits up to ``timeout`` s for it; TwinFaultError if the launch ends in FAULT instead.
+        The current launch begins when the twin's ``~/state`` goes to CHARGING or ARMED, whoever
+        armed it: this client's ``arm()``, a ground station over MAVLink, another ROS client (and
+        at this client's accepted ``arm()``, even before that state arrives). A speed received
+        before that is the previous launch's and is not returned. Waits up to ``timeout`` s for
+        it; TwinFaultError if the launch ends in FAULT instead.
         """
         return self._since_launch(self._rec.launch_speeds, timeout, "the launch speed (~/launch_speed)")
 
     def report(self, timeout: float = 30.0) -> dict[str, float | str | None]:
         """The current launch's report: every LaunchResult field (SI; None where NaN, as the CLI's
-        JSON; ``outcome`` as its text, e.g. ``settled``)."""
+        JSON; ``outcome`` as its text, e.g. ``settled``).
+
+        The current launch as for ``launch_speed()``: from the latest CHARGING/ARMED on ``~/state``,
+        armed by anyone (MAVLink included). Waits up to ``timeout`` s; TwinFaultError on FAULT.
+        """
         msg = self._since_launch(self._rec.reports, timeout, "the launch report (~/launch_report)")
         values = {kv.key: kv.value for kv in msg.status[0].values}
         return {name: values[name] if name in TEXT_FIELDS else float_or_none(values[name]) for name in RESULT_FIELDS}
@@ -423,7 +431,8 @@ class TwinClient:
         """Set parameters atomically (dotted keys: ``set_params({"uav.mass": 80.0})`` or ``**{...}``).
 
         A whole number given for a floating-point parameter is sent as a float. ParameterRefusedError
-        with the node's reason when it refuses (nothing of the set is then applied).
+        with the node's reason when it refuses (nothing of the set is then applied), an unknown
+        key included: the node's answer names it and the nearest key ("did you mean uav.mass?").
         """
         from rcl_interfaces.srv import GetParameterTypes, SetParametersAtomically
         from rclpy.parameter import Parameter
@@ -438,9 +447,10 @@ class TwinClient:
             return list(self._call(self._types_client, request, self.call_timeout, "get_parameter_types").types)
 
         types = types_of(names)
-        if len(types) != len(names):  # rclpy answers none at all when one name is not declared
-            unknown = [n for n in names if not types_of([n])]
-            raise ParameterRefusedError(f"not a parameter of {self.node_name}: {', '.join(unknown)}")
+        if len(types) != len(names):  # rclpy answers no types at all when one name is not declared
+            types = [(types_of([n]) or [None])[0] for n in names]
+        # an undeclared name is sent as it is: the node refuses the whole set with its own reason
+        # ("uav.mas = 3.0: unknown key; did you mean uav.mass? (not a parameter of this node)")
         params = []
         for (name, value), kind in zip(items.items(), types, strict=True):
             if kind == _TYPE_DOUBLE and isinstance(value, int) and not isinstance(value, bool):
