@@ -2,7 +2,9 @@
 
 Imports: rclpy and the message packages, ``catapult_twin.node.ros_interfaces`` (the node's
 topic and service names, QoS), ``catapult_twin.model`` (parameter schema, LaunchResult
-fields), PyYAML and pymavlink's v2 dialect (scenario files, the ``mavlink`` steps' ground
+fields), the twin's key tables (``twin.keys``, ``twin.faults``, the plug-ins' ``PARAMETERS``:
+which parameters are doubles), ``catapult_twin.mavlink`` (the signing key file, the heartbeat's
+state numbers), PyYAML and pymavlink's v2 dialect (scenario files, the ``mavlink`` steps' ground
 station), pytest (the plug-in only); never the node implementation (``node.twin_node`` and the rest of ``node``): the
 client talks to the node only over ROS 2 (and MAVLink), as a ground station would; only
 ``in_process`` runs the core itself.
@@ -22,8 +24,11 @@ in every run).
 - ``domains``: private ROS_DOMAIN_IDs claimed with a lock file, and the localhost-only DDS
   environment (the repo's test suite uses the same module).
 - ``pytest_plugin``: the ``catapult_twin`` factory fixture (``pytest11`` entry point).
-- ``scenario_file``, ``scenario``, ``junit``, ``gcs``: YAML scenario files: parsing with line
-  numbers, the runner, JUnit XML, a small MAVLink ground station (``catapult-twin scenario``).
+- ``gcs``: ``GroundStation``, a MAVLink 2 ground station for tests: signing, every message kept
+  with its arrival stamps, bounded waits, commands with their COMMAND_ACK (also the scenario
+  files' ``mavlink`` steps).
+- ``scenario_file``, ``scenario``, ``junit``: YAML scenario files: parsing with line numbers, the
+  runner, JUnit XML (``catapult-twin scenario``).
 """
 
 from __future__ import annotations

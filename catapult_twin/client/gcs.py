@@ -117,6 +117,7 @@ class GroundStation:
         if kind not in ("udpin", "udpout", "tcp") or not host or not port.isdigit():
             raise ValueError(f"MAVLink URL {url!r}: udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT")
         self.url, self.kind = url, kind
+        secret = signing_key(key) if key is not None else None  # before the socket: a bad key leaks nothing
         self._common = common
         self._peer: tuple[str, int] | None = None
         self.sock = self._open(kind, host, int(port), connect_timeout)
@@ -124,9 +125,9 @@ class GroundStation:
             self._peer = (host, int(port))
         self.mav = common.MAVLink(self, srcSystem=system, srcComponent=component)
         self.mav.robust_parsing = True
-        self.signed = key is not None
-        if key is not None:
-            self.mav.signing.secret_key = signing_key(key)
+        self.signed = secret is not None
+        if secret is not None:
+            self.mav.signing.secret_key = secret
             self.mav.signing.sign_outgoing = True
             self.mav.signing.link_id = 0
             from ..mavlink.signing import signing_timestamp_now
