@@ -303,10 +303,15 @@ class GroundStation:
         with self._cond:
             return self._count
 
+    def _from(self, since: int) -> list[Arrival]:
+        """The kept arrivals with index >= ``since`` (indices are consecutive: a slice, no scan)."""
+        first = self._arrivals[0].index if self._arrivals else self._count
+        return self._arrivals[max(0, since - first) :]
+
     def arrivals(self, msg_type: str | None = None, since: int = 0) -> list[Arrival]:
         """Every message kept (of ``msg_type``) with its arrival stamps, oldest first."""
         with self._cond:
-            return [a for a in self._arrivals if a.index >= since and (msg_type is None or a.type == msg_type)]
+            return [a for a in self._from(since) if msg_type is None or a.type == msg_type]
 
     def messages(self, msg_type: str | None = None, since: int = 0) -> list:
         """Every message received (of ``msg_type``, e.g. ``"VFR_HUD"``), oldest first."""
@@ -350,8 +355,8 @@ class GroundStation:
         start = self._cursors.get(msg_type, 0) if since is None else since
 
         def find():
-            for a in self._arrivals:
-                if a.index >= start and a.type == msg_type and (predicate is None or predicate(a.message)):
+            for a in self._from(start):
+                if a.type == msg_type and (predicate is None or predicate(a.message)):
                     self._cursors[msg_type] = a.index + 1
                     return a.message
             return None
@@ -432,9 +437,9 @@ class GroundStation:
         self._send(lambda: self.mav.command_long_send(system, component, number, confirmation, *values))
 
         def find():
-            for a in self._arrivals:
+            for a in self._from(since):
                 m = a.message
-                if a.index >= since and a.type == "COMMAND_ACK" and m.command == number and m.get_srcSystem() == system:
+                if a.type == "COMMAND_ACK" and m.command == number and m.get_srcSystem() == system:
                     return int(m.result)
             return None
 
