@@ -54,6 +54,7 @@ class TwinProcess:
     """One twin node as a child process.
 
     ``params``: dotted ROS parameters (``{"uav.mass": 80.0}``); ``node``: its name (``-r __node:=``);
+    ``namespace``: its namespace (``-r __ns:=``, e.g. ``/pad7``: the node is ``/pad7/catapult``);
     ``domain``: ROS_DOMAIN_ID (default: one claimed with a lock file, released at ``stop``);
     ``mavlink_url``: the twin's ``mavlink.url`` (None: MAVLink off, so no datagram reaches a real
     ground station on 14550); ``time_scale``: node seconds per wall second; ``charge``: ``"real"``
@@ -66,6 +67,7 @@ class TwinProcess:
         params: dict[str, Any] | None = None,
         *,
         node: str = "catapult",
+        namespace: str = "",
         domain: int | None = None,
         mavlink_url: str | None = None,
         time_scale: float = 1.0,
@@ -77,7 +79,8 @@ class TwinProcess:
         if charge not in CHARGE_MODES:
             raise ValueError(f"charge={charge!r}: one of {', '.join(CHARGE_MODES)}")
         self.node = node.lstrip("/")
-        self.node_name = f"/{self.node}"
+        self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        self.node_name = f"{self.namespace}/{self.node}"
         self.mavlink_url = mavlink_url
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self.work_dir = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="catapult_twin_"))
@@ -105,6 +108,8 @@ class TwinProcess:
         self.stderr_path = self.work_dir / "stderr.txt"
         self.argv = [python, "-m", "catapult_twin", "sim", "--ros-args", "--params-file", str(self.params_file)]
         self.argv += ["-r", f"__node:={self.node}"]
+        if self.namespace:
+            self.argv += ["-r", f"__ns:={self.namespace}"]
         self.env = domains.ros_environment(self.domain)
         self.env["ROS_HOME"] = str(self.work_dir / "ros_home")
         self.proc: subprocess.Popen | None = None
