@@ -3,8 +3,8 @@
 The log is recorded by the real link and launch log wired as the node wires them, the link
 talking to a UDP socket that captures every datagram (the independent account of what was
 sent) while a ground station also sends it heartbeats (received frames, which a replay must
-not send). The replay runs as a subprocess; the listener parses what arrives with its own
-pymavlink codec and stamps each frame on arrival. Expected: the captured sequence (message
+not send). The replay runs as a subprocess; the listener (the kit's ``GroundStation``) parses
+what arrives with its own pymavlink codec and stamps each frame on arrival (the kernel's time). Expected: the captured sequence (message
 ids and payloads), fresh consecutive sequence numbers, the recorded intervals (median
 error under 5 ms at rate 1, judged against the host's own wake-up stalls in the same run).
 """
@@ -16,7 +16,6 @@ import os
 import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ from conftest import free_udp_port
 from host_probe import HostStallProbe
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.client.gcs import GroundStation
 from catapult_twin.log import launch_log
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
@@ -134,34 +134,18 @@ def recorded(tmp_path_factory):
     return path, captured
 
 
-class Listener:
-    """A pymavlink ground station on 127.0.0.1: every frame with its arrival time (perf_counter s)."""
+def listener(key: bytes | None = None) -> GroundStation:
+    """The kit's ground station, listening on a free port of 127.0.0.1 and sending nothing (no heartbeat):
+    it parses what arrives with its own pymavlink codec and stamps every frame on arrival (kernel time)."""
+    return GroundStation("udpin:127.0.0.1:0", key=key, heartbeat=False)
 
-    def __init__(self):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
-        self.port = self.sock.getsockname()[1]
-        self.mav = mav2.MAVLink(None)
-        self.frames: list[tuple[float, object]] = []
-        self.running = True
-        self.thread = threading.Thread(target=self._loop, daemon=True)
-        self.thread.start()
 
-    def _loop(self):
-        while self.running:
-            try:
-                data = self.sock.recv(4096)
-            except TimeoutError:
-                continue
-            t = time.perf_counter()
-            for msg in self.mav.parse_buffer(data) or []:
-                self.frames.append((t, msg))
-
-    def close(self):
-        self.running = False
-        self.thread.join(timeout=2)
-        self.sock.close()
+def arrived(gcs: GroundStation, count: int, timeout: float = 5.0) -> list:
+    """The arrivals once ``count`` frames are in, or what came within ``timeout`` s (the caller asserts the count)."""
+    deadline = time.monotonic() + timeout
+    while len(gcs.arrivals()) < count and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return gcs.arrivals()
 
 
 def run_replay(path: Path, *extra: str, timeout: float = 60) -> subprocess.CompletedProcess:
@@ -183,25 +167,23 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
     want = [_payload(f) for f in captured]
     results = []
     for _ in range(TIMING_ATTEMPTS):
-        listener = Listener()
+        gcs = listener()
         try:
             with HostStallProbe() as probe:
-                done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "1")
-                deadline = time.monotonic() + 5
-                while len(listener.frames) < len(log_frames) and time.monotonic() < deadline:
-                    time.sleep(0.01)
+                done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{gcs.address[1]}", "--rate", "1")
+                got = arrived(gcs, len(log_frames))
             host_max = probe.max_stall() * 1e3  # ms
         finally:
-            listener.close()
+            gcs.close()
         assert done.returncode == 0, done.stderr
-        got = listener.frames
+        assert gcs.bad_data == 0, f"{gcs.bad_data} frames did not parse"
         assert len(got) == len(log_frames), f"{len(got)} frames arrived, {len(log_frames)} recorded; {done.stderr}"
-        have = [_payload(bytes(m.get_msgbuf())) for _t, m in got]
+        have = [_payload(bytes(a.message.get_msgbuf())) for a in got]
         assert have[: len(want)] == want  # ids, payloads and the recorded system/component ids
-        assert [m.get_seq() for _t, m in got] == [i % 256 for i in range(len(got))]  # made afresh
-        assert all(m.get_signed() is False or m.get_signed() == 0 for _t, m in got)
+        assert [a.message.get_seq() for a in got] == [i % 256 for i in range(len(got))]  # made afresh
+        assert not any(a.message.get_signed() for a in got)
         log_s = (np.array([t for t, _f in log_frames]) - log_frames[0][0]) / 1e9
-        recv_s = np.array([t for t, _m in got]) - got[0][0]
+        recv_s = (np.array([a.kernel_ns for a in got]) - got[0].kernel_ns) / 1e9  # the kernel's arrival stamps
         err = recv_s - log_s
         err_ms = np.abs(err - np.median(err)) * 1e3
         r = {"p50": round(float(np.median(err_ms)), 3), "p90": round(float(np.percentile(err_ms, 90)), 3), "host_sleep_max": round(host_max, 3)}
@@ -217,19 +199,20 @@ def test_replay_sends_the_recorded_sequence_with_its_timing(recorded):
 @pytest.mark.process
 def test_rate_scales_the_intervals(recorded):
     path, _captured = recorded
-    listener = Listener()
-    try:
-        done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "4")
-        time.sleep(0.2)
-    finally:
-        listener.close()
-    assert done.returncode == 0, done.stderr
     from catapult_twin.cli.replay import sent_frames
     from catapult_twin.log.reader import read
 
     log_frames = sent_frames(read(path))
+    gcs = listener()
+    try:
+        done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{gcs.address[1]}", "--rate", "4")
+        got = arrived(gcs, len(log_frames))
+    finally:
+        gcs.close()
+    assert done.returncode == 0, done.stderr
+    assert len(got) == len(log_frames), f"{len(got)} frames arrived, {len(log_frames)} recorded"
     span_log = (log_frames[-1][0] - log_frames[0][0]) / 1e9
-    span_got = listener.frames[-1][0] - listener.frames[0][0]
+    span_got = (got[-1].kernel_ns - got[0].kernel_ns) / 1e9
     # a quarter of the recorded span (host stalls only lengthen it; 50 ms allows for one)
     assert span_log / 4 - 0.005 <= span_got <= span_log / 4 + 0.05, (span_log, span_got)
 
@@ -237,19 +220,20 @@ def test_rate_scales_the_intervals(recorded):
 @pytest.mark.process
 def test_replay_without_ros_never_imports_rclpy(recorded):
     path, _captured = recorded
-    listener = Listener()
+    gcs = listener()
     code = (
         "import sys; from catapult_twin.cli import app; "
-        f"rc = app.main(['replay', {str(path)!r}, '--mavlink', 'udpout:127.0.0.1:{listener.port}', '--rate', '50']); "
+        f"rc = app.main(['replay', {str(path)!r}, '--mavlink', 'udpout:127.0.0.1:{gcs.address[1]}', '--rate', '50']); "
         "print('rclpy' in sys.modules); sys.exit(rc)"
     )
     try:
         done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+        got = arrived(gcs, 1)
     finally:
-        listener.close()
+        gcs.close()
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
-    assert listener.frames, "nothing was replayed"
+    assert got, "nothing was replayed"
 
 
 @pytest.mark.process
@@ -260,18 +244,19 @@ def test_signing_key_signs_afresh(recorded, tmp_path):
     import hashlib
 
     key = hashlib.sha256(b"replay passphrase").digest()
-    listener = Listener()
-    listener.mav.signing.secret_key = key  # the listener checks every signature with the key
-    listener.mav.signing.allow_unsigned_callback = lambda _m, _i: False
+    from catapult_twin.cli.replay import sent_frames
+    from catapult_twin.log.reader import read
+
+    count = len(sent_frames(read(path)))
+    gcs = listener(key)  # checks every signature with the key, drops unsigned frames
     try:
-        done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--rate", "50", "--signing-key", str(key_file))
-        time.sleep(0.2)
+        done = run_replay(path, "--mavlink", f"udpout:127.0.0.1:{gcs.address[1]}", "--rate", "50", "--signing-key", str(key_file))
+        got = arrived(gcs, count)
     finally:
-        listener.close()
+        gcs.close()
     assert done.returncode == 0, done.stderr
-    good = [m for _t, m in listener.frames if m.get_type() != "BAD_DATA"]
-    assert good and all(m.get_signed() for m in good)
-    assert listener.mav.signing.badsig_count == 0 and listener.mav.signing.reject_count == 0
+    assert len(got) == count and all(a.message.get_signed() for a in got), f"{len(got)} of {count} frames arrived signed"
+    assert gcs.bad_data == 0 and gcs.signature_rejected == 0 and gcs.mav.signing.badsig_count == 0
 
 
 @pytest.mark.process
@@ -312,20 +297,18 @@ def test_with_ros_the_topics_and_the_mavlink_stream_play_together(recorded, ros_
     from test_replay import Subscriber
 
     path, captured = recorded
-    listener = Listener()
+    gcs = listener()
     sub = Subscriber([("/catapult/state", "std_msgs/msg/String", QoSProfile(depth=100, durability=DurabilityPolicy.VOLATILE))])
-    cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), "--mavlink", f"udpout:127.0.0.1:{listener.port}", "--ros"]
+    cmd = [sys.executable, "-m", "catapult_twin", "replay", str(path), "--mavlink", f"udpout:127.0.0.1:{gcs.address[1]}", "--ros"]
     cmd += ["--topics", "/catapult/state", "--wait-for-subscribers", "15", "--rate", "4"]
     try:
         done = subprocess.run(cmd, cwd=ROOT, env=ros_environment(ros_domain), capture_output=True, text=True, timeout=60)
-        deadline = time.monotonic() + 5
-        while len(listener.frames) < len(captured) and time.monotonic() < deadline:
-            time.sleep(0.01)
+        frames = arrived(gcs, len(captured))
         got = sub.wait_for(lambda r: len(r) >= 2, 10, "the two replayed /catapult/state messages")
     finally:
-        listener.close()
+        gcs.close()
         sub.close()
     assert done.returncode == 0, done.stderr
     assert [m.data for _t, m, _ns in got] == ["ARMED", "LAUNCHING"]
-    have = [_payload(bytes(m.get_msgbuf())) for _t, m in listener.frames]
+    have = [_payload(bytes(a.message.get_msgbuf())) for a in frames]
     assert have[: len(captured)] == [_payload(f) for f in captured]

@@ -170,6 +170,11 @@ class GroundStation:
         sock.setblocking(False)
         return sock
 
+    @property
+    def address(self) -> tuple[str, int]:
+        """(host, port) of this ground station's socket (``udpin:127.0.0.1:0`` binds a free port)."""
+        return self.sock.getsockname()[:2]
+
     # --- the wire ----------------------------------------------------------------------------
     def write(self, data: bytes) -> None:
         """pymavlink writes encoded frames to its "file": to the twin (nowhere yet for a udpin
