@@ -1,6 +1,7 @@
 """The MAVLink link's peers, signing and status (msg_docs/mavlink.md: "Peers in udpin mode", "Signing", "Link health").
 
-Driven as test_mavlink_link.py drives it (test/mavlink_rig.py). Where the behaviour is about
+Driven as test_mavlink_link.py drives it (test/mavlink_rig.py), the ground station being the
+kit's ``GroundStation`` (catapult_twin/client/gcs.py) or a raw ``Wire``. Where the behaviour is about
 wall time (peer silence, the signing-rejection window) the link's clock
 is a ``MonoClock`` moved by hand, so nothing depends on how fast the host runs.
 """
@@ -19,7 +20,6 @@ from pathlib import Path
 import mavlink_rig
 import pytest
 from conftest import free_udp_port
-from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM
 from mavlink_rig import (
     COMP,
     SYS,
@@ -28,18 +28,17 @@ from mavlink_rig import (
     MonoClock,
     NodeSteps,
     Wire,
-    acks,
     diag_values,
     frame,
     link_with_clock,
     make_link,
     pump,
-    start_gcs,
     wait_wire,
 )
 from pymavlink.dialects.v10 import common as mav1
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.client.gcs import GCS_COMPONENT, GCS_SYSTEM, GroundStation
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.mavlink.signing import signing_timestamp_now
 
@@ -52,48 +51,55 @@ rig = mavlink_rig.rig  # the fixture: (clock, twin, started ground stations)
 def test_signing_both_ways(rig, tmp_path):
     """msg_docs "Signing": key = SHA-256 of the stripped passphrase; outgoing signed; unsigned and wrongly signed
     input dropped and counted; a forged far-future timestamp does not lock the real ground station out."""
-    clock, twin, started = rig
+    clock, twin, _started = rig
     keyfile = tmp_path / "mavlink.key"
     keyfile.write_text("catapult twin test passphrase\n")
     key = hashlib.sha256(b"catapult twin test passphrase").digest()  # MAVProxy's passphrase -> key
     port = free_udp_port()
     link = make_link(twin, f"udpin:127.0.0.1:{port}", **{"mavlink.signing_key_file": str(keyfile)})
-    gcs = start_gcs(started, f"udpout:127.0.0.1:{port}", key=key)  # rejects unsigned input itself
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 2, "signed heartbeats at the keyed GCS")
-    assert all(r["_signed"] for r in gcs.records)
-    diag = link.diagnostics()[0]
-    assert diag.values["signing"] == "on"
-    assert "passphrase" not in str(diag) and key.hex() not in str(diag)  # the secret never shows
+    # the kit's ground station, keyed: it rejects unsigned input itself; its thread receives, this one polls the link
+    with GroundStation(f"udpout:127.0.0.1:{port}", key=key) as gcs:
+        pump(link, clock, None, lambda: len(gcs.heartbeats()) >= 2, "signed heartbeats at the keyed GCS")
+        assert all(m.get_signed() for m in gcs.messages())
+        diag = link.diagnostics()[0]
+        assert diag.values["signing"] == "on"
+        assert "passphrase" not in str(diag) and key.hex() not in str(diag)  # the secret never shows
 
-    # A good signed command is taken.
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "signed ARM ack")
-    assert acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM) == [mav2.MAV_RESULT_ACCEPTED] and twin.calls == [("arm", "mavlink")]
+        def arm_disarm(param1: float) -> None:
+            gcs.send("command_long", SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, param1, 0, 0, 0, 0, 0, 0)
 
-    # Unsigned and wrongly signed commands are dropped and counted. The forged one carries a
-    # far-future timestamp from the real GCS's ids: it must not lock the real GCS out.
-    abort = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0.0, 0, 0, 0, 0, 0, 0)
-    wrong = hashlib.sha256(b"not the passphrase").digest()
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        tx.sendto(frame(abort), ("127.0.0.1", port))
-        tx.sendto(frame(abort, wrong, timestamp=signing_timestamp_now() + 10**12), ("127.0.0.1", port))
-        pump(
-            link,
-            clock,
-            gcs,
-            lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1"
-            and link.diagnostics()[0].values["signing_rejected_unsigned"] == "1",
-            "rejection counters",
-        )
-    finally:
-        tx.close()
-    assert twin.calls == [("arm", "mavlink")] and twin.state == "ARMED"
-    assert link.diagnostics()[0].level >= 1
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
-    pump(link, clock, gcs, lambda: len(acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM)) == 2, "signed abort ack after the forgery")
-    assert acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM)[-1] == mav2.MAV_RESULT_ACCEPTED and twin.state == "SAFE"
+        def acks() -> list[int]:
+            return [m.result for m in gcs.messages("COMMAND_ACK") if m.command == mav2.MAV_CMD_COMPONENT_ARM_DISARM]
+
+        # A good signed command is taken.
+        arm_disarm(1.0)
+        pump(link, clock, None, acks, "signed ARM ack")
+        assert acks() == [mav2.MAV_RESULT_ACCEPTED] and twin.calls == [("arm", "mavlink")]
+
+        # Unsigned and wrongly signed commands are dropped and counted. The forged one carries a
+        # far-future timestamp from the real GCS's ids: it must not lock the real GCS out.
+        abort = mav2.MAVLink_command_long_message(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0.0, 0, 0, 0, 0, 0, 0)
+        wrong = hashlib.sha256(b"not the passphrase").digest()
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            tx.sendto(frame(abort), ("127.0.0.1", port))
+            tx.sendto(frame(abort, wrong, timestamp=signing_timestamp_now() + 10**12), ("127.0.0.1", port))
+            pump(
+                link,
+                clock,
+                None,
+                lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1"
+                and link.diagnostics()[0].values["signing_rejected_unsigned"] == "1",
+                "rejection counters",
+            )
+        finally:
+            tx.close()
+        assert twin.calls == [("arm", "mavlink")] and twin.state == "ARMED"
+        assert link.diagnostics()[0].level >= 1
+        arm_disarm(0.0)
+        pump(link, clock, None, lambda: len(acks()) == 2, "signed abort ack after the forgery")
+        assert acks()[-1] == mav2.MAV_RESULT_ACCEPTED and twin.state == "SAFE"
+        assert gcs.signature_rejected == 0, "the link's own frames all carry the right signature"
 
 
 def test_replayed_signed_frame_is_rejected(rig, tmp_path):
