@@ -2,7 +2,8 @@
 
 - ``FakeTwin``: a stand-in for the node's state machine that calls the hooks the way the
   node does, with a real ``LaunchStepper`` producing the samples and the separation;
-- ``Gcs`` (test/mavlink_gcs.py): a pymavlink ground station in another process;
+- ``GroundStation`` (the kit's, catapult_twin/client/gcs.py): a pymavlink ground station whose
+  thread receives while the test polls the link (``start_gcs``);
 - ``Wire``: a raw UDP socket in this process, decoding what the link sends with our own
   parser (and sending hand-packed frames: ``frame``);
 - ``MonoClock``: the link's wall clock moved by hand (reconnects, peers, health windows).
@@ -17,9 +18,9 @@ import socket
 import time
 
 import pytest
-from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM, Gcs
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.client.gcs import GCS_COMPONENT, GCS_SYSTEM, GroundStation
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.mavlink.settings import MavlinkSettings
 from catapult_twin.mavlink.signing import signing_key_from_file, signing_timestamp_now
@@ -166,13 +167,11 @@ def make_link(twin: FakeTwin, url: str, **values):
     return link
 
 
-def pump(link, clock: FakeClock, gcs: Gcs | None, until, what: str, timeout: float = DEADLINE_S) -> None:
-    """Poll the link (~200 Hz) and drain the GCS until ``until()`` holds, or fail naming ``what``."""
+def pump(link, clock: FakeClock, until, what: str, timeout: float = DEADLINE_S) -> None:
+    """Poll the link (~200 Hz) until ``until()`` holds, or fail naming ``what`` (ground stations receive on their own thread)."""
     deadline = time.monotonic() + timeout
     while True:
         link.poll(clock.now())
-        if gcs is not None:
-            gcs.drain()
         if until():
             return
         if time.monotonic() > deadline:
@@ -181,29 +180,32 @@ def pump(link, clock: FakeClock, gcs: Gcs | None, until, what: str, timeout: flo
         time.sleep(0.005)
 
 
-def acks(gcs: Gcs, command: int) -> list[int]:
-    return [r["result"] for r in gcs.of("COMMAND_ACK") if r["command"] == command]
+def acks(gcs: GroundStation, command: int) -> list[int]:
+    """The results of every COMMAND_ACK for ``command``, oldest first."""
+    return [m.result for m in gcs.messages("COMMAND_ACK") if m.command == command]
 
 
-def texts(gcs: Gcs) -> list[tuple[int, str]]:
-    return [(r["severity"], r["text"]) for r in gcs.of("STATUSTEXT")]
+def texts(gcs: GroundStation) -> list[tuple[int, str]]:
+    """(severity, text) of every STATUSTEXT, chunks joined."""
+    return [tuple(t) for t in gcs.statustexts()]
 
 
 @pytest.fixture
 def rig():
-    """(clock, twin, started GCS processes list) with cleanup."""
+    """(clock, twin, started ground stations list) with cleanup."""
     clock = FakeClock()
     twin = FakeTwin(clock)
-    started: list[Gcs] = []
+    started: list[GroundStation] = []
     yield clock, twin, started
     if twin.link is not None:
         twin.link.close()
     for g in started:
-        g.stop()
+        g.close()
 
 
-def start_gcs(started: list, url: str, **kw) -> Gcs:
-    g = Gcs(url, **kw)
+def start_gcs(started: list, url: str, **kw) -> GroundStation:
+    """The kit's GroundStation on ``url``, closed by the ``rig`` fixture."""
+    g = GroundStation(url, **kw)
     started.append(g)
     return g
 

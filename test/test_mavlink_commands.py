@@ -3,8 +3,8 @@
 The link is driven directly, as the node drives it (test/mavlink_rig.py: a fake context
 whose ``request`` is answered by a small stand-in state machine, and a real
 ``LaunchStepper`` run producing the samples and the separation, so every value on the
-wire is physical). It is heard by ``test/mavlink_gcs.py`` (pymavlink ``mavutil`` in a
-spawned process) or by a raw socket decoded here. Expected values are computed here from
+wire is physical). It is heard by the kit's ``GroundStation`` (catapult_twin/client/gcs.py:
+pymavlink, receiving on its own thread) or by a raw socket decoded here. Expected values are computed here from
 the stepper, the MAVLink spec and msg_docs/mavlink.md, not read back from the link.
 What it sends: test_mavlink_link.py.
 """
@@ -19,7 +19,6 @@ from pathlib import Path
 import mavlink_rig
 import pytest
 from conftest import free_udp_port
-from mavlink_gcs import GCS_COMPONENT, GCS_SYSTEM
 from mavlink_rig import (
     COMP,
     DEADLINE_S,
@@ -38,6 +37,7 @@ from mavlink_rig import (
 )
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.client.gcs import GCS_COMPONENT, GCS_SYSTEM
 from catapult_twin.mavlink import messages
 from catapult_twin.plugin_api.events import CommandResult
 
@@ -53,22 +53,21 @@ def test_arm_abort_takeoff_acks_in_each_state(rig):
     clock, twin, started = rig
     port = free_udp_port()
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
+    pump(link, clock, lambda: gcs.messages("HEARTBEAT"), "first heartbeat")
     ARM, TKO = mav2.MAV_CMD_COMPONENT_ARM_DISARM, mav2.MAV_CMD_NAV_TAKEOFF
 
     def send(cmd, p1=0.0, target=SYS):
-        n = len(gcs.of("COMMAND_ACK"))
-        gcs.command_long(target, COMP, cmd, p1)
-        pump(link, clock, gcs, lambda: len(gcs.of("COMMAND_ACK")) > n, f"ack of {cmd}")
-        ack = gcs.of("COMMAND_ACK")[-1]
-        assert ack["command"] == cmd and ack["target_system"] == GCS_SYSTEM and ack["target_component"] == GCS_COMPONENT
-        assert ack["progress"] == 0 and ack["result_param2"] == 0  # msg_docs COMMAND_ACK fields
-        return ack["result"]
+        n = len(gcs.messages("COMMAND_ACK"))
+        gcs.send_command(cmd, [p1], target=(target, COMP))
+        pump(link, clock, lambda: len(gcs.messages("COMMAND_ACK")) > n, f"ack of {cmd}")
+        ack = gcs.messages("COMMAND_ACK")[-1]
+        assert ack.command == cmd and ack.target_system == GCS_SYSTEM and ack.target_component == GCS_COMPONENT
+        assert ack.progress == 0 and ack.result_param2 == 0  # msg_docs COMMAND_ACK fields
+        return ack.result
 
     assert send(TKO) == mav2.MAV_RESULT_DENIED  # release from SAFE
-    pump(link, clock, gcs, lambda: any("Release refused" in t for _, t in texts(gcs)), "refusal text")
+    pump(link, clock, lambda: any("Release refused" in t for _, t in texts(gcs)), "refusal text")
     sev, text = next((s, t) for s, t in texts(gcs) if "Release refused" in t)
     assert sev == mav2.MAV_SEVERITY_WARNING and "SAFE" in text  # msg_docs: a refusal is WARNING, the reason travels
     assert send(ARM, 0.0) == mav2.MAV_RESULT_DENIED  # abort from SAFE
@@ -80,25 +79,25 @@ def test_arm_abort_takeoff_acks_in_each_state(rig):
     assert send(ARM, 0.0) == mav2.MAV_RESULT_ACCEPTED  # abort from ARMED
     assert twin.state == "SAFE"
     assert send(ARM, 0.5) == mav2.MAV_RESULT_DENIED  # param1 neither 0 nor 1: refused by the link itself
-    pump(link, clock, gcs, lambda: any("ARM_DISARM refused" in t for _, t in texts(gcs)), "the param1 refusal text")
+    pump(link, clock, lambda: any("ARM_DISARM refused" in t for _, t in texts(gcs)), "the param1 refusal text")
     assert (mav2.MAV_SEVERITY_WARNING, "ARM_DISARM refused: param1 0.5 is not 0 or 1") in texts(gcs)
     assert send(mav2.MAV_CMD_DO_SET_MODE, 1.0) == mav2.MAV_RESULT_UNSUPPORTED
     assert twin.calls == [("release", "mavlink"), ("abort", "mavlink"), ("arm", "mavlink"), ("arm", "mavlink"), ("arm", "mavlink"), ("abort", "mavlink")]
 
     # Another system's command: ignored (no ack, no request); the next command to us is answered.
-    n_acks, n_calls = len(gcs.of("COMMAND_ACK")), len(twin.calls)
-    gcs.command_long(SYS + 41, COMP, ARM, 1.0)
+    n_acks, n_calls = len(gcs.messages("COMMAND_ACK")), len(twin.calls)
+    gcs.send_command(ARM, [1.0], target=(SYS + 41, COMP))
     assert send(TKO) == mav2.MAV_RESULT_DENIED
-    assert len(gcs.of("COMMAND_ACK")) == n_acks + 1 and twin.calls[n_calls:] == [("release", "mavlink")]
+    assert len(gcs.messages("COMMAND_ACK")) == n_acks + 1 and twin.calls[n_calls:] == [("release", "mavlink")]
     assert link.diagnostics()[0].values["commands_other_target"] == "1"
 
     # A retransmission (confirmation 1) of an answered command is re-acked, not executed twice.
     assert send(ARM, 1.0) == mav2.MAV_RESULT_ACCEPTED
     calls = len(twin.calls)
-    n = len(gcs.of("COMMAND_ACK"))
-    gcs.command_long(SYS, COMP, ARM, 1.0, confirmation=1)
-    pump(link, clock, gcs, lambda: len(gcs.of("COMMAND_ACK")) > n, "re-ack")
-    assert gcs.of("COMMAND_ACK")[-1]["result"] == mav2.MAV_RESULT_ACCEPTED and len(twin.calls) == calls
+    n = len(gcs.messages("COMMAND_ACK"))
+    gcs.send_command(ARM, [1.0], target=(SYS, COMP), confirmation=1)
+    pump(link, clock, lambda: len(gcs.messages("COMMAND_ACK")) > n, "re-ack")
+    assert gcs.messages("COMMAND_ACK")[-1].result == mav2.MAV_RESULT_ACCEPTED and len(twin.calls) == calls
 
     # Each STATUSTEXT for a command is sent once (the link dedups its own request's on_command echo).
     arm_texts = [t for _, t in texts(gcs) if t.startswith("Arm")]
@@ -111,10 +110,9 @@ def test_ground_station_setup_as_qgroundcontrol_asks(rig):
     clock, twin, started = rig
     port = free_udp_port()
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+    pump(link, clock, lambda: gcs.messages("HEARTBEAT"), "first heartbeat")
+    gcs.send_command(mav2.MAV_CMD_REQUEST_MESSAGE, [float(mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)], target=(SYS, COMP))
     gcs.send("param_request_list", SYS, COMP)
     gcs.send("param_set", SYS, COMP, b"SYSID_THISMAV", 7.0, mav2.MAV_PARAM_TYPE_REAL32)
     gcs.send("param_request_read", SYS, COMP, b"NO_SUCH_PARAM", -1)
@@ -122,18 +120,18 @@ def test_ground_station_setup_as_qgroundcontrol_asks(rig):
     gcs.send("param_request_read", SYS, COMP, b"", 0)  # by index
     gcs.send("param_request_read", SYS, COMP, b"", 1)  # no such index
     gcs.send("mission_request_list", SYS, COMP, mav2.MAV_MISSION_TYPE_FENCE)
-    pump(link, clock, gcs, lambda: gcs.of("AUTOPILOT_VERSION") and len(gcs.of("PARAM_VALUE")) >= 4 and gcs.of("MISSION_COUNT"), "set-up answers")
+    pump(link, clock, lambda: gcs.messages("AUTOPILOT_VERSION") and len(gcs.messages("PARAM_VALUE")) >= 4 and gcs.messages("MISSION_COUNT"), "set-up answers")
     assert acks(gcs, mav2.MAV_CMD_REQUEST_MESSAGE) == [mav2.MAV_RESULT_ACCEPTED]
-    assert gcs.of("AUTOPILOT_VERSION")[0]["capabilities"] & mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    pv = gcs.of("PARAM_VALUE")
-    assert all(r["param_id"] == "SYSID_THISMAV" and r["param_value"] == float(SYS) and r["param_count"] == 1 for r in pv)
-    assert all(r["param_index"] == 0 and r["param_type"] == mav2.MAV_PARAM_TYPE_REAL32 for r in pv)
+    assert gcs.messages("AUTOPILOT_VERSION")[0].capabilities & mav2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    pv = gcs.messages("PARAM_VALUE")
+    assert all(r.param_id == "SYSID_THISMAV" and r.param_value == float(SYS) and r.param_count == 1 for r in pv)
+    assert all(r.param_index == 0 and r.param_type == mav2.MAV_PARAM_TYPE_REAL32 for r in pv)
     assert link.diagnostics()[0].values["param_set_refused"] == "1"  # read-only: answered with the unchanged value
-    mc = gcs.of("MISSION_COUNT")[0]
-    assert mc["count"] == 0 and mc["mission_type"] == mav2.MAV_MISSION_TYPE_FENCE and mc["target_system"] == GCS_SYSTEM
+    mc = gcs.messages("MISSION_COUNT")[0]
+    assert mc.count == 0 and mc.mission_type == mav2.MAV_MISSION_TYPE_FENCE and mc.target_system == GCS_SYSTEM
     assert twin.calls == []  # none of this touches the state machine
-    pump(link, clock, gcs, lambda: len(gcs.of("HEARTBEAT")) >= 2, "one more heartbeat")
-    assert len(gcs.of("PARAM_VALUE")) == 4  # the unknown name and index got no answer
+    pump(link, clock, lambda: len(gcs.messages("HEARTBEAT")) >= 2, "one more heartbeat")
+    assert len(gcs.messages("PARAM_VALUE")) == 4  # the unknown name and index got no answer
 
 
 def test_command_flood_is_rate_limited(rig):

@@ -59,7 +59,7 @@ def test_signing_both_ways(rig, tmp_path):
     link = make_link(twin, f"udpin:127.0.0.1:{port}", **{"mavlink.signing_key_file": str(keyfile)})
     # the kit's ground station, keyed: it rejects unsigned input itself; its thread receives, this one polls the link
     with GroundStation(f"udpout:127.0.0.1:{port}", key=key) as gcs:
-        pump(link, clock, None, lambda: len(gcs.heartbeats()) >= 2, "signed heartbeats at the keyed GCS")
+        pump(link, clock, lambda: len(gcs.heartbeats()) >= 2, "signed heartbeats at the keyed GCS")
         assert all(m.get_signed() for m in gcs.messages())
         diag = link.diagnostics()[0]
         assert diag.values["signing"] == "on"
@@ -73,7 +73,7 @@ def test_signing_both_ways(rig, tmp_path):
 
         # A good signed command is taken.
         arm_disarm(1.0)
-        pump(link, clock, None, acks, "signed ARM ack")
+        pump(link, clock, acks, "signed ARM ack")
         assert acks() == [mav2.MAV_RESULT_ACCEPTED] and twin.calls == [("arm", "mavlink")]
 
         # Unsigned and wrongly signed commands are dropped and counted. The forged one carries a
@@ -84,11 +84,7 @@ def test_signing_both_ways(rig, tmp_path):
         try:
             tx.sendto(frame(abort), ("127.0.0.1", port))
             tx.sendto(frame(abort, wrong, timestamp=signing_timestamp_now() + 10**12), ("127.0.0.1", port))
-            pump(
-                link,
-                clock,
-                None,
-                lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1"
+            pump(link, clock, lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1"
                 and link.diagnostics()[0].values["signing_rejected_unsigned"] == "1",
                 "rejection counters",
             )
@@ -97,7 +93,7 @@ def test_signing_both_ways(rig, tmp_path):
         assert twin.calls == [("arm", "mavlink")] and twin.state == "ARMED"
         assert link.diagnostics()[0].level >= 1
         arm_disarm(0.0)
-        pump(link, clock, None, lambda: len(acks()) == 2, "signed abort ack after the forgery")
+        pump(link, clock, lambda: len(acks()) == 2, "signed abort ack after the forgery")
         assert acks()[-1] == mav2.MAV_RESULT_ACCEPTED and twin.state == "SAFE"
         assert gcs.signature_rejected == 0, "the link's own frames all carry the right signature"
 
@@ -114,9 +110,9 @@ def test_replayed_signed_frame_is_rejected(rig, tmp_path):
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         tx.sendto(signed, ("127.0.0.1", port))
-        pump(link, clock, None, lambda: twin.calls, "first (genuine) frame")
+        pump(link, clock, lambda: twin.calls, "first (genuine) frame")
         tx.sendto(signed, ("127.0.0.1", port))
-        pump(link, clock, None, lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1", "replay rejected")
+        pump(link, clock, lambda: link.diagnostics()[0].values["signing_rejected_bad_signature"] == "1", "replay rejected")
     finally:
         tx.close()
     assert twin.calls == [("arm", "mavlink")]

@@ -430,16 +430,26 @@ class GroundStation:
             self.target = self._await(find, timeout, "vehicle HEARTBEAT")
         return self.target
 
+    def send_command(
+        self, command: int | str, params: Sequence[float] = (), *, target: tuple[int, int] | None = None, confirmation: int = 0
+    ) -> int:
+        """Send COMMAND_LONG without waiting (``target``: (system, component), default the twin's from
+        ``wait_for_twin``); the ``mark()`` before it: ``wait_for("COMMAND_ACK", since=...)`` finds its answer."""
+        number = command_number(command)
+        if len(params) > 7:
+            raise ValueError(f"COMMAND_LONG has 7 params, got {len(params)}")
+        system, component = target if target is not None else self.target or self.wait_for_twin()
+        since = self.mark()
+        values = [float(p) for p in params] + [0.0] * (7 - len(params))
+        self._send(lambda: self.mav.command_long_send(system, component, number, confirmation, *values))
+        return since
+
     def command(self, command: int | str, params: Sequence[float] = (), timeout: float = 5.0, confirmation: int = 0) -> int:
         """Send COMMAND_LONG (a number or a name such as ``"MAV_CMD_NAV_TAKEOFF"``, ``params``: up to
         7) to the twin; the ``result`` (MAV_RESULT) of its COMMAND_ACK, waited for ``timeout`` s."""
         number = command_number(command)
-        if len(params) > 7:
-            raise ValueError(f"COMMAND_LONG has 7 params, got {len(params)}")
-        system, component = self.wait_for_twin(timeout)
-        since = self.mark()
-        values = [float(p) for p in params] + [0.0] * (7 - len(params))
-        self._send(lambda: self.mav.command_long_send(system, component, number, confirmation, *values))
+        system, _component = self.wait_for_twin(timeout)
+        since = self.send_command(number, params, confirmation=confirmation)
 
         def find():
             for a in self._from(since):
