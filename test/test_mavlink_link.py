@@ -3,8 +3,8 @@
 The link is driven directly, as the node drives it (test/mavlink_rig.py: a fake context
 whose ``request`` is answered by a small stand-in state machine, and a real
 ``LaunchStepper`` run producing the samples and the separation, so every value on the
-wire is physical). It is heard by ``test/mavlink_gcs.py`` (pymavlink ``mavutil`` in a
-spawned process) or by a raw socket decoded here. Expected values are computed here from
+wire is physical). It is heard by the kit's ``GroundStation`` (catapult_twin/client/gcs.py:
+pymavlink, receiving on its own thread) or by a raw socket decoded here. Expected values are computed here from
 the stepper, the MAVLink spec and msg_docs/mavlink.md, not read back from the link.
 Commands: test_mavlink_commands.py; peers, signing, status: test_mavlink_health.py;
 transports: test_mavlink_transport.py.
@@ -23,7 +23,6 @@ import mavlink_rig
 import numpy as np
 import pytest
 from conftest import free_udp_port
-from mavlink_gcs import Gcs
 from mavlink_rig import (
     COMP,
     DEADLINE_S,
@@ -42,6 +41,7 @@ from mavlink_rig import (
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav2
 
+from catapult_twin.client.gcs import GroundStation
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
 from catapult_twin.plugin_api import observers
@@ -109,7 +109,6 @@ def test_heartbeat_rate_and_content(rig):
     _, twin, started = rig
     port = free_udp_port()
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
     rng = random.Random(5)
     stamps = [twin.boot_ns]
@@ -118,32 +117,32 @@ def test_heartbeat_rate_and_content(rig):
     for stamp in stamps:
         link.poll(stamp)
     link.statustext(mav2.MAV_SEVERITY_INFO, "marker")
-    drain_until(gcs, lambda: any(r["text"] == "marker" for r in gcs.of("STATUSTEXT")), "the marker after the heartbeats")
+    drain_until(gcs, lambda: any(r.text == "marker" for r in gcs.messages("STATUSTEXT")), "the marker after the heartbeats")
     want = (stamps[-1] - stamps[0]) // 1_000_000_000 + 1  # at 0, 1, 2, ... 20 s
-    hb = gcs.of("HEARTBEAT")
+    hb = gcs.messages("HEARTBEAT")
     assert len(hb) == want, f"{len(hb)} heartbeats over {(stamps[-1] - stamps[0]) * 1e-9:.3f} s of node clock, want {want}"
-    assert len(gcs.of("EXTENDED_SYS_STATE")) == want and len(gcs.of("VFR_HUD")) == want
+    assert len(gcs.messages("EXTENDED_SYS_STATE")) == want and len(gcs.messages("VFR_HUD")) == want
     h = hb[-1]
-    assert h["_src"] == (SYS, COMP)
-    assert h["type"] == "HEARTBEAT" and h["autopilot"] == mav2.MAV_AUTOPILOT_GENERIC
-    assert h["mavlink_version"] == 3
-    assert h["base_mode"] == mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # SAFE: custom mode, not armed
-    assert h["custom_mode"] == 0 and h["system_status"] == mav2.MAV_STATE_STANDBY
-    # The MAV_TYPE field is shadowed by the record's "type" key in to_dict(): see test_heartbeat_type_is_fixed_wing.
-    assert all(r["landed_state"] == mav2.MAV_LANDED_STATE_ON_GROUND and r["vtol_state"] == 0 for r in gcs.of("EXTENDED_SYS_STATE"))
+    assert (h.get_srcSystem(), h.get_srcComponent()) == (SYS, COMP)
+    assert h.get_type() == "HEARTBEAT" and h.autopilot == mav2.MAV_AUTOPILOT_GENERIC
+    assert h.mavlink_version == 3
+    assert h.base_mode == mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # SAFE: custom mode, not armed
+    assert h.custom_mode == 0 and h.system_status == mav2.MAV_STATE_STANDBY
+    assert h.type == mav2.MAV_TYPE_FIXED_WING  # msg_docs: the UAV, a fixed wing (1)
+    assert all(r.landed_state == mav2.MAV_LANDED_STATE_ON_GROUND and r.vtol_state == 0 for r in gcs.messages("EXTENDED_SYS_STATE"))
     # msg_docs: VFR_HUD "1 Hz otherwise"; 0 before release, heading 0.
-    assert all(r["throttle"] == 0 and r["groundspeed"] == 0.0 and r["heading"] == 0 for r in gcs.of("VFR_HUD"))
+    assert all(r.throttle == 0 and r.groundspeed == 0.0 and r.heading == 0 for r in gcs.messages("VFR_HUD"))
     diag = link.diagnostics()[0]
     assert diag.values["signing"] == "off" and int(diag.values["sent"]) == 3 * want + 1
 
 
-def drain_until(gcs: Gcs, until, what: str, timeout: float = DEADLINE_S) -> None:
-    """Drain the GCS (the link is not polled) until ``until()``, or fail naming ``what``."""
+def drain_until(gcs: GroundStation, until, what: str, timeout: float = DEADLINE_S) -> None:
+    """Wait (the link is not polled; the ground station receives on its thread) until ``until()``, or fail naming ``what``."""
     deadline = time.monotonic() + timeout
     while not until():
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        gcs.drain(wait=0.02)
+        time.sleep(0.02)
 
 
 def test_heartbeat_type_is_fixed_wing(rig):
@@ -170,27 +169,26 @@ def test_full_launch_over_mavlink(rig):
     clock, twin, started = rig
     port = free_udp_port()
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "first heartbeat")
+    pump(link, clock, lambda: gcs.messages("HEARTBEAT"), "first heartbeat")
 
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack")
+    gcs.send_command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0], target=(SYS, COMP))
+    pump(link, clock, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack")
     assert acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM) == [mav2.MAV_RESULT_ACCEPTED]
     assert twin.calls == [("arm", "mavlink")] and twin.state == "ARMED"
-    pump(link, clock, gcs, lambda: any(r["base_mode"] & mav2.MAV_MODE_FLAG_SAFETY_ARMED for r in gcs.of("HEARTBEAT")), "armed heartbeat")
+    pump(link, clock, lambda: any(r.base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED for r in gcs.messages("HEARTBEAT")), "armed heartbeat")
 
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack")
+    gcs.send_command(mav2.MAV_CMD_NAV_TAKEOFF, target=(SYS, COMP))
+    pump(link, clock, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack")
     assert acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF) == [mav2.MAV_RESULT_ACCEPTED]
     samples = twin.fly()
-    pump(link, clock, gcs, lambda: gcs.of("NAMED_VALUE_FLOAT") and len(gcs.of("HEARTBEAT")) >= 3, "LAUNCH_SPD")
+    pump(link, clock, lambda: gcs.messages("NAMED_VALUE_FLOAT") and len(gcs.messages("HEARTBEAT")) >= 3, "LAUNCH_SPD")
 
     # The takeoff-speed event: once, float32 of the launch speed, stamped at separation.
-    nvf = gcs.of("NAMED_VALUE_FLOAT")
-    assert len(nvf) == 1 and nvf[0]["name"] == "LAUNCH_SPD"
-    assert np.float32(nvf[0]["value"]) == np.float32(twin.launch_speed)
-    assert nvf[0]["time_boot_ms"] == (twin.separation_stamp - twin.boot_ns) // 1_000_000
+    nvf = gcs.messages("NAMED_VALUE_FLOAT")
+    assert len(nvf) == 1 and nvf[0].name == "LAUNCH_SPD"
+    assert np.float32(nvf[0].value) == np.float32(twin.launch_speed)
+    assert nvf[0].time_boot_ms == (twin.separation_stamp - twin.boot_ns) // 1_000_000
     assert 10.0 < twin.launch_speed < 30.0  # a physical launch: the values on the wire come from the model
     # with the speed margin: launch speed / lift-off speed sqrt(2 M g cos(phi) / (rho S Cy)) of
     # docs/model.md §10, from the default UAV's numbers (50 kg, 3.8 m^2, Cy 0.865, 1.225 kg/m^3, phi 0)
@@ -200,38 +198,38 @@ def test_full_launch_over_mavlink(rig):
     want = f"Launch: takeoff {twin.launch_speed:.2f} m/s, peak {twin.peak_g:.1f} g, margin {margin:.2f}"
     assert (mav2.MAV_SEVERITY_NOTICE, want) in texts(gcs), texts(gcs)
     assert len(want) == 50, "one STATUSTEXT, no chunks, at this launch"
-    assert sum(r["text"] == want for r in gcs.of("STATUSTEXT")) == 1, "sent whole in one STATUSTEXT"
+    assert sum(r.text == want for r in gcs.messages("STATUSTEXT")) == 1, "sent whole in one STATUSTEXT"
     # msg_docs STATUSTEXT "arm accepted (the prediction)": INFO, from an offline run of its own here.
     predicted = simulate(twin.params, series=False).result
     want = f"Launch 1: predicted {predicted.launch_speed:.2f} m/s, {predicted.peak_launch_accel_g:.1f} g"
     assert (mav2.MAV_SEVERITY_INFO, want) in texts(gcs), texts(gcs)
 
     # Landed state: ON_GROUND, then TAKEOFF, then IN_AIR, in that order and never back.
-    seq = [r["landed_state"] for r in gcs.of("EXTENDED_SYS_STATE")]
+    seq = [r.landed_state for r in gcs.messages("EXTENDED_SYS_STATE")]
     changes = [s for i, s in enumerate(seq) if i == 0 or s != seq[i - 1]]
     assert changes == [mav2.MAV_LANDED_STATE_ON_GROUND, mav2.MAV_LANDED_STATE_TAKEOFF, mav2.MAV_LANDED_STATE_IN_AIR]
 
     # System status: STANDBY before release, ACTIVE after; armed flag from ARMED on.
-    statuses = [r["system_status"] for r in gcs.of("HEARTBEAT")]
+    statuses = [r.system_status for r in gcs.messages("HEARTBEAT")]
     assert statuses[0] == mav2.MAV_STATE_STANDBY and statuses[-1] == mav2.MAV_STATE_ACTIVE
-    assert gcs.of("HEARTBEAT")[-1]["base_mode"] & mav2.MAV_MODE_FLAG_SAFETY_ARMED
+    assert gcs.messages("HEARTBEAT")[-1].base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED
 
     # VFR_HUD from release to settling at >= 20 Hz of the node clock, speeds = the trolley's while attached.
     settle_ns = twin.release_ns + round(samples[-1].t * 1e9)
-    huds = [r for r in gcs.of("VFR_HUD") if r["groundspeed"] > 0.0 or r["throttle"] > 0]
+    huds = [r for r in gcs.messages("VFR_HUD") if r.groundspeed > 0.0 or r.throttle > 0]
     assert len(huds) >= 20.0 * (settle_ns - twin.release_ns) * 1e-9 - 1
     # The first, sent at release with the LAUNCHING heartbeat: at rest, T(0) = T0 (docs/model.md eq. 6.4).
-    assert (huds[0]["groundspeed"], huds[0]["airspeed"], huds[0]["throttle"], huds[0]["alt"]) == (0.0, 0.0, 100, 0.0)
+    assert (huds[0].groundspeed, huds[0].airspeed, huds[0].throttle, huds[0].alt) == (0.0, 0.0, 100, 0.0)
     speeds = {0.0} | {round(float(np.float32(s.d.v)), 4) for s in samples if s.attached}
-    attached = [r for r in huds if r["groundspeed"] < twin.launch_speed - 1e-3]
-    assert attached and all(round(r["groundspeed"], 4) in speeds and r["airspeed"] == r["groundspeed"] for r in attached)
+    attached = [r for r in huds if r.groundspeed < twin.launch_speed - 1e-3]
+    assert attached and all(round(r.groundspeed, 4) in speeds and r.airspeed == r.groundspeed for r in attached)
     # Throttle = 100 T(v) / T0 with docs/model.md eq. 6.4's propeller: T(v) = T0 max(0, 1 - v / (J0 f D)).
     p = twin.params
     for r in attached:
-        want_thr = 100.0 * max(0.0, 1.0 - r["groundspeed"] / p.zero_thrust_speed)
-        assert abs(r["throttle"] - want_thr) <= 0.51 + 1e-3
-    assert all(r["heading"] == 0 for r in huds)  # the twin has no geography
-    assert attached[0]["throttle"] >= 90  # full static thrust at release
+        want_thr = 100.0 * max(0.0, 1.0 - r.groundspeed / p.zero_thrust_speed)
+        assert abs(r.throttle - want_thr) <= 0.51 + 1e-3
+    assert all(r.heading == 0 for r in huds)  # the twin has no geography
+    assert attached[0].throttle >= 90  # full static thrust at release
 
 
 def test_hud_never_shows_the_trolley_alone_as_the_uav(rig):
@@ -386,18 +384,18 @@ def test_fault_and_long_reason_statustext(rig):
     clock, twin, started = rig
     port = free_udp_port()
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
     link = make_link(twin, f"udpout:127.0.0.1:{port}")
     reason = "receiver overpressure: 3.21 MPa gauge above the rated 3.00 MPa; vented to SAFE, check the regulator"
     link.on_fault("overpressure", reason, clock.now())
     want = f"Fault overpressure: {reason}"
     n_chunks = math.ceil(len(want) / 50)
-    pump(link, clock, gcs, lambda: len(gcs.of("STATUSTEXT")) >= n_chunks, "fault STATUSTEXT chunks")
-    chunks = gcs.of("STATUSTEXT")
-    assert all(c["severity"] == mav2.MAV_SEVERITY_CRITICAL for c in chunks)  # msg_docs: a fault is CRITICAL (2)
-    assert len({c["id"] for c in chunks}) == 1 and chunks[0]["id"] != 0
-    assert [c["chunk_seq"] for c in chunks] == list(range(n_chunks))
-    assert "".join(c["text"] for c in chunks) == want
+    pump(link, clock, lambda: len(gcs.messages("STATUSTEXT")) >= n_chunks, "fault STATUSTEXT chunks")
+    chunks = gcs.messages("STATUSTEXT")
+    assert all(c.severity == mav2.MAV_SEVERITY_CRITICAL for c in chunks)  # msg_docs: a fault is CRITICAL (2)
+    assert len({c.id for c in chunks}) == 1 and chunks[0].id != 0
+    assert [c.chunk_seq for c in chunks] == list(range(n_chunks))
+    assert "".join(c.text for c in chunks) == want
+    assert gcs.statustexts() == [(mav2.MAV_SEVERITY_CRITICAL, want)]  # the kit joins them
 
 
 def drain_wire(wire: Wire, until, what: str, timeout: float = DEADLINE_S) -> None:
