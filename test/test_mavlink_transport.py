@@ -124,17 +124,16 @@ def test_fuzz_and_flood_then_link_still_works(rig):
     twin.calls.clear()
     twin.state = "SAFE"
     # Drain what is left of the flood, then a real GCS launches as if nothing happened.
-    pump(link, clock, None, lambda: link._transport.read() is None, "flood drained")
+    pump(link, clock, lambda: link._transport.read() is None, "flood drained")
     gcs = start_gcs(started, f"udpout:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat after the fuzz")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack after the fuzz")
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack after the fuzz")
+    pump(link, clock, lambda: gcs.messages("HEARTBEAT"), "heartbeat after the fuzz")
+    gcs.send_command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0], target=(SYS, COMP))
+    pump(link, clock, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack after the fuzz")
+    gcs.send_command(mav2.MAV_CMD_NAV_TAKEOFF, target=(SYS, COMP))
+    pump(link, clock, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack after the fuzz")
     twin.fly()
-    pump(link, clock, gcs, lambda: gcs.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD after the fuzz")
-    assert np.float32(gcs.of("NAMED_VALUE_FLOAT")[0]["value"]) == np.float32(twin.launch_speed)
+    pump(link, clock, lambda: gcs.messages("NAMED_VALUE_FLOAT"), "LAUNCH_SPD after the fuzz")
+    assert np.float32(gcs.messages("NAMED_VALUE_FLOAT")[0].value) == np.float32(twin.launch_speed)
 
 
 def test_udpout_to_nobody_then_gcs_appears(rig):
@@ -149,8 +148,7 @@ def test_udpout_to_nobody_then_gcs_appears(rig):
         time.sleep(0.01)
     assert link.diagnostics()[0].values["hook_errors"] == "0"
     gcs = start_gcs(started, f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat once the GCS listens")
+    pump(link, clock, lambda: gcs.messages("HEARTBEAT"), "heartbeat once the GCS listens")
 
 
 def test_tcp_refused_then_listener_appears_and_goes_away(rig):
@@ -159,24 +157,22 @@ def test_tcp_refused_then_listener_appears_and_goes_away(rig):
     clock, twin, started = rig
     port = free_tcp_port()
     link = make_link(twin, f"tcp:127.0.0.1:{port}")
-    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 3, "three refused connects")
+    pump(link, clock, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 3, "three refused connects")
     diag = link.diagnostics()[0]
     assert diag.level == 2 and "refused" in diag.message.lower() and diag.values["link_up"] == "false"
     link.on_separation(LaunchStepper(twin.params).separation or a_separation(), 5.0, clock.now())  # sending while down: dropped, no error
     assert int(link.diagnostics()[0].values["dropped_link_down"]) >= 1
 
     gcs = start_gcs(started, f"tcpin:127.0.0.1:{port}")
-    gcs.wait_ready()
-    pump(link, clock, gcs, lambda: gcs.of("HEARTBEAT"), "heartbeat over TCP once the listener is up", timeout=15.0)
+    pump(link, clock, lambda: gcs.messages("HEARTBEAT"), "heartbeat over TCP once the listener is up", timeout=15.0)
     assert link.diagnostics()[0].level == 0 and link.diagnostics()[0].values["link_up"] == "true"
-    gcs.command_long(SYS, COMP, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    pump(link, clock, gcs, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack over TCP")
+    gcs.send_command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0], target=(SYS, COMP))
+    pump(link, clock, lambda: acks(gcs, mav2.MAV_CMD_COMPONENT_ARM_DISARM), "ARM ack over TCP")
 
-    gcs.stop()
-    pump(link, clock, None, lambda: link.diagnostics()[0].values["link_up"] == "false", "link down after the GCS left")
+    gcs.close()
+    pump(link, clock, lambda: link.diagnostics()[0].values["link_up"] == "false", "link down after the GCS left")
     gcs2 = start_gcs(started, f"tcpin:127.0.0.1:{port}")
-    gcs2.wait_ready()
-    pump(link, clock, gcs2, lambda: gcs2.of("HEARTBEAT"), "heartbeat after reconnect", timeout=15.0)
+    pump(link, clock, lambda: gcs2.messages("HEARTBEAT"), "heartbeat after reconnect", timeout=15.0)
     assert int(link.diagnostics()[0].values["opens"]) >= 2
 
 
@@ -185,20 +181,20 @@ def test_tcpin_serves_a_gcs_and_a_second_one_after_it(rig):
     clock, twin, started = rig
     port = free_tcp_port()
     link = make_link(twin, f"tcpin:127.0.0.1:{port}")
+    link.poll(clock.now())  # the link listens: a ground station's connect completes in the kernel
     for i in range(2):
         gcs = start_gcs(started, f"tcp:127.0.0.1:{port}")
-        gcs.wait_ready()
-        pump(link, clock, gcs, lambda g=gcs: g.of("HEARTBEAT"), f"heartbeat to TCP client {i}")
-        gcs.command_long(SYS, COMP, mav2.MAV_CMD_NAV_TAKEOFF)
-        pump(link, clock, gcs, lambda g=gcs: acks(g, mav2.MAV_CMD_NAV_TAKEOFF), f"ack to TCP client {i}")
-        gcs.stop()
+        pump(link, clock, lambda g=gcs: g.messages("HEARTBEAT"), f"heartbeat to TCP client {i}")
+        gcs.send_command(mav2.MAV_CMD_NAV_TAKEOFF, target=(SYS, COMP))
+        pump(link, clock, lambda g=gcs: acks(g, mav2.MAV_CMD_NAV_TAKEOFF), f"ack to TCP client {i}")
+        gcs.close()
 
 
 def test_missing_serial_device_is_retried_not_fatal(rig):
     """msg_docs url forms, serial; "Link health": a missing device is ERROR and retried, the twin goes on."""
     clock, twin, _ = rig
     link = make_link(twin, "/dev/catapult_twin_no_such_tty,57600")
-    pump(link, clock, None, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 2, "two failed opens")
+    pump(link, clock, lambda: int(link.diagnostics()[0].values["open_failures"]) >= 2, "two failed opens")
     diag = link.diagnostics()[0]
     assert diag.level == 2 and diag.values["link_up"] == "false" and diag.values["hook_errors"] == "0"
     link.on_fault("test", "while the radio is missing", clock.now())  # sending while down: dropped, counted

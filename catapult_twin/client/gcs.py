@@ -4,7 +4,8 @@ Plain sockets and an explicit ``pymavlink.dialects.v20.common.MAVLink`` encoder/
 ``mavutil`` globals: the wire version does not depend on ``MAVLINK20``). URLs are the ground
 station's side of the twin's ``mavlink.url``: ``udpin:HOST:PORT`` (listen; the twin runs
 ``udpout`` to it; replies go to the last sender), ``udpout:HOST:PORT`` (the twin runs ``udpin``),
-``tcp:HOST:PORT`` (the twin runs ``tcpin``). System 255 / component 190, a usual GCS's ids.
+``tcp:HOST:PORT`` (the twin runs ``tcpin``), ``tcpin:HOST:PORT`` (listen; the twin runs ``tcp``;
+a newer connection replaces the older). System 255 / component 190, a usual GCS's ids.
 
 A receiver thread reads the socket all the time, so nothing is lost while the test does
 something else, and stamps each message on arrival (``Arrival``): the wall clock when it was
@@ -71,11 +72,11 @@ class Arrival:
 
 
 def gcs_url_for(twin_url: str) -> str:
-    """The ground station's URL for a twin with ``mavlink.url = twin_url`` (udpout <-> udpin, tcpin -> tcp)."""
+    """The ground station's URL for a twin with ``mavlink.url = twin_url`` (udpout <-> udpin, tcpin <-> tcp)."""
     kind, _, rest = twin_url.partition(":")
-    other = {"udpout": "udpin", "udpin": "udpout", "udp": "udpout", "tcpin": "tcp"}.get(kind)
+    other = {"udpout": "udpin", "udpin": "udpout", "udp": "udpout", "tcpin": "tcp", "tcp": "tcpin"}.get(kind)
     if other is None:
-        raise ValueError(f"no ground-station side for mavlink.url {twin_url!r} (udpout:, udpin: or tcpin:)")
+        raise ValueError(f"no ground-station side for mavlink.url {twin_url!r} (udpout:, udpin:, tcpin: or tcp:)")
     return f"{other}:{rest}"
 
 
@@ -97,7 +98,8 @@ class GroundStation:
     ``key``: sign every frame sent and accept only correctly signed ones (bytes: the 32-byte
     key; a path: the passphrase file, as ``mavlink.signing_key_file``); pymavlink's own signing.
     ``heartbeat``: send HEARTBEAT (MAV_TYPE_GCS) at 1 Hz. ``connect_timeout`` s: how long a
-    ``tcp:`` ground station retries until the twin's ``tcpin`` accepts.
+    ``tcp:`` ground station retries until the twin's ``tcpin`` accepts (the kernel completes the
+    connection once the twin listens).
     """
 
     def __init__(
@@ -114,13 +116,16 @@ class GroundStation:
 
         kind, _, rest = url.partition(":")
         host, _, port = rest.rpartition(":")
-        if kind not in ("udpin", "udpout", "tcp") or not host or not port.isdigit():
-            raise ValueError(f"MAVLink URL {url!r}: udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT")
+        if kind not in ("udpin", "udpout", "tcp", "tcpin") or not host or not port.isdigit():
+            raise ValueError(f"MAVLink URL {url!r}: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT")
         self.url, self.kind = url, kind
         secret = signing_key(key) if key is not None else None  # before the socket: a bad key leaks nothing
         self._common = common
         self._peer: tuple[str, int] | None = None
+        self._conn: socket.socket | None = None  # tcpin: the accepted connection (tcp: = sock)
         self.sock = self._open(kind, host, int(port), connect_timeout)
+        if kind == "tcp":
+            self._conn = self.sock
         if kind == "udpout":
             self._peer = (host, int(port))
         self.mav = common.MAVLink(self, srcSystem=system, srcComponent=component)
@@ -161,6 +166,11 @@ class GroundStation:
                     if time.monotonic() >= end:
                         raise MavlinkError(f"no TCP connection to {host}:{port} within {connect_timeout:g} s: {exc}") from None
                     time.sleep(0.05)
+        elif kind == "tcpin":
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind((host, port))
+            sock.listen(4)
         else:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
@@ -180,8 +190,9 @@ class GroundStation:
         """pymavlink writes encoded frames to its "file": to the twin (nowhere yet for a udpin
         ground station nobody has sent to)."""
         try:
-            if self.kind == "tcp":
-                self.sock.sendall(data)
+            if self.kind in ("tcp", "tcpin"):
+                if self._conn is not None:  # tcpin before the twin connected: nowhere yet
+                    self._conn.sendall(data)
             elif self._peer is not None:
                 self.sock.sendto(data, self._peer)
         except OSError as exc:  # the twin not there (ICMP refused) is not the caller's error
@@ -200,13 +211,33 @@ class GroundStation:
         self.write(bytes(data))
 
     def _read(self) -> list[tuple[bytes, int | None]]:
-        ready, _, _ = select.select([self.sock], [], [], POLL_S)
+        if self.kind == "tcpin":
+            watched = [self.sock] + ([self._conn] if self._conn is not None else [])
+        elif self.kind == "tcp":
+            if self._conn is None:  # the twin closed it: nothing more to read
+                time.sleep(POLL_S)
+                return []
+            watched = [self._conn]
+        else:
+            watched = [self.sock]
+        ready, _, _ = select.select(watched, [], [], POLL_S)
         if not ready:
             return []
-        if self.kind == "tcp":
-            data = self.sock.recv(65536)
+        if self.kind == "tcpin" and self.sock in ready:
+            conn, _ = self.sock.accept()
+            conn.setblocking(False)
+            old, self._conn = self._conn, conn  # a newer connection replaces the older
+            if old is not None:
+                old.close()
+            return []
+        if self.kind in ("tcp", "tcpin"):
+            data = self._conn.recv(65536)
             if not data:
-                raise ConnectionError("the twin closed the TCP connection")
+                if self.kind == "tcpin":
+                    self._conn.close()  # tcp: the socket itself, closed by close()
+                self._conn = None
+                self.errors.append("the twin closed the TCP connection")
+                return []
             return [(data, None)]
         out = []
         while True:
@@ -294,6 +325,8 @@ class GroundStation:
         self._closed = True
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
+        if self._conn is not None and self._conn is not self.sock:
+            self._conn.close()
         self.sock.close()
 
     def __enter__(self) -> GroundStation:
