@@ -26,7 +26,7 @@ in every run).
 - ``pytest_plugin``: the ``catapult_twin`` factory fixture (``pytest11`` entry point).
 - ``gcs``: ``GroundStation``, a MAVLink 2 ground station for tests: signing, every message kept
   with its arrival stamps, bounded waits, commands with their COMMAND_ACK (also the scenario
-  files' ``mavlink`` steps).
+  files' ``mavlink`` steps); ``gcs_socket``: its UDP/TCP socket, UDP with kernel arrival stamps.
 - ``scenario_file``, ``scenario``, ``junit``: YAML scenario files: parsing with line numbers, the
   runner, JUnit XML (``catapult-twin scenario``).
 """

@@ -17,19 +17,16 @@ Documented in docs/testing.md ("GroundStation").
 from __future__ import annotations
 
 import os
-import select
-import socket
-import struct
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from .gcs_socket import KINDS, GcsSocket
+
 GCS_SYSTEM = 255
 GCS_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER
-#: Linux SO_TIMESTAMPNS (= SCM_TIMESTAMPNS; asm-generic/socket.h), missing from Python 3.11's socket module.
-SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 #: The ground station's HEARTBEAT period, s (MAVLink heartbeat protocol: 1 Hz).
 HEARTBEAT_PERIOD_S = 1.0
 #: Longest receiver-thread wait, s: close() and the heartbeat are noticed within this.
@@ -116,18 +113,16 @@ class GroundStation:
 
         kind, _, rest = url.partition(":")
         host, _, port = rest.rpartition(":")
-        if kind not in ("udpin", "udpout", "tcp", "tcpin") or not host or not port.isdigit():
+        if kind not in KINDS or not host or not port.isdigit():
             raise ValueError(f"MAVLink URL {url!r}: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT")
         self.url, self.kind = url, kind
         secret = signing_key(key) if key is not None else None  # before the socket: a bad key leaks nothing
         self._common = common
-        self._peer: tuple[str, int] | None = None
-        self._conn: socket.socket | None = None  # tcpin: the accepted connection (tcp: = sock)
-        self.sock = self._open(kind, host, int(port), connect_timeout)
-        if kind == "tcp":
-            self._conn = self.sock
-        if kind == "udpout":
-            self._peer = (host, int(port))
+        self.errors: list[str] = []  #: what the receiver thread met (a send refused, a TCP peer gone, ...)
+        try:
+            self.wire = GcsSocket(kind, host, int(port), connect_timeout, self.errors.append)
+        except ConnectionError as exc:
+            raise MavlinkError(str(exc)) from None
         self.mav = common.MAVLink(self, srcSystem=system, srcComponent=component)
         self.mav.robust_parsing = True
         self.signed = secret is not None
@@ -142,7 +137,6 @@ class GroundStation:
         self.heartbeat = heartbeat
         self.bad_data = 0  #: frames that failed to parse (CRC, length, junk), signature rejects included
         self.signature_rejected = 0  #: frames dropped by signing (unsigned or wrongly signed)
-        self.errors: list[str] = []  #: what the receiver thread met (a TCP peer gone, ...)
         self._arrivals: list[Arrival] = []
         self._count = 0
         self._cursors: dict[str, int] = {}
@@ -154,49 +148,16 @@ class GroundStation:
         self._thread = threading.Thread(target=self._run, name=f"GroundStation {url}", daemon=True)
         self._thread.start()
 
-    @staticmethod
-    def _open(kind: str, host: str, port: int, connect_timeout: float) -> socket.socket:
-        if kind == "tcp":
-            end = time.monotonic() + connect_timeout
-            while True:  # the twin's tcpin may not be listening yet
-                try:
-                    sock = socket.create_connection((host, port), timeout=max(0.1, end - time.monotonic()))
-                    break
-                except OSError as exc:
-                    if time.monotonic() >= end:
-                        raise MavlinkError(f"no TCP connection to {host}:{port} within {connect_timeout:g} s: {exc}") from None
-                    time.sleep(0.05)
-        elif kind == "tcpin":
-            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            sock.bind((host, port))
-            sock.listen(4)
-        else:
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
-            if kind == "udpin":
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-                sock.bind((host, port))
-        sock.setblocking(False)
-        return sock
-
     @property
     def address(self) -> tuple[str, int]:
         """(host, port) of this ground station's socket (``udpin:127.0.0.1:0`` binds a free port)."""
-        return self.sock.getsockname()[:2]
+        return self.wire.address
 
     # --- the wire ----------------------------------------------------------------------------
     def write(self, data: bytes) -> None:
-        """pymavlink writes encoded frames to its "file": to the twin (nowhere yet for a udpin
-        ground station nobody has sent to)."""
-        try:
-            if self.kind in ("tcp", "tcpin"):
-                if self._conn is not None:  # tcpin before the twin connected: nowhere yet
-                    self._conn.sendall(data)
-            elif self._peer is not None:
-                self.sock.sendto(data, self._peer)
-        except OSError as exc:  # the twin not there (ICMP refused) is not the caller's error
-            self.errors.append(f"send: {exc}")
+        """pymavlink writes encoded frames to its "file": to the twin (nowhere yet for a udpin or
+        tcpin ground station nobody has reached)."""
+        self.wire.write(data)
 
     def _send(self, fn: Callable[[], Any]) -> None:
         with self._mav_lock:
@@ -210,52 +171,6 @@ class GroundStation:
         """Send bytes as they are (hand-packed or broken frames)."""
         self.write(bytes(data))
 
-    def _read(self) -> list[tuple[bytes, int | None]]:
-        if self.kind == "tcpin":
-            watched = [self.sock] + ([self._conn] if self._conn is not None else [])
-        elif self.kind == "tcp":
-            if self._conn is None:  # the twin closed it: nothing more to read
-                time.sleep(POLL_S)
-                return []
-            watched = [self._conn]
-        else:
-            watched = [self.sock]
-        ready, _, _ = select.select(watched, [], [], POLL_S)
-        if not ready:
-            return []
-        if self.kind == "tcpin" and self.sock in ready:
-            conn, _ = self.sock.accept()
-            conn.setblocking(False)
-            old, self._conn = self._conn, conn  # a newer connection replaces the older
-            if old is not None:
-                old.close()
-            return []
-        if self.kind in ("tcp", "tcpin"):
-            data = self._conn.recv(65536)
-            if not data:
-                if self.kind == "tcpin":
-                    self._conn.close()  # tcp: the socket itself, closed by close()
-                self._conn = None
-                self.errors.append("the twin closed the TCP connection")
-                return []
-            return [(data, None)]
-        out = []
-        while True:
-            try:
-                data, ancdata, _, sender = self.sock.recvmsg(65536, 256)
-            except (BlockingIOError, InterruptedError):
-                return out
-            except ConnectionRefusedError:  # ICMP for an earlier datagram: the twin's port not open yet
-                continue
-            stamp = None
-            for level, kind, payload in ancdata:
-                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
-                    sec, nsec = struct.unpack("qq", payload[:16])
-                    stamp = sec * 1_000_000_000 + nsec
-            if self.kind == "udpin":
-                self._peer = sender
-            out.append((data, stamp))
-
     def _run(self) -> None:
         next_beat = 0.0
         while not self._closed:
@@ -263,7 +178,7 @@ class GroundStation:
                 self._beat()
                 next_beat = time.monotonic() + HEARTBEAT_PERIOD_S
             try:
-                chunks = self._read()
+                chunks = self.wire.read(POLL_S)
             except (OSError, ValueError) as exc:  # a closed socket, a TCP peer gone
                 if not self._closed:
                     self.errors.append(f"receive: {exc!r}")
@@ -325,9 +240,7 @@ class GroundStation:
         self._closed = True
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
-        if self._conn is not None and self._conn is not self.sock:
-            self._conn.close()
-        self.sock.close()
+        self.wire.close()
 
     def __enter__(self) -> GroundStation:
         return self
