@@ -1,7 +1,7 @@
 """The MAVLink-only twin (``catapult-twin sim --no-ros``) as a ground-station team runs it.
 
 A child process with rclpy made unimportable (``sys.modules['rclpy'] = None``: any import of it
-fails), configured with the node's own params file; a pymavlink ground station on 127.0.0.1
+fails), configured with the node's own params file; the kit's ground station (pymavlink) on 127.0.0.1
 arms and launches it. LAUNCH_SPD must be, as float32, the launch speed of the fixed-step
 stepper the node runs (``LaunchStepper`` at ``physics_dt``, computed here in-process), the
 launch log's ``~/launch_speed`` that speed to 1e-9, and the log must open in ``report``.
@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import free_udp_port
-from mavlink_gcs import Gcs
 from pymavlink.dialects.v20 import common as mav2
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64
 
+from catapult_twin.client.gcs import GroundStation
 from catapult_twin.log.reader import read
 from catapult_twin.model import LaunchStepper, config
 
@@ -44,14 +44,15 @@ def _start(*args: str) -> subprocess.Popen:
     )
 
 
-def _wait(gcs: Gcs, proc: subprocess.Popen, until, what: str, timeout: float = 30.0) -> None:
+def _wait(gcs: GroundStation, proc: subprocess.Popen, until, what: str, timeout: float = 30.0) -> None:
+    """Until ``until()`` (the ground station receives on its own thread), failing at once if the twin exits."""
     deadline = time.monotonic() + timeout
     while not until():
         if proc.poll() is not None:
             raise AssertionError(f"the twin exited ({proc.returncode}) while waiting for {what}: {proc.stderr.read()[-2000:]}")
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}; last messages {[r['type'] for r in gcs.records][-8:]}")
-        gcs.drain(wait=0.01)
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}; last messages {[a.type for a in gcs.arrivals()][-8:]}")
+        time.sleep(0.01)
 
 
 def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> tuple[int, str]:
@@ -68,10 +69,9 @@ def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> tuple[int, str]:
 def test_a_ground_station_launches_the_no_ros_twin(tmp_path):
     port = free_udp_port()
     logs = tmp_path / "launches"
-    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    gcs = GroundStation(f"udpin:127.0.0.1:{port}")  # the kit's
     proc = None
     try:
-        gcs.wait_ready()
         proc = _start(
             "--params-file", str(PARAMS),
             "-p", f"mavlink.url:=udpout:127.0.0.1:{port}",
@@ -79,21 +79,21 @@ def test_a_ground_station_launches_the_no_ros_twin(tmp_path):
             "-p", "time_scale:=4.0",
             "-p", f"log.directory:={logs}",
         )
-        _wait(gcs, proc, lambda: gcs.of("HEARTBEAT"), "the first HEARTBEAT")
-        gcs.command_long(1, 1, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-        _wait(gcs, proc, lambda: gcs.of("COMMAND_ACK"), "ARM ack")
-        assert gcs.of("COMMAND_ACK")[-1]["result"] == mav2.MAV_RESULT_ACCEPTED, gcs.of("STATUSTEXT")
-        _wait(gcs, proc, lambda: any(r["custom_mode"] == 2 for r in gcs.of("HEARTBEAT")), "an ARMED heartbeat")
-        gcs.command_long(1, 1, mav2.MAV_CMD_NAV_TAKEOFF)
-        _wait(gcs, proc, lambda: len(gcs.of("COMMAND_ACK")) >= 2, "TAKEOFF ack")
-        assert gcs.of("COMMAND_ACK")[-1]["result"] == mav2.MAV_RESULT_ACCEPTED
-        _wait(gcs, proc, lambda: gcs.of("NAMED_VALUE_FLOAT"), "LAUNCH_SPD")
-        _wait(gcs, proc, lambda: any(r["custom_mode"] == 5 for r in gcs.of("HEARTBEAT")), "a LAUNCHED heartbeat", timeout=60.0)
+        _wait(gcs, proc, lambda: gcs.messages("HEARTBEAT"), "the first HEARTBEAT")
+        gcs.send_command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0], target=(1, 1))
+        _wait(gcs, proc, lambda: gcs.messages("COMMAND_ACK"), "ARM ack")
+        assert gcs.messages("COMMAND_ACK")[-1].result == mav2.MAV_RESULT_ACCEPTED, gcs.messages("STATUSTEXT")
+        _wait(gcs, proc, lambda: any(r.custom_mode == 2 for r in gcs.messages("HEARTBEAT")), "an ARMED heartbeat")
+        gcs.send_command(mav2.MAV_CMD_NAV_TAKEOFF, target=(1, 1))
+        _wait(gcs, proc, lambda: len(gcs.messages("COMMAND_ACK")) >= 2, "TAKEOFF ack")
+        assert gcs.messages("COMMAND_ACK")[-1].result == mav2.MAV_RESULT_ACCEPTED
+        _wait(gcs, proc, lambda: gcs.messages("NAMED_VALUE_FLOAT"), "LAUNCH_SPD")
+        _wait(gcs, proc, lambda: any(r.custom_mode == 5 for r in gcs.messages("HEARTBEAT")), "a LAUNCHED heartbeat", timeout=60.0)
         _wait(gcs, proc, lambda: list(logs.glob("*.mcap")), "the launch file closed")
         status, err = _stop(proc)
         proc = None
     finally:
-        gcs.stop()
+        gcs.close()
         if proc is not None:
             proc.kill()
             proc.communicate()
@@ -106,9 +106,9 @@ def test_a_ground_station_launches_the_no_ros_twin(tmp_path):
     while stepper.separation is None and stepper.t < 10.0:
         stepper.step()
     expected = stepper.separation.v
-    launch_spd = gcs.of("NAMED_VALUE_FLOAT")[0]
-    assert launch_spd["name"] == "LAUNCH_SPD"
-    assert np.float32(launch_spd["value"]) == np.float32(expected)
+    launch_spd = gcs.messages("NAMED_VALUE_FLOAT")[0]
+    assert launch_spd.name == "LAUNCH_SPD"
+    assert np.float32(launch_spd.value) == np.float32(expected)
 
     (path,) = logs.glob("*.mcap")
     log = read(path)
