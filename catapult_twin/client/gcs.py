@@ -33,6 +33,8 @@ HEARTBEAT_PERIOD_S = 1.0
 POLL_S = 0.02
 #: Messages kept; beyond it the oldest half is dropped (a VFR_HUD stream is 25 Hz).
 KEEP = 200_000
+#: Errors kept in ``GroundStation.errors`` (the latest).
+ERRORS_KEPT = 100
 #: pymavlink's BAD_DATA reason for a frame dropped by signing.
 SIGNATURE_REASON = "Invalid signature"
 #: STATUSTEXT text field, characters (a shorter chunk ends a chunked text).
@@ -120,7 +122,7 @@ class GroundStation:
         self._common = common
         self.errors: list[str] = []  #: what the receiver thread met (a send refused, a TCP peer gone, ...)
         try:
-            self.wire = GcsSocket(kind, host, int(port), connect_timeout, self.errors.append)
+            self.wire = GcsSocket(kind, host, int(port), connect_timeout, self._note)
         except ConnectionError as exc:
             raise MavlinkError(str(exc)) from None
         self.mav = common.MAVLink(self, srcSystem=system, srcComponent=component)
@@ -147,6 +149,11 @@ class GroundStation:
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=f"GroundStation {url}", daemon=True)
         self._thread.start()
+
+    def _note(self, error: str) -> None:
+        """Keep what went wrong (the latest ERRORS_KEPT: a twin that is gone must not fill memory)."""
+        self.errors.append(error)
+        del self.errors[:-ERRORS_KEPT]
 
     @property
     def address(self) -> tuple[str, int]:
@@ -181,7 +188,7 @@ class GroundStation:
                 chunks = self.wire.read(POLL_S)
             except (OSError, ValueError) as exc:  # a closed socket, a TCP peer gone
                 if not self._closed:
-                    self.errors.append(f"receive: {exc!r}")
+                    self._note(f"receive: {exc!r}")
                     time.sleep(POLL_S)
                 continue
             for data, stamp in chunks:
@@ -287,8 +294,9 @@ class GroundStation:
                 left = end - time.monotonic()
                 if left <= 0 or self._closed:
                     heard = sorted({a.type for a in self._arrivals[-200:]})
+                    closed = " (the ground station is closed)" if self._closed else ""
                     raise MavlinkError(
-                        f"no {what} on {self.url} within {timeout:g} s "
+                        f"no {what} on {self.url} within {timeout:g} s{closed} "
                         f"(received lately: {', '.join(heard) or 'nothing'}; signature rejects: {self.signature_rejected})"
                     )
                 self._cond.wait(min(left, POLL_S * 5))
