@@ -12,6 +12,8 @@ frames dropped by the twin and counted in its diagnostics.
 from __future__ import annotations
 
 import hashlib
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -164,3 +166,12 @@ def test_set_params_passes_the_nodes_unknown_key_reason(tmp_path):
             assert {n for n, t in zip(names, types, strict=True) if t == ParameterType.PARAMETER_DOUBLE} == _float_keys()
         finally:
             client.close()
+
+
+def test_the_signed_launch_example_of_docs_testing_md_passes(tmp_path):
+    from test_pytest_plugin import run_pytest
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "testing.md").read_text()
+    source = next(b for b in re.findall(r"```python\n(.*?)```", page, re.S) if "def test_a_signed_launch" in b)
+    run = run_pytest(tmp_path, source.replace("14552", str(free_udp_port())))  # the page's port, swapped for a free one
+    assert run.returncode == 0 and "1 passed" in run.stdout, run.stdout[-6000:] + run.stderr[-3000:]

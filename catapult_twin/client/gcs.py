@@ -96,7 +96,8 @@ class GroundStation:
 
     ``key``: sign every frame sent and accept only correctly signed ones (bytes: the 32-byte
     key; a path: the passphrase file, as ``mavlink.signing_key_file``); pymavlink's own signing.
-    ``heartbeat``: send HEARTBEAT (MAV_TYPE_GCS) at 1 Hz. ``connect_timeout`` s: how long a
+    ``heartbeat``: send HEARTBEAT (MAV_TYPE_GCS) at 1 Hz (the attribute may be switched at any
+    time: a ground station going silent). ``connect_timeout`` s: how long a
     ``tcp:`` ground station retries until the twin's ``tcpin`` accepts (the kernel completes the
     connection once the twin listens).
     """
