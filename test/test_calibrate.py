@@ -132,8 +132,7 @@ def test_recovers_friction_gap_and_charge_within_2_percent_inside_their_interval
 @pytest.mark.ros
 @pytest.mark.slow
 def test_params_file_is_taken_by_the_node_as_is(calibrated):
-    from conftest import next_domain_id
-    from node_process import NodeProcess, RosClient
+    from catapult_twin.client.process import TwinProcess
 
     summary, out = calibrated
     path = out / summary["params_file"]
@@ -143,19 +142,17 @@ def test_params_file_is_taken_by_the_node_as_is(calibrated):
     fitted = {x["key"]: x["value"] for x in summary["fitted"] if x["key"]}
     for key, value in fitted.items():
         assert values[key] == value and type(values[key]) is float
-    domain = next_domain_id()
-    with NodeProcess(domain, ["--params-file", str(path)]) as twin, RosClient(domain) as ros:
-        ros.wait_for_service("/catapult/get_parameters", 30, srv_type=_get_parameters())
-        got = ros.get_parameters("/catapult", list(fitted))
-        assert twin.alive(), twin.stderr()
+    with TwinProcess(params_files=[path], work_dir=out / "twin") as twin:  # the kit's, on a domain of its own
+        client = twin.connect(timeout=30.0)
+        try:
+            got = client.get_params(*fitted)
+        finally:
+            client.close()
+        assert twin.alive(), twin.stderr_tail()
+    assert twin.returncode == 0 and not twin.problems(), twin.problems()
     for key, value in fitted.items():
         assert math.isclose(got[key], value, rel_tol=0, abs_tol=0), (key, got[key], value)
 
-
-def _get_parameters():
-    from rcl_interfaces.srv import GetParameters
-
-    return GetParameters
 
 
 def _copy(src: Path, dst: Path, keep) -> Path:

@@ -55,6 +55,8 @@ class TwinProcess:
 
     ``params``: dotted ROS parameters (``{"uav.mass": 80.0}``); ``node``: its name (``-r __node:=``);
     ``namespace``: its namespace (``-r __ns:=``, e.g. ``/pad7``: the node is ``/pad7/catapult``);
+    ``params_files``: your own params files (e.g. a calibrated site configuration), read first:
+    TwinProcess's own settings (time_scale, charge, mavlink, log) and ``params`` override them;
     ``domain``: ROS_DOMAIN_ID (default: one claimed with a lock file, released at ``stop``);
     ``mavlink_url``: the twin's ``mavlink.url`` (None: MAVLink off, so no datagram reaches a real
     ground station on 14550); ``time_scale``: node seconds per wall second; ``charge``: ``"real"``
@@ -68,6 +70,7 @@ class TwinProcess:
         *,
         node: str = "catapult",
         namespace: str = "",
+        params_files: tuple[str | os.PathLike, ...] | list = (),
         domain: int | None = None,
         mavlink_url: str | None = None,
         time_scale: float = 1.0,
@@ -106,7 +109,10 @@ class TwinProcess:
         self.params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": self.params}}, sort_keys=False))
         self.stdout_path = self.work_dir / "stdout.txt"
         self.stderr_path = self.work_dir / "stderr.txt"
-        self.argv = [python, "-m", "catapult_twin", "sim", "--ros-args", "--params-file", str(self.params_file)]
+        self.argv = [python, "-m", "catapult_twin", "sim", "--ros-args"]
+        for path in params_files:  # a later file wins: ours last
+            self.argv += ["--params-file", str(Path(path).resolve())]
+        self.argv += ["--params-file", str(self.params_file)]
         self.argv += ["-r", f"__node:={self.node}"]
         if self.namespace:
             self.argv += ["-r", f"__ns:={self.namespace}"]

@@ -46,7 +46,7 @@ def _problems(processes: list) -> list[str]:
 
 @pytest.fixture
 def catapult_twin(request, tmp_path_factory):
-    """Factory: ``catapult_twin(params=None, *, node="catapult", namespace="", mavlink_url=None, time_scale=1.0,
+    """Factory: ``catapult_twin(params=None, *, node="catapult", namespace="", params_files=(), mavlink_url=None, time_scale=1.0,
     charge="real", log_dir=None, start_timeout=30.0)`` -> a TwinClient of a fresh twin in SAFE.
 
     ``params``: dotted ROS parameters set at start; ``mavlink_url``: the twin's ``mavlink.url``
