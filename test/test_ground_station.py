@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -67,14 +68,18 @@ def twin_link(tmp_path):
     assert proc.returncode == 0 and not proc.problems(), proc.problems() or proc.stderr_tail()
 
 
-def mavlink_status(client, key: str, at_least: int) -> int:
-    """The twin's mavlink diagnostics value ``key`` once it reaches ``at_least`` (polled, bounded)."""
+def mavlink_status(client, key: str, at_least: int, timeout: float = 20.0) -> int:
+    """The twin's mavlink diagnostics value ``key`` once it reaches ``at_least`` (/diagnostics at 1 Hz; bounded)."""
+    deadline = time.monotonic() + timeout
     seen = None
-    for _ in range(10):  # /diagnostics come at 1 Hz: up to ~10 s
-        seen = int(client.diagnostics(timeout=3.0, fresh=True)["mavlink"].values[key])
+    while time.monotonic() < deadline:
+        try:
+            seen = int(client.diagnostics(timeout=5.0, fresh=True)["mavlink"].values[key])
+        except TwinTimeoutError:  # a loaded host delays one; the deadline still holds
+            continue
         if seen >= at_least:
             return seen
-    raise AssertionError(f"the twin's mavlink diagnostics {key} stayed at {seen}, expected >= {at_least}")
+    raise AssertionError(f"the twin's mavlink diagnostics {key} stayed at {seen} for {timeout:g} s, expected >= {at_least}")
 
 
 def test_signed_launch_over_mavlink_with_launch_speed_and_statustext(twin_link):
