@@ -35,25 +35,28 @@ class TwinStartError(RuntimeError):
 
 
 def _float_keys() -> set[str]:
-    """Dotted keys whose ROS parameter is a double (a whole number must be sent as 80.0): read
-    from the twin's own tables (physics, node, fault and plug-in keys)."""
+    """Dotted keys whose ROS parameter is a double (a whole number must be sent as 80.0), from the
+    twin's own tables: the physics (``model.config.SCHEMA``), the node's keys (``twin.keys.NODE_KEYS``),
+    the faults (``twin.faults.FAULT_KEYS``) and the plug-ins' ``PARAMETERS`` (a float default)."""
     from ..model import config
     from ..plugin_api.observers import load_plugins
     from ..twin.faults import FAULT_KEYS
     from ..twin.keys import NODE_KEYS
 
-    return (
-        {k.name for k in config.SCHEMA.values() if k.type is float}
-        | {k.name for k in NODE_KEYS if k.type is float}
-        | {k.name for k in FAULT_KEYS if type(k.default) is float}
-        | {s.name for m in load_plugins() for s in m.PARAMETERS if type(s.default) is float}
-    )
+    floats = {k.name for k in config.SCHEMA.values() if k.type is float}
+    floats |= {k.name for k in NODE_KEYS if k.type is float}
+    floats |= {k.name for k in FAULT_KEYS if type(k.default) is float}
+    floats |= {spec.name for module in load_plugins() for spec in module.PARAMETERS if type(spec.default) is float}
+    return floats
 
 
 class TwinProcess:
     """One twin node as a child process.
 
     ``params``: dotted ROS parameters (``{"uav.mass": 80.0}``); ``node``: its name (``-r __node:=``);
+    ``namespace``: its namespace (``-r __ns:=``, e.g. ``/pad7``: the node is ``/pad7/catapult``);
+    ``params_files``: your own params files (e.g. a calibrated site configuration), read first:
+    TwinProcess's own settings (time_scale, charge, mavlink, log) and ``params`` override them;
     ``domain``: ROS_DOMAIN_ID (default: one claimed with a lock file, released at ``stop``);
     ``mavlink_url``: the twin's ``mavlink.url`` (None: MAVLink off, so no datagram reaches a real
     ground station on 14550); ``time_scale``: node seconds per wall second; ``charge``: ``"real"``
@@ -66,6 +69,8 @@ class TwinProcess:
         params: dict[str, Any] | None = None,
         *,
         node: str = "catapult",
+        namespace: str = "",
+        params_files: tuple[str | os.PathLike, ...] | list = (),
         domain: int | None = None,
         mavlink_url: str | None = None,
         time_scale: float = 1.0,
@@ -77,7 +82,8 @@ class TwinProcess:
         if charge not in CHARGE_MODES:
             raise ValueError(f"charge={charge!r}: one of {', '.join(CHARGE_MODES)}")
         self.node = node.lstrip("/")
-        self.node_name = f"/{self.node}"
+        self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        self.node_name = f"{self.namespace}/{self.node}"
         self.mavlink_url = mavlink_url
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self.work_dir = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="catapult_twin_"))
@@ -103,8 +109,13 @@ class TwinProcess:
         self.params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": self.params}}, sort_keys=False))
         self.stdout_path = self.work_dir / "stdout.txt"
         self.stderr_path = self.work_dir / "stderr.txt"
-        self.argv = [python, "-m", "catapult_twin", "sim", "--ros-args", "--params-file", str(self.params_file)]
+        self.argv = [python, "-m", "catapult_twin", "sim", "--ros-args"]
+        for path in params_files:  # a later file wins: ours last
+            self.argv += ["--params-file", str(Path(path).resolve())]
+        self.argv += ["--params-file", str(self.params_file)]
         self.argv += ["-r", f"__node:={self.node}"]
+        if self.namespace:
+            self.argv += ["-r", f"__ns:={self.namespace}"]
         self.env = domains.ros_environment(self.domain)
         self.env["ROS_HOME"] = str(self.work_dir / "ros_home")
         self.proc: subprocess.Popen | None = None
