@@ -36,7 +36,7 @@ sim: $(STAMP)
 # tests alone (``serial``, test/conftest.py), so no other test's load is billed to them.
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -n 2 -m "not serial" $(ARGS)
+	$(PY) -m pytest -n 3 -m "not serial" $(ARGS)
 	$(PY) -m pytest -m serial $(ARGS)
 
 # The contributors' fast tier: ruff and every test that starts no process and no DDS (<= 60 s).

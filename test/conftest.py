@@ -50,21 +50,29 @@ def _no_process_in_the_fast_tier(request, monkeypatch):
     monkeypatch.setattr(multiprocessing.Process, "start", refuse)
 
 
-#: Test files that judge wall-clock timing (lateness, replay intervals, stalls, rates, a
-#: shutdown noticed in time): ``make test`` runs them alone, after the rest ran on both cores,
-#: so no other test's load is billed to them. Marked ``serial`` here, by file: a new timing
-#: test goes into one of these files or onto this list.
-SERIAL_FILES = {
-    "test_cpu_latency.py", "test_doc_figures.py", "test_hardening.py", "test_launch_log_node.py", "test_markers.py",
-    "test_mavlink_health.py", "test_mavlink_transport.py", "test_node.py", "test_realtime_path.py", "test_replay.py",
-    "test_replay_mavlink.py", "test_sim_clock.py", "test_soak.py", "test_twin_requests.py", "test_node_name.py",
-    "test_standalone.py", "test_mavsdk_flow.py",
+#: The tests that judge wall-clock timing (lateness, replay intervals, stalls, rates, a
+#: shutdown noticed in time, a wall-clock wait of their own): ``make test`` runs them alone,
+#: after the rest ran on both cores, so no other test's load is billed to them. Marked
+#: ``serial`` here, by file or by ``file::test`` (a parametrised test: all its cases). A new
+#: timing test goes into one of these files or onto this list.
+SERIAL = {
+    "test_cpu_latency.py", "test_doc_figures.py", "test_markers.py", "test_realtime_path.py", "test_replay.py",
+    "test_replay_mavlink.py", "test_sim_clock.py", "test_twin_requests.py", "test_node_name.py", "test_mavlink_transport.py",
+    "test_mavlink_health.py",
+    "test_node.py::test_full_launch_through_services", "test_node.py::test_time_scale_runs_faster_and_publishes_clock",
+    "test_node.py::test_use_sim_time_steps_follow_clock", "test_node.py::test_a_stalled_process_catches_up_and_reports_the_stall",
+    "test_node.py::test_cpu_latency_request_is_held_while_the_physics_runs_only",
+    "test_node.py::test_a_new_subscriber_gets_telemetry_within_a_round_of_subscribing",
+    "test_node.py::test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exact",
+    "test_hardening.py::test_mavlink_garbage_and_a_flood_do_not_break_the_loop",
+    "test_launch_log_node.py::test_replay_of_a_live_launch_gives_a_subscriber_the_same_messages",
 }  # fmt: skip
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.path.name in SERIAL_FILES:
+        name = getattr(item, "originalname", None) or item.name
+        if item.path.name in SERIAL or f"{item.path.name}::{name}" in SERIAL:
             item.add_marker(pytest.mark.serial)
 
 
