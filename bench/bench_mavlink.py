@@ -45,7 +45,7 @@ from mavlink_gcs import Gcs  # noqa: E402
 from catapult_twin.mavlink import link as mavlink_link  # noqa: E402
 from catapult_twin.model import CatapultParams, LaunchStepper  # noqa: E402
 from catapult_twin.model.constants import GRAVITY  # noqa: E402
-from catapult_twin.plugin_api.events import CommandResult  # noqa: E402
+from catapult_twin.plugin_api.events import CommandAnswer  # noqa: E402
 from catapult_twin.plugin_api.observers import ObserverContext  # noqa: E402
 
 TICK_S = 0.001  #: the node's physics timer period
@@ -72,7 +72,7 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
     gcs = Gcs(f"udpin:127.0.0.1:{port}")
     gcs.wait_ready()
     boot = time.time_ns()
-    ctx = ObserverContext("bench", "/", boot, time.time_ns, lambda c, s: CommandResult(False, "bench"), _Log())
+    ctx = ObserverContext("bench", "/", boot, time.time_ns, lambda c, s: CommandAnswer(False, "bench"), _Log())
     link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{port}"}, ctx)
     params = CatapultParams()
     sep_stamps, send_stamps = {}, {}

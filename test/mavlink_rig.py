@@ -29,7 +29,7 @@ from catapult_twin.mavlink.settings import MavlinkSettings
 from catapult_twin.mavlink.signing import signing_key_from_file, signing_timestamp_now
 from catapult_twin.model import CatapultParams, LaunchStepper, Separation, simulate
 from catapult_twin.model.constants import GRAVITY
-from catapult_twin.plugin_api.events import CommandResult
+from catapult_twin.plugin_api.events import CommandAnswer
 from catapult_twin.plugin_api.observers import ObserverContext
 
 SYS, COMP = 1, 1
@@ -93,23 +93,23 @@ class FakeTwin:
         prev, self.state = self.state, state
         self.link.on_state(state, prev, reason, self.clock.now())
 
-    def request(self, command: str, source: str) -> CommandResult:
+    def request(self, command: str, source: str) -> CommandAnswer:
         self.calls.append((command, source))
         if command == "arm":
             if self.busy:
-                result = CommandResult(False, "compressor busy, try again", retry_later=True)
+                result = CommandAnswer(False, "compressor busy, try again", retry_later=True)
             elif self.state != "SAFE":
-                result = CommandResult(False, f"arm refused in {self.state}: arm is accepted only in SAFE")
+                result = CommandAnswer(False, f"arm refused in {self.state}: arm is accepted only in SAFE")
             else:
-                result = CommandResult(True, "charging")
+                result = CommandAnswer(True, "charging")
         elif command == "release":
             ok = self.state == "ARMED"
-            result = CommandResult(ok, "released" if ok else f"release refused in {self.state}: release is accepted only in ARMED")
+            result = CommandAnswer(ok, "released" if ok else f"release refused in {self.state}: release is accepted only in ARMED")
         elif command == "abort":
             ok = self.state in ("CHARGING", "ARMED")
-            result = CommandResult(ok, "vented" if ok else f"abort refused in {self.state}: abort is accepted only in CHARGING or ARMED")
+            result = CommandAnswer(ok, "vented" if ok else f"abort refused in {self.state}: abort is accepted only in CHARGING or ARMED")
         else:
-            result = CommandResult(False, f"unknown command {command}")
+            result = CommandAnswer(False, f"unknown command {command}")
         self.link.on_command(command, source, result, self.clock.now())
         if result.accepted:
             if command == "arm":
@@ -240,7 +240,7 @@ def linked_log(directory, url: str, logger: str, **link_values) -> tuple:
         "/",
         time.time_ns(),
         time.time_ns,
-        lambda command, source: CommandResult(False, "refused in test"),
+        lambda command, source: CommandAnswer(False, "refused in test"),
         logging.getLogger(logger),
         mavlink_frame=lambda d, data, ns: holder["log"].on_mavlink_frame(d, data, ns),  # the node's fan-out
     )

@@ -39,7 +39,7 @@ from pymavlink.dialects.v20 import common as mav2
 
 from catapult_twin.client.gcs import GCS_COMPONENT, GCS_SYSTEM
 from catapult_twin.mavlink import messages
-from catapult_twin.plugin_api.events import CommandResult
+from catapult_twin.plugin_api.events import CommandAnswer
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -254,8 +254,8 @@ def test_command_statustext_severity_per_command(rig):
     want = {"arm": 5, "release": 5, "abort": 4, "reset": 6, "clear_fault": 6}  # MAV_SEVERITY values (common.xml)
     try:
         for command in want:
-            g.link.on_command(command, "ros", CommandResult(True, f"{command.replace('_', ' ')}: A -> B"), twin.clock.now())
-            g.link.on_command(command, "ros", CommandResult(False, f"{command} refused in X: not now"), twin.clock.now())
+            g.link.on_command(command, "ros", CommandAnswer(True, f"{command.replace('_', ' ')}: A -> B"), twin.clock.now())
+            g.link.on_command(command, "ros", CommandAnswer(False, f"{command} refused in X: not now"), twin.clock.now())
         wait_wire(g.link, twin.clock.now, [g.wire], lambda: len(g.wire.of("STATUSTEXT")) >= 2 * len(want), "the command texts")
     finally:
         g.close()

@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import common as mav2
 from catapult_twin.log import launch_log, mavlink_channel
 from catapult_twin.model import CatapultParams, simulate
 from catapult_twin.plugin_api import observers
-from catapult_twin.plugin_api.events import CommandResult, TwinObserver
+from catapult_twin.plugin_api.events import CommandAnswer, TwinObserver
 from catapult_twin.plugin_api.observers import ObserverContext
 
 
@@ -41,7 +41,7 @@ def test_the_plugins_do_not_import_each_other():
 def test_mavlink_frame_is_a_hook_of_the_contract():
     assert "on_mavlink_frame" in observers.HOOKS
     # the default context drops frames (plug-ins built without a node)
-    ctx = ObserverContext("n", "/", 0, time.time_ns, lambda c, s: CommandResult(False, ""), None)
+    ctx = ObserverContext("n", "/", 0, time.time_ns, lambda c, s: CommandAnswer(False, ""), None)
     ctx.mavlink_frame("sent", b"\xfd", 1)
     table = observers.hook_table([TwinObserver(), launch_log.create({"log.enabled": False}, ctx)])
     assert [type(o).__name__ for o in table["on_mavlink_frame"]] == ["LaunchLog"]

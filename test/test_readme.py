@@ -81,7 +81,7 @@ def test_offline_command_runs_as_shown(argv, capsys, monkeypatch):
 @pytest.mark.parametrize("argv", [c[1:] for c in TWIN_CLI if c[1] not in RUN_HERE], ids=" ".join)
 def test_other_command_and_its_options_exist(argv, capsys):
     sub = argv[0]
-    assert sub in app.COMMANDS, f"catapult-twin has no subcommand {sub!r}"
+    assert sub in app.SUBCOMMANDS, f"catapult-twin has no subcommand {sub!r}"
     mode = ["--no-ros"] if "--no-ros" in argv else []  # the MAVLink-only twin has its own arguments
     with pytest.raises(SystemExit) as exc:
         app.main([sub, *mode, "--help"])

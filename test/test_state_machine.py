@@ -156,3 +156,13 @@ def test_abort_refusal_says_why_in_each_state():
         messages[state] = result.message
     assert "recalled" not in messages[SAFE] and "recalled" not in messages[LAUNCHED], messages
     assert len(set(messages.values())) == len(messages), "two states give the same reason"
+
+
+def test_every_command_has_its_service_and_the_states_are_the_documented_ones():
+    from catapult_twin.plugin_api.events import COMMANDS, STATES
+    from catapult_twin.topics.table import SERVICES
+
+    # msg_docs/services.md: one Trigger service per command, ~/<command>
+    assert {f"~/{c}": c for c in COMMANDS} == SERVICES
+    # msg_docs/state_machine.md, in the order of a launch
+    assert STATES == ("SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "FAULT")

@@ -16,7 +16,7 @@ import time
 from catapult_twin.mavlink import link as mavlink_link
 from catapult_twin.model import CatapultParams, LaunchStepper, simulate
 from catapult_twin.model.constants import GRAVITY
-from catapult_twin.plugin_api.events import CommandResult
+from catapult_twin.plugin_api.events import CommandAnswer
 from catapult_twin.plugin_api.observers import ObserverContext
 from catapult_twin.twin.vehicle import Vehicle
 
@@ -64,11 +64,11 @@ class MiniTwin:
         self.events.append((state, stamp))
         self.link.on_state(state, prev, "", stamp)
 
-    def request(self, command: str, source: str) -> CommandResult:
+    def request(self, command: str, source: str) -> CommandAnswer:
         now = time.time_ns()
         ok = {"arm": "SAFE", "release": "ARMED", "abort": ("CHARGING", "ARMED"), "reset": "LAUNCHED"}.get(command)
         accepted = ok is not None and (self.state in ok if isinstance(ok, tuple) else self.state == ok)
-        result = CommandResult(accepted, "ok" if accepted else f"{command} refused in {self.state}")
+        result = CommandAnswer(accepted, "ok" if accepted else f"{command} refused in {self.state}")
         self.link.on_command(command, source, result, now)
         if not accepted:
             return result

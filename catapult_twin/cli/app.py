@@ -14,7 +14,7 @@ import sys
 from .. import __version__
 
 #: subcommand -> (module, one-line help)
-COMMANDS = {
+SUBCOMMANDS = {
     "simulate": ("catapult_twin.cli.simulate", "run one launch offline and print its LaunchResult"),
     "design": ("catapult_twin.cli.design", "find the charge pressure for a target launch speed"),
     "reproduce": ("catapult_twin.cli.reproduce", "reproduce the paper's Figures 6-12 (PNG) and its claims table"),
@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="catapult-twin", description="Digital twin of a pneumatic UAV catapult.")
     parser.add_argument("--version", action="version", version=f"catapult_twin {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, (module, help_text) in COMMANDS.items():
+    for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         if name not in PASSTHROUGH:
             importlib.import_module(module).add_arguments(p)
@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["sim"] and "--no-ros" in argv[1:]:  # the MAVLink-only twin: never imports rclpy
         return importlib.import_module("catapult_twin.standalone.main").main(argv[1:])
     if argv and argv[0] in PASSTHROUGH:
-        return importlib.import_module(COMMANDS[argv[0]][0]).main(argv[1:]) or 0
+        return importlib.import_module(SUBCOMMANDS[argv[0]][0]).main(argv[1:]) or 0
     from ..model.config import ConfigError
     from ..model.design import DesignError
 
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command is None:
             _parser().print_help()
             return EXIT_USAGE
-        return importlib.import_module(COMMANDS[args.command][0]).run(args)
+        return importlib.import_module(SUBCOMMANDS[args.command][0]).run(args)
     except (UsageError, ConfigError, DesignError) as exc:
         print(f"catapult-twin: error: {exc}" if not str(exc).startswith("catapult-twin") else f"{exc}", file=sys.stderr)
         return EXIT_USAGE

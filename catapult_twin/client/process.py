@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from ..plugin_api.events import SAFE
 from . import domains
 
 #: ``charge=`` choices: the compressor's real time, or ``charge.instant`` (ARMED at once).
@@ -149,7 +150,7 @@ class TwinProcess:
                     raise TwinStartError(f"the twin {self.node_name} exited with status {code} at start:\n{self.stderr_tail()}")
                 try:
                     client.wait_ready(min(0.5, max(0.0, end - time.monotonic())))
-                    client.wait_for_state("SAFE", max(0.1, end - time.monotonic()))
+                    client.wait_for_state(SAFE, max(0.1, end - time.monotonic()))
                     return client
                 except TwinError:
                     if time.monotonic() >= end:

@@ -24,7 +24,8 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from ..model.results import NUMERIC_FIELDS, RESULT_FIELDS
-from ..node.ros_interfaces import LATCHED, SERVICES, STREAM
+from ..node.ros_interfaces import LATCHED, STREAM
+from ..plugin_api import events
 from .errors import ParameterRefusedError, TwinError, TwinFaultError, TwinTimeoutError
 from .records import CommandResult, DiagnosticStatus, Recorder, float_or_none, level_of
 
@@ -41,12 +42,12 @@ __all__ = [
     "TwinTimeoutError",
 ]
 
-#: The node's states (msg_docs/state_machine.md).
-STATES = ("SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "FAULT")
+#: The node's states (msg_docs/state_machine.md), defined once in ``plugin_api.events``.
+STATES = events.STATES
 #: States that begin a launch: a launch speed or report received before one of them is stale.
-LAUNCH_START_STATES = ("CHARGING", "ARMED")
+LAUNCH_START_STATES = (events.CHARGING, events.ARMED)
 #: Commands (Trigger services ``<node>/<command>``).
-COMMANDS = tuple(name.removeprefix("~/") for name in SERVICES)
+COMMANDS = events.COMMANDS  # each a Trigger service <node>/<command> (msg_docs/services.md)
 #: Longest executor wait, s: close() is noticed within this.
 SPIN_PERIOD = 0.1
 #: Longest wait for the reason of a FAULT, s: it comes with the next /diagnostics (1 Hz).
@@ -269,7 +270,7 @@ class TwinClient:
                 return True
             if any(s == state for seq, s in states if seq > start):
                 return True
-            if state != "FAULT" and states and states[-1][1] == "FAULT" and states[-1][0] > start:
+            if state != events.FAULT and states and states[-1][1] == events.FAULT and states[-1][0] > start:
                 raise self._fault_error(f"state {state}")
             return False
 
@@ -284,7 +285,7 @@ class TwinClient:
             if kind and kind[-1][0] > mark:
                 return kind[-1]
             states = self._rec.states
-            if states and states[-1][1] == "FAULT" and states[-1][0] > mark:
+            if states and states[-1][1] == events.FAULT and states[-1][0] > mark:
                 raise self._fault_error(what)
             return None
 

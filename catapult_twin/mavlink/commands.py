@@ -15,7 +15,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mav2
 
 from .. import __version__
-from ..plugin_api.events import CommandRequest, CommandResult
+from ..plugin_api.events import CommandAnswer, CommandRequest
 from .messages import CAPABILITIES, PARAM_SYSID, flight_sw_version
 from .settings import MavlinkSettings
 
@@ -86,7 +86,7 @@ class CommandHandler:
         elif self.for_us(msg.target_system, msg.target_component):
             self._ground_station_setup(msg, mtype)
 
-    def on_command(self, command: str, source: str, result: CommandResult) -> None:
+    def on_command(self, command: str, source: str, result: CommandAnswer) -> None:
         """The node's ``on_command``: a command was taken or refused (from any source); say so in a STATUSTEXT."""
         if source == "mavlink" and self._own_command == command:
             self._own_reported = True
@@ -205,7 +205,7 @@ class CommandHandler:
     def _ack(self, command: int, result: int, target: tuple[int, int]) -> None:
         self._send(self._mav.command_ack_encode(command, result, 0, 0, target[0], target[1]))
 
-    def command_text(self, command: str, result: CommandResult) -> None:
+    def command_text(self, command: str, result: CommandAnswer) -> None:
         """STATUSTEXT of a command: ``Arm: SAFE -> CHARGING``, ``Release refused in SAFE: ...``."""
         msg = result.message.strip()
         if msg.lower().startswith(command.replace("_", " ")) or msg.lower().startswith(command):

@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mav2
 
 from ..model import CatapultParams, LaunchResult, Sample, Separation
 from ..model.results import speed_margin
-from ..plugin_api.events import CommandResult, DiagnosticEntry, TwinObserver, VehicleState
+from ..plugin_api.events import BRAKING, LAUNCHED, SAFE, CommandAnswer, DiagnosticEntry, TwinObserver, VehicleState
 from ..plugin_api.observers import ObserverContext
 from .commands import CommandHandler
 from .health import SIGNING_WARN_WINDOW_S, Backoff, GcsPresence, RecentEvents, link_level
@@ -113,7 +113,7 @@ class MavlinkLink(TwinObserver):
         self._opens = 0
         self._link_error = ""
         # twin state as the ground station sees it
-        self._state = "SAFE"
+        self._state = SAFE
         self._landed = mav2.MAV_LANDED_STATE_ON_GROUND
         self._params: CatapultParams | None = None
         self._hud_active = False
@@ -296,7 +296,7 @@ class MavlinkLink(TwinObserver):
                 self._set_landed(mav2.MAV_LANDED_STATE_ON_GROUND)
             elif state == "LAUNCHING":
                 self._set_landed(mav2.MAV_LANDED_STATE_TAKEOFF)
-            elif state in ("BRAKING", "LAUNCHED") and not self._landed_by_flight():
+            elif state in (BRAKING, LAUNCHED) and not self._landed_by_flight():
                 self._set_landed(mav2.MAV_LANDED_STATE_IN_AIR)
             self._heartbeat()  # the armed flag and mode show at once, not up to 1 s later
         except Exception as exc:
@@ -370,7 +370,7 @@ class MavlinkLink(TwinObserver):
     def on_vehicle(self, vehicle: VehicleState, stamp_ns: int) -> None:
         self._vehicle = vehicle  # at the physics rate: store only; poll() sends
 
-    def on_command(self, command: str, source: str, result: CommandResult, stamp_ns: int) -> None:
+    def on_command(self, command: str, source: str, result: CommandAnswer, stamp_ns: int) -> None:
         try:
             self._commands.on_command(command, source, result)
         except Exception as exc:

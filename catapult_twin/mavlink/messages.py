@@ -13,7 +13,8 @@ import re
 
 from pymavlink.dialects.v20 import common as mav2
 
-from ..model import CatapultParams, Sample, Separation
+from ..model import CatapultParams
+from ..plugin_api.events import ARMED, BRAKING, CHARGING, FAULT, LAUNCHED, LAUNCHING, SAFE, STATES, Sample, Separation
 
 MAV_TYPE = mav2.MAV_TYPE_FIXED_WING
 MAV_AUTOPILOT = mav2.MAV_AUTOPILOT_GENERIC
@@ -21,14 +22,14 @@ MAV_AUTOPILOT = mav2.MAV_AUTOPILOT_GENERIC
 MAVLINK_VERSION = 3
 
 #: Twin states -> HEARTBEAT custom_mode (with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED); 255 = unknown state.
-CUSTOM_MODES = {"SAFE": 0, "CHARGING": 1, "ARMED": 2, "LAUNCHING": 3, "BRAKING": 4, "LAUNCHED": 5, "FAULT": 6}
+CUSTOM_MODES = {state: mode for mode, state in enumerate(STATES)}  # SAFE 0 ... FAULT 6, in the order of a launch
 UNKNOWN_CUSTOM_MODE = 255
 #: States in which the UAV counts as armed (MAV_MODE_FLAG_SAFETY_ARMED): ARMED or later.
-ARMED_STATES = frozenset({"ARMED", "LAUNCHING", "BRAKING", "LAUNCHED"})
+ARMED_STATES = frozenset({ARMED, LAUNCHING, BRAKING, LAUNCHED})
 #: States from release on (MAV_STATE_ACTIVE); on the ground it is MAV_STATE_STANDBY.
-ACTIVE_STATES = frozenset({"LAUNCHING", "BRAKING", "LAUNCHED"})
+ACTIVE_STATES = frozenset({LAUNCHING, BRAKING, LAUNCHED})
 #: States that put the UAV back on the ground (a new UAV on the trolley).
-GROUND_STATES = frozenset({"SAFE", "CHARGING", "ARMED"})
+GROUND_STATES = frozenset({SAFE, CHARGING, ARMED})
 
 #: Periodic messages (HEARTBEAT, EXTENDED_SYS_STATE, idle VFR_HUD), s. MAVLink's heartbeat rate is 1 Hz.
 HEARTBEAT_PERIOD_S = 1.0
@@ -72,7 +73,7 @@ def heartbeat_fields(state: str, status: int | None = None) -> tuple[int, int, i
     if state in ARMED_STATES:
         base_mode |= mav2.MAV_MODE_FLAG_SAFETY_ARMED
     if status is None:
-        if state == "FAULT":
+        if state == FAULT:
             status = mav2.MAV_STATE_CRITICAL
         elif state in ACTIVE_STATES:
             status = mav2.MAV_STATE_ACTIVE

@@ -11,7 +11,7 @@ from __future__ import annotations
 import traceback
 from collections.abc import Callable
 
-from ..plugin_api.events import CommandResult
+from ..plugin_api.events import CommandAnswer
 from ..twin.core import Twin
 from ..twin.realtime import JobWithdrawnError, TwinThread
 from .node_clock import NodeClock
@@ -33,30 +33,30 @@ class NodeCommands:
                 result = self.request(command, "ros")
             except Exception as exc:  # never take the executor down with a service call
                 self._log.error(f"{command} failed: {exc!r}\n{traceback.format_exc()}")
-                result = CommandResult(False, f"{command} failed inside the twin: {exc!r}")
+                result = CommandAnswer(False, f"{command} failed inside the twin: {exc!r}")
             response.success = result.accepted
             response.message = result.message
             return response
 
         return handle
 
-    def request(self, command: str, source: str) -> CommandResult:
+    def request(self, command: str, source: str) -> CommandAnswer:
         """Run a command through the state machine (ROS services and plug-ins alike; any thread)."""
         if not self.thread.in_thread():
             try:
                 return self.thread.run(self.request, command, source)
             except JobWithdrawnError as exc:  # it never ran: nothing changed, and the caller is told so
                 self._log.warning(f"{command} from {source}: not done: {exc}")
-                return CommandResult(False, f"{command} not done: {exc}; try again", retry_later=True)
+                return CommandAnswer(False, f"{command} not done: {exc}; try again", retry_later=True)
         now = self.clock.now_ns()
         twin = self.twin
         refusal = None
         if command == "arm" and twin.sm.allowed("arm"):
             stopped = self.clock.monitor.not_running() if self.clock.sim_time() else None
             if self._pending():
-                refusal = CommandResult(False, "arm refused: parameters are being set; try again", retry_later=True)
+                refusal = CommandAnswer(False, "arm refused: parameters are being set; try again", retry_later=True)
             elif stopped:
-                refusal = CommandResult(False, f"arm refused: {stopped}; try again when the clock runs", retry_later=True)
+                refusal = CommandAnswer(False, f"arm refused: {stopped}; try again when the clock runs", retry_later=True)
         if refusal is None:
             return twin.command(command, source, now)
         self._log.warning(f"{command} from {source}: refused: {refusal.message}")

@@ -17,9 +17,15 @@ from ..model import CatapultParams, LaunchResult, Sample, Separation
 #: Commands the state machine takes, from ROS services or from a ground station.
 COMMANDS = ("arm", "release", "abort", "reset", "clear_fault")
 
+#: The twin's states (msg_docs/state_machine.md; ``twin/state_machine.py`` moves between them):
+#: defined once here, where the core and the plug-ins meet.
+SAFE, CHARGING, ARMED, LAUNCHING, BRAKING, LAUNCHED, FAULT = "SAFE", "CHARGING", "ARMED", "LAUNCHING", "BRAKING", "LAUNCHED", "FAULT"
+#: Every state, in the order of a launch.
+STATES = (SAFE, CHARGING, ARMED, LAUNCHING, BRAKING, LAUNCHED, FAULT)
+
 
 @dataclass(frozen=True)
-class CommandResult:
+class CommandAnswer:
     """Answer to a command."""
 
     accepted: bool
@@ -27,9 +33,9 @@ class CommandResult:
     retry_later: bool = False  #: refused only for now (e.g. busy charging): MAVLink TEMPORARILY_REJECTED
 
 
-#: ``request(command, source) -> CommandResult``: how an observer asks the twin to act
+#: ``request(command, source) -> CommandAnswer``: how an observer asks the twin to act
 #: (source is e.g. "mavlink"); runs the same state machine as the ROS services.
-CommandRequest = Callable[[str, str], CommandResult]
+CommandRequest = Callable[[str, str], CommandAnswer]
 
 
 @dataclass(frozen=True)
@@ -116,7 +122,7 @@ class TwinObserver:
         """The aircraft's state at ``stamp_ns``: at the physics rate while the trolley or the UAV
         moves, at the telemetry rate at rest. Keep it cheap per call: store it, send in ``poll()``."""
 
-    def on_command(self, command: str, source: str, result: CommandResult, stamp_ns: int) -> None:
+    def on_command(self, command: str, source: str, result: CommandAnswer, stamp_ns: int) -> None:
         """A command was taken or refused (from any source)."""
 
     def on_fault(self, name: str, message: str, stamp_ns: int) -> None:

@@ -18,7 +18,7 @@ import time
 from typing import Any
 
 from ..plugin_api import observers as plugins
-from ..plugin_api.events import CommandResult
+from ..plugin_api.events import CommandAnswer
 from ..topics.diagnostics import diagnostics_array, twin_statuses
 from ..topics.outlet import Publisher, TopicOutlet
 from ..topics.table import CLOCK_TOPIC, TOPICS, resolve
@@ -138,7 +138,7 @@ class StandaloneTwin:
         statuses = twin_statuses(self.twin, self.fqn, self.node_name, self.thread.cpu_latency.status, self.thread.internal_errors)
         self.publisher.publish("diagnostics", diagnostics_array(self.twin, statuses, self.node_name, now), now)
 
-    def request(self, command: str, source: str) -> CommandResult:
+    def request(self, command: str, source: str) -> CommandAnswer:
         """A command through the core, from any thread (handed to the loop's thread)."""
         return self.thread.run(lambda: self.twin.command(command, source, self.clock.now_ns()))
 

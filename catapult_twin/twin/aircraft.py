@@ -18,10 +18,11 @@ from __future__ import annotations
 from typing import Any
 
 from ..model import Sample
+from ..plugin_api.events import ARMED, CHARGING, SAFE
 from .vehicle import ON_TROLLEY, Vehicle
 
 #: States in which the UAV on the trolley is a fresh one (the pad vented or charging for it).
-PAD_STATES = frozenset({"SAFE", "CHARGING", "ARMED"})
+PAD_STATES = frozenset({SAFE, CHARGING, ARMED})
 
 
 class Aircraft:
@@ -66,7 +67,7 @@ class Aircraft:
     def ready_to_arm(self) -> bool:
         """An arm would be accepted now (module docstring)."""
         twin = self.twin
-        if twin.sm.state != "SAFE" or not twin.sm.allowed("arm"):
+        if twin.sm.state != SAFE or not twin.sm.allowed("arm"):
             return False
         key = (twin.params, twin.faults_cfg.piston_gap, twin.limits)
         if self._verdict is None or self._verdict[0] != key:

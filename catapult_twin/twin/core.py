@@ -26,7 +26,7 @@ from typing import Any
 from ..model import CatapultParams, LaunchResult, LaunchStepper, arm, config, flyout
 from ..model.arm import ArmLimits
 from ..plugin_api import observers as plugins
-from ..plugin_api.events import CommandResult, TwinObserver
+from ..plugin_api.events import CommandAnswer, TwinObserver
 from .aircraft import Aircraft
 from .charging import charge_for
 from .faults import (
@@ -237,7 +237,7 @@ class Twin:
         self.notify("on_state", t.state, t.previous, t.reason, now)
 
     # --- commands -----------------------------------------------------------------------
-    def command(self, command: str, source: str, now_ns: int) -> CommandResult:
+    def command(self, command: str, source: str, now_ns: int) -> CommandAnswer:
         """Run ``command`` through the state machine (from ROS, MAVLink or a test alike)."""
         self._now = now_ns
         if command == "arm" and self.sm.allowed("arm"):
@@ -267,7 +267,7 @@ class Twin:
         run, reason = arm.predict(p, self.limits)
         return p, run.result, reason
 
-    def _arm(self, now: int) -> CommandResult:
+    def _arm(self, now: int) -> CommandAnswer:
         params, prediction, reason = self.predict()
         self.out.prediction(self, prediction, reason, now)
         if reason:

@@ -12,7 +12,7 @@ States, as a real launch controller guards a pneumatic launcher:
 
 Operator commands (ROS services, MAVLink) go through :meth:`StateMachine.command`; the
 physics drives :meth:`StateMachine.event`. A refused command returns
-``CommandResult(accepted=False, reason)`` and changes nothing.
+``CommandAnswer(accepted=False, reason)`` and changes nothing.
 """
 
 from __future__ import annotations
@@ -20,18 +20,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..plugin_api.events import COMMANDS, CommandResult
+from ..plugin_api.events import ARMED, BRAKING, CHARGING, COMMANDS, FAULT, LAUNCHED, LAUNCHING, SAFE, STATES, CommandAnswer
 
-SAFE = "SAFE"
-CHARGING = "CHARGING"
-ARMED = "ARMED"
-LAUNCHING = "LAUNCHING"
-BRAKING = "BRAKING"
-LAUNCHED = "LAUNCHED"
-FAULT = "FAULT"
-
-#: Every state, in the order of a launch.
-STATES = (SAFE, CHARGING, ARMED, LAUNCHING, BRAKING, LAUNCHED, FAULT)
+__all__ = ["ARMED", "BRAKING", "CHARGING", "FAULT", "LAUNCHED", "LAUNCHING", "SAFE", "STATES", "StateMachine", "Transition"]
 
 #: Operator commands: (state, command) -> next state. Pairs not listed are refused.
 COMMAND_TABLE: dict[tuple[str, str], str] = {
@@ -101,27 +92,27 @@ class StateMachine:
         """True if ``command`` would be taken in the current state (guards aside)."""
         return (self.state, command) in COMMAND_TABLE
 
-    def command(self, command: str, guard: Guard | None = None, detail: str = "") -> CommandResult:
+    def command(self, command: str, guard: Guard | None = None, detail: str = "") -> CommandAnswer:
         """Take or refuse an operator command; refused commands change nothing.
 
         ``guard`` runs only if the table allows the command; a reason it returns refuses it.
         """
         if command not in COMMANDS:
-            return CommandResult(False, f"unknown command {command!r}; commands: {', '.join(COMMANDS)}")
+            return CommandAnswer(False, f"unknown command {command!r}; commands: {', '.join(COMMANDS)}")
         target = COMMAND_TABLE.get((self.state, command))
         if target is None:
             why = f"{command} refused in {self.state}: {_WHY[command]}"
             here = _WHY_HERE.get((self.state, command))
             if here:
                 why += f" ({here})"
-            return CommandResult(False, why, retry_later=(self.state, command) in RETRY_LATER)
+            return CommandAnswer(False, why, retry_later=(self.state, command) in RETRY_LATER)
         if guard is not None:
             reason = guard()
             if reason:
-                return CommandResult(False, f"{command} refused: {reason}")
+                return CommandAnswer(False, f"{command} refused: {reason}")
         previous = self.state
         self._go(target, f"{command}{': ' + detail if detail else ''}")
-        return CommandResult(True, f"{command}: {previous} -> {target}")
+        return CommandAnswer(True, f"{command}: {previous} -> {target}")
 
     def event(self, event: str, detail: str = "") -> bool:
         """A physics event; returns True if it changed the state (else it does not apply)."""
