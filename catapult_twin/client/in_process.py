@@ -26,7 +26,7 @@ from ..twin.outlet import Outlet
 from ..twin.state_machine import FAULT, STATES, Transition
 from ..twin.timing import CHARGE_TICK, POLL_PERIOD
 from .errors import ParameterRefusedError, TwinFaultError, TwinTimeoutError
-from .records import CommandResult
+from .records import CommandMethods, CommandResult
 
 #: LaunchResult fields that are text (the rest are numbers): as ``TwinClient.report`` gives them.
 TEXT_FIELDS = tuple(f for f in RESULT_FIELDS if f not in NUMERIC_FIELDS)
@@ -69,7 +69,7 @@ class _Recorder(Outlet):
         self._add(self.reports, result, stamp_ns)
 
 
-class InProcessTwin:
+class InProcessTwin(CommandMethods):
     """The core in virtual time; the methods and answers of ``TwinClient``."""
 
     def __init__(
@@ -207,25 +207,6 @@ class InProcessTwin:
             self._launch_mark = max(self._launch_mark, seq)
         return CommandResult(result.accepted, result.message)
 
-    def arm(self) -> CommandResult:
-        """SAFE -> CHARGING (predicts the launch; may refuse: ``prediction()`` tells why)."""
-        return self.command("arm")
-
-    def release(self) -> CommandResult:
-        """ARMED -> LAUNCHING."""
-        return self.command("release")
-
-    def abort(self) -> CommandResult:
-        """CHARGING/ARMED -> SAFE (vents)."""
-        return self.command("abort")
-
-    def reset(self) -> CommandResult:
-        """LAUNCHED -> SAFE."""
-        return self.command("reset")
-
-    def clear_fault(self) -> CommandResult:
-        """FAULT -> SAFE once the cause is gone."""
-        return self.command("clear_fault")
 
     # --- parameters ---------------------------------------------------------------------
     def get_params(self, *names: str) -> dict[str, Any]:
@@ -246,10 +227,6 @@ class InProcessTwin:
             raise ParameterRefusedError(reason)
         self.twin.apply(items, self.now_ns)
 
-    def inject_fault(self, name: str, value: Any) -> None:
-        """Switch a fault on (or off with its default): ``inject_fault("lock_release_fails", True)``."""
-        key = name if name.startswith("fault.") else f"fault.{name}"
-        self.set_params({key: value})
 
     def close(self) -> None:
         """End a launch still open (``shutdown``) and close the observers."""

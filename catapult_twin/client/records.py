@@ -61,3 +61,42 @@ class Recorder:
             if len(kind) > 1000:  # bounded: a client may live for days
                 del kind[:500]
             self.cond.notify_all()
+
+
+class CommandMethods:
+    """The command shorthands of a twin handle (``TwinClient``, ``InProcessTwin``): each is
+    ``command(name)``, and ``inject_fault`` a ``set_params`` of a ``fault.*`` key."""
+
+    def command(self, name: str, timeout: float | None = None) -> CommandResult:
+        """A state-machine command (arm, release, abort, reset, clear_fault): the twin's answer."""
+        raise NotImplementedError
+
+    def set_params(self, values: dict[str, Any] | None = None, /, **kw: Any) -> None:
+        """Set parameters atomically (the subclass's)."""
+        raise NotImplementedError
+
+    def arm(self) -> CommandResult:
+        """SAFE -> CHARGING (predicts the launch; may refuse: ``prediction()`` tells why)."""
+        return self.command("arm")
+
+    def release(self) -> CommandResult:
+        """ARMED -> LAUNCHING."""
+        return self.command("release")
+
+    def abort(self) -> CommandResult:
+        """CHARGING/ARMED -> SAFE (vents)."""
+        return self.command("abort")
+
+    def reset(self) -> CommandResult:
+        """LAUNCHED -> SAFE."""
+        return self.command("reset")
+
+    def clear_fault(self) -> CommandResult:
+        """FAULT -> SAFE once the cause is gone."""
+        return self.command("clear_fault")
+
+    def inject_fault(self, name: str, value: Any) -> None:
+        """Switch a fault on (or off with its default): ``inject_fault("lock_release_fails", True)``
+        or the full key ``fault.lock_release_fails`` (msg_docs/faults.md)."""
+        key = name if name.startswith("fault.") else f"fault.{name}"
+        self.set_params({key: value})

@@ -27,7 +27,7 @@ from ..model.results import NUMERIC_FIELDS, RESULT_FIELDS
 from ..node.ros_interfaces import LATCHED, STREAM
 from ..plugin_api import events
 from .errors import ParameterRefusedError, TwinError, TwinFaultError, TwinTimeoutError
-from .records import CommandResult, DiagnosticStatus, Recorder, float_or_none, level_of
+from .records import CommandMethods, CommandResult, DiagnosticStatus, Recorder, float_or_none, level_of
 
 #: LaunchResult fields that are text on ~/launch_report (the rest are numbers).
 TEXT_FIELDS = tuple(f for f in RESULT_FIELDS if f not in NUMERIC_FIELDS)
@@ -58,7 +58,7 @@ _TYPE_DOUBLE = 3
 _ENV_LOCK = threading.Lock()
 
 
-class TwinClient:
+class TwinClient(CommandMethods):
     """A client of one twin node. ``node`` is its fully qualified name (``/catapult``, ``/pad2``).
 
     ``domain``: ROS_DOMAIN_ID (default: the environment's); ``localhost``: True keeps this
@@ -399,25 +399,6 @@ class TwinClient:
                 self._rec.launch_mark = max(self._rec.launch_mark, seq)
         return CommandResult(bool(resp.success), resp.message)
 
-    def arm(self) -> CommandResult:
-        """SAFE -> CHARGING (predicts the launch; may refuse: ``prediction()`` tells why)."""
-        return self.command("arm")
-
-    def release(self) -> CommandResult:
-        """ARMED -> LAUNCHING."""
-        return self.command("release")
-
-    def abort(self) -> CommandResult:
-        """CHARGING/ARMED -> SAFE (vents)."""
-        return self.command("abort")
-
-    def reset(self) -> CommandResult:
-        """LAUNCHED -> SAFE."""
-        return self.command("reset")
-
-    def clear_fault(self) -> CommandResult:
-        """FAULT -> SAFE once the cause is gone."""
-        return self.command("clear_fault")
 
     # --- parameters -------------------------------------------------------------------------
     def get_params(self, *names: str) -> dict[str, Any]:
@@ -463,8 +444,3 @@ class TwinClient:
         if not result.successful:
             raise ParameterRefusedError(result.reason)
 
-    def inject_fault(self, name: str, value: Any) -> None:
-        """Switch a fault on (or off with its default): ``inject_fault("lock_release_fails", True)``
-        or the full key ``fault.lock_release_fails`` (msg_docs/faults.md)."""
-        key = name if name.startswith("fault.") else f"fault.{name}"
-        self.set_params({key: value})
