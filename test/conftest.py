@@ -57,8 +57,7 @@ def _no_process_in_the_fast_tier(request, monkeypatch):
 #: timing test goes into one of these files or onto this list.
 SERIAL = {
     "test_cpu_latency.py", "test_doc_figures.py", "test_markers.py", "test_realtime_path.py", "test_replay.py",
-    "test_replay_mavlink.py", "test_sim_clock.py", "test_twin_requests.py", "test_node_name.py", "test_mavlink_transport.py",
-    "test_mavlink_health.py",
+    "test_replay_mavlink.py", "test_sim_clock.py", "test_node_name.py",
     "test_node.py::test_full_launch_through_services", "test_node.py::test_time_scale_runs_faster_and_publishes_clock",
     "test_node.py::test_use_sim_time_steps_follow_clock", "test_node.py::test_a_stalled_process_catches_up_and_reports_the_stall",
     "test_node.py::test_cpu_latency_request_is_held_while_the_physics_runs_only",

@@ -176,6 +176,11 @@ def test_launch_telemetry_is_the_models_sample_at_its_physics_stamp(live):
     assert since(logs["launch_speed"], t0)[0].data == st.separation.v
     lost = int(ros.loop_status(time.monotonic(), "after the launch")["lost_steps"]) - lost_before
     final_k = len(samples) - 1
+    # the settled sample goes out right after the report: on a loaded host it may still be on its way
+    final_key = (samples[final_k].d.s, samples[final_k].d.v)
+    ros.wait_for(
+        lambda: any((m.position[0], m.velocity[0]) == final_key for m in since(logs["joint_states"], t0)), 10.0, "the settled sample on ~/joint_states"
+    )
     # each telemetry round is one sample of the model: its (s, v) names it exactly (the node runs
     # the same stepper); k = 0 (at rest, all zeros) is what goes out before release
     index = {(q.d.s, q.d.v): k for k, q in enumerate(samples) if k > 0}

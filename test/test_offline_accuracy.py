@@ -1,7 +1,7 @@
 """The adaptive offline kernel against the step-refined reference and against the independent
 derivation, on configurations drawn across the documented ranges, and its paths against each other.
 
-The reference is the fixed-step RK4 stepper at 1/16 of ``solver.dt`` (``model.reference``): a
+The reference is the fixed-step RK4 stepper at 1/4 of ``solver.dt`` (``model.reference``): a
 different integrator (fixed steps, Illinois event location per substep, sampling every
 step) on the same equations. The independent derivation (test/independent.py: the equations
 written again from the model's description, DOP853 at rtol 1e-11) judges the same 24 draws,
@@ -28,8 +28,12 @@ from catapult_twin.studies.random_set import wide_set
 #: 24 draws of the wide set, cut at 6 s (settled or not, a reference run stays under ~2 s of CPU).
 CASES = [config.build({"solver.t_max": 6.0}, p) for p in wide_set(24, seed=17)]
 
-#: The reference runs of the 24 draws (the ``pairs`` fixture) took 29-37 s here on a loaded VM:
-#: the first test that uses it gets more than pytest.ini's 120 s default.
+#: The reference here: RK4 at 1/4 of solver.dt (0.25 ms), not model.reference's 1/16. RK4's error
+#: falls as dt^4, so it is 1/256 of the 1 ms stepper's (docs/performance.md: 1.1e-9 speed,
+#: 3.3e-7 braking, 9.3e-5 settle): ~4e-12, 1.3e-9 and 3.6e-7, far inside the tolerances below,
+#: at a quarter of the CPU (the 1/16 runs took 29-37 s on a loaded VM; these 7-9 s).
+REFINEMENT = 4
+#: The first test that uses the fixture gets more than pytest.ini's 120 s default.
 pytestmark = pytest.mark.timeout(300)
 
 TOLERANCE = {"launch_speed": 1e-7, "separation_time": 1e-6, "braking_distance": 1e-5, "settle_time": 1e-3}
@@ -37,7 +41,7 @@ TOLERANCE = {"launch_speed": 1e-7, "separation_time": 1e-6, "braking_distance": 
 
 @pytest.fixture(scope="module")
 def pairs():
-    return [(simulate(p, series=False).result, reference(p).result) for p in CASES]
+    return [(simulate(p, series=False).result, reference(p, REFINEMENT).result) for p in CASES]
 
 
 def test_the_set_covers_the_outcomes_and_options(pairs):

@@ -90,13 +90,22 @@ def test_the_outlet_publishes_both_for_a_listener_or_a_logger_only():
 
     pub = Pub()
     logging = [False]
-    out = TopicOutlet(pub, "/catapult", "catapult", lambda: logging[0])
+    wall = [100.0]
+    out = TopicOutlet(pub, "/catapult", "catapult", lambda: logging[0], wall_clock=lambda: wall[0])
     out.vehicle(state(0, 0), 1)
     assert sent == []  # nobody listens, nothing logs: nothing built
     logging[0] = True
+    wall[0] += 0.05
     out.vehicle(state(0, 0), 2)
     assert sent == [("uav_odometry", False), ("uav_fix", False)]  # to the log only
     pub.count = 1
     out.refresh_listeners()
+    wall[0] += 0.05
     out.vehicle(state(0, 0), 3)
     assert sent[2:] == [("uav_odometry", True), ("uav_fix", True)]
+    # 20 Hz of wall time (topics.md): telemetry rounds at 200 Hz for 1 s give 20 of each
+    sent.clear()
+    for _ in range(200):
+        wall[0] += 0.005
+        out.vehicle(state(0, 0), 4)
+    assert 2 * 19 <= len(sent) <= 2 * 21, len(sent)  # 20 a second, give or take the window's ends

@@ -30,7 +30,7 @@ from ..twin.timing import CLOCK_PERIOD, next_time
 from . import telemetry_cdr
 from .frames import FRAME_GUIDES, FRAME_RECEIVER, FRAME_UAV, JOINTS, KELVIN, stamp
 from .markers import MARKERS_RATE_AT_REST, MARKERS_RATE_LAUNCHING, encode_markers
-from .vehicle import VEHICLE_KEYS, nav_sat_fix, odometry
+from .vehicle import VEHICLE_KEYS, VEHICLE_RATE_HZ, nav_sat_fix, odometry
 
 if TYPE_CHECKING:
     from ..twin.core import Twin
@@ -130,6 +130,7 @@ class TopicOutlet(Outlet):
         self._listeners: dict[str, int] = dict.fromkeys(self.stream_keys, 0)
         self._markers_due = -math.inf
         self._markers_stepping = False
+        self._vehicle_due = -math.inf
 
     def refresh_listeners(self) -> None:
         """Recount the streams' subscribers (the node does it on matched events and every 0.1 s)."""
@@ -185,7 +186,12 @@ class TopicOutlet(Outlet):
         self.pub.publish("launch_report", self._array(status, stamp_ns), stamp_ns)
 
     def vehicle(self, state: VehicleState, stamp_ns: int) -> None:
-        """``~/uav/odometry`` and ``~/uav/fix``: the aircraft in the site frame and on the Earth."""
+        """``~/uav/odometry`` and ``~/uav/fix``: the aircraft in the site frame and on the Earth, at
+        ``VEHICLE_RATE_HZ`` of wall time (the first telemetry round after each period)."""
+        now = self._wall()
+        if now < self._vehicle_due:
+            return
+        self._vehicle_due = next_time(self._vehicle_due, now, 1.0 / VEHICLE_RATE_HZ) if math.isfinite(self._vehicle_due) else now + 1.0 / VEHICLE_RATE_HZ
         for key, build in (("uav_odometry", odometry), ("uav_fix", nav_sat_fix)):
             listeners = self._listeners.get(key, 0)
             if listeners or self._logging():

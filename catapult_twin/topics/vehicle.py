@@ -23,6 +23,9 @@ from .frames import FRAME_UAV, stamp
 FRAME_SITE = "site"
 #: The topic keys (topics/table.py).
 VEHICLE_KEYS = ("uav_odometry", "uav_fix")
+#: Their rate, wall Hz: a ground station's map and a 3D view follow a UAV at 20 Hz (PX4 sends
+#: its position at 5-50 Hz); built from message classes, ~0.1 ms each, so not at every round.
+VEHICLE_RATE_HZ = 20.0
 
 
 def quaternion_enu(state: VehicleState) -> tuple[float, float, float, float]:

@@ -69,9 +69,12 @@ class Aircraft:
         twin = self.twin
         if twin.sm.state != SAFE or not twin.sm.allowed("arm"):
             return False
-        key = (twin.params, twin.faults_cfg.piston_gap, twin.limits)
-        if self._verdict is None or self._verdict[0] != key:
-            self._verdict = (key, twin.predict()[2] is None)
+        # the parameters by identity (a set builds a new frozen object; comparing them field by
+        # field at every telemetry round cost ~1 % of a core), the rest by value
+        params, gap, limits = twin.params, twin.faults_cfg.piston_gap, twin.limits
+        v = self._verdict
+        if v is None or v[0][0] is not params or v[0][1:] != (gap, limits):
+            self._verdict = ((params, gap, limits), twin.predict()[2] is None)
         return self._verdict[1]
 
     def _tell(self, stamp_ns: int, ready: bool, outlet: bool = False) -> None:
