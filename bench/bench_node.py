@@ -19,6 +19,7 @@ Goals (docs/performance.md): p99 < 2 ms with zero lost steps, release -> motion 
 
     .venv/bin/python bench/bench_node.py [--domain 11] [--trials 3] [--scales 10,20,40,60,80,100]
     .venv/bin/python bench/bench_node.py --only-plugin-launches [--plugin-launches 10]
+    .venv/bin/python bench/bench_node.py --baseline-tree /tmp/before --skip-scales --plugin-launches 0   # before / after a change
 
 The last table (the plug-ins must not cost the launch its timing): pairs of launches, one alone and one with MAVLink + MCAP
 on, each in a fresh node with the empty loop beside it; every launch's p99 with the plug-ins
@@ -76,10 +77,21 @@ def arm(ros: RosClient) -> None:
 PROBE = REPO / "bench" / "step_probe.py"
 
 
-def bench_realtime(domain: int, extra: list[str], loop_period: float) -> dict[str, float]:
+def node_argv(tree: str | None, ros_args: list[str]) -> list[str] | None:
+    """The node's command line from another source tree (``--baseline-tree``: an older checkout,
+    imported first), or None for this one."""
+    if tree is None:
+        return None
+    boot = f"import sys; sys.path.insert(0, {tree!r}); from catapult_twin.node.main import main; sys.exit(main())"
+    return [sys.executable, "-c", boot, "--ros-args", *ros_args]
+
+
+def bench_realtime(domain: int, extra: list[str], loop_period: float, tree: str | None = None) -> dict[str, float]:
     """One 50 kg launch at time_scale 1, 200 Hz publishing: lateness, overruns, CPU; and the
-    lateness of an empty fixed-step loop (``step_probe.py``, same schedule) run beside it."""
-    with NodeProcess(domain, ["-p", FAST_FLOW, "-p", f"loop_period:={loop_period}", *extra]) as twin, RosClient(domain) as ros:
+    lateness of an empty fixed-step loop (``step_probe.py``, same schedule) run beside it.
+    ``tree``: run the node of that source tree instead (a baseline from before a change)."""
+    ros_args = ["-p", FAST_FLOW, "-p", f"loop_period:={loop_period}", *extra]
+    with NodeProcess(domain, ros_args, argv=node_argv(tree, ros_args)) as twin, RosClient(domain) as ros:
         connect(ros)
         proc = psutil.Process(twin.pid)
         proc.cpu_percent()
@@ -239,6 +251,11 @@ def main() -> int:
     parser.add_argument("--rt-priority", type=int, default=0, help="add a column with realtime_priority at this value")
     parser.add_argument("--plugin-launches", type=int, default=10, help="pairs of launches alone / with the plug-ins on (0: none)")
     parser.add_argument("--only-plugin-launches", action="store_true", help="run only the alone / plug-ins-on launch pairs")
+    parser.add_argument(
+        "--baseline-tree", metavar="DIR",
+        help="also the default columns with the node of this source tree (e.g. a git worktree of the commit before a change), interleaved",
+    )
+    parser.add_argument("--skip-scales", action="store_true", help="leave out the time_scale search (its table then shows nan)")
     args = parser.parse_args()
     scales = [float(s) for s in args.scales.split(",")]
     logs = tempfile.TemporaryDirectory(prefix="bench_node_logs_")
@@ -256,14 +273,22 @@ def main() -> int:
     ]
     if args.rt_priority > 0:
         variants.append((f"alone, SCHED_FIFO {args.rt_priority}", [*QUIET, "-p", f"realtime_priority:={args.rt_priority}"], 0.002))
+    trees = {name: None for name, _, _ in variants}
+    if args.baseline_tree:
+        for name, extra, period in [("BEFORE: alone, 2 ms (default)", QUIET, 0.002), ("BEFORE: MAVLink + MCAP on (default)", plugins_on, 0.002)]:
+            variants.append((name, extra, period))
+            trees[name] = args.baseline_tree
 
     runs: dict[str, list[dict[str, float]]] = {name: [] for name, _, _ in variants}
     for trial in range(args.trials):  # interleaved: a noisy minute hits every column alike
         for name, extra, period in variants:
-            runs[name].append(bench_realtime(args.domain, extra, period))
+            runs[name].append(bench_realtime(args.domain, extra, period, trees[name]))
             print(f"trial {trial + 1}/{args.trials} {name}: CPU {runs[name][-1]['launch_cpu']:.1f} %", file=sys.stderr)
     scale_rows = {}
     for name, extra, period in variants:
+        if args.skip_scales or trees[name] is not None:
+            scale_rows[name] = ([], float("nan"))
+            continue
         ts = bench_time_scale(args.domain, scales, [*extra, "-p", f"loop_period:={period}"])
         held = [s for s, cell, _ in ts if cell["overruns"] == 0 and cell["lost"] == 0]
         scale_rows[name] = (ts, max(held) if held else float("nan"))
@@ -317,6 +342,9 @@ def main() -> int:
     for i, scale in enumerate(scales):
         cells = []
         for n in names:
+            if not scale_rows[n][0]:
+                cells.append("-")
+                continue
             _, c, wall = scale_rows[n][0][i]
             cells.append(f"{wall:.2f} / {c['overruns']:.0f} / {c['lost']:.0f} / {c['p99']:.2f} / {c['tries']:.0f}")
         print(f"| {scale:g} | " + " | ".join(cells) + " |")

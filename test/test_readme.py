@@ -131,9 +131,9 @@ def test_ros2_calls_name_documented_interfaces():
 def test_python_example_calls_only_what_twin_client_has():
     (code,) = _blocks("python")
     tree = ast.parse(code)  # compiles
-    client = ast.parse((REPO / "catapult_twin" / "client" / "twin_client.py").read_text())
-    cls = next(n for n in client.body if isinstance(n, ast.ClassDef) and n.name == "TwinClient")
-    members = {n.name for n in cls.body if isinstance(n, ast.FunctionDef)}
+    from catapult_twin.client.twin_client import TwinClient  # its own methods and those it inherits
+
+    members = {name for name in dir(TwinClient) if callable(getattr(TwinClient, name))}
     used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "twin"}
     assert used and used <= members, f"TwinClient has no {sorted(used - members)}"
     assert "from catapult_twin.client import TwinClient" in code
