@@ -64,7 +64,6 @@ SERIAL = {
     "test_node.py::test_a_new_subscriber_gets_telemetry_within_a_round_of_subscribing",
     "test_node.py::test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exact",
     "test_hardening.py::test_mavlink_garbage_and_a_flood_do_not_break_the_loop",
-    "test_launch_log_node.py::test_replay_of_a_live_launch_gives_a_subscriber_the_same_messages",
 }  # fmt: skip
 
 
