@@ -168,6 +168,7 @@ print("survived the second signal", flush=True)
 """
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 def test_a_second_signal_ends_the_process_at_once(sig):
     t0 = time.monotonic()

@@ -127,6 +127,7 @@ def test_fuzz_and_flood_then_link_still_works(rig):
     assert np.float32(gcs.messages("NAMED_VALUE_FLOAT")[0].value) == np.float32(twin.launch_speed)
 
 
+@pytest.mark.process
 def test_a_poll_under_a_sustained_flood_keeps_its_2_ms_budget(rig):
     """msg_docs "Link health": a poll() reads at most 256 chunks or 2 ms. Another process keeps the
     socket full of 2 kB junk datagrams (~0.1 ms to parse each), so only the 2 ms budget ends a poll
