@@ -185,6 +185,12 @@ class TopicOutlet(Outlet):
         status = self._status("launch report", DiagnosticStatus.OK if settled else DiagnosticStatus.WARN, message, values)
         self.pub.publish("launch_report", self._array(status, stamp_ns), stamp_ns)
 
+    def vehicle_due(self) -> bool:
+        """A period of ``VEHICLE_RATE_HZ`` is up and someone listens or an observer logs."""
+        if self._wall() < self._vehicle_due:
+            return False
+        return self._logging() or any(self._listeners.get(key, 0) for key in VEHICLE_KEYS)
+
     def vehicle(self, state: VehicleState, stamp_ns: int) -> None:
         """``~/uav/odometry`` and ``~/uav/fix``: the aircraft in the site frame and on the Earth, at
         ``VEHICLE_RATE_HZ`` of wall time (the first telemetry round after each period)."""

@@ -53,8 +53,9 @@ class Aircraft:
         also ``on_vehicle`` (the pad's UAV, or the flight after the trolley settled)."""
         twin, veh = self.twin, self.vehicle
         if twin.stepping:  # every physics step tells the observers; the outlet gets the round's
-            stamp = twin.schedule.step_stamp_ns(twin.schedule.steps)
-            twin.out.vehicle(veh.state(stamp, False), stamp)
+            if twin.out.vehicle_due():
+                stamp = twin.schedule.step_stamp_ns(twin.schedule.steps)
+                twin.out.vehicle(veh.state(stamp, False), stamp)
             return
         if twin.sm.state in PAD_STATES and (veh.phase != ON_TROLLEY or self._launch is not None):
             self._launch = None  # vented (reset, abort, clear_fault): a new UAV on the trolley
@@ -62,7 +63,7 @@ class Aircraft:
         if self._launch is None and (veh.params is not twin.params or veh.dt != twin.physics_dt):
             veh.dt = twin.physics_dt
             veh.set_params(twin.params)  # a new site shows at once
-        self._tell(now_ns, self.ready_to_arm(), outlet=True)
+        self._tell(now_ns, self.ready_to_arm(), outlet=twin.out.vehicle_due())
 
     def ready_to_arm(self) -> bool:
         """An arm would be accepted now (module docstring)."""

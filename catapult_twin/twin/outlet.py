@@ -53,8 +53,12 @@ class Outlet:
     def report(self, twin: Twin, result: LaunchResult, stamp_ns: int) -> None:
         """The launch's report (every LaunchResult field), stamped at separation."""
 
+    def vehicle_due(self) -> bool:
+        """The outlet would publish the aircraft now (the core computes the state only then)."""
+        return False
+
     def vehicle(self, state: VehicleState, stamp_ns: int) -> None:
-        """Where the aircraft is (``VehicleState``), at each telemetry round."""
+        """Where the aircraft is (``VehicleState``), at a telemetry round when ``vehicle_due()``."""
 
 
 class RecordingOutlet(Outlet):
