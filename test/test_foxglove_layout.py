@@ -18,7 +18,7 @@ from catapult_twin.node.ros_interfaces import TOPICS, message_class
 LAYOUT = Path(__file__).resolve().parents[1] / "docs" / "foxglove" / "catapult_layout.json"
 NODE = "catapult"
 #: Config keys of the panels used here that hold a message path or a topic.
-PATH_KEYS = ("topicPath", "path", "value", "topicToRender")
+PATH_KEYS = ("topicPath", "path", "value", "topicToRender", "followTopic")
 
 
 def topic_types() -> dict[str, str]:
@@ -79,8 +79,9 @@ def test_layout_parses_and_is_complete():
     shown = panel_ids(layout["layout"])
     assert sorted(shown) == sorted(layout["configById"]), "every configured panel is placed, and only those"
     kinds = [pid.split("!")[0] for pid in shown]
-    # state, launch speed and margin, the three plots, the 3D view, diagnostics
-    assert kinds.count("Plot") == 3 and "3D" in kinds and "Indicator" in kinds and "DiagnosticSummary" in kinds
+    # state, launch speed and margin, the three plots and the UAV's height, the 3D view, the map
+    # of the UAV's track (docs/testing.md), diagnostics
+    assert kinds.count("Plot") == 4 and "3D" in kinds and "Map" in kinds and "Indicator" in kinds and "DiagnosticSummary" in kinds
 
 
 def test_layout_names_only_topics_and_fields_that_exist():
@@ -94,7 +95,7 @@ def test_layout_names_only_topics_and_fields_that_exist():
         assert topic in types, f"{path}: {topic} is not a topic of the node ({sorted(types)})"
         resolve_fields(types[topic], fields)
         used.add(topic)
-    for wanted in ("/catapult/state", "/catapult/launch_speed", "/catapult/markers", "/diagnostics", "/catapult/pressure"):
+    for wanted in ("/catapult/state", "/catapult/launch_speed", "/catapult/markers", "/diagnostics", "/catapult/pressure", "/catapult/uav/fix", "/catapult/uav/odometry"):
         assert wanted in used, f"the layout shows nothing of {wanted}"
 
 
