@@ -174,3 +174,18 @@ def test_node_publishes_and_logs_markers(ros_domain, tmp_path):
     logged = [d for _t, _p, cid, d in log.messages if cid == ch.id]
     assert len(logged) >= len(moving)
     assert deserialize_message(logged[-1], MarkerArray).markers[0].header.frame_id == "guides"
+
+
+def test_the_uav_is_drawn_along_its_climb_out():
+    # msg_docs/topics.md ~/markers: after separation the UAV leaves along its climb-out, in the
+    # guides' frame: (x, h) rotated by the elevation, by hand
+    params = CatapultParams()
+    phi = math.radians(12.0)
+    x, h = 30.0, 4.0
+    along, off = scene.flight_in_guides(x, h, phi)
+    assert (along, off) == pytest.approx((x * math.cos(phi) + h * math.sin(phi), h * math.cos(phi) - x * math.sin(phi)))
+    level = {(sh.ns, sh.id): sh for sh in scene.scene(params, 4.0, 1.0, along)}
+    risen = {(sh.ns, sh.id): sh for sh in scene.scene(params, 4.0, 1.0, along, off)}
+    for key in (("uav", 0), ("uav", 1)):
+        assert risen[key].position[0] == level[key].position[0]
+        assert risen[key].position[2] - level[key].position[2] == pytest.approx(off)

@@ -261,5 +261,10 @@ class TopicOutlet(Outlet):
         else:
             d = sample.d
             travel = scene.uav_travel(float(d.s), float(sample.t), stepper.separation if stepper is not None else None)
-            shapes = scene.scene(params, float(d.s), float(d.x_p), travel)
+            lift = 0.0
+            flight = getattr(getattr(twin, "aircraft", None), "vehicle", None)
+            flight = flight.flight if flight is not None and not sample.attached else None
+            if travel is not None and flight is not None:  # the climb-out: drawn where the UAV flies
+                travel, lift = scene.flight_in_guides(float(flight.x), float(flight.h), math.radians(params.launcher.elevation_deg))
+            shapes = scene.scene(params, float(d.s), float(d.x_p), travel, lift)
         self.pub.publish("markers", encode_markers(shapes, stamp_ns), stamp_ns, to_dds=listeners > 0)

@@ -94,9 +94,10 @@ def uav_size(params: CatapultParams) -> tuple[float, float, float, float]:
     return span, area / span, length, FUSELAGE_SLENDERNESS * length
 
 
-def scene(params: CatapultParams, s: float, x_p: float, uav_travel: float | None) -> list[Shape]:
+def scene(params: CatapultParams, s: float, x_p: float, uav_travel: float | None, uav_lift: float = 0.0) -> list[Shape]:
     """Every shape at trolley travel ``s`` and piston travel ``x_p`` (m); ``uav_travel``: how far
-    the UAV has moved from its start (= s while attached), None once it is out of the picture."""
+    the UAV has moved from its start along the guides (= s while attached), None once it is out
+    of the picture; ``uav_lift``: how far it has risen off the guides' line (its climb-out), m."""
     r, h, l0 = params.pulley_radius, params.trolley.attach_height, params.trolley.start_distance
     cyl = params.cylinder
     shapes: list[Shape] = []
@@ -120,7 +121,7 @@ def scene(params: CatapultParams, s: float, x_p: float, uav_travel: float | None
     span, chord, fus_len, fus_d = uav_size(params)
     visible = uav_travel is not None
     ux = (uav_travel if visible else 0.0) - l0
-    z = h + th + fus_d / 2
+    z = h + th + fus_d / 2 + uav_lift
     shapes.append(Shape("uav", 0, "cylinder", (ux, 0.0, z), ALONG_X, (fus_d, fus_d, fus_len), ORANGE, visible=visible))
     shapes.append(Shape("uav", 1, "cube", (ux, 0.0, z + fus_d / 2), IDENTITY, (chord, span, 0.02), ORANGE, visible=visible))
     return shapes
@@ -128,6 +129,13 @@ def scene(params: CatapultParams, s: float, x_p: float, uav_travel: float | None
 
 #: How long after separation the UAV is still drawn flying ahead along the guides, s.
 UAV_SHOWN_AFTER_SEPARATION = 2.0
+
+
+def flight_in_guides(x: float, h: float, elevation_rad: float) -> tuple[float, float]:
+    """The climb-out's position (``x`` downrange, ``h`` up from the UAV's start, m) in the guides'
+    frame: (along the guides, off them), m."""
+    c, s_ = math.cos(elevation_rad), math.sin(elevation_rad)
+    return x * c + h * s_, h * c - x * s_
 
 
 def uav_travel(s: float, t: float, separation) -> float | None:
