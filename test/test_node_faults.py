@@ -26,10 +26,10 @@ from fault_node import (
     values,
     wait_status,
 )
-from mavlink_gcs import Gcs
 from node_process import RosClient
 from shared import SPEED_RTOL_NODE, SPEED_RTOL_PREDICTION, independent_run
 
+from catapult_twin.client.gcs import GroundStation
 from catapult_twin.log.reader import read
 from catapult_twin.twin.faults import FAULT_KEYS
 
@@ -257,10 +257,9 @@ def test_fault_values_are_checked_in_any_state(live):
 
 def test_faults_reach_mavlink_statustext_and_the_launch_log(ros_domain, tmp_path):
     port = free_udp_port()
-    gcs = Gcs(f"udpin:127.0.0.1:{port}")
+    gcs = GroundStation(f"udpin:127.0.0.1:{port}")  # the kit's ground station (client/gcs.py)
     log_dir = tmp_path / "launches"
     try:
-        gcs.wait_ready()
         extra = ["-p", f"mavlink.url:=udpout:127.0.0.1:{port}", "-p", f"log.directory:={log_dir}"]
         with node(ros_domain, tmp_path, *extra, quiet=False) as proc, RosClient(ros_domain) as ros:
             client_logs(ros)
@@ -272,8 +271,7 @@ def test_faults_reach_mavlink_statustext_and_the_launch_log(ros_domain, tmp_path
             ros.wait_for(lambda: [p for p in log_dir.glob("*.mcap")], 20.0, "the launch's MCAP file")
 
             def texts():
-                gcs.drain(0.05)
-                return [(r["severity"], r["text"]) for r in gcs.of("STATUSTEXT")]
+                return [(t.severity, t.text) for t in gcs.statustexts()]  # MAVLink 2 chunks joined
 
             ros.wait_for(lambda: any("cable parted" in t for _, t in texts()), START_TIMEOUT, "STATUSTEXT of the cable break")
             injected = [(s, t) for s, t in texts() if "fault." in t]
@@ -286,4 +284,4 @@ def test_faults_reach_mavlink_statustext_and_the_launch_log(ros_domain, tmp_path
         assert "cable parted at 1.500 m" in meta["faults"], meta["faults"]
         assert "fault.cable_break_at" in meta["faults"] and "fault.pressure_sensor" in meta["faults"]
     finally:
-        gcs.stop()
+        gcs.close()
