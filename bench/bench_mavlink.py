@@ -5,7 +5,8 @@ Goal (docs/performance.md): < 5 ms median, < 20 ms p99 over 50 launches at time_
 Arrival = the kernel's receive stamp of the datagram at the ground station's socket
 (SO_TIMESTAMPNS; CLOCK_REALTIME like the node clock at time_scale 1), so the figure does
 not include the listener process's own scheduling; the time it had parsed the packet is
-shown too. The ground station is a pymavlink process (test/mavlink_gcs.py).
+shown too. The ground station is the test kit's ``GroundStation`` (catapult_twin/client/gcs.py: a
+receiver thread that stamps each datagram with the kernel's receive time).
 
 Mode ``observer``: the MAVLink link driven by a real-time stepper loop in this
 process, as the node drives it — a 1 ms tick that runs every physics step due on the
@@ -40,8 +41,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:0] = [ROOT, os.path.join(ROOT, "test")]
 
 from conftest import free_udp_port  # noqa: E402
-from mavlink_gcs import Gcs  # noqa: E402
 
+from catapult_twin.client.gcs import GroundStation  # noqa: E402
 from catapult_twin.mavlink import link as mavlink_link  # noqa: E402
 from catapult_twin.model import CatapultParams, LaunchStepper  # noqa: E402
 from catapult_twin.model.constants import GRAVITY  # noqa: E402
@@ -63,14 +64,12 @@ def _pump(link, gcs, seconds: float) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         link.poll(time.time_ns())
-        gcs.drain()
         time.sleep(0.005)
 
 
 def run_observer(launches: int) -> dict[str, np.ndarray]:
     port = free_udp_port()
-    gcs = Gcs(f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
+    gcs = GroundStation(f"udpin:127.0.0.1:{port}", heartbeat=False)
     boot = time.time_ns()
     ctx = ObserverContext("bench", "/", boot, time.time_ns, lambda c, s: CommandAnswer(False, "bench"), _Log())
     link = mavlink_link.create({"mavlink.url": f"udpout:127.0.0.1:{port}"}, ctx)
@@ -112,7 +111,6 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
                         link.on_separation(sep, peak / GRAVITY, sep_stamps[n])
                 if now >= next_poll:
                     timed(link.poll, now)
-                    gcs.drain()
                     next_poll = now + int(POLL_S * 1e9)
                 # sleep to the next 1 ms tick
                 time.sleep(max(0.0, TICK_S - (time.time_ns() - now) * 1e-9))
@@ -122,13 +120,13 @@ def run_observer(launches: int) -> dict[str, np.ndarray]:
         _pump(link, gcs, 0.3)
     finally:
         link.close()
-        gcs.stop()
+        gcs.close()
     arrivals, parsed = {}, {}
     by_boot = {(s - boot) // 1_000_000: n for n, s in sep_stamps.items()}
-    for r in gcs.of("NAMED_VALUE_FLOAT"):
-        n = by_boot.get(r["time_boot_ms"])
+    for a in gcs.arrivals("NAMED_VALUE_FLOAT"):
+        n = by_boot.get(a.message.time_boot_ms)
         if n is not None and n not in arrivals:
-            arrivals[n], parsed[n] = r["_t_kernel_ns"], r["_t_ns"]
+            arrivals[n], parsed[n] = a.kernel_ns, a.wall_ns
     got = sorted(arrivals)
     if len(got) != launches:
         print(f"warning: {launches - len(got)} LAUNCH_SPD packets missing", file=sys.stderr)
@@ -160,8 +158,7 @@ def run_node(launches: int, root: str, extra_args: list[str]) -> dict[str, np.nd
     from std_srvs.srv import Trigger
 
     port = free_udp_port()
-    gcs = Gcs(f"udpin:127.0.0.1:{port}")
-    gcs.wait_ready()
+    gcs = GroundStation(f"udpin:127.0.0.1:{port}")
     logs = tempfile.TemporaryDirectory(prefix="bench_mavlink_logs_")  # the MCAP launch logs go here, not to ~/.ros
     argv = [sys.executable, "-m", "catapult_twin", "sim", "--ros-args", "-p", f"mavlink.url:=udpout:127.0.0.1:{port}",
             "-p", "compressor.free_air_flow:=10.0", "-p", "solver.t_max:=1.0", "-p", "time_scale:=1.0",
@@ -191,24 +188,25 @@ def run_node(launches: int, root: str, extra_args: list[str]) -> dict[str, np.nd
         while not until():
             if time.monotonic() > deadline or proc.poll() is not None:
                 raise RuntimeError(f"node bench: no {what} (node exit status {proc.poll()})")
-            gcs.drain(wait=0.01)  # blocks on the queue: the bench must not steal the node's CPU
+            time.sleep(0.01)  # the kit's receiver thread takes the datagrams; the bench must not steal the node's CPU
             rclpy.spin_once(node, timeout_sec=0.0)
 
     sep_ns, arrive_ns, parsed_ns = [], [], []
     try:
-        wait(lambda: gcs.of("HEARTBEAT"), "heartbeat", 60.0)
+        wait(lambda: gcs.heartbeats(), "heartbeat", 60.0)
         wait(lambda: reset.service_is_ready(), "reset service", 60.0)
         for _ in range(launches):
-            n_nvf, n_rep, n_ack = len(gcs.of("NAMED_VALUE_FLOAT")), len(reports), len(gcs.of("COMMAND_ACK"))
-            gcs.command_long(1, 1, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-            wait(lambda n=n_ack: len(gcs.of("COMMAND_ACK")) > n, "ARM ack")
-            hb = len(gcs.of("HEARTBEAT"))
-            wait(lambda h=hb: any(r["custom_mode"] == 2 for r in gcs.of("HEARTBEAT")[h - 1:]), "ARMED")
-            gcs.command_long(1, 1, mav2.MAV_CMD_NAV_TAKEOFF)
-            wait(lambda n=n_nvf: len(gcs.of("NAMED_VALUE_FLOAT")) > n, "LAUNCH_SPD")
+            n_nvf, n_rep, n_ack = len(gcs.messages("NAMED_VALUE_FLOAT")), len(reports), len(gcs.messages("COMMAND_ACK"))
+            gcs.send_command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0], target=(1, 1))
+            wait(lambda n=n_ack: len(gcs.messages("COMMAND_ACK")) > n, "ARM ack")
+            hb = len(gcs.heartbeats())
+            wait(lambda h=hb: any(m.custom_mode == 2 for m in gcs.heartbeats()[h - 1:]), "ARMED")
+            gcs.send_command(mav2.MAV_CMD_NAV_TAKEOFF, target=(1, 1))
+            wait(lambda n=n_nvf: len(gcs.messages("NAMED_VALUE_FLOAT")) > n, "LAUNCH_SPD")
             wait(lambda n=n_rep: len(reports) > n, "launch report")
-            arrive_ns.append(gcs.of("NAMED_VALUE_FLOAT")[-1]["_t_kernel_ns"])
-            parsed_ns.append(gcs.of("NAMED_VALUE_FLOAT")[-1]["_t_ns"])
+            last = gcs.arrivals("NAMED_VALUE_FLOAT")[-1]
+            arrive_ns.append(last.kernel_ns)
+            parsed_ns.append(last.wall_ns)
             sep_ns.append(reports[-1])
             future = reset.call_async(Trigger.Request())
             wait(lambda f=future: f.done(), "reset")
@@ -222,7 +220,7 @@ def run_node(launches: int, root: str, extra_args: list[str]) -> dict[str, np.nd
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
-        gcs.stop()
+        gcs.close()
         logs.cleanup()
     sep = np.array(sep_ns)
     return {
@@ -240,7 +238,7 @@ def table(results: dict[str, np.ndarray], title: str) -> str:
         "total": "separation -> LAUNCH_SPD at GCS socket",
         "detection": "  separation -> on_separation (step)",
         "transport": "  on_separation -> at GCS socket",
-        "parsed": "separation -> parsed by the GCS process",
+        "parsed": "separation -> parsed by the ground station",
     }
     for key, label in names.items():
         a = results.get(key, np.array([]))
