@@ -16,7 +16,7 @@ Side by side in one run:
   the host's time.sleep wake-up overshoot as the floor any replay on this machine sees.
 - the real node (when ``catapult_twin.node`` is on the branch): its process CPU from release
   to LAUNCHED with ``log.enabled`` false and with the log on for each compression,
-  interleaved (test/node_process.py), and the size of the files it wrote.
+  interleaved (catapult_twin/client/process.py, ros_probe.py), and the size of the files it wrote.
 """
 
 from __future__ import annotations
@@ -287,13 +287,15 @@ def node_launch_cpu(domain: int, compression: str | None, log_dir: Path) -> tupl
     """(node CPU over one launch from release to LAUNCHED, s; that launch's wall time, s) of the real node;
     ``compression`` None: log.enabled false."""
     import psutil
-    from node_process import NodeProcess, RosClient
     from std_msgs.msg import String
+
+    from catapult_twin.client.process import RawTwinProcess
+    from catapult_twin.client.ros_probe import RosProbe
 
     args = ["-p", f"log.enabled:={'false' if compression is None else 'true'}", "-p", f"log.directory:={log_dir}", "-p", "compressor.free_air_flow:=10.0"]
     if compression is not None:
         args += ["-p", f"log.compression:={compression}"]
-    with NodeProcess(domain, args) as twin, RosClient(domain, name="bench_client") as ros:
+    with RawTwinProcess(domain, args) as twin, RosProbe(domain, name="bench_client") as ros:
         ros.subscribe_latched("/catapult/state", String)
         ros.wait_for_service("/catapult/arm")
         ros.wait_for_state("/catapult/state", "SAFE", 30)

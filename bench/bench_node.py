@@ -47,10 +47,11 @@ import tempfile  # noqa: E402
 import psutil  # noqa: E402
 from conftest import free_udp_port  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from node_process import NodeProcess, RosClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+from catapult_twin.client.process import RawTwinProcess  # noqa: E402
+from catapult_twin.client.ros_probe import RosProbe  # noqa: E402
 from catapult_twin.twin.step_schedule import WORK_PARTS  # noqa: E402  (the loop status's longest_<part>_ms)
 
 QUIET = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]  # the node without its plug-ins
@@ -60,7 +61,7 @@ HEAVY = [  # the paper's 250 kg case (config/paper_250kg.yaml): settles 1.3 s af
 ]
 
 
-def connect(ros: RosClient) -> None:
+def connect(ros: RosProbe) -> None:
     ros.subscribe_latched("/catapult/state", String)
     ros.subscribe("/diagnostics", DiagnosticArray)
     ros.subscribe("/catapult/joint_states", JointState)
@@ -68,7 +69,7 @@ def connect(ros: RosClient) -> None:
     ros.wait_for_state("/catapult/state", "SAFE", 30.0)
 
 
-def arm(ros: RosClient) -> None:
+def arm(ros: RosProbe) -> None:
     r = ros.trigger("/catapult/arm")
     assert r.success, r.message
     ros.wait_for_state("/catapult/state", "ARMED", 30.0)
@@ -91,7 +92,7 @@ def bench_realtime(domain: int, extra: list[str], loop_period: float, tree: str 
     lateness of an empty fixed-step loop (``step_probe.py``, same schedule) run beside it.
     ``tree``: run the node of that source tree instead (a baseline from before a change)."""
     ros_args = ["-p", FAST_FLOW, "-p", f"loop_period:={loop_period}", *extra]
-    with NodeProcess(domain, ros_args, argv=node_argv(tree, ros_args)) as twin, RosClient(domain) as ros:
+    with RawTwinProcess(domain, ros_args, argv=node_argv(tree, ros_args)) as twin, RosProbe(domain) as ros:
         connect(ros)
         proc = psutil.Process(twin.pid)
         proc.cpu_percent()
@@ -133,7 +134,7 @@ def bench_realtime(domain: int, extra: list[str], loop_period: float, tree: str 
 def bench_release_latency(domain: int, trials: int) -> tuple[list[float], list[float]]:
     """release request / response -> first moving joint_states received, ms, per launch."""
     from_request, from_response = [], []
-    with NodeProcess(domain, ["-p", FAST_FLOW, *HEAVY, *QUIET]), RosClient(domain) as ros:
+    with RawTwinProcess(domain, ["-p", FAST_FLOW, *HEAVY, *QUIET]), RosProbe(domain) as ros:
         connect(ros)
         js = ros.messages["/catapult/joint_states"]
         for _ in range(trials):
@@ -161,7 +162,7 @@ def bench_time_scale(domain: int, scales: list[float], extra: list[str], tries: 
     the (overruns, lost steps, lateness p99 ms, tries) of the last launch run, and its wall time."""
     rows = []
     for scale in scales:
-        with NodeProcess(domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *extra]), RosClient(domain) as ros:
+        with RawTwinProcess(domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *extra]), RosProbe(domain) as ros:
             connect(ros)
             before = {"overruns": 0.0, "lost_steps": 0.0}
             for attempt in range(1, tries + 1):

@@ -33,9 +33,9 @@ sys.path[:0] = [str(REPO / "test"), str(REPO)]
 
 from conftest import free_udp_port  # noqa: E402
 from fault_node import client_logs, node, offline, values, wait_status  # noqa: E402
-from node_process import RosClient  # noqa: E402
 from soak import soak  # noqa: E402
 
+from catapult_twin.client.ros_probe import RosProbe  # noqa: E402
 from catapult_twin.log import files as log_files  # noqa: E402
 
 WARMUP = 50
@@ -70,7 +70,7 @@ def run_soak(domain: int, count: int, time_scale: float) -> dict:
         tmp = Path(tmp)
         log_dir = tmp / "launches"
         args = ["-p", "log.enabled:=true", "-p", f"log.directory:={log_dir}"]
-        with node(domain, tmp, *args, time_scale=time_scale) as proc, RosClient(domain) as ros:
+        with node(domain, tmp, *args, time_scale=time_scale) as proc, RosProbe(domain) as ros:
             logs = client_logs(ros)
             t0 = time.monotonic()
 
@@ -106,7 +106,7 @@ def run_loop(domain: int, launches: int) -> dict[str, dict]:
     out = {}
     with tempfile.TemporaryDirectory(prefix="bench_flood_") as tmp:
         args = ["-p", "mavlink.enabled:=true", "-p", f"mavlink.url:=udpin:127.0.0.1:{port}"]
-        with node(domain, Path(tmp), *args, time_scale=1.0) as proc, RosClient(domain) as ros:
+        with node(domain, Path(tmp), *args, time_scale=1.0) as proc, RosProbe(domain) as ros:
             client_logs(ros)
             ctx = mp.get_context("spawn")
             for condition in ("off", "on", "off again"):

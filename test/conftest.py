@@ -30,6 +30,9 @@ __all__ = ["claim_domain", "free_tcp_port", "free_udp_port", "next_domain_id", "
 #: ~/.ros, which follows ROS_HOME) and rcl logs stay out of the user's home; removed at exit.
 _ROS_HOME = tempfile.mkdtemp(prefix="catapult_test_ros_home_")
 atexit.register(shutil.rmtree, _ROS_HOME, True)
+# set for this process, so every child the tests start (the kit's RawTwinProcess, TwinProcess,
+# a CLI run) inherits it through catapult_twin.client.domains.ros_environment
+os.environ["ROS_HOME"] = _ROS_HOME
 
 
 #: ``make check`` sets it: the fast tier, where no test may start a process (``process`` marker).

@@ -12,9 +12,11 @@ from typing import Any
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from node_process import REPO, NodeProcess, RosClient
+from shared import REPO
 from std_msgs.msg import Float64, String
 
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.model import LaunchResult, config, simulate
 
 PRESET = REPO / "config" / "paper_250kg.yaml"
@@ -51,13 +53,13 @@ def params_file(directory: Path, **extra: Any) -> Path:
     return path
 
 
-def node(domain: int, directory: Path, *ros_args: str, quiet: bool = True, time_scale: float = TIME_SCALE, **extra: Any) -> NodeProcess:
+def node(domain: int, directory: Path, *ros_args: str, quiet: bool = True, time_scale: float = TIME_SCALE, **extra: Any) -> RawTwinProcess:
     """The node on the 250 kg preset (``extra``: more parameters for its params file)."""
     args = ["--params-file", str(params_file(directory, **extra)), "-p", f"time_scale:={time_scale}"]
-    return NodeProcess(domain, [*args, *(QUIET if quiet else []), *ros_args], env={"ROS_HOME": str(directory / "ros_home")})
+    return RawTwinProcess(domain, [*args, *(QUIET if quiet else []), *ros_args], env={"ROS_HOME": str(directory / "ros_home")})
 
 
-def client_logs(ros: RosClient) -> dict[str, list]:
+def client_logs(ros: RosProbe) -> dict[str, list]:
     """Subscribe to what the fault tests read and wait for the node to be up in SAFE."""
     from sensor_msgs.msg import FluidPressure, JointState
 
@@ -84,7 +86,7 @@ def values(st) -> dict[str, str]:
     return {kv.key: kv.value for kv in st.values}
 
 
-def wait_status(ros: RosClient, suffix: str, predicate, timeout: float, what: str, after: float = 0.0):
+def wait_status(ros: RosProbe, suffix: str, predicate, timeout: float, what: str, after: float = 0.0):
     """The first /diagnostics status ending ``suffix`` received after ``after`` (monotonic) with ``predicate``."""
     log = ros.messages["/diagnostics"]
 
@@ -104,7 +106,7 @@ def report_values(msg: DiagnosticArray) -> dict[str, float | str]:
     return {kv.key: kv.value if kv.key == "outcome" else float(kv.value) for kv in st.values}
 
 
-def launch(ros: RosClient, timeout: float = 30.0) -> None:
+def launch(ros: RosProbe, timeout: float = 30.0) -> None:
     """arm -> ARMED -> release -> LAUNCHED through the services."""
     r = ros.trigger(f"{NODE}/arm")
     assert r.success, r.message

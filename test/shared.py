@@ -15,10 +15,16 @@ import functools
 import io
 import math
 import struct
+import sys
 import threading
 import time
 from collections import Counter
 from pathlib import Path
+
+#: The repository's root, and the interpreter the tests run child processes with.
+REPO = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+
 
 #: Standard gravity, m/s^2 (the peaks' g), typed here as independent.py does.
 GRAVITY = 9.80665

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import psutil
 from fault_node import NODE, report_values
-from node_process import RosClient
+
+from catapult_twin.client.ros_probe import RosProbe
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ def fds_at_rest(proc: psutil.Process, samples: int = 5, spacing: float = 0.005) 
 
 
 def soak(
-    ros: RosClient, logs: dict[str, list], pid: int, count: int, timeout: float = 30.0, progress=None, settle=None
+    ros: RosProbe, logs: dict[str, list], pid: int, count: int, timeout: float = 30.0, progress=None, settle=None
 ) -> list[LaunchRecord]:
     """``count`` launches; a LaunchRecord each. AssertionError (naming the launch) on any refusal or timeout.
 

@@ -187,11 +187,11 @@ def test_a_second_signal_while_the_node_closes_ends_it_at_once(ros_domain):
     0.5 s later, must end the process at once, by the signal's default action."""
     import os
 
-    from node_process import NodeProcess, RosClient
-
+    from catapult_twin.client.process import RawTwinProcess
+    from catapult_twin.client.ros_probe import RosProbe
     stall = {"CATAPULT_TWIN_TEST_STALL": "answer_timeout=0.5,before=4,jobs=1"}
     args = ["-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]
-    with NodeProcess(ros_domain, args, env=stall) as twin, RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, args, env=stall) as twin, RosProbe(ros_domain) as ros:
         ros.wait_for_service("/catapult/arm", 30.0)
         answer = ros.trigger("/catapult/arm")
         assert not answer.success and "withdrawn" in answer.message, answer.message  # the twin thread sleeps on

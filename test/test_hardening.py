@@ -21,9 +21,9 @@ import pytest
 import yaml
 from conftest import free_udp_port
 from fault_node import NODE, PRESET, client_logs, node, values, wait_status
-from node_process import REPO, RosClient
-from shared import SPEED_RTOL_NODE, independent_run
+from shared import REPO, SPEED_RTOL_NODE, independent_run
 
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.log import files as log_files
 from catapult_twin.log.reader import read
 from catapult_twin.model import config
@@ -124,7 +124,7 @@ def test_yaml_loader_rejects_every_fuzzed_value_naming_it(tmp_path):
 def test_live_parameter_fuzz_rejects_all_applies_nothing_and_keeps_running(ros_domain, tmp_path):
     rng = random.Random(SEED + 1)
     cases = bad_cases(rng, 200, ros=True)
-    with node(ros_domain, tmp_path) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path) as proc, RosProbe(ros_domain) as ros:
         client_logs(ros)
         declared = set(ros.list_parameters(NODE))
         known = sorted({name for name, _ in cases if name in declared})
@@ -218,7 +218,7 @@ def test_every_service_in_every_state_follows_the_documented_table(ros_domain, t
     # msg_docs/services.md: ~/arm, ~/release, ~/abort, ~/reset, ~/clear_fault (accepted in, refused
     # in every other state, a refusal changes nothing)
     table = documented_table()
-    with node(ros_domain, tmp_path, time_scale=1.0) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path, time_scale=1.0) as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)
         for state in STATES:
             _drive(ros, logs, state)
@@ -245,7 +245,7 @@ def test_every_service_in_every_state_follows_the_documented_table(ros_domain, t
 
 def test_rapid_commands_never_leave_the_diagram(ros_domain, tmp_path):
     rng = random.Random(SEED + 2)
-    with node(ros_domain, tmp_path, time_scale=1.0) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path, time_scale=1.0) as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)
         answers = []
         for _ in range(100):  # each answered within trigger's own deadline, one after the other
@@ -337,7 +337,7 @@ def test_mavlink_garbage_and_a_flood_do_not_break_the_loop(ros_domain, tmp_path)
     garbage = mavlink_garbage(random.Random(SEED + 3), 10_000)
     args = ["-p", "mavlink.enabled:=true", "-p", f"mavlink.url:=udpin:127.0.0.1:{port}"]
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    with node(ros_domain, tmp_path, *args, time_scale=1.0) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path, *args, time_scale=1.0) as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)
         try:
             def paced(to: int = port):  # ~1 s: 100 datagrams per 10 ms, while the 250 kg launch runs (~1.3 s)
@@ -385,7 +385,7 @@ def test_sigkill_mid_launch_then_restart(ros_domain, tmp_path):
     args = ["-p", "log.enabled:=true", "-p", f"log.directory:={log_dir}"]
     first = node(ros_domain, tmp_path, *args, time_scale=1.0).start()
     try:
-        with RosClient(ros_domain) as ros:
+        with RosProbe(ros_domain) as ros:
             logs = client_logs(ros)
             assert ros.trigger(f"{NODE}/arm").success
             ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)
@@ -399,7 +399,7 @@ def test_sigkill_mid_launch_then_restart(ros_domain, tmp_path):
     parts = [p for p in log_dir.iterdir() if p.name.endswith(".part")]
     assert len(parts) == 1, list(log_dir.iterdir())
     assert log_files.parse_name(parts[0].name)[1] == 1
-    with node(ros_domain, tmp_path, *args) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path, *args) as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)  # the first state it shows is SAFE
         states = [m.data for _, m in logs["state"]]
         assert states == ["SAFE"], states
@@ -433,7 +433,7 @@ def test_restart_numbers_after_the_highest_file(ros_domain, tmp_path):
     stale = log_files.file_name("catapult", 41, __import__("datetime").datetime.now(__import__("datetime").UTC))
     Path(log_dir / stale).write_bytes(b"")  # somebody else's (empty) file with a high counter
     args = ["-p", "log.enabled:=true", "-p", f"log.directory:={log_dir}"]
-    with node(ros_domain, tmp_path, *args) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path, *args) as proc, RosProbe(ros_domain) as ros:
         client_logs(ros)
         assert ros.trigger(f"{NODE}/arm").success
         ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)

@@ -15,11 +15,12 @@ from pathlib import Path
 
 import pytest
 from launch_driver import plain
-from node_process import NodeProcess, RosClient
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 import catapult_twin.node.main  # noqa: F401  (the node's entry point: a broken node fails here)
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.log.reader import read
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -42,10 +43,10 @@ def msg_type(module: str, name: str):
     return getattr(importlib.import_module(module), name)
 
 
-def node(domain: int, log_dir: Path, *extra: str) -> NodeProcess:
+def node(domain: int, log_dir: Path, *extra: str) -> RawTwinProcess:
     args = ["-p", f"log.directory:={log_dir}", "-p", f"compressor.free_air_flow:={FAST_COMPRESSOR}", *extra]
     env = {"ROS_HOME": str(log_dir.parent / "ros_home"), "PYTHONFAULTHANDLER": "1"}  # stacks on SIGABRT if it hangs
-    return NodeProcess(domain, args, env=env)
+    return RawTwinProcess(domain, args, env=env)
 
 
 def decoded(path: Path) -> dict[str, list]:
@@ -72,7 +73,7 @@ def live_launch(tmp_path_factory):
 
     domain = next_domain_id()
     log_dir = tmp_path_factory.mktemp("live") / "launches"
-    with node(domain, log_dir) as twin, RosClient(domain) as ros:
+    with node(domain, log_dir) as twin, RosProbe(domain) as ros:
         state = ros.subscribe_latched("/catapult/state", String)
         live = {topic: ros.subscribe(topic, msg_type(mod, name)) for topic, mod, name in COMPARED[:-1]}
         live["/catapult/launch_speed"] = ros.subscribe_latched("/catapult/launch_speed", msg_type(*COMPARED[-1][1:]))
@@ -145,7 +146,7 @@ def test_replay_of_a_live_launch_gives_a_subscriber_the_same_messages(live_launc
 
     path, live, _ = live_launch
     content = decoded(path)
-    with RosClient(ros_domain, name="replay_probe") as ros:
+    with RosProbe(ros_domain, name="replay_probe") as ros:
         from rclpy.qos import QoSProfile
 
         deep = QoSProfile(depth=20000)  # the probe spins slower than a replay bursts; keep everything
@@ -173,7 +174,7 @@ def test_sigterm_mid_launch_leaves_a_complete_file(ros_domain, tmp_path):
     log_dir = tmp_path / "launches"
     twin = node(ros_domain, log_dir).start()  # (timeouts generous: on a loaded 2-core host a start can take 20 s)
     try:
-        with RosClient(ros_domain) as ros:
+        with RosProbe(ros_domain) as ros:
             ros.subscribe_latched("/catapult/state", String)
             ros.wait_for_service("/catapult/arm")
             assert ros.trigger("/catapult/arm").success

@@ -79,8 +79,7 @@ def test_a_salvage_that_fails_on_a_full_disk_leaves_no_litter_logs_and_succeeds_
     import subprocess
     import sys
 
-    from node_process import REPO
-
+    from shared import REPO
     part = as_part(launch_file(tmp_path / "src"), 7, fraction=0.6)
     directory = tmp_path / "launches"
     directory.mkdir()
@@ -125,8 +124,7 @@ def test_a_salvage_failing_on_a_full_disk_leaves_only_the_part(tmp_path):
     import subprocess
     import sys
 
-    from node_process import REPO
-
+    from shared import REPO
     part = as_part(launch_file(tmp_path / "src"), 7, fraction=0.6)
     directory = tmp_path / "launches"
     directory.mkdir()

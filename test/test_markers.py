@@ -124,14 +124,15 @@ def test_direct_cdr_is_what_rclpy_reads(args, frame_id):
 @pytest.mark.ros
 def test_node_publishes_and_logs_markers(ros_domain, tmp_path):
     # msg_docs/topics.md: ~/markers (30 Hz while launching, 1 Hz at rest, frame guides, logged)
-    from node_process import NodeProcess, RosClient, stamp_ns
     from std_msgs.msg import String
 
+    from catapult_twin.client.process import RawTwinProcess
+    from catapult_twin.client.ros_probe import RosProbe, stamp_ns
     from catapult_twin.log.reader import read
 
     scale = 5.0
     args = ["-p", "compressor.free_air_flow:=2.5", "-p", f"time_scale:={scale}", "-p", f"log.directory:={tmp_path}", "-p", "mavlink.enabled:=false"]
-    with NodeProcess(ros_domain, args), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, args), RosProbe(ros_domain) as ros:
         states = ros.subscribe_latched("/catapult/state", String)
         markers = ros.subscribe("/catapult/markers", MarkerArray)
         ros.wait_for_service("/catapult/arm", 30.0)

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import doc_rows
 import pytest
-from node_process import NodeProcess, RosClient
 from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.model import RESULT_FIELDS, config
 from catapult_twin.node.ros_interfaces import CLOCK_TOPIC, SERVICES, TOPICS
 from catapult_twin.twin.keys import NODE_KEYS
@@ -70,7 +71,7 @@ def test_topics_services_states_documented():
 def test_live_node_interfaces_all_documented(ros_domain):
     """What the running node really declares and advertises is on the pages."""
     params_text, topics_text, services_text = page("parameters.md"), page("topics.md"), page("services.md")
-    with NodeProcess(ros_domain, ["-p", "time_scale:=2.0", "-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", "time_scale:=2.0", "-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]), RosProbe(ros_domain) as ros:
         ros.wait_for_service("/catapult/arm", 30.0)
         names = ros.list_parameters("/catapult")
         node = ("catapult", "/")
@@ -252,7 +253,7 @@ def test_status_names_are_the_documented_fully_qualified_ones(ros_domain):
     assert set(documented.values()) == {FQN_PLACEHOLDER}, documented
     fqn, node_name = "/pad7/catapult", "catapult"
     args = ["-r", "__ns:=/pad7", "-p", "log.enabled:=false", "-p", "mavlink.enabled:=false", "-p", "charge.instant:=true", "-p", "time_scale:=10.0"]
-    with NodeProcess(ros_domain, args) as twin, RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, args) as twin, RosProbe(ros_domain) as ros:
         logs = {leaf: ros.subscribe_latched(f"{fqn}/{leaf}", DiagnosticArray) for leaf in ("transitions", "predicted_launch", "launch_report")}
         ros.subscribe_latched(f"{fqn}/state", String)
         diagnostics = ros.subscribe("/diagnostics", DiagnosticArray)

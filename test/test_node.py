@@ -21,13 +21,13 @@ import pytest
 from conftest import free_udp_port
 from diagnostic_msgs.msg import DiagnosticArray
 from host_probe import HostStallProbe
-from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from shared import (
     FAST_FLOW,
     PEAK_RTOL_PREDICTION,
     QUIET,
+    REPO,
     SPEED_RTOL_NODE,
     SPEED_RTOL_PREDICTION,
     START_TIMEOUT,
@@ -38,6 +38,8 @@ from shared import (
 )
 from std_msgs.msg import Float64, String
 
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe, stamp_ns
 from catapult_twin.model import LaunchResult, config, simulate
 from catapult_twin.twin.cpu_latency import DEVICE
 
@@ -55,7 +57,7 @@ def diag_values(msg: DiagnosticArray) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.status[0].values}
 
 
-def release_and_stall(twin: NodeProcess, ros: RosClient, stops: int, seconds: float) -> None:
+def release_and_stall(twin: RawTwinProcess, ros: RosProbe, stops: int, seconds: float) -> None:
     """arm, release, then SIGSTOP the node ``stops`` times for ``seconds`` while it brakes (as a
     host freeze would), 0.5 s apart."""
     r = ros.trigger("/catapult/arm")
@@ -72,7 +74,7 @@ def release_and_stall(twin: NodeProcess, ros: RosClient, stops: int, seconds: fl
             os.kill(twin.pid, signal.SIGCONT)
 
 
-def launch(ros: RosClient, ns: str = "/catapult", timeout: float = 30.0) -> None:
+def launch(ros: RosProbe, ns: str = "/catapult", timeout: float = 30.0) -> None:
     """arm -> ARMED -> release -> LAUNCHED through the services."""
     r = ros.trigger(f"{ns}/arm")
     assert r.success, r.message
@@ -91,7 +93,7 @@ def test_full_launch_through_services(ros_domain, tmp_path):
     # ~/launch_speed (once per launch), ~/launch_report (every LaunchResult field, stamped at
     # separation), ~/predicted_launch (at arm, before the charge)
     plugins_on = ["-p", f"log.directory:={tmp_path}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=5.0", *plugins_on]) as twin, RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=5.0", *plugins_on]) as twin, RosProbe(ros_domain) as ros:
         logs = start_client(ros)
         expected = offline()
         reference = independent_run()  # the launch speed and peak by test/independent.py
@@ -164,7 +166,7 @@ def test_refused_commands(ros_domain):
     # msg_docs/topics.md: ~/pressure (rising linearly while CHARGING, ambient when vented),
     # /clock (only when time_scale != 1: none here)
     # slow compressor (the paper's 150 L/min: 111 s) so CHARGING lasts
-    with NodeProcess(ros_domain, ["-p", "time_scale:=1.0", *QUIET]) as twin, RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", "time_scale:=1.0", *QUIET]) as twin, RosProbe(ros_domain) as ros:
         logs = start_client(ros)
         clock = ros.subscribe("/clock", Clock)
         for cmd in ("release", "abort", "reset", "clear_fault"):
@@ -210,7 +212,7 @@ def test_refused_commands(ros_domain):
 
 
 def test_refused_in_armed_launching_launched(ros_domain):
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=2.0", *QUIET]), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=2.0", *QUIET]), RosProbe(ros_domain) as ros:
         start_client(ros)
         assert ros.trigger("/catapult/arm").success
         ros.wait_for_state("/catapult/state", "ARMED", 10.0)
@@ -238,7 +240,7 @@ def test_parameter_validation(ros_domain, tmp_path):
     params = (REPO / "config" / "catapult.params.yaml").read_text().replace("mass: 50.0", "mass: 55.0")
     assert "mass: 55.0" in params
     (tmp_path / "p.yaml").write_text(params)
-    with NodeProcess(ros_domain, ["--params-file", str(tmp_path / "p.yaml"), *QUIET]), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["--params-file", str(tmp_path / "p.yaml"), *QUIET]), RosProbe(ros_domain) as ros:
         start_client(ros)
         names = ros.list_parameters("/catapult")
         for key in config.SCHEMA:
@@ -287,12 +289,12 @@ def test_parameter_validation(ros_domain, tmp_path):
 
 def test_late_subscriber_gets_state_and_launch_speed(ros_domain):
     # msg_docs/topics.md: ~/state, ~/launch_speed (latched: a late subscriber gets the last one)
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=10.0", *QUIET]):
-        with RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=10.0", *QUIET]):
+        with RosProbe(ros_domain) as ros:
             start_client(ros)
             launch(ros)
             speed = ros.messages["/catapult/launch_speed"][-1][1].data
-        with RosClient(ros_domain, name="late_client") as late:  # joins after the launch
+        with RosProbe(ros_domain, name="late_client") as late:  # joins after the launch
             state = late.subscribe_latched("/catapult/state", String)
             speeds = late.subscribe_latched("/catapult/launch_speed", Float64)
             late.wait_for(lambda: state and speeds, START_TIMEOUT, "the latched state and launch speed")
@@ -303,7 +305,7 @@ def test_late_subscriber_gets_state_and_launch_speed(ros_domain):
 
 def test_two_twins_side_by_side(ros_domain):
     pad2_args = [*QUIET, "-r", "__node:=pad2", "-p", FAST_FLOW, "-p", "time_scale:=10.0", "-p", "receiver.charge_pressure_gauge:=0.8e6"]
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), NodeProcess(ros_domain, pad2_args), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), RawTwinProcess(ros_domain, pad2_args), RosProbe(ros_domain) as ros:
         start_client(ros, "/catapult")
         start_client(ros, "/pad2")
         launch(ros, "/pad2")
@@ -315,9 +317,9 @@ def test_two_twins_side_by_side(ros_domain):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_clean_exit_on_signal(ros_domain, sig):
-    twin = NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0", *QUIET]).start()
+    twin = RawTwinProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0", *QUIET]).start()
     try:
-        with RosClient(ros_domain) as ros:
+        with RosProbe(ros_domain) as ros:
             start_client(ros)
             assert ros.trigger("/catapult/arm").success
             ros.wait_for_state("/catapult/state", "ARMED", 10.0)
@@ -333,7 +335,7 @@ def test_clean_exit_on_signal(ros_domain, sig):
 
 
 def test_bad_parameter_at_start_one_line_no_traceback(ros_domain):
-    twin = NodeProcess(ros_domain, ["-p", "trolley.attach_height:=0.05", *QUIET]).start()
+    twin = RawTwinProcess(ros_domain, ["-p", "trolley.attach_height:=0.05", *QUIET]).start()
     status = twin.wait(timeout=START_TIMEOUT)
     err = twin.stderr()
     twin.stop()
@@ -353,7 +355,7 @@ def test_time_scale_runs_faster_and_publishes_clock(ros_domain):
     # msg_docs/topics.md: /clock (only when time_scale != 1: the node's scaled clock, every 1 ms wall)
     # msg_docs/parameters.md notes: time_scale (node-clock seconds per wall second)
     scale = 10.0
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *QUIET]), RosClient(ros_domain) as ros, HostStallProbe() as probe:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, "-p", f"time_scale:={scale}", *QUIET]), RosProbe(ros_domain) as ros, HostStallProbe() as probe:
         logs = start_client(ros)
         clock = ros.subscribe("/clock", Clock)
         ros.wait_for(lambda: len(clock) > 10 and clock[-1][0] - clock[10][0] > 1.0, 10.0, "a second of /clock")
@@ -387,7 +389,7 @@ def test_use_sim_time_steps_follow_clock(ros_domain):
     # msg_docs/state_machine.md: LAUNCHING (release to separation: still LAUNCHING at 0.1 s)
     from builtin_interfaces.msg import Time
 
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "use_sim_time:=true", *QUIET]), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, "-p", "use_sim_time:=true", *QUIET]), RosProbe(ros_domain) as ros:
         clock_pub = ros.node.create_publisher(Clock, "/clock", 10)
         sim = {"ns": 100_000_000_000}
 
@@ -425,7 +427,7 @@ def test_a_stalled_process_catches_up_and_reports_the_stall(ros_domain):
     """SIGSTOP the node three times for 100 ms while it brakes (as a host freeze would): no step
     is lost (100 ms < the 250 ms backlog), the catch-up is counted as overruns, and the loop
     status tells the stall from the loop's own lateness."""
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosProbe(ros_domain) as ros:
         start_client(ros)
         ros.subscribe("/diagnostics", DiagnosticArray)
         release_and_stall(twin, ros, stops=3, seconds=0.1)  # one lands while the thread sleeps (it does ~85 % of the time)
@@ -451,7 +453,7 @@ def test_cpu_latency_request_is_held_while_the_physics_runs_only(ros_domain):
     permitted = os.access(DEVICE, os.W_OK)
     watch_idle = permitted and deep_idle_entries() is not None
 
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]), RosProbe(ros_domain) as ros:
         start_client(ros)
         ros.subscribe("/diagnostics", DiagnosticArray)
         r = ros.trigger("/catapult/arm")
@@ -472,7 +474,7 @@ def test_cpu_latency_request_is_held_while_the_physics_runs_only(ros_domain):
     else:
         assert armed == braking == launched and armed.startswith(f"unavailable: {DEVICE}: "), (armed, braking)
 
-    with NodeProcess(ros_domain, ["-p", "cpu_latency_limit_us:=-1", *QUIET]), RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", "cpu_latency_limit_us:=-1", *QUIET]), RosProbe(ros_domain) as ros:
         start_client(ros)
         ros.subscribe("/diagnostics", DiagnosticArray)
         assert ros.loop_status(time.monotonic(), "with -1")["cpu_latency"] == "off (cpu_latency_limit_us = -1)"
@@ -490,7 +492,7 @@ def test_a_new_subscriber_gets_telemetry_within_a_round_of_subscribing(ros_domai
         ("trolley_accel", AccelStamped), ("piston_accel", AccelStamped), ("cable_angle", Vector3Stamped),
         ("uav_aero", WrenchStamped),
     ]  # fmt: skip
-    with NodeProcess(ros_domain, QUIET), RosClient(ros_domain) as ros, HostStallProbe() as probe:
+    with RawTwinProcess(ros_domain, QUIET), RosProbe(ros_domain) as ros, HostStallProbe() as probe:
         ros.subscribe_latched("/catapult/state", String)
         ros.wait_for_state("/catapult/state", "SAFE", START_TIMEOUT)
         # only the node has to learn of our subscriptions: its publishers are all known here first
@@ -514,7 +516,7 @@ def test_a_stall_past_the_backlog_loses_counted_steps_and_keeps_the_physics_exac
     (one jump of the stamps), and every step that ran is still exactly dt: the launch speed is
     the offline model's."""
     offline_speed = independent_run().launch_speed  # test/independent.py
-    with NodeProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, ["-p", FAST_FLOW, *QUIET]) as twin, RosProbe(ros_domain) as ros:
         logs = start_client(ros)
         ros.subscribe("/diagnostics", DiagnosticArray)
         release_and_stall(twin, ros, stops=1, seconds=0.4)

@@ -24,12 +24,14 @@ from conftest import next_domain_id
 from diagnostic_msgs.msg import DiagnosticArray
 from fault_node import report_values, values, wait_status
 from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
-from node_process import REPO, NodeProcess, RosClient, stamp_ns
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState, Temperature
+from shared import REPO
 from std_msgs.msg import Float64, String
 
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe, stamp_ns
 from catapult_twin.model import LaunchStepper, config
 
 pytestmark = [pytest.mark.ros]
@@ -71,7 +73,7 @@ def expected_samples() -> tuple:
 @pytest.fixture(scope="module")
 def twin():
     domain = next_domain_id()
-    with NodeProcess(domain, ARGS) as proc, RosClient(domain) as ros:
+    with RawTwinProcess(domain, ARGS) as proc, RosProbe(domain) as ros:
         logs = {key: ros.subscribe_latched(f"{NODE}/{key}", kind) for key, kind in LATCHED_TOPICS.items()}
         logs |= {key: ros.subscribe(f"{NODE}/{key}", kind) for key, kind in STREAMS.items()}
         logs["diagnostics"] = ros.subscribe("/diagnostics", DiagnosticArray)
@@ -105,7 +107,7 @@ def live(twin):
     assert proc.alive(), proc.stderr()
 
 
-def set_ok(ros: RosClient, values: dict) -> None:
+def set_ok(ros: RosProbe, values: dict) -> None:
     results = ros.set_parameters(NODE, values)
     assert all(r.successful for r in results), [r.reason for r in results]
 
@@ -114,7 +116,7 @@ def since(log: list, t0: float) -> list:
     return [m for t, m in log if t >= t0]
 
 
-def arm_and_release(ros: RosClient, end: str = "LAUNCHED") -> None:
+def arm_and_release(ros: RosProbe, end: str = "LAUNCHED") -> None:
     r = ros.trigger(f"{NODE}/arm")
     assert r.success, r.message
     ros.wait_for_state(f"{NODE}/state", "ARMED", 20.0)

@@ -26,10 +26,10 @@ from fault_node import (
     values,
     wait_status,
 )
-from node_process import RosClient
 from shared import SPEED_RTOL_NODE, SPEED_RTOL_PREDICTION, independent_run
 
 from catapult_twin.client.gcs import GroundStation
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.log.reader import read
 from catapult_twin.twin.faults import FAULT_KEYS
 
@@ -43,7 +43,7 @@ DEFAULTS = {k.name: k.default for k in FAULT_KEYS}
 def twin(tmp_path_factory):
     domain = next_domain_id()
     directory = tmp_path_factory.mktemp("faults")
-    with node(domain, directory) as proc, RosClient(domain) as ros:
+    with node(domain, directory) as proc, RosProbe(domain) as ros:
         logs = client_logs(ros)
         yield proc, ros, logs
 
@@ -65,7 +65,7 @@ def live(twin):
     assert proc.alive(), proc.stderr()
 
 
-def set_ok(ros: RosClient, **values) -> None:
+def set_ok(ros: RosProbe, **values) -> None:
     names = {k.replace("__", "."): v for k, v in values.items()}
     results = ros.set_parameters(NODE, names)
     assert all(r.successful for r in results), [r.reason for r in results]
@@ -261,7 +261,7 @@ def test_faults_reach_mavlink_statustext_and_the_launch_log(ros_domain, tmp_path
     log_dir = tmp_path / "launches"
     try:
         extra = ["-p", f"mavlink.url:=udpout:127.0.0.1:{port}", "-p", f"log.directory:={log_dir}"]
-        with node(ros_domain, tmp_path, *extra, quiet=False) as proc, RosClient(ros_domain) as ros:
+        with node(ros_domain, tmp_path, *extra, quiet=False) as proc, RosProbe(ros_domain) as ros:
             client_logs(ros)
             set_ok(ros, fault__cable_break_at=1.5, fault__pressure_sensor="stuck")
             assert ros.trigger(f"{NODE}/arm").success

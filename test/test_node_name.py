@@ -9,13 +9,14 @@ import time
 
 import pytest
 from fault_node import client_logs, node, values, wait_status
-from node_process import RosClient
+
+from catapult_twin.client.ros_probe import RosProbe
 
 ros = pytest.mark.ros
 ERROR = b"\x02"  # the DiagnosticStatus level byte
 
 
-def name_status(ros: RosClient, predicate, timeout: float, what: str, after: float = 0.0):
+def name_status(ros: RosProbe, predicate, timeout: float, what: str, after: float = 0.0):
     """The first ': name' status received after ``after`` with ``predicate``."""
     return wait_status(ros, ": name", predicate, timeout, what, after)
 
@@ -24,7 +25,7 @@ def name_status(ros: RosClient, predicate, timeout: float, what: str, after: flo
 def test_a_taken_name_refuses_to_start_and_a_later_clash_is_an_error(ros_domain, tmp_path):
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
-    with node(ros_domain, tmp_path / "a") as first, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path / "a") as first, RosProbe(ros_domain) as ros:
         client_logs(ros)
         name_status(ros, lambda s: s.level == b"\x00" and values(s)["start_check"] == "done", 20.0, "the first twin's start check done")
         # a second twin under the same name: exit 2, one line naming the clash and the fix
@@ -64,7 +65,7 @@ def test_a_clash_found_after_the_start_window_sends_the_younger_twin_away(ros_do
 
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
-    with node(ros_domain, tmp_path / "a") as first, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path / "a") as first, RosProbe(ros_domain) as ros:
         client_logs(ros)
         second = node(ros_domain, tmp_path / "b")
         second.env[WINDOW_ENV] = "0"  # test only: no start window, the clash surfaces after it

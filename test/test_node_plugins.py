@@ -14,10 +14,11 @@ import textwrap
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from node_process import PYTHON, NodeProcess, RosClient
-from shared import SPEED_RTOL_NODE, attached_peak_g, independent_run
+from shared import PYTHON, SPEED_RTOL_NODE, attached_peak_g, independent_run
 from std_msgs.msg import String
 
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.model import config, simulate
 from catapult_twin.node.ros_interfaces import TOPICS
 
@@ -122,8 +123,8 @@ def test_plugin_contract(ros_domain, tmp_path):
     scale = 10.0
     argv = [PYTHON, "-c", BOOT, "--ros-args", "-p", f"fake.path:={log_path}", "-p", "compressor.free_air_flow:=2.5", "-p", f"time_scale:={scale}", "-p", "log.enabled:=false", "-p", "mavlink.enabled:=false"]
     env = {"PYTHONPATH": f"{tmp_path}:{sys.path[0]}"}
-    twin = NodeProcess(ros_domain, argv=argv, env=env)
-    with twin, RosClient(ros_domain) as ros:
+    twin = RawTwinProcess(ros_domain, argv=argv, env=env)
+    with twin, RosProbe(ros_domain) as ros:
         state = ros.subscribe_latched("/catapult/state", String)
         diags = ros.subscribe("/diagnostics", DiagnosticArray)
         ros.wait_for_service("/catapult/arm", 30.0)

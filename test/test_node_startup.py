@@ -14,9 +14,10 @@ import subprocess
 
 import pytest
 from conftest import free_udp_port
-from node_process import NodeProcess, RosClient
 from shared import FAST_FLOW, QUIET, START_TIMEOUT, start_client
 
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.model import config
 from catapult_twin.plugin_api.observers import load_plugins
 from catapult_twin.twin.faults import FAULT_KEYS
@@ -36,7 +37,7 @@ NODE_PARAMETERS = {
 def refused_start(domain: int, ros_args: list[str]) -> str:
     """Start the node with ``ros_args``; it must end by itself with status 2 and one line on
     stderr, no traceback. Returns that line."""
-    twin = NodeProcess(domain, [*ros_args, *QUIET]).start()
+    twin = RawTwinProcess(domain, [*ros_args, *QUIET]).start()
     try:
         status = twin.wait(timeout=START_TIMEOUT)
     except subprocess.TimeoutExpired:
@@ -89,7 +90,7 @@ def test_standard_ros_parameters_are_taken_and_unknown_sets_refused(ros_domain, 
         "-p", "uav.mass:=60",
         "-p", FAST_FLOW, *QUIET,
     ]
-    with NodeProcess(ros_domain, args) as twin, RosClient(ros_domain) as ros:
+    with RawTwinProcess(ros_domain, args) as twin, RosProbe(ros_domain) as ros:
         start_client(ros)
         assert twin.alive()
         got = ros.get_parameters("/catapult", ["uav.mass"])["uav.mass"]
@@ -128,9 +129,9 @@ def test_sigint_mid_launch_exits_quietly(ros_domain, tmp_path, plugins):
         extra = ["-p", f"log.directory:={tmp_path}", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
     else:
         extra = QUIET
-    twin = NodeProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0", *extra]).start()
+    twin = RawTwinProcess(ros_domain, ["-p", FAST_FLOW, "-p", "time_scale:=1.0", *extra]).start()
     try:
-        with RosClient(ros_domain) as ros:
+        with RosProbe(ros_domain) as ros:
             start_client(ros)
             assert ros.trigger("/catapult/arm").success
             ros.wait_for_state("/catapult/state", "ARMED", 20.0)

@@ -8,7 +8,8 @@ import time
 
 import pytest
 from fault_node import NODE, client_logs, node
-from node_process import RosClient
+
+from catapult_twin.client.ros_probe import RosProbe
 
 ros = pytest.mark.ros
 
@@ -36,7 +37,7 @@ def test_the_live_noisy_sensor_publishes_no_negative_or_off_scale_pressure(ros_d
 
     flat = preset_flat()
     full_scale = 1.5 * (flat["environment.ambient_pressure"] + flat["receiver.max_pressure_gauge"])
-    with node(ros_domain, tmp_path) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path) as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)
         results = ros.set_parameters(NODE, {"fault.pressure_sensor": "noisy", "fault.pressure_noise_std": 1.0e7})
         assert all(r.successful for r in results), [r.reason for r in results]

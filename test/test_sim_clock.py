@@ -15,9 +15,10 @@ from pathlib import Path
 import pytest
 from builtin_interfaces.msg import Time
 from fault_node import NODE, PRESET, client_logs, node, values, wait_status
-from node_process import RosClient
 from rosgraph_msgs.msg import Clock
 from shared import SPEED_RTOL_NODE, independent_run
+
+from catapult_twin.client.ros_probe import RosProbe
 
 ros = pytest.mark.ros
 
@@ -29,7 +30,7 @@ class SimClock:
     """The test's /clock: a client timer advancing ``step_ns`` every 5 ms of wall time (about
     real time) while ``running``; ``publish`` sends any stamp at once."""
 
-    def __init__(self, ros: RosClient, step_ns: int = 5_000_000):
+    def __init__(self, ros: RosProbe, step_ns: int = 5_000_000):
         self.ros, self.step_ns, self.ns, self.running = ros, step_ns, SIM_START_NS, True
         self.pub = ros.node.create_publisher(Clock, "/clock", 10)
         self.timer = ros.node.create_timer(0.005, self._tick)
@@ -43,7 +44,7 @@ class SimClock:
         self.pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
 
 
-def clock_status(ros: RosClient, predicate, timeout: float, what: str, after: float = 0.0):
+def clock_status(ros: RosProbe, predicate, timeout: float, what: str, after: float = 0.0):
     """The first ': clock' status received after ``after`` with ``predicate``."""
     return wait_status(ros, ": clock", predicate, timeout, what, after)
 
@@ -106,7 +107,7 @@ def test_a_bad_clock_mid_launch_is_refused_and_counted_never_fatal(ros_domain, t
     """sec = -5 ended the node (rclpy's ValueError in the executor); sec = 2^31 - 1 with
     nanosec = 4e9 faulted the launch (a stamp past int32). Both are refused at the door, the
     launch goes on to the offline model's launch speed."""
-    with sim_node(ros_domain, tmp_path) as proc, RosClient(ros_domain) as ros:
+    with sim_node(ros_domain, tmp_path) as proc, RosProbe(ros_domain) as ros:
         sim = SimClock(ros)
         logs = client_logs(ros)
         assert ros.trigger(f"{NODE}/arm").success
@@ -136,7 +137,7 @@ def test_a_bad_clock_mid_launch_is_refused_and_counted_never_fatal(ros_domain, t
 
 @ros
 def test_sim_clock_missing_stopped_or_back_is_reported_and_arm_needs_it_running(ros_domain, tmp_path):
-    with sim_node(ros_domain, tmp_path) as proc, RosClient(ros_domain) as ros:
+    with sim_node(ros_domain, tmp_path) as proc, RosProbe(ros_domain) as ros:
         sim = SimClock(ros)
         sim.running = False
         client_logs(ros)

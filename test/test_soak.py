@@ -14,9 +14,9 @@ import os
 
 import pytest
 from fault_node import client_logs, node, offline
-from node_process import RosClient
 from soak import soak
 
+from catapult_twin.client.ros_probe import RosProbe
 from catapult_twin.log import files as log_files
 from catapult_twin.log.reader import read
 
@@ -40,7 +40,7 @@ def test_soak_memory_fds_logs_and_results(ros_domain, tmp_path):
     log_dir = tmp_path / "launches"
     expected = offline().to_dict()
     args = ["-p", "log.enabled:=true", "-p", f"log.directory:={log_dir}"]
-    with node(ros_domain, tmp_path, *args, time_scale=SOAK_TIME_SCALE) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path, *args, time_scale=SOAK_TIME_SCALE) as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)
         def closed(n: int) -> None:  # the worker has closed launch n's file: its descriptor is gone
             ros.wait_for(lambda: len(log_files.finished_files(log_dir)) >= n, 30.0, f"launch file {n} closed")

@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 import yaml
 from conftest import free_udp_port, next_domain_id, release_domain
-from node_process import NodeProcess, RosClient, stamp_ns
+
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe, stamp_ns
 
 DOCS = Path(__file__).resolve().parents[1] / "msg_docs"
 LATCHED = ("reliable", "transient_local", 1)
@@ -84,7 +86,7 @@ def live_node():
     domain = next_domain_id()
     args = ["-p", "time_scale:=2.0", "-p", "log.enabled:=false", "-p", f"mavlink.url:=udpout:127.0.0.1:{free_udp_port()}"]
     try:
-        with NodeProcess(domain, args) as twin, RosClient(domain) as ros:
+        with RawTwinProcess(domain, args) as twin, RosProbe(domain) as ros:
             ros.subscribe_latched("/catapult/state", String)
             ros.subscribe("/catapult/pressure", FluidPressure)
             ros.subscribe("/diagnostics", DiagnosticArray)
@@ -160,7 +162,7 @@ def test_a_taken_name_leaves_one_stderr_line(live_node):
         return any(s.name == "/catapult: name" and {"start_check": "done"}.items() <= {v.key: v.value for v in s.values}.items() for s in msg.status)
 
     ros.wait_for_message("/diagnostics", start_check_done, 20.0, "the first twin's start check done")
-    second = NodeProcess(domain, args).start()
+    second = RawTwinProcess(domain, args).start()
     try:
         code = second.wait(timeout=60.0)
     finally:

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import pytest
 from fault_node import NODE, client_logs, node
-from node_process import RosClient
+
+from catapult_twin.client.ros_probe import RosProbe
 
 ros = pytest.mark.ros
 
@@ -41,7 +42,7 @@ def test_transitions_topic_carries_every_change_also_to_a_late_subscriber(ros_do
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     log_dir = tmp_path / "launches"
     logged = ["-p", "log.enabled:=true", "-p", f"log.directory:={log_dir}"]
-    with node(ros_domain, tmp_path, *logged) as proc, RosClient(ros_domain) as ros:
+    with node(ros_domain, tmp_path, *logged) as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)
         early = ros.subscribe(f"{NODE}/transitions", DiagnosticArray, qos)
         for _ in range(3):

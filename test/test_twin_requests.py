@@ -10,7 +10,8 @@ import time
 
 import pytest
 from fault_node import NODE, client_logs, node
-from node_process import RosClient
+
+from catapult_twin.client.ros_probe import RosProbe
 
 ros = pytest.mark.ros
 
@@ -26,7 +27,7 @@ def test_requests_the_twin_thread_did_not_take_are_withdrawn_and_never_run(ros_d
     """The twin thread sleeps 2 s before each of its first two jobs; the executor waits 0.5 s.
     The arm and the parameter set are answered "not done" and must never happen: before the fix
     the arm ran 2 s later (ARMED) and the set left arm refused "parameters are being set"."""
-    with stalled_node(ros_domain, tmp_path, "answer_timeout=0.5,before=2,jobs=2") as proc, RosClient(ros_domain) as ros:
+    with stalled_node(ros_domain, tmp_path, "answer_timeout=0.5,before=2,jobs=2") as proc, RosProbe(ros_domain) as ros:
         logs = client_logs(ros)
         r = ros.trigger(f"{NODE}/arm")
         assert not r.success and "withdrawn" in r.message and "try again" in r.message, r.message
@@ -52,7 +53,7 @@ def test_requests_the_twin_thread_did_not_take_are_withdrawn_and_never_run(ros_d
 def test_a_request_the_twin_thread_took_is_answered_with_its_outcome(ros_domain, tmp_path):
     """The twin thread takes the arm at once but runs it 2 s later; the executor waits 0.5 s:
     the answer waits for the outcome (before the fix: "try again", and the twin armed)."""
-    with stalled_node(ros_domain, tmp_path, "answer_timeout=0.5,during=2,jobs=1") as proc, RosClient(ros_domain) as ros:
+    with stalled_node(ros_domain, tmp_path, "answer_timeout=0.5,during=2,jobs=1") as proc, RosProbe(ros_domain) as ros:
         client_logs(ros)
         t0 = time.monotonic()
         r = ros.trigger(f"{NODE}/arm", timeout=20.0)

@@ -16,9 +16,9 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from node_process import NodeProcess, RosClient
+from catapult_twin.client.process import RawTwinProcess
+from catapult_twin.client.ros_probe import RosProbe
 
-#: compressor.free_air_flow, m^3/s of free air: CHARGING takes a fraction of a second.
 FAST_COMPRESSOR = 10.0
 
 
@@ -50,7 +50,7 @@ def record_launch(domain: int, log_dir: Path, params: dict[str, Any], time_scale
     args: list[str] = []
     for key, value in values.items():
         args += ["-p", f"{key}:={_ros_value(value)}"]
-    with NodeProcess(domain, args, env={"PYTHONFAULTHANDLER": "1"}) as twin, RosClient(domain) as ros:
+    with RawTwinProcess(domain, args, env={"PYTHONFAULTHANDLER": "1"}) as twin, RosProbe(domain) as ros:
         ros.subscribe_latched("/catapult/state", String)
         ros.wait_for_service("/catapult/arm", 30)
         ros.wait_for_state("/catapult/state", "SAFE", 30)

@@ -20,7 +20,10 @@ in every run).
 - ``errors``: ``TwinTimeoutError`` (what, how long, last state), ``TwinFaultError``,
   ``ParameterRefusedError``.
 - ``process``: the twin (``python -m catapult_twin sim``) as a child process on a private domain,
-  started, watched and stopped by its PID.
+  started, watched and stopped by its PID: ``TwinProcess`` (the kit's settings), ``RawTwinProcess``
+  (exactly the ROS arguments given; ``wait``, any stop signal).
+- ``ros_probe``: ``RosProbe``, the raw ROS side for what ``TwinClient`` does not cover: any topic
+  (recording subscriptions), any service, parameters on any node, the graph; every wait bounded.
 - ``domains``: private ROS_DOMAIN_IDs claimed with a lock file, and the localhost-only DDS
   environment (the repo's test suite uses the same module).
 - ``pytest_plugin``: the ``catapult_twin`` factory fixture (``pytest11`` entry point).

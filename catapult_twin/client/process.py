@@ -211,3 +211,90 @@ class TwinProcess:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+class RawTwinProcess:
+    """The twin node as a child process with exactly the ROS arguments given (none of
+    ``TwinProcess``'s own settings), started and stopped by its PID: ``wait`` for it to end by
+    itself, ``stop`` with any signal (SIGINT, then SIGKILL after ``timeout``), its stdout and
+    stderr in files (no pipe can fill up)."""
+
+    def __init__(
+        self,
+        domain: int,
+        ros_args: list[str] | tuple[str, ...] = (),
+        argv: list[str] | None = None,
+        env: dict[str, str] | None = None,
+        cwd: str | os.PathLike | None = None,
+    ):
+        """``ros_args`` go after ``--ros-args``; ``argv`` replaces the whole command if given;
+        ``env`` adds to the localhost DDS environment of ``domain``; ``cwd`` default: ours."""
+        self.domain = domain
+        self.argv = argv or [sys.executable, "-m", "catapult_twin", "sim", "--ros-args", *ros_args]
+        self.cwd = cwd
+        self.env = domains.ros_environment(domain)
+        if env:
+            self.env.update(env)
+        self._dir = tempfile.TemporaryDirectory(prefix="catapult_node_")
+        self.stdout_path = Path(self._dir.name) / "stdout.txt"
+        self.stderr_path = Path(self._dir.name) / "stderr.txt"
+        self.proc: subprocess.Popen | None = None
+        self.returncode: int | None = None
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def start(self) -> RawTwinProcess:
+        self._out = open(self.stdout_path, "wb")
+        self._err = open(self.stderr_path, "wb")
+        self.proc = subprocess.Popen(self.argv, cwd=self.cwd, env=self.env, stdout=self._out, stderr=self._err)
+        return self
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def wait(self, timeout: float) -> int:
+        """Wait for the process to end by itself; its exit status."""
+        self.returncode = self.proc.wait(timeout=timeout)
+        return self.returncode
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send ``sig`` to our PID, wait up to ``timeout`` s, then SIGKILL; the exit status."""
+        if self.proc is None:
+            return 0
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, sig)
+            try:
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.kill(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=5.0)
+                self.returncode = None
+                self._close()
+                raise AssertionError(f"node PID {self.proc.pid} did not exit within {timeout} s of signal {sig}; killed.\n{self.stderr()}") from None
+        self.returncode = self.proc.returncode
+        self._close()
+        return self.returncode
+
+    def _close(self) -> None:
+        for f in (getattr(self, "_out", None), getattr(self, "_err", None)):
+            if f is not None and not f.closed:
+                f.close()
+
+    def stderr(self) -> str:
+        return self.stderr_path.read_text(errors="replace") if self.stderr_path.exists() else ""
+
+    def stdout(self) -> str:
+        return self.stdout_path.read_text(errors="replace") if self.stdout_path.exists() else ""
+
+    def __enter__(self) -> RawTwinProcess:
+        return self.start()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            self.stop()
+        finally:
+            if exc_type is not None:  # shown by pytest with the failure
+                print(f"--- node {self.argv[3:]} stderr ---\n{self.stderr()[-6000:]}")
+            self._dir.cleanup()

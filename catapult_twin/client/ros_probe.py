@@ -1,123 +1,32 @@
-"""Reusable helpers for tests and benchmarks that run the real node (reuse for MAVLink/MCAP).
+"""``RosProbe``: the raw ROS side of the test kit, for what ``TwinClient`` does not cover.
 
-- ``NodeProcess``: ``python -m catapult_twin sim --ros-args ...`` as a subprocess (cwd = repo
-  root, ``ros_environment(domain)``), output to files (no pipe can fill up), stopped by PID:
-  SIGINT, wait with a timeout, then SIGKILL.
-- ``RosClient``: an rclpy node in its own Context for the test side: subscriptions that
-  record every message, service calls, parameter get/set, all with deadlines and clear
-  failure messages (never a bare sleep).
-
-Usage::
-
-    with NodeProcess(domain, ["-p", "time_scale:=5.0"]) as twin, RosClient(domain) as ros:
-        ros.wait_for_service("/catapult/arm")
-        assert ros.trigger("/catapult/arm").success
+Any topic (recording subscriptions, latched or streamed), any service (``trigger`` and
+``call``), parameters on any node (get, set, list), the twin's ``/diagnostics`` loop status,
+and the graph through ``node`` (an rclpy node on a Context of its own). Every wait has a
+deadline and names what it waited for. Imports rclpy (and the message packages it is handed).
 """
 
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
-import tempfile
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
-from conftest import ros_environment
-
-REPO = Path(__file__).resolve().parents[1]
-PYTHON = sys.executable
+from . import domains
 
 
-class NodeProcess:
-    """The twin node as a child process, started and stopped by its PID."""
+class RosProbe:
+    """An rclpy node in a Context of its own for the test side: any topic, service or parameter.
 
-    def __init__(
-        self,
-        domain: int,
-        ros_args: list[str] | tuple[str, ...] = (),
-        argv: list[str] | None = None,
-        env: dict[str, str] | None = None,
-    ):
-        """``ros_args`` go after ``--ros-args``; ``argv`` replaces the whole command if given."""
-        self.domain = domain
-        self.argv = argv or [PYTHON, "-m", "catapult_twin", "sim", "--ros-args", *ros_args]
-        self.env = ros_environment(domain)
-        if env:
-            self.env.update(env)
-        self._dir = tempfile.TemporaryDirectory(prefix="catapult_node_")
-        self.stdout_path = Path(self._dir.name) / "stdout.txt"
-        self.stderr_path = Path(self._dir.name) / "stderr.txt"
-        self.proc: subprocess.Popen | None = None
-        self.returncode: int | None = None
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def start(self) -> NodeProcess:
-        self._out = open(self.stdout_path, "wb")
-        self._err = open(self.stderr_path, "wb")
-        self.proc = subprocess.Popen(self.argv, cwd=REPO, env=self.env, stdout=self._out, stderr=self._err)
-        return self
-
-    def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    def wait(self, timeout: float) -> int:
-        """Wait for the process to end by itself; its exit status."""
-        self.returncode = self.proc.wait(timeout=timeout)
-        return self.returncode
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
-        """Send ``sig`` to our PID, wait up to ``timeout`` s, then SIGKILL; the exit status."""
-        if self.proc is None:
-            return 0
-        if self.proc.poll() is None:
-            os.kill(self.proc.pid, sig)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.kill(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(timeout=5.0)
-                self.returncode = None
-                self._close()
-                raise AssertionError(f"node PID {self.proc.pid} did not exit within {timeout} s of signal {sig}; killed.\n{self.stderr()}") from None
-        self.returncode = self.proc.returncode
-        self._close()
-        return self.returncode
-
-    def _close(self) -> None:
-        for f in (getattr(self, "_out", None), getattr(self, "_err", None)):
-            if f is not None and not f.closed:
-                f.close()
-
-    def stderr(self) -> str:
-        return self.stderr_path.read_text(errors="replace") if self.stderr_path.exists() else ""
-
-    def stdout(self) -> str:
-        return self.stdout_path.read_text(errors="replace") if self.stdout_path.exists() else ""
-
-    def __enter__(self) -> NodeProcess:
-        return self.start()
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        try:
-            self.stop()
-        finally:
-            if exc_type is not None:  # shown by pytest with the failure
-                print(f"--- node {self.argv[3:]} stderr ---\n{self.stderr()[-6000:]}")
-            self._dir.cleanup()
-
-
-class RosClient:
-    """Test-side rclpy node (own Context) with recording subscriptions and deadline helpers."""
+    Subscriptions record every message with its arrival time, service calls and parameter
+    get/set/list on any node, the graph (``node``), all with deadlines and clear failure
+    messages (never a bare sleep). ``TwinClient`` is the twin's own interface; this is the raw
+    ROS side beside it, for what it does not cover.
+    """
 
     def __init__(self, domain: int, name: str = "catapult_test_client"):
-        for key, value in ros_environment(domain).items():
+        for key, value in domains.ros_environment(domain).items():
             os.environ[key] = value  # rcl reads the domain and discovery range at init
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         import rclpy
@@ -137,7 +46,7 @@ class RosClient:
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
 
-    def __enter__(self) -> RosClient:
+    def __enter__(self) -> RosProbe:
         return self
 
     def __exit__(self, *exc) -> None:
