@@ -21,6 +21,18 @@ def name_status(ros: RosProbe, predicate, timeout: float, what: str, after: floa
     return wait_status(ros, ": name", predicate, timeout, what, after)
 
 
+def exit_2(twin) -> str:
+    """Start ``twin`` (a RawTwinProcess), which must leave by itself with status 2: its stderr."""
+    twin.start()
+    try:
+        code = twin.wait(timeout=60.0)
+    finally:
+        twin.stop()
+    err = twin.stderr()
+    assert code == 2, err
+    return err
+
+
 @ros
 def test_a_taken_name_refuses_to_start_and_a_later_clash_is_an_error(ros_domain, tmp_path):
     (tmp_path / "a").mkdir()
@@ -29,13 +41,7 @@ def test_a_taken_name_refuses_to_start_and_a_later_clash_is_an_error(ros_domain,
         client_logs(ros)
         name_status(ros, lambda s: s.level == b"\x00" and values(s)["start_check"] == "done", 20.0, "the first twin's start check done")
         # a second twin under the same name: exit 2, one line naming the clash and the fix
-        second = node(ros_domain, tmp_path / "b").start()
-        try:
-            code = second.wait(timeout=60.0)
-        finally:
-            second.stop()
-        err = second.stderr()
-        assert code == 2, err
+        err = exit_2(node(ros_domain, tmp_path / "b"))
         assert "Traceback" not in err, err
         assert "sim: error:" in err and "/catapult" in err and "-r __node:=NAME" in err, err
         assert first.alive(), first.stderr()
@@ -69,13 +75,7 @@ def test_a_clash_found_after_the_start_window_sends_the_younger_twin_away(ros_do
         client_logs(ros)
         second = node(ros_domain, tmp_path / "b")
         second.env[WINDOW_ENV] = "0"  # test only: no start window, the clash surfaces after it
-        second.start()
-        try:
-            code = second.wait(timeout=60.0)
-        finally:
-            second.stop()
-        err = second.stderr()
-        assert code == 2, err
+        err = exit_2(second)
         lines = [line for line in err.splitlines() if line.startswith("sim: error:")]
         assert len(lines) == 1 and "that started earlier is on the ROS graph" in lines[0] and "-r __node:=NAME" in lines[0], err
         assert "Traceback" not in err, err

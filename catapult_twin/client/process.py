@@ -31,6 +31,21 @@ TRACEBACK = "Traceback (most recent call last)"
 STOP_TIMEOUT = 10.0
 
 
+def signal_then_kill(proc: subprocess.Popen, sig: int, timeout: float) -> bool:
+    """Send ``sig`` to ``proc``'s PID (if it still runs), wait up to ``timeout`` s, then SIGKILL;
+    True when it had to be killed."""
+    if proc.poll() is not None:
+        return False
+    os.kill(proc.pid, sig)
+    try:
+        proc.wait(timeout=timeout)
+        return False
+    except subprocess.TimeoutExpired:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5.0)
+        return True
+
+
 class TwinStartError(RuntimeError):
     """The twin did not come up (exited, or no SAFE in time); the message has its stderr's tail."""
 
@@ -165,14 +180,8 @@ class TwinProcess:
     def stop(self, timeout: float = STOP_TIMEOUT) -> int | None:
         """SIGINT to our PID, wait up to ``timeout`` s, then SIGKILL; the exit status (None if killed)."""
         try:
-            if self.proc is not None and self.proc.poll() is None:
-                os.kill(self.proc.pid, signal.SIGINT)
-                try:
-                    self.proc.wait(timeout=timeout)
-                except subprocess.TimeoutExpired:
-                    os.kill(self.proc.pid, signal.SIGKILL)
-                    self.proc.wait(timeout=5.0)
-                    self.killed = True
+            if self.proc is not None and signal_then_kill(self.proc, signal.SIGINT, timeout):
+                self.killed = True
             if self.proc is not None:
                 self.returncode = None if self.killed else self.proc.returncode
         finally:
@@ -263,16 +272,10 @@ class RawTwinProcess:
         """Send ``sig`` to our PID, wait up to ``timeout`` s, then SIGKILL; the exit status."""
         if self.proc is None:
             return 0
-        if self.proc.poll() is None:
-            os.kill(self.proc.pid, sig)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.kill(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(timeout=5.0)
-                self.returncode = None
-                self._close()
-                raise AssertionError(f"node PID {self.proc.pid} did not exit within {timeout} s of signal {sig}; killed.\n{self.stderr()}") from None
+        if signal_then_kill(self.proc, sig, timeout):
+            self.returncode = None
+            self._close()
+            raise AssertionError(f"node PID {self.proc.pid} did not exit within {timeout} s of signal {sig}; killed.\n{self.stderr()}")
         self.returncode = self.proc.returncode
         self._close()
         return self.returncode
