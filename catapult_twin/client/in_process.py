@@ -26,7 +26,7 @@ from ..twin.outlet import Outlet
 from ..twin.state_machine import FAULT, STATES, Transition
 from ..twin.timing import CHARGE_TICK, POLL_PERIOD
 from .errors import ParameterRefusedError, TwinFaultError, TwinTimeoutError
-from .records import CommandMethods, CommandResult
+from .records import CommandMethods, CommandResult, state_reached
 
 #: LaunchResult fields that are text (the rest are numbers): as ``TwinClient.report`` gives them.
 TEXT_FIELDS = tuple(f for f in RESULT_FIELDS if f not in NUMERIC_FIELDS)
@@ -154,12 +154,10 @@ class InProcessTwin(CommandMethods):
         start = self.out.states[-1][0]
 
         def reached():
-            states = self.out.states
-            if states[-1][1] == state or any(s == state for seq, s, _ in states if seq > start):
-                return True
-            if state != FAULT and states[-1][1] == FAULT and states[-1][0] > start:
+            done = state_reached(self.out.states, state, start)
+            if done is None:
                 raise self._fault_error(f"state {state}")
-            return False
+            return done
 
         self._wait(reached, timeout, f"state {state}")
         return state

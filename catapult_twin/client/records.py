@@ -7,6 +7,8 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..plugin_api.events import FAULT
+
 
 @dataclass(frozen=True)
 class CommandResult:
@@ -26,6 +28,18 @@ class DiagnosticStatus:
     level: int
     message: str
     values: dict[str, str] = field(default_factory=dict)
+
+
+def state_reached(states: list[tuple], state: str, since: int) -> bool | None:
+    """Whether a wait for ``state`` is over, from the states received in order as ``(sequence,
+    state, ...)``: True when ``state`` is the latest or was entered after sequence ``since``;
+    None when FAULT was entered after ``since`` while another state is awaited (the wait
+    fails); False while neither."""
+    if (states and states[-1][1] == state) or any(entry[1] == state for entry in states if entry[0] > since):
+        return True
+    if state != FAULT and states and states[-1][1] == FAULT and states[-1][0] > since:
+        return None
+    return False
 
 
 def float_or_none(text: str) -> float | None:

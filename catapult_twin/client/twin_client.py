@@ -27,7 +27,7 @@ from ..model.results import NUMERIC_FIELDS, RESULT_FIELDS
 from ..node.ros_interfaces import LATCHED, STREAM
 from ..plugin_api import events
 from .errors import ParameterRefusedError, TwinError, TwinFaultError, TwinTimeoutError
-from .records import CommandMethods, CommandResult, DiagnosticStatus, Recorder, float_or_none, level_of
+from .records import CommandMethods, CommandResult, DiagnosticStatus, Recorder, float_or_none, level_of, state_reached
 
 #: LaunchResult fields that are text on ~/launch_report (the rest are numbers).
 TEXT_FIELDS = tuple(f for f in RESULT_FIELDS if f not in NUMERIC_FIELDS)
@@ -265,14 +265,10 @@ class TwinClient(CommandMethods):
             start = self._rec.states[-1][0] if self._rec.states else 0
 
         def reached():
-            states = self._rec.states
-            if states and states[-1][1] == state:
-                return True
-            if any(s == state for seq, s in states if seq > start):
-                return True
-            if state != events.FAULT and states and states[-1][1] == events.FAULT and states[-1][0] > start:
+            done = state_reached(self._rec.states, state, start)
+            if done is None:
                 raise self._fault_error(f"state {state}")
-            return False
+            return done
 
         self._wait(reached, timeout, f"state {state}")
         return state

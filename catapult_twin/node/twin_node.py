@@ -142,14 +142,6 @@ class CatapultNode(Node):
     def _stopped(self) -> None:
         self.thread.running = False
 
-    def now_ns(self) -> int:
-        """The twin's clock, ns (``NodeClock.now_ns``)."""
-        return self.clock.now_ns()
-
-    def request(self, command: str, source: str):
-        """Run a command through the core from any thread (``NodeCommands.request``)."""
-        return self.commands.request(command, source)
-
     @property
     def refusal(self) -> str | None:
         """Why this node must not run (an older twin has its name: ``name_check.py``), or None."""

@@ -53,7 +53,7 @@ def twin_statuses(twin: Twin, fqn: str, node_name: str, cpu_latency: str, intern
     )
     cfg = status(
         f"{fqn}: config", node_name, ok, f"UAV {p.uav.mass:g} kg, charge {p.receiver.charge_pressure_gauge:g} Pa gauge",
-        {**{k: fmt(twin.flat[k]) for k in CONFIG_KEYS}, **{k.name: fmt(twin.value(k.name)) for k in NODE_KEYS}},
+        {**{k: fmt(twin.value(k)) for k in CONFIG_KEYS}, **{k.name: fmt(twin.value(k.name)) for k in NODE_KEYS}},
     )
     s = twin.schedule
     p50, p99 = s.lateness_percentiles()

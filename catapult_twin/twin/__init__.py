@@ -8,7 +8,7 @@ node (``node``), the MAVLink-only twin (``standalone``) and the in-process twin 
 |---|---|
 | ``core`` | ``Twin``: state machine, charge, arm check, release, physics steps, separation, settling, faults, report |
 | ``launch`` | ``LaunchRecord``: one launch from arm to vent (its parameters, faults, charge, stepper, events told) |
-| ``outlet`` | ``Outlet``: what the core gives to be published; ``RecordingOutlet`` keeps it (tests) |
+| ``outlet`` | ``Outlet``: what the core gives to be published (the base ignores it all); ``NullLog`` |
 | ``state_machine`` | states, transitions and the (state, command) table (msg_docs/state_machine.md) |
 | ``charging`` | the compressor charging the receiver |
 | ``faults`` | fault injection keys and effects (msg_docs/faults.md) |

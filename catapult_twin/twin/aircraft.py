@@ -15,6 +15,7 @@ module does not import the core.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from ..model import Sample
@@ -46,7 +47,7 @@ class Aircraft:
         sep = rec.stepper.separation if rec is not None and rec.stepper is not None else None
         if sep is not None and veh.phase == ON_TROLLEY:
             veh.on_separation(sep, twin.schedule.stamp_ns(sep.t))
-        self._tell(stamp_ns, False)
+        self._tell(stamp_ns, lambda: False)
 
     def at_rest(self, now_ns: int) -> None:
         """A telemetry round: the aircraft to the outlet (``Outlet.vehicle``); outside the physics
@@ -63,7 +64,7 @@ class Aircraft:
         if self._launch is None and (veh.params is not twin.params or veh.dt != twin.physics_dt):
             veh.dt = twin.physics_dt
             veh.set_params(twin.params)  # a new site shows at once
-        self._tell(now_ns, self.ready_to_arm(), outlet=twin.out.vehicle_due())
+        self._tell(now_ns, self.ready_to_arm, outlet=twin.out.vehicle_due())
 
     def ready_to_arm(self) -> bool:
         """An arm would be accepted now (module docstring)."""
@@ -78,10 +79,12 @@ class Aircraft:
             self._verdict = ((params, gap, limits), twin.predict()[2] is None)
         return self._verdict[1]
 
-    def _tell(self, stamp_ns: int, ready: bool, outlet: bool = False) -> None:
+    def _tell(self, stamp_ns: int, ready: Callable[[], bool], outlet: bool = False) -> None:
+        """The state at ``stamp_ns`` to the observers (``on_vehicle``) and, when ``outlet``, to the
+        outlet; computed (``ready()`` too) only when one of them takes it."""
         hooked = self.twin.hooked("on_vehicle")
         if hooked or outlet:
-            state = self.vehicle.state(stamp_ns, ready)
+            state = self.vehicle.state(stamp_ns, ready())
             if hooked:
                 self.twin.notify("on_vehicle", state, stamp_ns)
             if outlet:

@@ -46,6 +46,11 @@ from .step_schedule import StepSchedule
 from .timing import MAX_BACKLOG, MAX_CATCH_UP
 
 
+def _sensor_setting(cfg: FaultConfig) -> tuple[str, float, int]:
+    """What the pressure sensor is configured with (``fault.pressure_sensor``, its noise, the seed)."""
+    return cfg.pressure_sensor, cfg.pressure_noise_std, cfg.seed
+
+
 class Twin:
     """The catapult's launch controller. Not thread-safe: one driver thread calls it."""
 
@@ -67,18 +72,15 @@ class Twin:
         self.log = log or NullLog()
         self.time_scale = float(time_scale)
         self.sm = StateMachine(on_change=self._on_transition)
-        self.flat = {name: self.values[name] for name in config.SCHEMA}
         self.params: CatapultParams = config.build(self.flat)
         self.faults_cfg = FaultConfig.from_values({fk.name: self.values[fk.name] for fk in FAULT_KEYS})
         for key in NODE_KEYS:
             key.check(self.values[key.name])
-        self._sensor_setting = (self.faults_cfg.pressure_sensor, self.faults_cfg.pressure_noise_std, self.faults_cfg.seed)
-        self.sensor = PressureSensor(*self._sensor_setting)
+        self.sensor = PressureSensor(*_sensor_setting(self.faults_cfg))
         self.schedule = self._new_schedule()
         self.launch: LaunchRecord | None = None  #: the launch from arm until the pad is vented
         self.launch_number = 0
         self.transitions = 0  #: state changes so far (``~/transitions`` sequence numbers)
-        self.last_result: LaunchResult | None = None
         self.faults: list[str] = []  #: the faults that put the machine in FAULT ("name: message")
         self.fault_cause: str | None = None  #: the fault.* key whose effect put the machine in FAULT
         self.pressure = self.params.environment.ambient_pressure  # vented, Pa absolute
@@ -94,6 +96,11 @@ class Twin:
     def value(self, name: str) -> Any:
         """The current value of key ``name``."""
         return self.values[name]
+
+    @property
+    def flat(self) -> dict[str, Any]:
+        """The physics keys' values (``model.config.SCHEMA``), dotted key -> value."""
+        return {name: self.values[name] for name in config.SCHEMA}
 
     @property
     def physics_dt(self) -> float:
@@ -155,9 +162,7 @@ class Twin:
         ours = {k: v for k, v in changes.items() if k in self.values}
         for name, value in ours.items():
             self.values[name] = check_value(name, value, {})
-        physics = {k: v for k, v in ours.items() if k in config.SCHEMA}
-        if physics:
-            self.flat.update({k: self.values[k] for k in physics})
+        if any(k in config.SCHEMA for k in ours):
             self.params = config.build(self.flat)
             if self.sm.state == SAFE:
                 self.pressure = self.params.environment.ambient_pressure
@@ -168,13 +173,11 @@ class Twin:
             self._apply_faults(now_ns)
 
     def _apply_faults(self, now_ns: int) -> None:
-        old = dict(self.faults_cfg.active())
-        cfg = FaultConfig.from_values({fk.name: self.values[fk.name] for fk in FAULT_KEYS})
-        self.faults_cfg = cfg
-        sensor = (cfg.pressure_sensor, cfg.pressure_noise_std, cfg.seed)
-        if sensor != self._sensor_setting:  # the noise restarts from the seed only when the sensor changes
-            self.sensor.configure(*sensor)
-            self._sensor_setting = sensor
+        previous = self.faults_cfg
+        old = dict(previous.active())
+        cfg = self.faults_cfg = FaultConfig.from_values({fk.name: self.values[fk.name] for fk in FAULT_KEYS})
+        if _sensor_setting(cfg) != _sensor_setting(previous):  # the noise restarts from the seed only when the sensor changes
+            self.sensor.configure(*_sensor_setting(cfg))
         for name, text in cfg.active():
             if old.get(name) != text:
                 self.log.warning(f"fault injected: {name}: {text}")
@@ -273,9 +276,8 @@ class Twin:
         if reason:
             return self.sm.command("arm", guard=lambda: reason)
         self.launch_number += 1
-        self.last_result = None
         faults = self.faults_cfg
-        rec = self.launch = LaunchRecord(self.launch_number, params, faults, now, prediction)
+        rec = self.launch = LaunchRecord(self.launch_number, params, faults, now)
         self.notify("on_arm", params, prediction, rec.number, now)
         for name, text in faults.active():  # into this launch's log and to the ground station
             self.notify("on_fault", name, f"active: {text}", now)
@@ -302,7 +304,6 @@ class Twin:
     def _release(self, now: int) -> None:
         rec = self.launch
         rec.charge = None
-        rec.released_ns = now
         self.notify("on_release", now)
         if rec.faults.lock_release_fails:  # accepted, but the locks hold: no physics runs
             rec.lock_stuck_since_ns = now
@@ -314,7 +315,7 @@ class Twin:
         """``on_launch_end``, once per launch (settled / aborted / fault / shutdown / crashed)."""
         rec = self.launch
         if rec is not None and not rec.closed:
-            rec.closed, rec.end_reason = True, reason
+            rec.closed = True
             self.notify("on_launch_end", reason, result, stamp_ns)
 
     def close(self, reason: str, now_ns: int) -> None:
@@ -453,7 +454,6 @@ class Twin:
         result = stepper.result()
         if flyout.flies(rec.params, stepper.separation):  # the report's flyout_* (a few ms, after the steps)
             result = flyout.with_flyout(rec.params, result, stepper.separation)
-        self.last_result = rec.result = result
         if stepper.separation is None and rec.faults.uav_hang_up:
             self.fault(
                 "uav_hang_up",

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..model import CatapultParams, LaunchResult, LaunchStepper
+from ..model import CatapultParams, LaunchStepper
 from .charging import Charge
 from .faults import FaultConfig
 
@@ -24,16 +24,12 @@ class LaunchRecord:
     params: CatapultParams  #: the physics it was armed with (``fault.piston_gap`` applied)
     faults: FaultConfig  #: the faults switched on at arm
     armed_ns: int  #: node clock of the arm, ns
-    prediction: LaunchResult  #: the arm-time prediction
     charge: Charge | None = None  #: the charge under way (None: none, or done)
     charge_timeout_s: float = math.inf  #: node-clock s after arm by which ARMED must be reached
     stepper: LaunchStepper | None = None  #: the physics, from release on
-    released_ns: int | None = None  #: node clock of the release, ns
     lock_stuck_since_ns: int | None = None  #: release accepted, locks holding (fault.lock_release_fails)
     separation_sent: bool = False  #: ~/launch_speed and on_separation done
     first_motion_sent: bool = False  #: the first moving sample has gone out
     end_stop_reported: bool = False
     cable_break_reported: bool = False
-    result: LaunchResult | None = None  #: the final result, once settled
     closed: bool = False  #: on_launch_end told (settled, aborted, fault or shutdown)
-    end_reason: str | None = None  #: why it ended (``closed``)

@@ -59,34 +59,3 @@ class Outlet:
 
     def vehicle(self, state: VehicleState, stamp_ns: int) -> None:
         """Where the aircraft is (``VehicleState``), at a telemetry round when ``vehicle_due()``."""
-
-
-class RecordingOutlet(Outlet):
-    """Keeps what the core gave, in order, as ``(kind, stamp_ns, value)`` (tests, the in-process twin)."""
-
-    def __init__(self, telemetry: bool = False):
-        self.items: list[tuple[str, int, Any]] = []
-        self._telemetry = telemetry  # telemetry rounds are many: kept only when asked for
-
-    def state(self, state: str, stamp_ns: int) -> None:
-        self.items.append(("state", stamp_ns, state))
-
-    def transition(self, t: Transition, sequence: int, launch_number: int, stamp_ns: int) -> None:
-        self.items.append(("transition", stamp_ns, (t, sequence, launch_number)))
-
-    def telemetry(self, twin: Twin, sample: Sample | None, stamp_ns: int) -> None:
-        if self._telemetry:
-            self.items.append(("telemetry", stamp_ns, sample))
-
-    def launch_speed(self, speed: float, stamp_ns: int) -> None:
-        self.items.append(("launch_speed", stamp_ns, speed))
-
-    def prediction(self, twin: Twin, result: LaunchResult, reason: str | None, stamp_ns: int) -> None:
-        self.items.append(("prediction", stamp_ns, (result, reason)))
-
-    def report(self, twin: Twin, result: LaunchResult, stamp_ns: int) -> None:
-        self.items.append(("report", stamp_ns, result))
-
-    def of(self, kind: str) -> list[tuple[int, Any]]:
-        """``(stamp_ns, value)`` of every item of ``kind``."""
-        return [(stamp, value) for k, stamp, value in self.items if k == kind]
