@@ -8,6 +8,8 @@ Expected values come from the documents (msg_docs/log_format.md), never from the
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from typing import ClassVar
 
 import pytest
@@ -38,6 +40,21 @@ def as_part(path, counter: int, fraction: float = 1.0):
     part = path.with_name(log_files.parse_name(path.name)[0] + f"_{counter:05d}_20260101T000000Z.mcap.part")
     part.write_bytes(data[: int(len(data) * fraction)])
     return part
+
+
+def part_in_a_full_disk_directory(tmp_path):
+    """(launch directory, a .part 60 % written in it) for a salvage under a file-size limit."""
+    part = as_part(launch_file(tmp_path / "src"), 7, fraction=0.6)
+    directory = tmp_path / "launches"
+    directory.mkdir()
+    return directory, part.rename(directory / part.name)
+
+
+def run_script(script: str, *args) -> subprocess.CompletedProcess:
+    """``script`` in a Python of its own (its resource limit stays there); exits 0 or fails with its stderr."""
+    proc = subprocess.run([sys.executable, "-c", script, *map(str, args)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return proc
 
 
 def catapult_meta(path) -> dict[str, str]:
@@ -76,19 +93,11 @@ print(json.dumps(out))
 @pytest.mark.process
 def test_a_salvage_that_fails_on_a_full_disk_leaves_no_litter_logs_and_succeeds_when_space_returns(tmp_path):
     import json
-    import subprocess
-    import sys
 
     from shared import REPO
-    part = as_part(launch_file(tmp_path / "src"), 7, fraction=0.6)
-    directory = tmp_path / "launches"
-    directory.mkdir()
-    part = part.rename(directory / part.name)
+    directory, part = part_in_a_full_disk_directory(tmp_path)
     size = part.stat().st_size
-    script = FULL_DISK_SCRIPT.format(root=str(REPO), test=str(REPO / "test"))
-    proc = subprocess.run([sys.executable, "-c", script, str(directory), str(part)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout)
+    out = json.loads(run_script(FULL_DISK_SCRIPT.format(root=str(REPO), test=str(REPO / "test")), directory, part).stdout)
     level, message = out["full"]
     assert level == 2 and part.name in message, message
     assert out["listing_full"] == [part.name], "a failed salvage left litter"  # no .mcap, no .part.salvage
@@ -121,17 +130,9 @@ except OSError as exc:
 @pytest.mark.process
 def test_a_salvage_failing_on_a_full_disk_leaves_only_the_part(tmp_path):
     """Before: a .mcap.part.salvage of what fitted stayed beside the .part."""
-    import subprocess
-    import sys
-
     from shared import REPO
-    part = as_part(launch_file(tmp_path / "src"), 7, fraction=0.6)
-    directory = tmp_path / "launches"
-    directory.mkdir()
-    part = part.rename(directory / part.name)
-    script = LITTER_SCRIPT.format(root=str(REPO))
-    proc = subprocess.run([sys.executable, "-c", script, str(directory)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
+    directory, part = part_in_a_full_disk_directory(tmp_path)
+    proc = run_script(LITTER_SCRIPT.format(root=str(REPO)), directory)
     assert sorted(p.name for p in directory.iterdir()) == [part.name], proc.stdout
 
 

@@ -178,7 +178,16 @@ def test_full_launch_over_mavlink(rig):
     pump(link, clock, lambda: acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF), "TAKEOFF ack")
     assert acks(gcs, mav2.MAV_CMD_NAV_TAKEOFF) == [mav2.MAV_RESULT_ACCEPTED]
     samples = twin.fly()
+    # fly() sends a whole launch's telemetry faster than real time; the ground station parses it on
+    # its own thread, so wait (bounded) until the HUDs it asserts below have arrived, not just LAUNCH_SPD.
+    settle_ns = twin.release_ns + round(samples[-1].t * 1e9)
+    hud_floor = 20.0 * (settle_ns - twin.release_ns) * 1e-9 - 1
+
+    def hud_count() -> int:
+        return sum(r.groundspeed > 0.0 or r.throttle > 0 for r in gcs.messages("VFR_HUD"))
+
     pump(link, clock, lambda: gcs.messages("NAMED_VALUE_FLOAT") and len(gcs.messages("HEARTBEAT")) >= 3, "LAUNCH_SPD")
+    pump(link, clock, lambda: hud_count() >= hud_floor, f">= {hud_floor:.0f} VFR_HUDs from release to settling")
 
     # The takeoff-speed event: once, float32 of the launch speed, stamped at separation.
     nvf = gcs.messages("NAMED_VALUE_FLOAT")
@@ -211,7 +220,6 @@ def test_full_launch_over_mavlink(rig):
     assert gcs.messages("HEARTBEAT")[-1].base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED
 
     # VFR_HUD from release to settling at >= 20 Hz of the node clock, speeds = the trolley's while attached.
-    settle_ns = twin.release_ns + round(samples[-1].t * 1e9)
     huds = [r for r in gcs.messages("VFR_HUD") if r.groundspeed > 0.0 or r.throttle > 0]
     assert len(huds) >= 20.0 * (settle_ns - twin.release_ns) * 1e-9 - 1
     # The first, sent at release with the LAUNCHING heartbeat: at rest, T(0) = T0 (docs/model.md eq. 6.4).

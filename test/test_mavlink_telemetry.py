@@ -87,6 +87,12 @@ class Rig:
     def close(self):
         self.wire.close()
 
+    def __enter__(self) -> Rig:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
 
 def doc_stream_table() -> dict[str, tuple[int, float]]:
     """msg_docs/mavlink.md's "Telemetry streams" table: stream -> (message id, default rate Hz)."""
@@ -119,14 +125,11 @@ def counts(msgs: list) -> dict[str, int]:
 def test_streams_at_px4_normal_rates_and_nothing_without_a_vehicle(rig):
     # msg_docs/mavlink.md: SYS_STATUS, GPS_RAW_INT, GLOBAL_POSITION_INT, ATTITUDE, HOME_POSITION, BATTERY_STATUS
     _, twin, _ = rig
-    r = Rig(twin, None)
-    try:
+    with Rig(twin, None) as r:
         none = counts(r.run(2.0))
         assert not set(none) & set(PX4_NORMAL_HZ), f"telemetry before the twin told where the aircraft is: {none}"
         r.vehicle = ON_TROLLEY
         got = counts(r.run(8.0))
-    finally:
-        r.close()
     for name, hz in PX4_NORMAL_HZ.items():
         want = hz * 8.0
         assert abs(got.get(name, 0) - want) <= 1, f"{name}: {got.get(name, 0)} in 8 s, want {want:g} (+-1)"
@@ -137,13 +140,10 @@ def test_streams_at_px4_normal_rates_and_nothing_without_a_vehicle(rig):
 def test_field_values_follow_the_vehicle_state(rig):
     # msg_docs/mavlink.md: GPS_RAW_INT, GLOBAL_POSITION_INT, HOME_POSITION, ATTITUDE, BATTERY_STATUS, VFR_HUD
     _, twin, _ = rig
-    r = Rig(twin, FLYING)
     link_params = CatapultParams()
-    try:
+    with Rig(twin, FLYING) as r:
         r.link.on_arm(link_params, _prediction(), 1, r.steps.t_ns)
         msgs = r.run(2.5)
-    finally:
-        r.close()
     last = {m.get_type(): m for m in msgs}
     gps, pos, home, att, bat, hud = (last[n] for n in ("GPS_RAW_INT", "GLOBAL_POSITION_INT", "HOME_POSITION", "ATTITUDE", "BATTERY_STATUS", "VFR_HUD"))
     # degE7, mm, cm/s, cdeg: the MAVLink common.xml units
@@ -176,11 +176,8 @@ def _prediction():
 def test_sys_status_sensors_and_the_prearm_bit(rig, ready):
     # msg_docs/mavlink.md: SYS_STATUS
     _, twin, _ = rig
-    r = Rig(twin, dataclasses.replace(ON_TROLLEY, ready_to_arm=ready))
-    try:
+    with Rig(twin, dataclasses.replace(ON_TROLLEY, ready_to_arm=ready)) as r:
         st = [m for m in r.run(1.5) if m.get_type() == "SYS_STATUS"][-1]
-    finally:
-        r.close()
     s = mav2
     sensors = (
         s.MAV_SYS_STATUS_SENSOR_3D_GYRO | s.MAV_SYS_STATUS_SENSOR_3D_ACCEL | s.MAV_SYS_STATUS_SENSOR_3D_MAG
@@ -197,10 +194,9 @@ def test_sys_status_sensors_and_the_prearm_bit(rig, ready):
 def test_set_message_interval_rate_off_default_and_refusals(rig):
     # msg_docs/mavlink.md: MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_GET_MESSAGE_INTERVAL
     _, twin, _ = rig
-    r = Rig(twin, ON_TROLLEY)
     cmd = mav2.MAV_CMD_SET_MESSAGE_INTERVAL
     att = float(mav2.MAVLINK_MSG_ID_ATTITUDE)
-    try:
+    with Rig(twin, ON_TROLLEY) as r:
         r.command(cmd, att, 250_000.0)  # 4 Hz
         assert r.answer(cmd)[0].result == mav2.MAV_RESULT_ACCEPTED
         assert abs(counts(r.run(5.0)).get("ATTITUDE", 0) - 20) <= 1
@@ -216,15 +212,12 @@ def test_set_message_interval_rate_off_default_and_refusals(rig):
         for bad in ((float(mav2.MAVLINK_MSG_ID_RC_CHANNELS), 100_000.0), (att, -2.0)):
             r.command(cmd, *bad)
             assert r.answer(cmd)[0].result == mav2.MAV_RESULT_DENIED, bad
-    finally:
-        r.close()
 
 
 def test_home_on_request_and_before_any_vehicle(rig):
     # msg_docs/mavlink.md: MAV_CMD_GET_HOME_POSITION, MAV_CMD_REQUEST_MESSAGE
     _, twin, _ = rig
-    r = Rig(twin, None)
-    try:
+    with Rig(twin, None) as r:
         r.command(mav2.MAV_CMD_REQUEST_MESSAGE, float(mav2.MAVLINK_MSG_ID_HOME_POSITION))
         assert r.answer(mav2.MAV_CMD_REQUEST_MESSAGE)[0].result == mav2.MAV_RESULT_TEMPORARILY_REJECTED  # no site known yet
         r.vehicle = FLYING
@@ -238,15 +231,12 @@ def test_home_on_request_and_before_any_vehicle(rig):
             r.command(mav2.MAV_CMD_REQUEST_MESSAGE, float(mid))
             ack, _reply = r.answer(mav2.MAV_CMD_REQUEST_MESSAGE, then=name)
             assert ack.result == mav2.MAV_RESULT_ACCEPTED, name
-    finally:
-        r.close()
 
 
 def test_a_climb_out_that_ends_on_the_ground_lands_the_vehicle(rig):
     # msg_docs/mavlink.md: EXTENDED_SYS_STATE, on_ground
     _, twin, _ = rig
-    r = Rig(twin, FLYING)
-    try:
+    with Rig(twin, FLYING) as r:
         r.link.on_state("LAUNCHING", "ARMED", "", r.steps.t_ns)
         r.link.on_separation(mavlink_rig.a_separation(), 5.0, r.steps.t_ns)
         r.link.on_state("BRAKING", "LAUNCHING", "", r.steps.t_ns)
@@ -255,8 +245,6 @@ def test_a_climb_out_that_ends_on_the_ground_lands_the_vehicle(rig):
         down = [m.landed_state for m in r.run(1.5) if m.get_type() == "EXTENDED_SYS_STATE"]
         r.link.on_state("LAUNCHED", "BRAKING", "", r.steps.t_ns)  # the trolley settles later: still on the ground
         later = [m.landed_state for m in r.run(1.5) if m.get_type() == "EXTENDED_SYS_STATE"]
-    finally:
-        r.close()
     assert flying and flying[-1] == mav2.MAV_LANDED_STATE_IN_AIR  # (TAKEOFF from LAUNCHING first)
     assert down and down[-1] == mav2.MAV_LANDED_STATE_ON_GROUND
     assert later and set(later) == {mav2.MAV_LANDED_STATE_ON_GROUND}
