@@ -45,6 +45,33 @@ def test_unwritable_directory_reports_error_and_never_raises(tmp_path):
     log.close()
 
 
+def test_a_late_start_up_check_does_not_hide_a_failed_write(tmp_path, monkeypatch):
+    """The start-up check runs on the log's worker thread; when it reports (WARN: the directory
+    cannot be created) after the first launch's write already failed, the ERROR stays shown."""
+    import threading
+
+    from catapult_twin.log.salvager import Salvager
+
+    go = threading.Event()
+    real_run = Salvager.run
+
+    def slow_run(self):  # a worker thread that gets the CPU late, as under load
+        assert go.wait(30), "the test never let the check run"
+        return real_run(self)
+
+    monkeypatch.setattr(Salvager, "run", slow_run)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    log = make_log(blocker / "launches")
+    drive(log, max_steps=300)
+    assert log.diagnostics()[0].level == 2, "the failed write shows as an ERROR"
+    go.set()
+    assert log.flush()
+    diags = log.diagnostics()
+    assert diags[0].level == 2 and "launches" in diags[0].message, diags
+    log.close()
+
+
 DISK_FULL_SCRIPT = textwrap.dedent(
     """
     import resource, signal, sys

@@ -400,7 +400,10 @@ class LaunchLog(TwinObserver):
         level, message = self._salvager.run()
         with self._lock:
             self._salvaged = self._salvager.salvaged
-            if message and (level > OK or self._file is None):
+            # A problem never hides a worse one already shown (the start-up check's WARN, done on
+            # this thread, may come after the first launch's write already failed with an ERROR);
+            # a clean salvage clears the status only between recordings.
+            if message and (OK < level >= self._level or (level == OK and self._file is None)):
                 self._level, self._message = level, message
                 if level > OK:
                     self._last_error = message
